@@ -47,7 +47,9 @@ def vmag_to_photon_flux(vmag: ArrayLike) -> NDArray[np.float64]:
     return V0_PHOTON_FLUX * np.power(10.0, -0.4 * np.asarray(vmag, dtype=np.float64))
 
 
-def vmag_to_irradiance_W_m2_nm(vmag: ArrayLike, wavelength_nm: float = 550.0) -> NDArray[np.float64]:
+def vmag_to_irradiance_W_m2_nm(
+    vmag: ArrayLike, wavelength_nm: float = 550.0
+) -> NDArray[np.float64]:
     """V magnitude → spectral irradiance [W m⁻² nm⁻¹]."""
     return vmag_to_photon_flux(vmag) * photon_energy_J(wavelength_nm)
 

@@ -57,7 +57,9 @@ Quat = tuple[float, float, float, float]
 def _check_unit(name: str, v: tuple[float, ...]) -> tuple[float, ...]:
     norm = math.sqrt(sum(c * c for c in v))
     if abs(norm - 1.0) > _UNIT_TOL:
-        raise ValueError(f"{name} must be a unit vector (|{name}| = 1 ± {_UNIT_TOL}), got norm {norm:.9g}")
+        raise ValueError(
+            f"{name} must be a unit vector (|{name}| = 1 ± {_UNIT_TOL}), got norm {norm:.9g}"
+        )
     return v
 
 
