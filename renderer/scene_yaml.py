@@ -1,0 +1,102 @@
+"""Scene files: YAML with two shorthands on top of :class:`renderer.scene.Scene`'s fields.
+
+- ``pose.look_at_N_km: [x, y, z]`` (with optional ``pose.up_N``) instead of ``q_CN``;
+- ``comet.coma.afrho_cm: 1000`` instead of ``bins``: the documented default bin set scaled
+  to that A(0°)fρ (:func:`renderer.coma_model.default_bins`; ``K1``/``K2`` may sit beside it).
+
+Everything else is the dataclasses' fields by name. An unknown key, a wrong type, a
+negative radius or a non-unit quaternion is a :class:`ConfigError` naming file, line, key.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from renderer.coma_model import default_bins
+from renderer.config_yaml import ConfigError, LineMap, load_config, load_yaml_with_lines
+from renderer.config_yaml import validate_with_lines as _validate
+from renderer.scene import CameraPose, Scene
+
+__all__ = ["load_scene", "scene_from_yaml_text", "expand_scene_shorthands"]
+
+
+def expand_scene_shorthands(data: dict[str, Any], lines: LineMap, source: str) -> dict[str, Any]:
+    """Replace the look-at and Afρ shorthands by the fields they stand for."""
+    data = dict(data)
+    pose = data.get("pose")
+    if isinstance(pose, dict) and "look_at_N_km" in pose:
+        pose = dict(pose)
+        if "q_CN" in pose:
+            raise ConfigError(
+                source,
+                [
+                    (
+                        lines.line_of(("pose", "look_at_N_km")),
+                        "pose.look_at_N_km",
+                        "give q_CN or look_at_N_km, not both",
+                    )
+                ],
+            )
+        target = pose.pop("look_at_N_km")
+        up = pose.pop("up_N", (0.0, 0.0, 1.0))
+        try:
+            r = [float(c) for c in pose["r_CN_N_km"]]
+            looked = CameraPose.looking_at(r, [float(c) for c in target], [float(c) for c in up])
+        except (KeyError, TypeError, ValueError) as err:
+            raise ConfigError(
+                source,
+                [
+                    (
+                        lines.line_of(("pose",)),
+                        "pose",
+                        f"look_at_N_km needs r_CN_N_km and 3-vectors: {err}",
+                    )
+                ],
+            ) from err
+        pose["q_CN"] = list(looked.q_CN)
+        data["pose"] = pose
+    comet = data.get("comet")
+    coma = comet.get("coma") if isinstance(comet, dict) else None
+    if isinstance(coma, dict) and "afrho_cm" in coma:
+        coma = dict(coma)
+        key = ("comet", "coma", "afrho_cm")
+        if "bins" in coma:
+            raise ConfigError(
+                source,
+                [(lines.line_of(key), "comet.coma.afrho_cm", "give bins or afrho_cm, not both")],
+            )
+        afrho = coma.pop("afrho_cm")
+        shape = {k: coma.pop(k) for k in ("K1", "K2") if k in coma}
+        if not isinstance(afrho, int | float) or isinstance(afrho, bool) or afrho < 0:
+            raise ConfigError(
+                source,
+                [
+                    (
+                        lines.line_of(key),
+                        "comet.coma.afrho_cm",
+                        f"expected a number ≥ 0 cm, got {afrho!r}",
+                    )
+                ],
+            )
+        try:
+            coma["bins"] = [b for b in default_bins(float(afrho), **shape)]
+        except (ValueError, TypeError) as err:
+            raise ConfigError(source, [(lines.line_of(key), "comet.coma", str(err))]) from err
+        data["comet"] = {**comet, "coma": coma}
+    return data
+
+
+def load_scene(path: str | Path) -> Scene:
+    """Load and validate a scene file."""
+    return load_config(path, Scene, preprocess=expand_scene_shorthands)
+
+
+def scene_from_yaml_text(text: str, source: str = "<string>") -> Scene:
+    """Load a scene from YAML text (for tests and for scenes embedded in scenarios)."""
+    data, lines = load_yaml_with_lines(text, source)
+    if not isinstance(data, dict):
+        raise ConfigError(
+            source, [(1, "", f"expected a mapping of keys, got {type(data).__name__}")]
+        )
+    return _validate(Scene, expand_scene_shorthands(data, lines, source), lines, source)
