@@ -1,0 +1,92 @@
+"""The float64 reference renderer: the truth every other backend is measured against.
+
+A frame is the sum of three optically thin layers, each exact in its own terms:
+
+- coma: the closed-form column integral along every pixel-centre ray, all bins
+  (:mod:`renderer.coma`), ended at the nucleus surface (its depth) or, for a sphere, at
+  the analytic entry point;
+- nucleus: ray-traced shape with Lommel–Seeliger / Lunar–Lambert photometry, limb pixels
+  supersampled, a flux-equivalent disc below about a pixel (:mod:`renderer.nucleus`);
+- stars: Hipparcos with proper motion and aberration, pixel-integrated PSF splats, hidden
+  behind the nucleus (:mod:`renderer.stars`, :mod:`renderer.psf`).
+
+Radiance is W m⁻² sr⁻¹ nm⁻¹ at the band centre (550 nm). The coma is point-sampled at
+pixel centres (it varies on the scale of the distance to the nucleus, ≫ a pixel, except in
+the pixels next to the nucleus); the nucleus is area-averaged.
+
+Assumptions and limitations: no extinction by the coma; no coma light scattered off the
+nucleus; the image is the ideal pinhole image (distortion belongs to the camera model).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from renderer.coma import coma_radiance
+from renderer.nucleus import NucleusImage, equivalent_radius_km, render_nucleus
+from renderer.psf import render_stars
+from renderer.scene import Scene
+from renderer.stars import ProjectedStars
+
+__all__ = ["RadianceImage", "render", "camera_rays_N"]
+
+F64 = NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class RadianceImage:
+    """One rendered frame and its layers.
+
+    ``radiance`` (h, w) total; ``coma`` (h, w) its coma layer; ``nucleus`` the nucleus
+    layer with depth and mask (None if switched off); ``stars`` the stars drawn.
+    """
+
+    scene: Scene
+    radiance: F64
+    coma: F64
+    nucleus: NucleusImage | None
+    stars: ProjectedStars
+
+    @property
+    def peak(self) -> float:
+        return float(np.max(self.radiance))
+
+
+def camera_rays_N(scene: Scene) -> F64:
+    """Unit pixel-centre rays in N components, shape (h·w, 3), row-major over pixels."""
+    d_C = scene.camera.ray_directions_C().reshape(-1, 3)
+    return d_C @ scene.pose.dcm_CN  # d_N = dcm_CNᵀ d_C, as row vectors
+
+
+def render(scene: Scene) -> RadianceImage:
+    """Render ``scene`` in float64."""
+    cam = scene.camera
+    shape = (cam.height_px, cam.width_px)
+    fx = scene.effects
+    nucleus = render_nucleus(scene) if fx.is_on("nucleus") else None
+    coma = np.zeros(shape)
+    if fx.is_on("coma") and scene.comet.coma.bins:
+        d_N = camera_rays_N(scene)
+        R_inner = equivalent_radius_km(scene.comet.nucleus)
+        s_stop = None
+        if scene.comet.nucleus.shape != "sphere" and nucleus is not None:
+            s_stop = nucleus.depth_km.reshape(-1)
+        coma = coma_radiance(
+            scene.comet.coma,
+            scene.sun,
+            scene.pose.r_C,
+            d_N,
+            R_inner,
+            s_stop_km=s_stop,
+            shadow=fx.is_on("shadow", default=False),
+        ).reshape(shape)
+    image = coma.copy()
+    mask = None
+    if nucleus is not None:
+        image += nucleus.radiance
+        mask = nucleus.mask
+    stars = render_stars(scene, image, occlusion_mask=mask)
+    return RadianceImage(scene=scene, radiance=image, coma=coma, nucleus=nucleus, stars=stars)
