@@ -76,7 +76,8 @@ def run_demo(out_dir: Path, size_px: int = 512, n_frames: int = 12) -> Path:
         "",
         "![contact sheet](contact_sheet.png)",
         "",
-        "| frame | t [s] | range [km] | phase [°] | peak [W m⁻² sr⁻¹ nm⁻¹] | stars | photocentre offset [px] |",
+        "| frame | t [s] | range [km] | phase [°] | peak [W m⁻² sr⁻¹ nm⁻¹] | stars "
+        "| photocentre offset [px] |",
         "|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r_ in rows:

@@ -112,7 +112,8 @@ def read_trajectory_csv(path: str | Path) -> Trajectory:
             values.append(v)
         if values[0] <= last_t:
             raise TrajectoryFileError(
-                f"{p}:{n}: column t_s: epochs must increase strictly, got {values[0]} after {last_t}"
+                f"{p}:{n}: column t_s: epochs must increase strictly, "
+                f"got {values[0]} after {last_t}"
             )
         last_t = values[0]
         rows.append(values)
