@@ -302,12 +302,13 @@ def _digest(arrays: dict[str, NDArray[np.generic]]) -> str:
 def _read_cache(path: Path, key: NDArray[np.int64]) -> StarCatalogue | None:
     """The cached catalogue, or None if it is missing, stale or damaged."""
     try:
-        with np.load(path, allow_pickle=False) as npz:
+        # Our own handle: np.load leaks its file when the zip directory is unreadable.
+        with open(path, "rb") as fh, np.load(fh, allow_pickle=False) as npz:
             if not np.array_equal(npz["source_key"], key):
                 return None
             arrays = {name: npz[name] for name in _array_fields()}
             digest = str(npz["digest"])
-    except Exception:  # BadZipFile, OSError, KeyError, ValueError...: a damaged cache is rebuilt
+    except Exception:  # BadZipFile, OSError, KeyError, ValueError: rebuild the cache
         return None
     n = arrays["hip_id"].size
     if any(a.shape != (n,) for a in arrays.values()) or _digest(arrays) != digest:
