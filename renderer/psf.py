@@ -7,7 +7,10 @@ deposits in pixel (i, j) (pixel centres at integers, OpenCV's convention, so pix
     w_i = ½ [erf((i + ½ − x) / (√2 σ)) − erf((i − ½ − x) / (√2 σ))]
 
 per axis, the product w_i w_j in 2-D (the Gaussian is separable). Pixel-integrating rather
-than sampling keeps the flux and the centroid exact at any σ, also for σ ≪ 1 px.
+than sampling keeps the flux exact at any σ. The intensity-weighted centroid is the position
+within 1e-3 px for σ ≥ 0.55 px; for narrower PSFs it is pulled towards the pixel centre by
+Σ_k (−1)^k sin(2πkx) exp(−2π²k²σ²)/(πk) (0.09 px at σ = 0.25): that bias is the detector's
+(the image is the exact pixel integral), and star centroiding must live with it.
 
 Radiance: a star of irradiance E [W m⁻² nm⁻¹] fills one pixel's solid angle Ω with mean
 radiance E/Ω, and Ω = ifov² (the boresight pixel; small-angle, |x|,|y| ≪ 1 rad). Dividing by

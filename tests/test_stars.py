@@ -75,7 +75,7 @@ def test_known_stars_against_simbad_and_bsc(
     catalogue: StarCatalogue, hip: int, ra_rad: float, dec_rad: float, vmag: float, vmag_tol: float
 ) -> None:
     """Validation Test Description: Sirius, Vega and Polaris as parsed from hip2.dat and
-    moved to J2000.0 lie within 50 mas of their SIMBAD ICRS J2000 positions (themselves from
+    moved to J2000.0 lie within 2 mas of their SIMBAD ICRS J2000 positions (themselves from
     the same Hipparcos solution, moved rigorously with radial velocity), and their V from
     Hp and B−V is within 0.1 mag of the Bright Star Catalogue V. Sirius is allowed 0.4 mag:
     its Hipparcos Hp (−1.09) is 0.37 mag fainter than its V would imply (the photometry of
@@ -85,7 +85,7 @@ def test_known_stars_against_simbad_and_bsc(
     cd = math.cos(dec_rad)
     ref = np.array([cd * math.cos(ra_rad), cd * math.sin(ra_rad), math.sin(dec_rad)])
     sep_rad = math.atan2(np.linalg.norm(np.cross(u_N, ref)), float(u_N @ ref))
-    assert sep_rad < 50 * MAS
+    assert sep_rad < 2 * MAS
     assert abs(catalogue.vmag[i] - vmag) < vmag_tol
 
 
