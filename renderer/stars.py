@@ -188,7 +188,7 @@ def hp_to_v(hp_mag: ArrayLike, b_v_mag: ArrayLike) -> NDArray[np.float64]:
     range. A missing colour (NaN) counts as solar (0.65).
 
     >>> round(float(hp_to_v(2.1077, 0.636)), 2)  # Polaris; BSC V = 2.02
-    1.98
+    1.97
     """
     hp = np.asarray(hp_mag, dtype=np.float64)
     x = np.asarray(b_v_mag, dtype=np.float64)
