@@ -86,8 +86,8 @@ _REQUIRED = ("hip_id", "ra_rad", "dec_rad", "hp_mag")
 # Hp − V = c0 + c1 (B−V) + c2 (B−V)², least squares on the 27 bright stars of
 # tests/test_stars.py::_HP_FIT_STARS (V from the Bright Star Catalogue, 5th ed., Hoffleit &
 # Warren 1991): rms 0.020 mag, max 0.083 mag. Hand-fitted because hip2.dat carries no V and
-# no published Hp→V polynomial could be checked here; the shape (Hp − V rising from −0.1 for
-# B stars to +0.16 for K stars) is the one the Hipparcos passband implies.
+# no published Hp→V polynomial could be checked offline (Harmanec 1998, A&A 335, 173, gives
+# one; a later swap is a one-line change). Hp − V rises from −0.1 (B stars) to +0.16 (K).
 _HP_MINUS_V_COEFFS = (-0.0014, 0.2971, -0.1355)
 _HP_FIT_BV_RANGE = (-0.3, 1.6)
 _DEFAULT_B_V = 0.65  # a solar colour for the rare record without B−V
