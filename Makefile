@@ -10,13 +10,14 @@ STAMP := $(VENV)/.installed
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e ".[test]"
+	$(BIN)/python -m pip install -q -e ".[test,service,ray,gpu-window]"
 	touch $(STAMP)
 
 demo: $(STAMP)
 	$(BIN)/comet-hil demo --out runs/demo
 
 test: $(STAMP)
+	scripts/ensure_system_packages.sh
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q -p no:cacheprovider
 
