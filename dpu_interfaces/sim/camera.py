@@ -1,0 +1,188 @@
+"""The simulated navigation camera: ideal radiance image in, quantised DN frame out.
+
+Stages, in the order light meets them (DESIGN.md §5):
+
+1. **Motion smear**: during the exposure the camera turns at ``omega_CN_C``; a fixed
+   direction's C components obey dv/dt = −ω × v, so the scene at time τ from mid-exposure
+   is the mid-exposure image warped by the homography K·R(−ωτ)·K⁻¹ (Hartley & Zisserman
+   2004, §8.4.2 — a pure rotation). The exposure is the mean of sub-exposure warps
+   (``cv2.warpPerspective``), with sub-steps ≤ 0.25 px of smear apart.
+2. **Distortion**: Brown–Conrady, OpenCV's model. Each real (distorted) pixel samples the
+   ideal image where ``cv2.undistortPoints`` puts it (``cv2.remap``, bilinear). Radiance is
+   resampled, not flux: a pixel's étendue does not depend on where it looks.
+3. **PSF**: a Gaussian of σ ``psf_sigma_px`` (``cv2.GaussianBlur``) or a measured kernel
+   (``cv2.filter2D``); σ = 0 when the renderer already splatted PSFs.
+4. **Radiometry** (DESIGN.md §4): electrons = L·Δλ·(π/4)(p/N)²·τ·QE·t / (hc/λ).
+5. **Sensor**: Poisson shot noise on signal + dark current (+ hot pixels, a fixed seeded
+   map), full-well clip, Gaussian read noise, gain, bias, ADC of ``adc_bits``; ROI readout.
+
+Assumptions and limitations: a global shutter (no rolling-shutter skew); the smear is the
+rotation's only (translation parallax of the nucleus during one exposure is neglected —
+< 0.01 px at 1000 km and 70 km/s for 1 ms); no pixel-response non-uniformity, no blooming
+beyond clipping at the full well; the distortion map is fixed per camera.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation
+
+from dpu_interfaces.sim.roi import Roi
+from renderer.radiometry import photon_energy_J
+from renderer.scene import NAVCAM, CameraIntrinsics
+
+__all__ = ["CameraFrame", "CameraInputError", "CameraModel", "SimulatedCamera"]
+
+_MAX_SMEAR_STEPS = 64
+
+
+class CameraInputError(ValueError):
+    """A radiance frame, exposure or ROI the camera cannot take."""
+
+
+@dataclass(frozen=True, slots=True)
+class CameraModel:
+    """Optical and sensor parameters; defaults: Rosetta NAVCAM-like, 12-bit."""
+
+    intrinsics: CameraIntrinsics = NAVCAM
+    band_nm: float = 100.0  # [nm] Δλ
+    wavelength_nm: float = 550.0  # [nm] band centre
+    transmission: float = 0.8  # τ, optics
+    qe: float = 0.6  # quantum efficiency
+    psf_sigma_px: float = 0.8  # [px] Gaussian PSF; 0 = none
+    psf_kernel: NDArray[np.float64] | None = field(default=None, compare=False)  # measured PSF
+    read_noise_e: float = 10.0  # [e⁻ rms]
+    dark_current_e_s: float = 5.0  # [e⁻/s/px]
+    full_well_e: float = 1.0e5  # [e⁻]
+    gain_e_per_dn: float = 25.0  # [e⁻/DN]
+    bias_dn: float = 50.0  # [DN]
+    hot_pixel_fraction: float = 1e-4
+    hot_pixel_dark_e_s: float = 2.0e4  # [e⁻/s] dark current of a hot pixel
+
+    @property
+    def adc_max_dn(self) -> int:
+        return 2**self.intrinsics.adc_bits - 1
+
+    @property
+    def electrons_per_radiance_s(self) -> float:
+        """Electrons per (W m⁻² sr⁻¹ nm⁻¹) per second of exposure, per pixel."""
+        cam = self.intrinsics
+        pitch_m = cam.pixel_pitch_um * 1e-6
+        etendue = math.pi / 4.0 * (pitch_m / cam.f_number) ** 2  # [m² sr]
+        return etendue * self.band_nm * self.transmission * self.qe / photon_energy_J(self.wavelength_nm)
+
+
+@dataclass(frozen=True, slots=True)
+class CameraFrame:
+    """One read-out frame: ``image_dn`` holds the ROI's pixels (full sensor if no ROI)."""
+
+    image_dn: NDArray[np.uint16]
+    exposure_s: float  # [s]
+    gain_e_per_dn: float  # [e⁻/DN]
+    t_mid_ns: int  # [ns] exposure mid-time, loop clock
+    roi: Roi
+    saturated_px: int  # pixels at the ADC maximum or the full well
+
+
+class SimulatedCamera:
+    """A seeded camera: the same seed and inputs give bit-identical frames."""
+
+    def __init__(self, model: CameraModel = CameraModel(), seed: int | np.random.Generator = 0) -> None:
+        self.model = model
+        root = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+        fixed, self._rng = root.spawn(2)
+        cam = model.intrinsics
+        shape = (cam.height_px, cam.width_px)
+        self._hot_e_s = np.where(
+            fixed.random(shape) < model.hot_pixel_fraction, model.hot_pixel_dark_e_s, 0.0
+        )
+        self._dist_maps = self._distortion_maps(cam) if any(cam.distortion) else None
+
+    @staticmethod
+    def _distortion_maps(cam: CameraIntrinsics) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+        u, v = np.meshgrid(np.arange(cam.width_px, dtype=np.float64), np.arange(cam.height_px, dtype=np.float64))
+        pts = np.stack([u.ravel(), v.ravel()], axis=1).reshape(-1, 1, 2)
+        ideal = cv2.undistortPoints(pts, cam.K, np.asarray(cam.distortion), P=cam.K).reshape(
+            cam.height_px, cam.width_px, 2
+        )
+        return ideal[..., 0].astype(np.float32), ideal[..., 1].astype(np.float32)
+
+    @property
+    def hot_pixel_mask(self) -> NDArray[np.bool_]:
+        return self._hot_e_s > 0
+
+    def _check_radiance(self, radiance: NDArray[np.floating]) -> NDArray[np.float32]:
+        cam = self.model.intrinsics
+        arr = np.asarray(radiance)
+        if arr.shape != (cam.height_px, cam.width_px) or arr.dtype.kind != "f":
+            raise CameraInputError(
+                f"the camera expected a float radiance image of shape ({cam.height_px}, "
+                f"{cam.width_px}) [W m⁻² sr⁻¹ nm⁻¹]; got shape {arr.shape}, dtype {arr.dtype}"
+            )
+        if not np.all(np.isfinite(arr)) or float(arr.min()) < 0.0:
+            raise CameraInputError(
+                f"the camera expected finite, non-negative radiance; got min {np.nanmin(arr):.3g}, "
+                f"{int(np.count_nonzero(~np.isfinite(arr)))} non-finite pixels"
+            )
+        return arr.astype(np.float32)
+
+    def optical_image(
+        self, radiance: NDArray[np.floating], exposure_s: float, omega_CN_C_rad_s: NDArray[np.float64]
+    ) -> NDArray[np.float32]:
+        """Focal-plane radiance after smear, distortion and PSF [W m⁻² sr⁻¹ nm⁻¹]."""
+        img = self._check_radiance(radiance)
+        img = self._smear(img, exposure_s, np.asarray(omega_CN_C_rad_s, dtype=np.float64))
+        if self._dist_maps is not None:
+            img = cv2.remap(img, *self._dist_maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+        m = self.model
+        if m.psf_kernel is not None:
+            k = np.asarray(m.psf_kernel, dtype=np.float32)
+            img = cv2.filter2D(img, -1, k / k.sum(), borderType=cv2.BORDER_CONSTANT)
+        elif m.psf_sigma_px > 0:
+            img = cv2.GaussianBlur(img, (0, 0), m.psf_sigma_px, borderType=cv2.BORDER_CONSTANT)
+        return img
+
+    def _smear(self, img: NDArray[np.float32], exposure_s: float, omega: NDArray[np.float64]) -> NDArray[np.float32]:
+        cam = self.model.intrinsics
+        smear_px = float(np.linalg.norm(omega)) * exposure_s * cam.fx_px
+        n = min(max(math.ceil(smear_px / 0.25), 1), _MAX_SMEAR_STEPS)
+        if smear_px < 1e-3:
+            return img
+        K, Kinv = cam.K, np.linalg.inv(cam.K)
+        acc = np.zeros_like(img)
+        for tau in (np.arange(n) + 0.5) / n * exposure_s - 0.5 * exposure_s:
+            # dst(x) = src(M x): a pixel at τ sees the mid-exposure direction R(+ωτ)·K⁻¹x.
+            M = K @ Rotation.from_rotvec(omega * tau).as_matrix() @ Kinv
+            acc += cv2.warpPerspective(
+                img, M, (cam.width_px, cam.height_px), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
+            )
+        return acc / n
+
+    def expose(
+        self,
+        radiance: NDArray[np.floating],
+        exposure_s: float,
+        t_mid_ns: int = 0,
+        omega_CN_C_rad_s: NDArray[np.float64] | tuple[float, float, float] = (0.0, 0.0, 0.0),
+        roi: Roi | None = None,
+    ) -> CameraFrame:
+        """Expose the ideal (pinhole) radiance image for ``exposure_s`` and read it out."""
+        m, cam = self.model, self.model.intrinsics
+        if not (math.isfinite(exposure_s) and exposure_s > 0):
+            raise CameraInputError(f"the camera expected a positive exposure [s]; got {exposure_s!r}")
+        roi = (roi or Roi(0, 0, cam.width_px, cam.height_px)).check_inside(cam.width_px, cam.height_px)
+        optical = roi.crop(self.optical_image(radiance, exposure_s, np.asarray(omega_CN_C_rad_s)))
+        mean_e = optical.astype(np.float64) * (m.electrons_per_radiance_s * exposure_s)
+        mean_e += (m.dark_current_e_s + roi.crop(self._hot_e_s)) * exposure_s
+        e = self._rng.poisson(mean_e).astype(np.float64)
+        well = e >= m.full_well_e
+        e = np.minimum(e, m.full_well_e)
+        e += self._rng.normal(0.0, m.read_noise_e, size=e.shape)
+        dn = np.clip(np.round(e / m.gain_e_per_dn + m.bias_dn), 0, m.adc_max_dn)
+        saturated = int(np.count_nonzero(well | (dn >= m.adc_max_dn)))
+        return CameraFrame(dn.astype(np.uint16), float(exposure_s), m.gain_e_per_dn, int(t_mid_ns), roi, saturated)

@@ -1,0 +1,95 @@
+"""Non-stellar object (comet) detection and centre of brightness inside the ROI.
+
+A DPU's thresholding: the background and noise are taken from the ROI's border pixels
+(median, 1.4826·MAD) — the sky where the comet is small, the outer coma where it fills the
+ROI — and pixels above ``background + k·σ`` are grouped into 8-connected components
+(``cv2.connectedComponentsWithStats``). Each component's centre of brightness (CoB) is its
+background-subtracted intensity-weighted mean position (first moments, ``cv2.moments``). The
+brightest pixel (after a 3×3 median, which removes single hot pixels) is the second estimate.
+
+Assumptions and limitations: the CoB of an asymmetric coma is biased towards its brighter
+side — sunward for a coma with K1 > 0 — by an amount that grows with the part of the coma
+above the threshold (for a 1/ρ coma ∝ (1 + k cos φ) cut at radius R: k·R/4); this is the
+physical bias the navigation filter must live with, not corrected here. Components within
+``exclude_radius_px`` of an identified star are not NSOs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from dpu_interfaces.sim.roi import Roi
+
+__all__ = ["BrightestPixel", "NsoDetection", "detect_nsos"]
+
+_MAD_TO_SIGMA = 1.4826
+
+
+@dataclass(frozen=True, slots=True)
+class NsoDetection:
+    x_px: float  # [px] CoB, full-frame coordinates
+    y_px: float  # [px]
+    flux_dn: float  # [DN] background-subtracted sum over the component
+    size_px: float  # [px] equivalent diameter 2·sqrt(area/π)
+    snr: float
+
+
+@dataclass(frozen=True, slots=True)
+class BrightestPixel:
+    x_px: float  # [px] full-frame coordinates
+    y_px: float  # [px]
+    value_dn: float  # [DN] after the 3×3 median
+
+
+def _border(img: NDArray[np.float64]) -> NDArray[np.float64]:
+    return np.concatenate([img[0], img[-1], img[1:-1, 0], img[1:-1, -1]])
+
+
+def detect_nsos(
+    image: NDArray[np.generic],
+    roi: Roi | None = None,
+    k_sigma: float = 5.0,
+    min_area_px: int = 2,
+    gain_e_per_dn: float = 1.0,
+    exclude_xy_px: NDArray[np.float64] | None = None,
+    exclude_radius_px: float = 2.0,
+    max_count: int = 8,
+) -> tuple[list[NsoDetection], BrightestPixel]:
+    """NSOs in the ROI (brightest first, at most ``max_count``) and the brightest pixel."""
+    full = np.asarray(image)
+    roi = Roi(0, 0, full.shape[1], full.shape[0]) if roi is None else roi
+    img = np.asarray(roi.crop(full), dtype=np.float64)
+    if img.shape[0] < 3 or img.shape[1] < 3:
+        raise ValueError(f"detect_nsos expected an ROI of at least 3 x 3 px, got {img.shape}")
+    border = _border(img)
+    bg = float(np.median(border))
+    sigma = max(_MAD_TO_SIGMA * float(np.median(np.abs(border - bg))), 1.0 / np.sqrt(12.0))
+    med = cv2.medianBlur(img.astype(np.float32), 3)
+    iy, ix = np.unravel_index(int(np.argmax(med)), med.shape)
+    brightest = BrightestPixel(float(ix + roi.x0), float(iy + roi.y0), float(med[iy, ix]))
+    sub = img - bg
+    mask = (sub > k_sigma * sigma).astype(np.uint8)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    found: list[NsoDetection] = []
+    for k in range(1, n):
+        x0, y0, w, h, area = (int(v) for v in stats[k])
+        if area < min_area_px:
+            continue
+        comp = np.where(labels[y0 : y0 + h, x0 : x0 + w] == k, sub[y0 : y0 + h, x0 : x0 + w], 0.0)
+        m = cv2.moments(comp)
+        if m["m00"] <= 0:
+            continue
+        x = roi.x0 + x0 + m["m10"] / m["m00"]
+        y = roi.y0 + y0 + m["m01"] / m["m00"]
+        if exclude_xy_px is not None and len(exclude_xy_px):
+            if np.min(np.hypot(exclude_xy_px[:, 0] - x, exclude_xy_px[:, 1] - y)) < exclude_radius_px:
+                continue
+        flux = float(m["m00"])
+        snr = flux / float(np.sqrt(area * sigma * sigma + flux / gain_e_per_dn))
+        found.append(NsoDetection(x, y, flux, 2.0 * float(np.sqrt(area / np.pi)), snr))
+    found.sort(key=lambda d: -d.flux_dn)
+    return found[:max_count], brightest
