@@ -74,7 +74,13 @@ class CameraModel:
         cam = self.intrinsics
         pitch_m = cam.pixel_pitch_um * 1e-6
         etendue = math.pi / 4.0 * (pitch_m / cam.f_number) ** 2  # [m² sr]
-        return etendue * self.band_nm * self.transmission * self.qe / photon_energy_J(self.wavelength_nm)
+        return (
+            etendue
+            * self.band_nm
+            * self.transmission
+            * self.qe
+            / photon_energy_J(self.wavelength_nm)
+        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -92,7 +98,9 @@ class CameraFrame:
 class SimulatedCamera:
     """A seeded camera: the same seed and inputs give bit-identical frames."""
 
-    def __init__(self, model: CameraModel = CameraModel(), seed: int | np.random.Generator = 0) -> None:
+    def __init__(
+        self, model: CameraModel = CameraModel(), seed: int | np.random.Generator = 0
+    ) -> None:
         self.model = model
         root = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
         fixed, self._rng = root.spawn(2)
@@ -105,7 +113,9 @@ class SimulatedCamera:
 
     @staticmethod
     def _distortion_maps(cam: CameraIntrinsics) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
-        u, v = np.meshgrid(np.arange(cam.width_px, dtype=np.float64), np.arange(cam.height_px, dtype=np.float64))
+        u, v = np.meshgrid(
+            np.arange(cam.width_px, dtype=np.float64), np.arange(cam.height_px, dtype=np.float64)
+        )
         pts = np.stack([u.ravel(), v.ravel()], axis=1).reshape(-1, 1, 2)
         ideal = cv2.undistortPoints(pts, cam.K, np.asarray(cam.distortion), P=cam.K).reshape(
             cam.height_px, cam.width_px, 2
@@ -132,7 +142,10 @@ class SimulatedCamera:
         return arr.astype(np.float32)
 
     def optical_image(
-        self, radiance: NDArray[np.floating], exposure_s: float, omega_CN_C_rad_s: NDArray[np.float64]
+        self,
+        radiance: NDArray[np.floating],
+        exposure_s: float,
+        omega_CN_C_rad_s: NDArray[np.float64],
     ) -> NDArray[np.float32]:
         """Focal-plane radiance after smear, distortion and PSF [W m⁻² sr⁻¹ nm⁻¹]."""
         img = self._check_radiance(radiance)
@@ -147,7 +160,9 @@ class SimulatedCamera:
             img = cv2.GaussianBlur(img, (0, 0), m.psf_sigma_px, borderType=cv2.BORDER_CONSTANT)
         return img
 
-    def _smear(self, img: NDArray[np.float32], exposure_s: float, omega: NDArray[np.float64]) -> NDArray[np.float32]:
+    def _smear(
+        self, img: NDArray[np.float32], exposure_s: float, omega: NDArray[np.float64]
+    ) -> NDArray[np.float32]:
         cam = self.model.intrinsics
         smear_px = float(np.linalg.norm(omega)) * exposure_s * cam.fx_px
         n = min(max(math.ceil(smear_px / 0.25), 1), _MAX_SMEAR_STEPS)
@@ -174,8 +189,12 @@ class SimulatedCamera:
         """Expose the ideal (pinhole) radiance image for ``exposure_s`` and read it out."""
         m, cam = self.model, self.model.intrinsics
         if not (math.isfinite(exposure_s) and exposure_s > 0):
-            raise CameraInputError(f"the camera expected a positive exposure [s]; got {exposure_s!r}")
-        roi = (roi or Roi(0, 0, cam.width_px, cam.height_px)).check_inside(cam.width_px, cam.height_px)
+            raise CameraInputError(
+                f"the camera expected a positive exposure [s]; got {exposure_s!r}"
+            )
+        roi = (roi or Roi(0, 0, cam.width_px, cam.height_px)).check_inside(
+            cam.width_px, cam.height_px
+        )
         optical = roi.crop(self.optical_image(radiance, exposure_s, np.asarray(omega_CN_C_rad_s)))
         mean_e = optical.astype(np.float64) * (m.electrons_per_radiance_s * exposure_s)
         mean_e += (m.dark_current_e_s + roi.crop(self._hot_e_s)) * exposure_s
@@ -185,4 +204,6 @@ class SimulatedCamera:
         e += self._rng.normal(0.0, m.read_noise_e, size=e.shape)
         dn = np.clip(np.round(e / m.gain_e_per_dn + m.bias_dn), 0, m.adc_max_dn)
         saturated = int(np.count_nonzero(well | (dn >= m.adc_max_dn)))
-        return CameraFrame(dn.astype(np.uint16), float(exposure_s), m.gain_e_per_dn, int(t_mid_ns), roi, saturated)
+        return CameraFrame(
+            dn.astype(np.uint16), float(exposure_s), m.gain_e_per_dn, int(t_mid_ns), roi, saturated
+        )

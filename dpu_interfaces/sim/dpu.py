@@ -80,9 +80,11 @@ class DpuConfig:
     bias_dn: float = 50.0  # [DN] for the shutter's peak level
     track_gate_rad: float = 3e-3  # matching gate around predicted star directions
     refine_gate_px: float = 3.0  # gate after a lost-in-space solution
-    lis_eps_rad: float = 5e-5  # pair-angle tolerance of the voting
+    lis_eps_rad: float = 3e-5  # [rad] pair-angle tolerance of the voting (6″)
+    lis_max_stars: int = 10  # brightest detections used by lost-in-space
     min_stars: int = 3
-    max_residual_px: float = 2.0
+    max_residual_px: float = 2.0  # [px] larger residual: a mismatch
+    outlier_sigma: float = 5.0  # residual / σ above this: an outlier
     centroid_floor_px: float = 0.02  # floor of the per-star σ used to weight Wahba
     max_coast_frames: int = 2
     roi: Roi | None = None
@@ -101,7 +103,12 @@ class SimulatedDpu:
         self.config = config
         cam = config.intrinsics
         diag_rad = float(np.hypot(cam.width_px, cam.height_px)) * cam.ifov_rad
-        self._identifier = StarIdentifier(catalogue, diag_rad * 1.02, eps_rad=config.lis_eps_rad)
+        self._identifier = StarIdentifier(
+            catalogue,
+            diag_rad * 1.02,
+            eps_rad=config.lis_eps_rad,
+            max_lis_stars=config.lis_max_stars,
+        )
         self._catalogue = catalogue
         self.roi = config.roi
         self.reset()
@@ -143,18 +150,26 @@ class SimulatedDpu:
         return Rotation.from_rotvec(step).as_matrix() @ d1
 
     def _solve(
-        self, b: NDArray[np.float64], sigma: NDArray[np.float64], meas: NDArray[np.int64], cat: NDArray[np.int64]
+        self,
+        b: NDArray[np.float64],
+        sigma: NDArray[np.float64],
+        meas: NDArray[np.int64],
+        cat: NDArray[np.int64],
     ) -> tuple[AttitudeSolution, NDArray[np.int64], NDArray[np.int64]] | None:
         cfg = self.config
         limit = cfg.max_residual_px * cfg.intrinsics.ifov_rad
-        for _ in range(3):
-            if meas.size < cfg.min_stars:
-                return None
+        while meas.size >= cfg.min_stars:
             sol = solve_wahba(b[meas], self._catalogue.u_N[cat], sigma[meas])
-            good = sol.residuals_rad < limit
-            if good.all():
+            # Drop the worst star while any is an outlier, absolutely (a mismatch) or in
+            # units of its own σ (a blend or a cosmic ray on a star), then re-solve.
+            score = np.maximum(
+                sol.residuals_rad / limit, sol.residuals_rad / (cfg.outlier_sigma * sigma[meas])
+            )
+            worst = int(np.argmax(score))
+            if score[worst] <= 1.0:
                 return sol, meas, cat
-            meas, cat = meas[good], cat[good]
+            keep = np.arange(meas.size) != worst
+            meas, cat = meas[keep], cat[keep]
         return None
 
     def _identify(
@@ -183,7 +198,9 @@ class SimulatedDpu:
         exp_s = self.next_exposure_s if exposure_s is None else float(exposure_s)
         det = detect_stars(img, cfg.psf_sigma_px, cfg.star_k_sigma, cfg.gain_e_per_dn)
         b = bearings_C(det.x_px, det.y_px, cfg.intrinsics)
-        sigma_px = np.maximum(np.sqrt(2.0) * cfg.psf_sigma_px / np.maximum(det.snr, 1e-3), cfg.centroid_floor_px)
+        sigma_px = np.maximum(
+            np.sqrt(2.0) * cfg.psf_sigma_px / np.maximum(det.snr, 1e-3), cfg.centroid_floor_px
+        )
         result = self._identify(b, sigma_px * cfg.intrinsics.ifov_rad, int(t_mid_ns))
         self._lock = self._lock.step(result is not None)
         stars: tuple[LockedStar, ...] = ()
@@ -192,7 +209,12 @@ class SimulatedDpu:
             self._history = [*self._history[-1:], (int(t_mid_ns), sol.dcm_CN)]
             q, valid, cov = _q_tuple(sol.q_CN), True, sol.cov_rad2
             stars = tuple(
-                LockedStar(int(self._catalogue.ids[c]), float(det.x_px[i]), float(det.y_px[i]), float(det.flux_dn[i]))
+                LockedStar(
+                    int(self._catalogue.ids[c]),
+                    float(det.x_px[i]),
+                    float(det.y_px[i]),
+                    float(det.flux_dn[i]),
+                )
                 for i, c in zip(meas, cat, strict=True)
             )
         else:

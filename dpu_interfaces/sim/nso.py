@@ -86,7 +86,10 @@ def detect_nsos(
         x = roi.x0 + x0 + m["m10"] / m["m00"]
         y = roi.y0 + y0 + m["m01"] / m["m00"]
         if exclude_xy_px is not None and len(exclude_xy_px):
-            if np.min(np.hypot(exclude_xy_px[:, 0] - x, exclude_xy_px[:, 1] - y)) < exclude_radius_px:
+            if (
+                np.min(np.hypot(exclude_xy_px[:, 0] - x, exclude_xy_px[:, 1] - y))
+                < exclude_radius_px
+            ):
                 continue
         flux = float(m["m00"])
         snr = flux / float(np.sqrt(area * sigma * sigma + flux / gain_e_per_dn))

@@ -46,7 +46,12 @@ class Roi:
 
     @staticmethod
     def centred(
-        x_px: float, y_px: float, width: int, height: int, sensor_width_px: int, sensor_height_px: int
+        x_px: float,
+        y_px: float,
+        width: int,
+        height: int,
+        sensor_width_px: int,
+        sensor_height_px: int,
     ) -> Roi:
         """An ROI of the given size centred on (x, y), shifted to stay on the sensor."""
         if width > sensor_width_px or height > sensor_height_px:

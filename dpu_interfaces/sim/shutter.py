@@ -54,5 +54,7 @@ class AutoShutter:
         elif peak_fraction <= 0.0:
             factor = self.max_step
         else:
-            factor = min(max(self.target_fraction / peak_fraction, 1 / self.max_step), self.max_step)
+            factor = min(
+                max(self.target_fraction / peak_fraction, 1 / self.max_step), self.max_step
+            )
         return min(max(exposure_s * factor, self.t_min_s), self.t_max_s)

@@ -8,10 +8,11 @@ distance 2 sin(θ/2)), each catalogue star used at most once.
 (2008, "Geometric voting algorithm for star trackers", IEEE Trans. AES 44(2)). Every catalogue
 pair closer than the field diagonal is tabulated once by angular separation. For each pair of
 measured stars, every catalogue pair whose separation agrees within ``ε`` votes for its two
-stars as the identity of both measured stars; each measured star takes its most-voted
-catalogue star. The assignments are then checked for mutual consistency (every pairwise
-separation within 2ε), the largest consistent set solves the attitude, and a tracking pass
-with that attitude identifies the rest.
+stars as the identity of both measured stars; each measured star keeps its most-voted
+catalogue stars as candidates. Among all (measured, candidate) assignments, the largest set
+whose pairwise separations all agree within ε (a greedy maximum clique) is the
+identification; it solves the attitude, and a tracking pass with that attitude identifies
+the rest.
 
 Assumptions and limitations: the catalogue and the measurements share an epoch (proper motion
 and aberration applied by the caller, or absorbed by ``ε``); bearings are undistorted with
@@ -49,10 +50,14 @@ class StarCatalogue:
                 f"and {len(self.ids)} ids"
             )
         if len(self.mags) != u.shape[0]:
-            raise ValueError(f"StarCatalogue expected {u.shape[0]} magnitudes, got {len(self.mags)}")
+            raise ValueError(
+                f"StarCatalogue expected {u.shape[0]} magnitudes, got {len(self.mags)}"
+            )
         norms = np.linalg.norm(u, axis=1)
         if np.max(np.abs(norms - 1.0)) > 1e-6:
-            raise ValueError(f"StarCatalogue u_N rows must be unit vectors; worst norm {norms.max():.9g}")
+            raise ValueError(
+                f"StarCatalogue u_N rows must be unit vectors; worst norm {norms.max():.9g}"
+            )
 
 
 def bearings_C(
@@ -84,12 +89,14 @@ class StarIdentifier:
         catalogue: StarCatalogue,
         max_pair_angle_rad: float,
         eps_rad: float = 5e-5,
-        max_lis_stars: int = 16,
+        max_lis_stars: int = 10,
+        candidates_per_star: int = 40,
     ) -> None:
         self.catalogue = catalogue
         self.eps_rad = float(eps_rad)
         self.max_pair_angle_rad = float(max_pair_angle_rad)
         self.max_lis_stars = int(max_lis_stars)
+        self.candidates_per_star = int(candidates_per_star)
         self._tree = cKDTree(catalogue.u_N)
         pairs = self._tree.query_pairs(_chord(max_pair_angle_rad), output_type="ndarray")
         ang = _angles(catalogue.u_N[pairs[:, 0]], catalogue.u_N[pairs[:, 1]])
@@ -122,7 +129,9 @@ class StarIdentifier:
         keep = order[first]
         return meas[keep].astype(np.int64), cat[keep].astype(np.int64)
 
-    def lost_in_space(self, b_C: NDArray[np.float64]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    def lost_in_space(
+        self, b_C: NDArray[np.float64]
+    ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
         """Identify bearings with no prior (geometric voting). Empty arrays if it fails."""
         empty = np.zeros(0, np.int64), np.zeros(0, np.int64)
         n = min(b_C.shape[0], self.max_lis_stars)
@@ -141,31 +150,52 @@ class StarIdentifier:
                 cand = np.concatenate([self._pair_i[lo:hi], self._pair_j[lo:hi]])
                 votes[p].append(cand)
                 votes[q].append(cand)
-        best = np.full(n, -1, np.int64)
-        score = np.zeros(n)
+        # Each measured star keeps its most-voted candidates; the identification is the
+        # largest set of (measured, catalogue) assignments whose separations all agree.
+        node_meas: list[NDArray[np.int64]] = []
+        node_cat: list[NDArray[np.int64]] = []
         for p in range(n):
             if votes[p]:
                 counts = np.bincount(np.concatenate(votes[p]), minlength=m)
-                best[p] = int(np.argmax(counts))
-                score[p] = counts[best[p]]
-        cand_meas = np.flatnonzero(score >= 2)
-        if cand_meas.size < 3:
+                top = np.argpartition(counts, -self.candidates_per_star)[
+                    -self.candidates_per_star :
+                ]
+                top = top[counts[top] >= 2]
+                node_meas.append(np.full(top.size, p, np.int64))
+                node_cat.append(top.astype(np.int64))
+        if not node_meas:
             return empty
-        u = self.catalogue.u_N[best[cand_meas]]
-        bm = b[cand_meas]
-        consistent = np.abs(_angles(u[:, None], u[None, :]) - _angles(bm[:, None], bm[None, :]))
-        consistent = consistent < 2.0 * self.eps_rad
-        np.fill_diagonal(consistent, True)
-        same_star = best[cand_meas][:, None] == best[cand_meas][None, :]
-        consistent &= ~same_star | np.eye(cand_meas.size, dtype=bool)
-        alive = np.ones(cand_meas.size, dtype=bool)
-        # Greedy: drop the assignment with the most conflicts until the rest agree pairwise.
-        while alive.sum() >= 3:
-            sub = consistent[np.ix_(alive, alive)]
-            conflicts = (~sub).sum(axis=1)
-            if conflicts.max() == 0:
-                break
-            alive[np.flatnonzero(alive)[np.argmax(conflicts)]] = False
-        if alive.sum() < 3:
+        nm, nc = np.concatenate(node_meas), np.concatenate(node_cat)
+        clique = _largest_consistent_set(nm, nc, d, self.catalogue.u_N, self.eps_rad)
+        if clique.size < 3:
             return empty
-        return cand_meas[alive].astype(np.int64), best[cand_meas[alive]].astype(np.int64)
+        return nm[clique], nc[clique]
+
+
+def _largest_consistent_set(
+    meas: NDArray[np.int64],
+    cat: NDArray[np.int64],
+    d_meas: NDArray[np.float64],
+    u_N: NDArray[np.float64],
+    eps_rad: float,
+    seeds: int = 12,
+) -> NDArray[np.int64]:
+    """Greedy maximum clique of the assignment-consistency graph (hand-written: the graph
+    has a few hundred nodes and a greedy pass from the best-connected seeds finds the true
+    clique, which is far denser than chance agreements)."""
+    u = u_N[cat]
+    d_cat = _angles(u[:, None, :], u[None, :, :])
+    adj = np.abs(d_cat - d_meas[meas][:, meas]) < eps_rad
+    adj &= (meas[:, None] != meas[None, :]) & (cat[:, None] != cat[None, :])
+    degree = adj.sum(axis=1)
+    best = np.zeros(0, np.int64)
+    for seed in np.argsort(-degree)[:seeds]:
+        if degree[seed] + 1 <= best.size:
+            break
+        clique = [int(seed)]
+        for c in np.flatnonzero(adj[seed])[np.argsort(-degree[adj[seed]])]:
+            if adj[c, clique].all():
+                clique.append(int(c))
+        if len(clique) > best.size:
+            best = np.array(clique, np.int64)
+    return best

@@ -1,0 +1,66 @@
+"""Tests of star detection and windowed centroiding on rendered, noisy star fields."""
+
+import numpy as np
+from _dpu_starfield import add_noise, render_psfs
+
+from dpu_interfaces.sim.stars_detect import detect_stars
+
+SIGMA_PSF = 0.8
+READ_E = 10.0
+
+
+def flux_for_snr(snr: float) -> float:
+    """Electrons giving the optimal-extraction SNR F / sqrt(F + 4πσ²·σ_read²)."""
+    b = 4 * np.pi * SIGMA_PSF**2 * READ_E**2
+    return 0.5 * (snr**2 + np.sqrt(snr**4 + 4 * snr**2 * b))
+
+
+def centroid_rms_px(snr: float, seed: int, frames: int = 3) -> tuple[float, float]:
+    """RMS radial centroid error and detection fraction on a grid of rendered stars."""
+    rng = np.random.default_rng(seed)
+    errs, found, total = [], 0, 0
+    for _ in range(frames):
+        g = np.arange(12, 500, 20, dtype=np.float64)
+        x, y = np.meshgrid(g, g)
+        x = x.ravel() + rng.uniform(-0.5, 0.5, x.size)
+        y = y.ravel() + rng.uniform(-0.5, 0.5, y.size)
+        e = render_psfs((512, 512), x, y, np.full(x.size, flux_for_snr(snr)), SIGMA_PSF)
+        img = add_noise(e, rng, READ_E, bias_dn=100.0, gain_e_per_dn=1.0)
+        det = detect_stars(img, SIGMA_PSF, k_sigma=4.0, gain_e_per_dn=1.0, max_stars=1000)
+        d = np.hypot(det.x_px[:, None] - x[None], det.y_px[:, None] - y[None])
+        j = np.argmin(d, axis=1)
+        ok = d[np.arange(len(j)), j] < 2.0
+        errs.append(d[np.arange(len(j)), j][ok])
+        found += int(np.unique(j[ok]).size)
+        total += x.size
+    e = np.concatenate(errs)
+    return float(np.sqrt(np.mean(e**2))), found / total
+
+
+def test_centroid_rms_snr50_against_rendered_truth() -> None:
+    """Validation Test Description: stars rendered as pixel-integrated Gaussians (σ 0.8 px,
+    erf integration, random sub-pixel phase) with shot + 10 e⁻ read noise at SNR 50 must be
+    centroided to RMS radial error ≤ 0.05 px against the rendered positions, all detected.
+    (Cramér–Rao for this case: √2·σ/SNR per axis = 0.023 px, 0.032 px radial.)"""
+    rms, frac = centroid_rms_px(50.0, seed=1)
+    assert rms <= 0.05
+    assert frac == 1.0
+
+
+def test_centroid_rms_snr10_against_rendered_truth() -> None:
+    """Validation Test Description: as above at SNR 10: RMS radial error ≤ 0.2 px and at
+    least 95 % detected (the Cramér–Rao radial bound is 0.16 px)."""
+    rms, frac = centroid_rms_px(10.0, seed=2)
+    assert rms <= 0.2
+    assert frac >= 0.95
+
+
+def test_hot_pixel_is_not_a_star() -> None:
+    """Validation Test Description: a single bright pixel (a hot pixel) next to a rendered
+    star must be rejected by its sharpness, the star kept to within 0.05 px."""
+    e = render_psfs((64, 64), np.array([30.3]), np.array([20.7]), np.array([2e4]), SIGMA_PSF)
+    e[45, 45] += 5e4
+    img = add_noise(e, np.random.default_rng(0))
+    det = detect_stars(img, SIGMA_PSF)
+    assert len(det) == 1
+    assert abs(det.x_px[0] - 30.3) < 0.05 and abs(det.y_px[0] - 20.7) < 0.05
