@@ -87,7 +87,7 @@ class CameraModel:
 class CameraFrame:
     """One read-out frame: ``image_dn`` holds the ROI's pixels (full sensor if no ROI)."""
 
-    image_dn: NDArray[np.uint16]
+    image_dn: NDArray[np.unsignedinteger]  # uint16 for ADCs of ≤ 16 bits, else uint32
     exposure_s: float  # [s]
     gain_e_per_dn: float  # [e⁻/DN]
     t_mid_ns: int  # [ns] exposure mid-time, loop clock
@@ -134,10 +134,12 @@ class SimulatedCamera:
                 f"the camera expected a float radiance image of shape ({cam.height_px}, "
                 f"{cam.width_px}) [W m⁻² sr⁻¹ nm⁻¹]; got shape {arr.shape}, dtype {arr.dtype}"
             )
-        if not np.all(np.isfinite(arr)) or float(arr.min()) < 0.0:
+        finite = np.isfinite(arr)
+        lowest = float(arr[finite].min()) if finite.any() else float("nan")
+        if not finite.all() or lowest < 0.0:
             raise CameraInputError(
-                f"the camera expected finite, non-negative radiance; got min {np.nanmin(arr):.3g}, "
-                f"{int(np.count_nonzero(~np.isfinite(arr)))} non-finite pixels"
+                f"the camera expected finite, non-negative radiance; got min {lowest:.3g}, "
+                f"{int(np.count_nonzero(~finite))} non-finite pixels"
             )
         return arr.astype(np.float32)
 
@@ -204,6 +206,7 @@ class SimulatedCamera:
         e += self._rng.normal(0.0, m.read_noise_e, size=e.shape)
         dn = np.clip(np.round(e / m.gain_e_per_dn + m.bias_dn), 0, m.adc_max_dn)
         saturated = int(np.count_nonzero(well | (dn >= m.adc_max_dn)))
+        dtype = np.uint16 if cam.adc_bits <= 16 else np.uint32
         return CameraFrame(
-            dn.astype(np.uint16), float(exposure_s), m.gain_e_per_dn, int(t_mid_ns), roi, saturated
+            dn.astype(dtype), float(exposure_s), m.gain_e_per_dn, int(t_mid_ns), roi, saturated
         )

@@ -1,0 +1,148 @@
+"""Tests of the simulated camera: radiometry, distortion, smear, sensor limits, seeding, errors."""
+
+import dataclasses
+
+import cv2
+import numpy as np
+import pytest
+from scipy import constants
+
+from dpu_interfaces.sim.camera import CameraInputError, CameraModel, SimulatedCamera
+from dpu_interfaces.sim.roi import Roi, RoiError
+from renderer.scene import CameraIntrinsics
+
+SMALL = CameraIntrinsics(width_px=256, height_px=256, pixel_pitch_um=13.0 * 4)
+QUIET = CameraModel(
+    intrinsics=SMALL,
+    psf_sigma_px=0.0,
+    read_noise_e=0.0,
+    dark_current_e_s=0.0,
+    hot_pixel_fraction=0.0,
+    full_well_e=1e12,
+    gain_e_per_dn=1.0,
+    bias_dn=0.0,
+)
+QUIET = dataclasses.replace(QUIET, intrinsics=dataclasses.replace(SMALL, adc_bits=32))
+
+
+def blob(shape, x, y, sigma, peak=1.0):
+    yy, xx = np.mgrid[0 : shape[0], 0 : shape[1]]
+    return (peak * np.exp(-((xx - x) ** 2 + (yy - y) ** 2) / (2 * sigma**2))).astype(np.float64)
+
+
+def centroid(img):
+    m = cv2.moments(img.astype(np.float64))
+    return m["m10"] / m["m00"], m["m01"] / m["m00"], m
+
+
+def test_electrons_against_radiometric_formula() -> None:
+    """Validation Test Description: a uniform radiance L must give a mean of
+    L·Δλ·(π/4)(p/N)²·τ·QE·t·λ/(hc) electrons (DESIGN.md §4, h and c from scipy.constants)
+    within 0.3 %, and a variance equal to the mean (Poisson shot noise) within 2 %."""
+    L, t = 2e-3, 0.05
+    cam = SimulatedCamera(QUIET, seed=1)
+    frame = cam.expose(np.full((256, 256), L), t)
+    m = QUIET
+    p_m = SMALL.pixel_pitch_um * 1e-6
+    expect = L * m.band_nm * np.pi / 4 * (p_m / SMALL.f_number) ** 2 * m.transmission * m.qe * t
+    expect *= m.wavelength_nm * 1e-9 / (constants.h * constants.c)
+    e = frame.image_dn.astype(np.float64)
+    assert expect > 1000
+    assert abs(e.mean() / expect - 1) < 3e-3
+    assert abs(e.var() / e.mean() - 1) < 0.02
+
+
+def test_distortion_against_cv2_project_points() -> None:
+    """Validation Test Description: an ideal (pinhole) point image of a direction near the
+    corner, through a camera with Brown–Conrady distortion, must land where
+    cv2.projectPoints with the same coefficients puts that direction, within 0.05 px."""
+    intr = dataclasses.replace(SMALL, distortion=(40.0, -500.0, 2e-3, -1e-3, 0.0), adc_bits=32)
+    model = dataclasses.replace(QUIET, intrinsics=intr)
+    v_C = np.array([0.035, -0.03, 1.0])
+    ideal = intr.K @ (v_C / v_C[2])
+    proj, _ = cv2.projectPoints(
+        v_C.reshape(1, 1, 3), np.zeros(3), np.zeros(3), intr.K, np.asarray(intr.distortion)
+    )
+    proj = proj.ravel()
+    assert np.hypot(*(proj - ideal[:2])) > 3.0  # the distortion is a visible effect here
+    frame = SimulatedCamera(model, seed=2).expose(
+        blob((256, 256), ideal[0], ideal[1], 1.2, 1.0), 1.0
+    )
+    x, y, _ = centroid(frame.image_dn)
+    assert np.hypot(x - proj[0], y - proj[1]) < 0.05
+
+
+def test_motion_smear_against_uniform_line_closed_form() -> None:
+    """Validation Test Description: rotating at ω about +y_C during the exposure, a Gaussian
+    spot (σ 1.5 px) becomes a line along x of length ℓ = |ω|·t·f_px: its second central
+    moment along x must be σ² + ℓ²/12 within 3 %, along y σ² within 3 %, and its centroid
+    (mid-exposure position) unmoved within 0.02 px."""
+    t, sigma = 0.1, 1.5
+    omega = np.array([0.0, 12.0, 0.0]) / SMALL.fx_px / t  # 12 px of smear
+    frame = SimulatedCamera(QUIET, seed=3).expose(
+        blob((256, 256), 100.3, 140.6, sigma, 1.0), t, omega_CN_C_rad_s=omega
+    )
+    x, y, m = centroid(frame.image_dn)
+    assert abs(x - 100.3) < 0.02 and abs(y - 140.6) < 0.02
+    ell = np.linalg.norm(omega) * t * SMALL.fx_px
+    assert abs(m["mu20"] / m["m00"] / (sigma**2 + ell**2 / 12) - 1) < 0.03
+    assert abs(m["mu02"] / m["m00"] / sigma**2 - 1) < 0.03
+
+
+def test_full_well_adc_and_hot_pixels() -> None:
+    """Validation Test Description: a radiance far above saturation must read the full well
+    (1e5 e⁻ / 25 e⁻/DN + 50 DN bias = 4050 DN, below the 12-bit 4095) on every pixel (± 2 DN of read
+    noise) and count them saturated; a dark frame must show the seeded hot pixels (fraction 1e-3 ± 20 %) as
+    the only pixels above bias + 10σ_read, identically for the same seed."""
+    model = CameraModel(intrinsics=SMALL, hot_pixel_fraction=1e-3)
+    cam = SimulatedCamera(model, seed=4)
+    sat = cam.expose(np.full((256, 256), 10.0), 1.0)
+    assert np.all(np.abs(sat.image_dn.astype(int) - 4050) <= 2) and sat.saturated_px == 256 * 256
+    dark = cam.expose(np.zeros((256, 256)), 0.1)
+    hot = cam.hot_pixel_mask
+    assert abs(hot.mean() / 1e-3 - 1) < 0.2
+    np.testing.assert_array_equal(dark.image_dn > 50 + 10 * 10 / 25 + 4, hot)
+    again = SimulatedCamera(model, seed=4)
+    again.expose(np.full((256, 256), 10.0), 1.0)
+    np.testing.assert_array_equal(again.expose(np.zeros((256, 256)), 0.1).image_dn, dark.image_dn)
+    other = SimulatedCamera(model, seed=5).expose(np.zeros((256, 256)), 0.1).image_dn
+    assert not np.array_equal(other, dark.image_dn)
+
+
+def test_roi_readout_shape_and_content() -> None:
+    """Validation Test Description: an ROI readout must have the ROI's shape and see the
+    scene at the ROI's place: a spot at (150.2, 60.7) read through ROI (128, 32, 64, 64) has
+    its centroid at (22.2, 28.7) within 0.02 px."""
+    roi = Roi(128, 32, 64, 64)
+    frame = SimulatedCamera(QUIET, seed=6).expose(
+        blob((256, 256), 150.2, 60.7, 1.5, 1.0), 1.0, roi=roi
+    )
+    assert frame.image_dn.shape == (64, 64) and frame.roi == roi
+    x, y, _ = centroid(frame.image_dn)
+    assert abs(x - 22.2) < 0.02 and abs(y - 28.7) < 0.02
+
+
+@pytest.mark.parametrize(
+    ("radiance", "match"),
+    [
+        (np.zeros((256, 255)), "shape"),
+        (np.zeros((256, 256), dtype=np.uint16), "dtype uint16"),
+        (np.full((256, 256), -1.0), "non-negative"),
+        (np.full((256, 256), np.nan), "non-finite"),
+    ],
+)
+def test_bad_radiance_is_a_clear_error(radiance, match) -> None:
+    """Validation Test Description: a radiance frame of the wrong shape or dtype, negative or
+    non-finite, must raise CameraInputError saying what was expected and what came."""
+    with pytest.raises(CameraInputError, match=match):
+        SimulatedCamera(QUIET).expose(radiance, 0.1)
+
+
+def test_bad_exposure_and_roi_are_clear_errors() -> None:
+    """Validation Test Description: a zero exposure raises CameraInputError; an ROI outside
+    the 256 × 256 sensor raises RoiError quoting the sensor size."""
+    cam = SimulatedCamera(QUIET)
+    with pytest.raises(CameraInputError, match="positive exposure"):
+        cam.expose(np.zeros((256, 256)), 0.0)
+    with pytest.raises(RoiError, match="256 x 256 px sensor"):
+        cam.expose(np.zeros((256, 256)), 0.1, roi=Roi(200, 200, 64, 64))
