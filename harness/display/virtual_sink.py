@@ -1,0 +1,51 @@
+"""The virtual display: shows drive levels to the simulated camera instead of a panel.
+
+The emitted radiance (:meth:`DisplayModel.emitted_radiance`) is resampled from the display's
+pixel grid to the camera's ideal (pinhole) grid through the collimator geometry: camera pixel
+(x, y) looks at field angle (x − c_x)·ifov_cam, which is display pixel c_u + that angle /
+ifov_disp (small-angle, both grids centred on the optical axis). Equal grids are passed
+through untouched, which keeps the quantised frame bit-exact for the camera.
+
+Assumptions and limitations: display and camera axes aligned (no roll or decentre of the
+stimulator); bilinear resampling (``cv2.warpAffine``) when the grids differ, which smooths
+the quantisation steps a little.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from harness.display.model import DisplayModel
+from renderer.scene import CameraIntrinsics
+
+__all__ = ["VirtualDisplaySink"]
+
+
+class VirtualDisplaySink:
+    def __init__(self, model: DisplayModel, camera: CameraIntrinsics) -> None:
+        self.model = model
+        self.camera = camera
+        self.last_drive: NDArray[np.uint16] | None = None
+
+    def show(self, drive: NDArray[np.integer]) -> NDArray[np.float64]:
+        """Show a drive frame; returns the radiance on the camera's ideal pixel grid."""
+        self.last_drive = np.asarray(drive)
+        emitted = self.model.emitted_radiance(self.last_drive)
+        m, cam = self.model, self.camera
+        same_grid = (m.width_px, m.height_px) == (cam.width_px, cam.height_px)
+        if same_grid and abs(m.ifov_rad / cam.ifov_rad - 1) < 1e-6:
+            return emitted
+        s = cam.ifov_rad / m.ifov_rad  # display pixels per camera pixel
+        cx, cy = cam.principal_point_px
+        cu, cv = (m.width_px - 1) / 2, (m.height_px - 1) / 2
+        M = np.array([[s, 0.0, cu - s * cx], [0.0, s, cv - s * cy]])  # camera px → display px
+        return cv2.warpAffine(
+            emitted,
+            M,
+            (cam.width_px, cam.height_px),
+            flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+            borderMode=cv2.BORDER_CONSTANT,
+            borderValue=float(m.black_radiance),
+        )
