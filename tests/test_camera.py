@@ -91,9 +91,10 @@ def test_motion_smear_against_uniform_line_closed_form() -> None:
 
 def test_full_well_adc_and_hot_pixels() -> None:
     """Validation Test Description: a radiance far above saturation must read the full well
-    (1e5 e⁻ / 25 e⁻/DN + 50 DN bias = 4050 DN, below the 12-bit 4095) on every pixel (± 2 DN of read
-    noise) and count them saturated; a dark frame must show the seeded hot pixels (fraction 1e-3 ± 20 %) as
-    the only pixels above bias + 10σ_read, identically for the same seed."""
+    (1e5 e⁻ / 25 e⁻/DN + 50 DN bias = 4050 DN, below the 12-bit 4095) on every pixel (± 2 DN
+    of read noise) and count them saturated; a dark frame must show the seeded hot pixels
+    (fraction 1e-3 ± 20 %) as the only pixels above bias + 10σ_read, identically for the
+    same seed."""
     model = CameraModel(intrinsics=SMALL, hot_pixel_fraction=1e-3)
     cam = SimulatedCamera(model, seed=4)
     sat = cam.expose(np.full((256, 256), 10.0), 1.0)

@@ -19,7 +19,9 @@ Stages, in the order light meets them (DESIGN.md §5):
 Assumptions and limitations: a global shutter (no rolling-shutter skew); the smear is the
 rotation's only (translation parallax of the nucleus during one exposure is neglected —
 < 0.01 px at 1000 km and 70 km/s for 1 ms); no pixel-response non-uniformity, no blooming
-beyond clipping at the full well; the distortion map is fixed per camera.
+beyond clipping at the full well; the distortion map is fixed per camera. The renderer
+draws nothing outside the field, so the edge pixels' smear, distortion and PSF borrow the
+nearest rendered pixel (border replication) rather than darkening towards the edge.
 """
 
 from __future__ import annotations
@@ -153,13 +155,15 @@ class SimulatedCamera:
         img = self._check_radiance(radiance)
         img = self._smear(img, exposure_s, np.asarray(omega_CN_C_rad_s, dtype=np.float64))
         if self._dist_maps is not None:
-            img = cv2.remap(img, *self._dist_maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+            img = cv2.remap(
+                img, *self._dist_maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+            )
         m = self.model
         if m.psf_kernel is not None:
             k = np.asarray(m.psf_kernel, dtype=np.float32)
-            img = cv2.filter2D(img, -1, k / k.sum(), borderType=cv2.BORDER_CONSTANT)
+            img = cv2.filter2D(img, -1, k / k.sum(), borderType=cv2.BORDER_REPLICATE)
         elif m.psf_sigma_px > 0:
-            img = cv2.GaussianBlur(img, (0, 0), m.psf_sigma_px, borderType=cv2.BORDER_CONSTANT)
+            img = cv2.GaussianBlur(img, (0, 0), m.psf_sigma_px, borderType=cv2.BORDER_REPLICATE)
         return img
 
     def _smear(
@@ -176,7 +180,11 @@ class SimulatedCamera:
             # dst(x) = src(M x): a pixel at τ sees the mid-exposure direction R(+ωτ)·K⁻¹x.
             M = K @ Rotation.from_rotvec(omega * tau).as_matrix() @ Kinv
             acc += cv2.warpPerspective(
-                img, M, (cam.width_px, cam.height_px), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
+                img,
+                M,
+                (cam.width_px, cam.height_px),
+                flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                borderMode=cv2.BORDER_REPLICATE,
             )
         return acc / n
 

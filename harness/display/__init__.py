@@ -1,4 +1,4 @@
-"""Display: radiance → calibrated, quantised drive levels → a window (HDMI) or the simulated camera."""
+"""Display: radiance → calibrated, quantised drive levels → a window (HDMI) or the sim camera."""
 
 from harness.display.calibration import (
     DisplayCalibration,

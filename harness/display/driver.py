@@ -46,7 +46,9 @@ class DisplayDriver:
         self.scene_gain = float(scene_gain)
         self._rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
         shape = (model.height_px, model.width_px)
-        self._spatial = self._rng.uniform(-0.5, 0.5, size=shape) if model.dither == "spatial" else None
+        self._spatial = (
+            self._rng.uniform(-0.5, 0.5, size=shape) if model.dither == "spatial" else None
+        )
         self.clipped_fraction = 0.0
 
     def drive_levels(self, radiance: NDArray[np.floating]) -> NDArray[np.uint16]:

@@ -66,6 +66,7 @@ def _load_x11() -> ctypes.CDLL:
     x11.XSync.argtypes = [ctypes.c_void_p, ctypes.c_int]
     return x11
 
+
 _VERTEX = """
 #version 330
 in vec2 in_pos;
@@ -98,7 +99,9 @@ class WindowSink:
         self._glfw = glfw
         glfw.init_hint(glfw.PLATFORM, glfw.PLATFORM_X11)
         if not glfw.init():
-            raise DisplayError("glfw could not initialise X11 (is DISPLAY set to a running X server?)")
+            raise DisplayError(
+                "glfw could not initialise X11 (is DISPLAY set to a running X server?)"
+            )
         try:
             monitors = glfw.get_monitors()
             if not 0 <= monitor_index < len(monitors):
@@ -132,7 +135,9 @@ class WindowSink:
                 model.width_px, model.height_px, "comet-hil stimulator", monitor, None
             )
             if not self._window:
-                raise DisplayError(f"glfw could not open a full-screen window on monitor {monitor_index}")
+                raise DisplayError(
+                    f"glfw could not open a full-screen window on monitor {monitor_index}"
+                )
             glfw.make_context_current(self._window)
             glfw.swap_interval(1)
             self._ctx = moderngl.create_context()
