@@ -1,0 +1,1 @@
+"""Simulated camera and simulated DPU image processing (DESIGN.md §5)."""
