@@ -29,10 +29,10 @@ exactly p for a sphere at opposition, for every L. Unlit (μ0 ≤ 0), back-facin
 shadowed points are black. Radiance is L = I/F · E_sun(r_h) / π.
 
 Images: pixel values are pixel-area averages of radiance. Only pixels near the projected
-bounding sphere are traced; pixels on the silhouette are supersampled (at least ss × ss,
-more for small discs so that the disc spans ≥ 128 samples). Interior pixels take their
-centre sample (the terminator and cast-shadow edges are not supersampled). Irradiance is
-Σ L · Ω_pix with Ω_pix = IFOV².
+bounding sphere are traced; pixels on the silhouette, and pixels whose 3 × 3 neighbourhood
+spans more than 20 % of its peak radiance (cast-shadow edges, sharp terminators), are
+supersampled (at least ss × ss, more for small discs so that the disc spans ≥ 128 samples).
+Other pixels take their centre sample. Irradiance is Σ L · Ω_pix with Ω_pix = IFOV².
 
 Flux-equivalent disc: when the bounding sphere subtends less than ``unresolved_below_px``
 pixels (or ``effects.nucleus_mesh`` is False) the nucleus is traced on a fine grid over
@@ -84,6 +84,7 @@ _UNRESOLVED_GRID = 96  # samples across the bounding disc of an unresolved nucle
 _MIN_SAMPLES_ACROSS = 128  # silhouette supersampling: samples across the disc, at least
 _MAX_SUPERSAMPLE = 64
 _SMALL_DISC_PX = 4.0  # below this every candidate pixel is supersampled
+_CONTRAST_EDGE = 0.2  # 3 × 3 radiance span / maximum above which a pixel is supersampled
 _SHADOW_OFFSET_KM = 1e-5  # 1 cm: shadow rays leave the surface without hitting their facet
 _VIEW_DIR_DECIMALS = 3  # view-frame cache key: mrad steps keep nearly-parallel rays thin
 
@@ -468,6 +469,11 @@ def _render_resolved(
     else:
         block = np.ones((3, 3), dtype=bool)
         edge = ndimage.binary_dilation(hit, block) & ~ndimage.binary_erosion(hit, block)
+        # Cast-shadow edges and sharp terminators inside the disc: neighbourhoods whose
+        # radiance spans more than a fraction of their maximum are supersampled too.
+        image = radiance.reshape(h, w)
+        peak = ndimage.maximum_filter(image, size=3)
+        edge |= (peak - ndimage.minimum_filter(image, size=3)) > _CONTRAST_EDGE * peak
     mask = hit.copy()
     edge_idx = np.flatnonzero(edge)
     if edge_idx.size:

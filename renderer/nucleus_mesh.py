@@ -32,6 +32,7 @@ from scipy.spatial.transform import Rotation
 
 __all__ = [
     "Lobe",
+    "MeshBuildError",
     "BilobedSpec",
     "SPEC_67P_LIKE",
     "lobe_distance_km",
