@@ -161,17 +161,18 @@ def _surface_radii_km(
         for lobe in (spec.big, spec.small)
     )
     radii = np.linspace(0.0, r_max, _N_RADIAL_SAMPLES)
+    where = tuple(round(float(c), 6) for c in centre)
     inside = np.stack([shape_field_km(spec, centre + u * r) < 0.0 for r in radii], axis=1)
     if not inside[:, 0].all() or inside[:, -1].any():
         raise MeshBuildError(
-            f"the projection centre {tuple(centre)} km must lie inside the shape and the "
+            f"the projection centre {where} km must lie inside the shape and the "
             f"shape inside {r_max:.3g} km of it"
         )
     crossings = np.count_nonzero(inside[:, 1:] != inside[:, :-1], axis=1)
     if (crossings != 1).any():
         bad = int(np.argmax(crossings != 1))
         raise MeshBuildError(
-            f"the shape is not star-shaped from {tuple(centre)} km: direction {u[bad]} "
+            f"the shape is not star-shaped from {where} km: direction {np.round(u[bad], 4)} "
             f"crosses the surface {crossings[bad]} times (expected 1); move the projection "
             "centre or reduce the lobe overlap"
         )

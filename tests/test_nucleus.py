@@ -499,3 +499,12 @@ def test_bad_ray_directions_are_refused():
         intersect(nucleus, np.zeros(3) + 10, np.ones((2, 2)))
     with pytest.raises(ValueError, match="non-zero"):
         intersect(nucleus, np.zeros(3) + 10, np.zeros((1, 3)))
+
+
+def test_mesh_loading_is_cached_per_path():
+    """Validation Test Description: loading the shipped mesh by name and by its path gives
+    the very same cached object (functools.lru_cache on the resolved path), so a render
+    never re-parses the OBJ."""
+    by_name = load_mesh("67p-like")
+    assert load_mesh("67p-like") is by_name
+    assert load_mesh(str(by_name.path)) is by_name
