@@ -32,7 +32,6 @@ from renderer.scene import (
     Sun,
 )
 
-mpmath.mp.dps = 40
 M = 1e-3  # [km] one metre
 E_SUN = solar_irradiance_W_m2_nm(1.0)
 
@@ -42,6 +41,11 @@ E_SUN = solar_irradiance_W_m2_nm(1.0)
 
 def _mp_first_root(o_P, d_P, semi_axes) -> float:
     """Smallest s ≥ 0 with Σ ((o + s d)_i / a_i)² = 1, solved at 40 digits (mpmath), or inf."""
+    with mpmath.workdps(40):
+        return _mp_first_root_at_precision(o_P, d_P, semi_axes)
+
+
+def _mp_first_root_at_precision(o_P, d_P, semi_axes) -> float:
     o = [mpmath.mpf(float(x)) for x in o_P]
     d = [mpmath.mpf(float(x)) for x in d_P]
     a = [mpmath.mpf(float(x)) for x in semi_axes]
