@@ -1,0 +1,1 @@
+"""GL (moderngl) backend; see renderer.gl.frame."""

@@ -1,0 +1,112 @@
+"""Per-frame ray geometry for the GL passes, prepared on the CPU in float64.
+
+The shader never sees the camera's position in the comet frame. It gets the nucleus
+position relative to the camera in camera components, n_C, and the nucleus's projected
+pixel split into an integer and a fractional part. Per pixel it forms Δu, Δv (the pixel's
+normalised-coordinate offset from the projected nucleus) from small integers and the
+fractional part, so in float32 they keep their full relative precision. With
+n = n_z (u_n, v_n, 1) and d ∝ (u, v, 1),
+
+    n × d ∝ n_z (−Δv, Δu, u_n Δv − v_n Δu),
+
+which holds exactly and has no cancellation: b = |n × d| is then float32-accurate to a few
+ulp however far the camera is (1 m at 10⁵ km, where the plain cross product of two
+float32 vectors loses every digit). Where the nucleus is nearly abeam (|n_z| < 0.1 |n|)
+every ray is ≥ ~80° from it, the plain cross product is well conditioned, and the shader
+uses that ("direct" mode).
+
+Assumptions and limitations: pinhole camera (distortion is the camera model's job); the
+field of view must stay under ~140° for the direct mode's conditioning argument.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from renderer.coma import CameraInsideNucleusError
+from renderer.coma_model import bin_weights
+from renderer.radiometry import solar_irradiance_W_m2_nm
+from renderer.scene import Nucleus, Scene
+
+__all__ = ["FrameGeometry", "frame_geometry", "inner_radius_km"]
+
+F64 = NDArray[np.float64]
+_DIRECT_NZ_FRACTION = 0.1
+
+
+def inner_radius_km(nucleus: Nucleus) -> float:
+    """Radius of the sphere inside which the coma density is not defined [km]."""
+    if nucleus.radius_km is not None:
+        return float(nucleus.radius_km)
+    if nucleus.semi_axes_km is not None:
+        a, b, c = nucleus.semi_axes_km
+        return float((a * b * c) ** (1.0 / 3.0))
+    raise ValueError("a nucleus needs radius_km or semi_axes_km to define its inner sphere")
+
+
+@dataclass(frozen=True, slots=True)
+class FrameGeometry:
+    """What the shaders need for one frame (float64 here, float32 once uploaded)."""
+
+    width_px: int
+    height_px: int
+    c_px: tuple[float, float]  # principal point
+    f_px: tuple[float, float]  # fx, fy
+    n_C_km: F64  # nucleus position relative to the camera, C components
+    s_C: F64  # unit vector nucleus → Sun, C components
+    projected: bool  # True: the Δu/Δv form of b; False: the direct cross product
+    uv_n: tuple[float, float]  # n_x/n_z, n_y/n_z (0 in direct mode)
+    px_n_int: tuple[float, float]  # floor of the nucleus's projected pixel
+    px_n_frac: tuple[float, float]  # the rest, in [0, 1)
+    weights: tuple[float, float, float]  # W0, W1, W2 · E_sun/π [W m⁻² sr⁻¹ nm⁻¹ km]
+    R_inner_km: float
+    R_max_km: float | None
+
+
+def frame_geometry(scene: Scene) -> FrameGeometry:
+    """The float64 per-frame geometry of ``scene``; refuses a camera inside the nucleus."""
+    cam = scene.camera
+    o_N = scene.pose.r_C
+    R_in = inner_radius_km(scene.comet.nucleus)
+    r_cam = float(np.linalg.norm(o_N))
+    if r_cam <= R_in:
+        raise CameraInsideNucleusError(
+            f"camera at {r_cam:.6g} km from the nucleus centre is inside the nucleus's inner "
+            f"sphere of radius {R_in:.6g} km"
+        )
+    dcm_CN = scene.pose.dcm_CN
+    n_C = dcm_CN @ (-o_N)
+    s_C = dcm_CN @ scene.sun.s_hat
+    cx, cy = cam.principal_point_px
+    fx, fy = cam.fx_px, cam.fy_px
+    projected = abs(n_C[2]) >= _DIRECT_NZ_FRACTION * r_cam
+    if projected:
+        u_n, v_n = n_C[0] / n_C[2], n_C[1] / n_C[2]
+        px_n = (cx + fx * u_n, cy + fy * v_n)
+        px_int = (math.floor(px_n[0]), math.floor(px_n[1]))
+        px_frac = (px_n[0] - px_int[0], px_n[1] - px_int[1])
+    else:
+        u_n = v_n = 0.0
+        px_int = px_frac = (0.0, 0.0)
+    coma = scene.comet.coma
+    scale = solar_irradiance_W_m2_nm(scene.sun.r_h_au) / math.pi
+    w = bin_weights(coma) if coma.bins else (0.0, 0.0, 0.0)
+    return FrameGeometry(
+        width_px=cam.width_px,
+        height_px=cam.height_px,
+        c_px=(cx, cy),
+        f_px=(fx, fy),
+        n_C_km=n_C,
+        s_C=s_C,
+        projected=bool(projected),
+        uv_n=(float(u_n), float(v_n)),
+        px_n_int=(float(px_int[0]), float(px_int[1])),
+        px_n_frac=(float(px_frac[0]), float(px_frac[1])),
+        weights=(w[0] * scale, w[1] * scale, w[2] * scale),
+        R_inner_km=R_in,
+        R_max_km=coma.R_max_km,
+    )
