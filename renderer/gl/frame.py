@@ -1,0 +1,196 @@
+"""The GL renderer's frame API: scene in, float32 radiance image (and depth) out.
+
+Pipeline per frame: nucleus pass (mesh → nucleus radiance, hit geometry, depth) → coma
+pass (closed form per pixel, rays ended at the nucleus, plus the nucleus radiance) →
+star pass (additive PSF splats, hidden behind the nucleus) → readback to numpy.
+
+Assumptions and limitations: a sphere nucleus ends the coma rays at the exact inner
+sphere (as the float64 reference does with ``s_stop_km=None``) while its image is the
+rasterised icosphere; ellipsoids and meshes end the rays at the rasterised surface. A
+nucleus smaller than ``UNRESOLVED_RADIUS_PX`` is drawn as a flux-equivalent splat (its
+disc-integrated irradiance, summed over the mesh's facets in float64) instead of a mesh.
+Jets are not rendered by this backend.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import moderngl
+import numpy as np
+from numpy.typing import NDArray
+
+from renderer.gl.coma_pass import ComaPass
+from renderer.gl.context import create_context
+from renderer.gl.nucleus_mesh import NucleusMesh, nucleus_mesh
+from renderer.gl.nucleus_pass import NucleusPass
+from renderer.gl.star_pass import StarPass, StarSplats
+from renderer.gl.view import FrameGeometry, frame_geometry
+from renderer.radiometry import solar_irradiance_W_m2_nm
+from renderer.scene import Nucleus, Scene
+
+__all__ = ["GLFrame", "GLRenderer", "UNRESOLVED_RADIUS_PX", "disc_irradiance_W_m2_nm"]
+
+UNRESOLVED_RADIUS_PX = 0.5
+F32 = NDArray[np.float32]
+
+
+@dataclass(frozen=True, slots=True)
+class GLFrame:
+    """One rendered frame. Row y of each array is image row y (OpenCV convention)."""
+
+    radiance: F32  # (h, w) [W m⁻² sr⁻¹ nm⁻¹]: coma + nucleus + stars
+    depth_km: F32  # (h, w) distance camera → nucleus surface [km], inf where none
+    x_hit_km: F32  # (h, w) surface hit in the ray's closest-approach coordinate [km]
+    nucleus_mask: NDArray[np.bool_]  # (h, w) the nucleus covers the pixel centre
+
+
+def disc_irradiance_W_m2_nm(scene: Scene, mesh: NucleusMesh) -> float:
+    """Disc-integrated irradiance of the nucleus at the camera [W m⁻² nm⁻¹].
+
+    Σ over facets of L(facet) · A μ / Δ² with the pass's own photometry, float64.
+    """
+    nuc = scene.comet.nucleus
+    dcm_NP = nuc.dcm_PN.T
+    tri = mesh.vertices_P_km[mesh.faces] @ dcm_NP.T
+    centre = tri.mean(axis=1)
+    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    area2 = np.linalg.norm(cross, axis=1)
+    nrm = cross / area2[:, None]
+    nrm *= np.sign(np.sum(nrm * centre, axis=1))[:, None]  # outward for star-shaped bodies
+    to_cam = scene.pose.r_C - centre
+    dist = np.linalg.norm(to_cam, axis=1)
+    e = to_cam / dist[:, None]
+    s = scene.sun.s_hat
+    mu0 = nrm @ s
+    mu = np.sum(nrm * e, axis=1)
+    lit = (mu0 > 0) & (mu > 0)
+    alpha_deg = np.degrees(np.arccos(np.clip(e @ s, -1.0, 1.0)))
+    f = 10.0 ** (-0.4 * nuc.phase_coeff_mag_deg * alpha_deg)
+    ls = 2.0 * np.where(lit, mu0 / np.where(lit, mu0 + mu, 1.0), 0.0)
+    if nuc.shading == "lunar-lambert":
+        i_f = nuc.albedo * f * (nuc.lunar_lambert_L * ls + (1 - nuc.lunar_lambert_L) * mu0)
+    else:
+        i_f = nuc.albedo * f * ls
+    rad = np.where(lit, i_f, 0.0) * solar_irradiance_W_m2_nm(scene.sun.r_h_au) / math.pi
+    solid = 0.5 * area2 * np.where(lit, mu, 0.0) / (dist * dist)
+    return float(np.sum(rad * solid))
+
+
+class _Targets:
+    """Render targets for one image size."""
+
+    def __init__(self, ctx: moderngl.Context, w: int, h: int) -> None:
+        self.size = (w, h)
+        self.nuc_rad = ctx.texture((w, h), 1, dtype="f4")
+        self.geom = ctx.texture((w, h), 4, dtype="f4")
+        for t in (self.nuc_rad, self.geom):
+            t.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        self.depth = ctx.depth_texture((w, h))
+        self.nuc_fbo = ctx.framebuffer([self.nuc_rad, self.geom], self.depth)
+        self.nuc_rad_fbo = ctx.framebuffer([self.nuc_rad])
+        self.out = ctx.texture((w, h), 1, dtype="f4")
+        self.out_fbo = ctx.framebuffer([self.out])
+
+    def release(self, ctx: moderngl.Context) -> None:
+        for obj in (self.nuc_fbo, self.nuc_rad_fbo, self.out_fbo, self.nuc_rad, self.geom, self.depth, self.out):
+            obj.release()
+
+
+class GLRenderer:
+    """moderngl renderer of a :class:`~renderer.scene.Scene`.
+
+    >>> r = GLRenderer()                                             # doctest: +SKIP
+    >>> frame = r.render(scene, stars=StarSplats.of([10.2], [20.7], [1e-13]))  # doctest: +SKIP
+    """
+
+    def __init__(self, ctx: moderngl.Context | None = None, subdivisions: int = 5) -> None:
+        self._owns_ctx = ctx is None
+        self.ctx = ctx if ctx is not None else create_context()
+        self.subdivisions = subdivisions
+        self.coma = ComaPass(self.ctx)
+        self.stars = StarPass(self.ctx)
+        self._targets: dict[tuple[int, int], _Targets] = {}
+        self._nucleus: tuple[Nucleus, NucleusPass] | None = None
+
+    def _targets_for(self, w: int, h: int) -> _Targets:
+        # Kept per size, not re-created: on Mesa, creating a framebuffer after releasing
+        # another raises GL_INVALID_OPERATION inside moderngl's rebinding.
+        if (w, h) not in self._targets:
+            self._targets[(w, h)] = _Targets(self.ctx, w, h)
+        return self._targets[(w, h)]
+
+    def _nucleus_pass(self, nucleus: Nucleus) -> NucleusPass:
+        if self._nucleus is None or self._nucleus[0] != nucleus:
+            if self._nucleus is not None:
+                self._nucleus[1].release()
+            self._nucleus = (nucleus, NucleusPass(self.ctx, nucleus_mesh(nucleus, self.subdivisions)))
+        return self._nucleus[1]
+
+    def _projected_radius_px(self, g: FrameGeometry, mesh: NucleusMesh) -> float:
+        dist = float(np.linalg.norm(g.n_C_km))
+        return mesh.bounding_radius_km / dist * max(g.f_px)
+
+    def render(
+        self, scene: Scene, stars: StarSplats | None = None, read_geometry: bool = True
+    ) -> GLFrame:
+        """Render ``scene`` (plus ``stars`` if given and the stars effect is on)."""
+        g = frame_geometry(scene)
+        w, h = g.width_px, g.height_px
+        t = self._targets_for(w, h)
+        ctx = self.ctx
+        t.nuc_fbo.use()
+        ctx.viewport = (0, 0, w, h)  # after use(): a framebuffer keeps its own viewport
+        t.nuc_fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        fx = scene.effects
+        nucleus_on = fx.is_on("nucleus")
+        splats = stars if (stars is not None and fx.is_on("stars")) else None
+        nuc = scene.comet.nucleus
+        use_stop = nuc.shape != "sphere"
+        if nucleus_on or use_stop:
+            npass = self._nucleus_pass(nuc)
+            resolved = self._projected_radius_px(g, npass.mesh) >= UNRESOLVED_RADIUS_PX
+            if resolved or not nucleus_on:
+                npass.render(scene, g)
+                if not nucleus_on:  # its geometry still ends the rays; its light is off
+                    t.nuc_rad_fbo.clear(0.0, 0.0, 0.0, 0.0)
+            else:
+                disc = disc_irradiance_W_m2_nm(scene, npass.mesh)
+                px = g.px_n_int[0] + g.px_n_frac[0], g.px_n_int[1] + g.px_n_frac[1]
+                nucleus_splat = StarSplats.of([px[0]], [px[1]], [disc])
+                splats = nucleus_splat if splats is None else StarSplats.of(
+                    np.r_[splats.x_px, px[0]], np.r_[splats.y_px, px[1]],
+                    np.r_[splats.irradiance_W_m2_nm, disc],
+                )
+        t.out_fbo.use()
+        ctx.viewport = (0, 0, w, h)
+        self.coma.render(
+            g, scene.comet.coma.phase, t.geom, t.nuc_rad, use_stop,
+            fx.is_on("shadow", False), fx.is_on("coma"),
+        )
+        if splats is not None:
+            cam = scene.camera
+            self.stars.render(
+                splats, (w, h), scene.stars.psf_sigma_px, cam.ifov_rad * cam.ifov_rad, t.geom
+            )
+        radiance = np.frombuffer(t.out_fbo.read(components=1, dtype="f4"), "f4").reshape(h, w)
+        if not read_geometry:
+            empty = np.empty((0, 0), np.float32)
+            return GLFrame(radiance, empty, empty, np.empty((0, 0), bool))
+        geom = np.frombuffer(t.geom.read(), "f4").reshape(h, w, 4)
+        mask = geom[..., 2] > 0.5
+        depth = np.where(mask, geom[..., 1], np.float32(np.inf)).astype(np.float32)
+        return GLFrame(radiance, depth, geom[..., 0].copy(), mask)
+
+    def release(self) -> None:
+        """Free the GL objects (the context too, if this renderer created it)."""
+        self.coma.release()
+        self.stars.release()
+        for t in self._targets.values():
+            t.release(self.ctx)
+        self._targets.clear()
+        if self._nucleus is not None:
+            self._nucleus[1].release()
+        if self._owns_ctx:
+            self.ctx.release()

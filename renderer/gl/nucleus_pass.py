@@ -1,0 +1,149 @@
+"""The nucleus pass: the mesh rasterised with Lommel–Seeliger or Lunar–Lambert shading.
+
+Vertices are projected on the CPU in float64 (pixel coordinates and camera-frame depth,
+then float32), so the silhouette does not depend on float32 products of 10⁵ km
+positions. The rasteriser interpolates (perspective-correct) each hit point's position
+relative to the nucleus, which gives the ray coordinate of the hit x_hit = p·d without
+cancellation; the coma pass ends its rays there.
+
+Photometry (DESIGN.md §4; Hapke 1993 for Lommel–Seeliger, McEwen 1991 for Lunar–Lambert),
+μ0 = n·ŝ, μ = −n·d, f(α) = 10^(−0.4 β α_deg):
+
+    LS: I/F = 2 p μ0/(μ0 + μ) f(α)
+    LL: I/F = p f(α) [2 L μ0/(μ0 + μ) + (1 − L) μ0]
+
+and L = I/F · E_sun(r_h)/π (:func:`renderer.radiometry.radiance_from_i_over_f`).
+
+Assumptions and limitations: no cast shadows of the nucleus on itself (a concave mesh's
+neck is lit where it would be shadowed); smooth (interpolated) normals.
+"""
+
+from __future__ import annotations
+
+import math
+
+import moderngl
+import numpy as np
+
+from renderer.gl.coma_pass import set_frame_uniforms
+from renderer.gl.glsl import COMMON, RAY
+from renderer.gl.nucleus_mesh import NucleusMesh
+from renderer.gl.view import FrameGeometry
+from renderer.radiometry import solar_irradiance_W_m2_nm
+from renderer.scene import Scene
+
+__all__ = ["NucleusPass"]
+
+NUCLEUS_VS = """
+#version 430
+in vec3 in_proj;     // (x_px, y_px, z_C [km]) projected in float64 on the CPU
+in vec3 in_rel;      // vertex relative to the nucleus centre, C [km]
+in vec3 in_nrm;      // unit normal, C
+uniform vec2 u_size;
+uniform vec2 u_depth_range;   // near, far [km] along z_C
+out vec3 v_rel;
+out vec3 v_nrm;
+void main() {
+    float z = in_proj.z;
+    vec2 ndc = (in_proj.xy + 0.5) / u_size * 2.0 - 1.0;
+    float zn = (z - u_depth_range.x) / (u_depth_range.y - u_depth_range.x) * 2.0 - 1.0;
+    gl_Position = vec4(ndc * z, zn * z, z);
+    v_rel = in_rel;
+    v_nrm = in_nrm;
+}
+"""
+
+NUCLEUS_FS = (
+    "#version 430\n"
+    + COMMON
+    + RAY
+    + """
+uniform vec3 u_n;
+uniform vec3 u_s;
+uniform float u_albedo;
+uniform float u_beta_ln;     // 0.4 ln(10) beta [1/deg]
+uniform int u_lunar_lambert;
+uniform float u_L;
+uniform float u_e_over_pi;
+in vec3 v_rel;
+in vec3 v_nrm;
+layout(location = 0) out vec4 out_rad;
+layout(location = 1) out vec4 out_geom;
+void main() {
+    vec3 w = ray_uv1(pixel_coords());
+    vec3 d = w / sqrt(dot(w, w));
+    vec3 nrm = normalize(v_nrm);
+    float mu0 = dot(nrm, u_s);
+    float mu = -dot(nrm, d);
+    vec3 sc = cross(d, u_s);
+    float alpha = atan2_c(sqrt(dot(sc, sc)), -dot(d, u_s));
+    float f = exp(-u_beta_ln * alpha * (180.0 / PI));
+    float i_f = 0.0;
+    if (mu0 > 0.0 && mu > 0.0) {
+        float ls = 2.0 * mu0 / (mu0 + mu);
+        i_f = u_lunar_lambert == 1 ? u_albedo * f * (u_L * ls + (1.0 - u_L) * mu0)
+                                   : u_albedo * f * ls;
+    }
+    out_rad = vec4(i_f * u_e_over_pi, 0.0, 0.0, 0.0);
+    vec3 p_cam = u_n + v_rel;
+    out_geom = vec4(dot(v_rel, d), sqrt(dot(p_cam, p_cam)), 1.0, 0.0);
+}
+"""
+)
+
+
+class NucleusPass:
+    """Rasterises one :class:`NucleusMesh` into (radiance, geometry) colour attachments."""
+
+    def __init__(self, ctx: moderngl.Context, mesh: NucleusMesh) -> None:
+        self.ctx = ctx
+        self.mesh = mesh
+        self.prog = ctx.program(vertex_shader=NUCLEUS_VS, fragment_shader=NUCLEUS_FS)
+        n = mesh.vertices_P_km.shape[0]
+        self.vbo = ctx.buffer(reserve=n * 9 * 4)
+        self.ibo = ctx.buffer(mesh.faces.astype("i4").tobytes())
+        self.vao = ctx.vertex_array(
+            self.prog, [(self.vbo, "3f 3f 3f", "in_proj", "in_rel", "in_nrm")], self.ibo
+        )
+
+    def vertex_data(self, scene: Scene, g: FrameGeometry) -> np.ndarray:
+        """Per-vertex (x_px, y_px, z_C, rel_C, normal_C), float64 → float32."""
+        dcm_CP = scene.pose.dcm_CN @ scene.comet.nucleus.dcm_PN.T
+        rel = self.mesh.vertices_P_km @ dcm_CP.T
+        nrm = self.mesh.normals_P @ dcm_CP.T
+        pos = rel + g.n_C_km
+        z = pos[:, 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x_px = g.c_px[0] + g.f_px[0] * pos[:, 0] / z
+            y_px = g.c_px[1] + g.f_px[1] * pos[:, 1] / z
+        proj = np.stack([x_px, y_px, z], axis=1)
+        # Vertices at or behind the camera plane would project through infinity; the clip
+        # stage removes them (w = z ≤ 0), so any finite placeholder serves.
+        proj = np.where(np.isfinite(proj), proj, 0.0)
+        return np.concatenate([proj, rel, nrm], axis=1).astype("f4")
+
+    def render(self, scene: Scene, g: FrameGeometry) -> None:
+        """Draw into the bound framebuffer (two colour attachments + depth)."""
+        nuc = scene.comet.nucleus
+        self.vbo.write(self.vertex_data(scene, g).tobytes())
+        p = self.prog
+        set_frame_uniforms(p, g)
+        dist = float(np.linalg.norm(g.n_C_km))
+        rb = self.mesh.bounding_radius_km * 1.01
+        near = max(g.n_C_km[2] - rb, 1e-3 * rb, 1e-6)
+        far = max(g.n_C_km[2] + rb, near * 2.0, dist + rb)
+        p["u_size"].value = (g.width_px, g.height_px)
+        p["u_depth_range"].value = (near, far)
+        p["u_albedo"].value = nuc.albedo
+        p["u_beta_ln"].value = 0.4 * math.log(10.0) * nuc.phase_coeff_mag_deg
+        p["u_lunar_lambert"].value = int(nuc.shading == "lunar-lambert")
+        p["u_L"].value = nuc.lunar_lambert_L
+        p["u_e_over_pi"].value = solar_irradiance_W_m2_nm(scene.sun.r_h_au) / math.pi
+        self.ctx.enable(moderngl.DEPTH_TEST)
+        self.ctx.disable(moderngl.CULL_FACE)
+        self.vao.render(moderngl.TRIANGLES)
+        self.ctx.disable(moderngl.DEPTH_TEST)
+
+    def release(self) -> None:
+        for obj in (self.vao, self.vbo, self.ibo, self.prog):
+            obj.release()

@@ -1,0 +1,160 @@
+"""The star pass: instanced, pixel-integrated Gaussian PSF splats, added to the frame.
+
+Each star is one instance: a quad over the pixels within ~4.5σ of its sub-pixel position.
+A pixel receives the star's irradiance E times the Gaussian's mass over the pixel's
+square, a product of two 1-D normal masses (erfc differences, :mod:`renderer.gl.glsl`),
+divided by the pixel's solid angle to give radiance:
+
+    L_pix = E / Ω_pix · M((x − ½ − x₀)/σ, (x + ½ − x₀)/σ) · M((y − ½ − y₀)/σ, (y + ½ − y₀)/σ)
+
+A star whose centre pixel the nucleus covers is hidden entirely (the point source is
+behind the nucleus; the PSF is the optics' blur, which acts after occlusion).
+
+Assumptions and limitations: Ω_pix = ifov_x · ifov_y at the boresight for every pixel
+(the cos³ fall-off of a pinhole's pixel solid angle is < 3e-3 over a 5° field and is the
+camera model's business); the footprint is cut at 4.5σ (mass outside < 1e-5).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import moderngl
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from renderer.gl.glsl import COMMON, ERF
+
+__all__ = ["StarPass", "StarSplats"]
+
+FOOTPRINT_SIGMA = 4.5
+
+STAR_VS = """
+#version 430
+in vec2 in_corner;           // (-1,-1) .. (1,1)
+in vec3 in_star;             // x_px, y_px, irradiance [W m^-2 nm^-1]
+uniform vec2 u_size;
+uniform float u_half_px;     // footprint half-width [px]
+uniform sampler2D u_geom;    // nucleus pass: (x_hit, s_hit, hit, 0)
+flat out vec3 v_star;
+void main() {
+    v_star = in_star;
+    ivec2 c = clamp(ivec2(floor(in_star.xy + 0.5)), ivec2(0), ivec2(u_size) - 1);
+    bool inside = all(greaterThanEqual(in_star.xy, vec2(-0.5)))
+                  && all(lessThan(in_star.xy, u_size - 0.5));
+    bool hidden = inside && texelFetch(u_geom, c, 0).z > 0.5;
+    vec2 px = in_star.xy + in_corner * u_half_px;
+    vec2 ndc = (px + 0.5) / u_size * 2.0 - 1.0;
+    gl_Position = hidden ? vec4(2.0, 2.0, 2.0, 1.0) : vec4(ndc, 0.0, 1.0);
+}
+"""
+
+STAR_FS = (
+    "#version 430\n"
+    + COMMON
+    + ERF
+    + """
+uniform float u_sigma_px;
+uniform float u_inv_omega;   // 1 / pixel solid angle [1/sr]
+flat in vec3 v_star;
+out vec4 frag;
+void main() {
+    vec2 px = gl_FragCoord.xy - 0.5;
+    vec2 lo = (px - 0.5 - v_star.xy) / u_sigma_px;
+    vec2 hi = (px + 0.5 - v_star.xy) / u_sigma_px;
+    float m = normal_mass(lo.x, hi.x) * normal_mass(lo.y, hi.y);
+    frag = vec4(v_star.z * m * u_inv_omega, 0.0, 0.0, 0.0);
+}
+"""
+)
+
+
+@dataclass(frozen=True, slots=True)
+class StarSplats:
+    """Point sources to splat: pixel positions and irradiance at the aperture.
+
+    Build it from ``renderer.stars.project_stars(scene)`` with :meth:`from_projected`.
+    """
+
+    x_px: NDArray[np.float64]
+    y_px: NDArray[np.float64]
+    irradiance_W_m2_nm: NDArray[np.float64]
+
+    @staticmethod
+    def of(x_px: ArrayLike, y_px: ArrayLike, irradiance_W_m2_nm: ArrayLike) -> StarSplats:
+        x = np.atleast_1d(np.asarray(x_px, dtype=np.float64))
+        y = np.atleast_1d(np.asarray(y_px, dtype=np.float64))
+        e = np.atleast_1d(np.asarray(irradiance_W_m2_nm, dtype=np.float64))
+        if not (x.shape == y.shape == e.shape) or x.ndim != 1:
+            raise ValueError(
+                f"x_px, y_px and irradiance must be 1-D arrays of one length, got shapes "
+                f"{x.shape}, {y.shape}, {e.shape}"
+            )
+        return StarSplats(x, y, e)
+
+    @staticmethod
+    def from_projected(projected: object) -> StarSplats:
+        """From any object with ``x_px``, ``y_px``, ``irradiance_W_m2_nm`` arrays."""
+        return StarSplats.of(
+            getattr(projected, "x_px"),
+            getattr(projected, "y_px"),
+            getattr(projected, "irradiance_W_m2_nm"),
+        )
+
+    def __len__(self) -> int:
+        return int(self.x_px.shape[0])
+
+
+class StarPass:
+    """Additively blends :class:`StarSplats` into the bound R32F radiance target."""
+
+    def __init__(self, ctx: moderngl.Context, capacity: int = 4096) -> None:
+        self.ctx = ctx
+        self.prog = ctx.program(vertex_shader=STAR_VS, fragment_shader=STAR_FS)
+        corners = np.array([[-1, -1], [1, -1], [-1, 1], [1, 1]], dtype="f4")
+        self.corner_vbo = ctx.buffer(corners.tobytes())
+        self.capacity = 0
+        self._alloc(capacity)
+
+    def _alloc(self, capacity: int) -> None:
+        if self.capacity:
+            self.vao.release()
+            self.star_vbo.release()
+        self.capacity = capacity
+        self.star_vbo = self.ctx.buffer(reserve=capacity * 12)
+        self.vao = self.ctx.vertex_array(
+            self.prog,
+            [(self.corner_vbo, "2f", "in_corner"), (self.star_vbo, "3f/i", "in_star")],
+        )
+
+    def render(
+        self,
+        stars: StarSplats,
+        size: tuple[int, int],
+        sigma_px: float,
+        pixel_solid_angle_sr: float,
+        geom_tex: moderngl.Texture,
+    ) -> None:
+        n = len(stars)
+        if n == 0:
+            return
+        if n > self.capacity:
+            self._alloc(max(n, 2 * self.capacity))
+        data = np.stack([stars.x_px, stars.y_px, stars.irradiance_W_m2_nm], axis=1)
+        self.star_vbo.write(data.astype("f4").tobytes())
+        p = self.prog
+        p["u_size"].value = size
+        p["u_half_px"].value = float(np.ceil(FOOTPRINT_SIGMA * sigma_px) + 0.5)
+        p["u_sigma_px"].value = sigma_px
+        p["u_inv_omega"].value = 1.0 / pixel_solid_angle_sr
+        geom_tex.use(1)
+        p["u_geom"].value = 1
+        self.ctx.enable(moderngl.BLEND)
+        self.ctx.blend_func = moderngl.ONE, moderngl.ONE
+        self.ctx.blend_equation = moderngl.FUNC_ADD
+        self.vao.render(moderngl.TRIANGLE_STRIP, vertices=4, instances=n)
+        self.ctx.disable(moderngl.BLEND)
+
+    def release(self) -> None:
+        for obj in (self.vao, self.star_vbo, self.corner_vbo, self.prog):
+            obj.release()
