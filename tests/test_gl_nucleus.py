@@ -1,0 +1,136 @@
+"""Validates renderer.gl's nucleus pass: silhouette, photometry, surface stop, unresolved disc.
+
+References: analytic ray–sphere and ray–ellipsoid intersection (float64 numpy) for the
+silhouette (within 1 px) and the Lommel–Seeliger / Lunar–Lambert I/F formulas evaluated at
+the exact surface point (within 2e-3 relative away from the limb and terminator, the
+icosphere's tessellation limit).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from gl_fixtures import gl_errors, gl_renderer  # noqa: F401
+
+from renderer.gl.frame import GLRenderer, disc_irradiance_W_m2_nm
+from renderer.gl.nucleus_mesh import nucleus_mesh
+from renderer.radiometry import radiance_from_i_over_f
+from renderer.scene import NAVCAM, CameraPose, Coma, Comet, Effects, Nucleus, Scene, Sun
+
+pytestmark = pytest.mark.gl
+
+CAM = NAVCAM.with_size(128, 128)
+SUN = Sun(s_hat_N=(0.6, 0.8, 0.0))
+
+
+def nucleus_only(nuc: Nucleus, pose: CameraPose, cam=CAM) -> Scene:
+    return Scene(pose=pose, camera=cam, sun=SUN, comet=Comet(nucleus=nuc, coma=Coma()),
+                 effects=Effects(coma=False, stars=False))
+
+
+def ellipsoid_hits(scene: Scene, axes: np.ndarray):
+    """Exact first hit of every pixel ray on the ellipsoid (x/a)²+(y/b)²+(z/c)² = 1."""
+    cam = scene.camera
+    d = cam.ray_directions_C().reshape(-1, 3) @ scene.pose.dcm_CN
+    o = scene.pose.r_C
+    od, dd = o / axes, d / axes
+    A = np.sum(dd * dd, axis=1)
+    B = 2.0 * dd @ od
+    C = od @ od - 1.0
+    disc = B * B - 4 * A * C
+    hit = disc > 0
+    t = (-B - np.sqrt(np.where(hit, disc, 0.0))) / (2 * A)
+    p = o + t[:, None] * d
+    n = p / (axes * axes)
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    return hit.reshape(128, 128), p, n, d
+
+
+@pytest.mark.parametrize(
+    "nuc",
+    [Nucleus(radius_km=2.0),
+     Nucleus(shape="ellipsoid", semi_axes_km=(3.0, 2.0, 1.5), radius_km=1.4)],
+    ids=["sphere", "ellipsoid"],
+)
+@pytest.mark.parametrize("dist_km", [40.0, 400.0])
+def test_silhouette_against_analytic_intersection(
+    gl_renderer: GLRenderer, nuc: Nucleus, dist_km: float
+) -> None:
+    """Validation Test Description: the rasterised nucleus mask equals the analytic
+    ray–sphere/ellipsoid hit test except in pixels whose ray passes within 1 px of the
+    limb (the silhouette is within 1 px)."""
+    pose = CameraPose.looking_at((dist_km, 0.3, 0.7))
+    scene = nucleus_only(nuc, pose)
+    axes = np.asarray(nuc.semi_axes_km or (nuc.radius_km,) * 3, dtype=np.float64)
+    hit, *_ = ellipsoid_hits(scene, axes)
+    mask = gl_renderer.render(scene).nucleus_mask
+    assert hit.sum() > 20
+    # A pixel may differ only if the true limb passes within 1 px of its centre, i.e. the
+    # analytic classification changes within its 3×3 neighbourhood.
+    pad = np.pad(hit, 1, mode="edge")
+    shifted = [pad[1 + dy : 129 + dy, 1 + dx : 129 + dx] for dy in (-1, 0, 1) for dx in (-1, 0, 1)]
+    near_limb = np.any([s_ != hit for s_ in shifted], axis=0)
+    wrong = mask != hit
+    assert np.all(near_limb[wrong])
+
+
+@pytest.mark.parametrize("shading", ["lommel-seeliger", "lunar-lambert"])
+def test_radiance_against_photometric_law(gl_renderer: GLRenderer, shading: str) -> None:
+    """Validation Test Description: nucleus radiance equals the textbook law
+    (LS: I/F = 2pμ0/(μ0+μ) f(α); LL: p f(α)[2Lμ0/(μ0+μ) + (1−L)μ0]; f = 10^(−0.4βα°);
+    L = I/F·E_sun/π) at the exact ellipsoid surface point, to 2e-3 relative (the normal error of an
+    icosphere(5) stretched to 3 : 2 : 1.5 km) where
+    μ0, μ > 0.2, and is zero on the night side."""
+    axes = np.array([3.0, 2.0, 1.5])
+    nuc = Nucleus(shape="ellipsoid", semi_axes_km=tuple(axes), radius_km=1.4, shading=shading,
+                  lunar_lambert_L=0.3, albedo=0.06, phase_coeff_mag_deg=0.035)
+    scene = nucleus_only(nuc, CameraPose.looking_at((50.0, -25.0, 8.0)))
+    hit, p, n, d = ellipsoid_hits(scene, axes)
+    s = SUN.s_hat
+    mu0, mu = n @ s, -np.sum(n * d, axis=1)
+    f = 10.0 ** (-0.4 * 0.035 * np.degrees(np.arccos(-(d @ s))))
+    ls = 2 * mu0 / (mu0 + mu)
+    i_f = 0.06 * f * (ls if shading == "lommel-seeliger" else 0.3 * ls + 0.7 * mu0)
+    ref = radiance_from_i_over_f(i_f, 1.0).reshape(128, 128)
+    got = gl_renderer.render(scene).radiance
+    good = hit & (mu0.reshape(128, 128) > 0.2) & (mu.reshape(128, 128) > 0.2)
+    night = hit & (mu0.reshape(128, 128) < -0.05)
+    assert good.sum() > 1000 and night.sum() > 100
+    np.testing.assert_allclose(got[good], ref[good], rtol=2e-3)
+    assert np.all(got[night] == 0.0)
+
+
+def test_depth_against_analytic_range(gl_renderer: GLRenderer) -> None:
+    """Validation Test Description: depth_km (camera → surface distance) equals the
+    analytic ray–sphere distance to 1e-3 km where μ > 0.6 (the
+    icosphere's sagitta at 2 km radius is 3e-4 km), and is inf elsewhere."""
+    scene = nucleus_only(Nucleus(radius_km=2.0), CameraPose.looking_at((30.0, 0.0, 0.0)))
+    hit, p, n, d = ellipsoid_hits(scene, np.full(3, 2.0))
+    frame = gl_renderer.render(scene)
+    rng = np.linalg.norm(p - scene.pose.r_C, axis=1).reshape(128, 128)
+    facing = (-np.sum(n * d, axis=1) > 0.6).reshape(128, 128)  # sagitta/μ ≤ 5e-4 km
+    core = hit & frame.nucleus_mask & facing
+    np.testing.assert_allclose(frame.depth_km[core], rng[core], atol=1e-3)
+    assert np.all(np.isinf(frame.depth_km[~frame.nucleus_mask]))
+
+
+def test_unresolved_nucleus_keeps_its_flux(gl_renderer: GLRenderer) -> None:
+    """Validation Test Description: the disc-integrated irradiance of a Lommel–Seeliger
+    sphere (facet sum) matches the integral of the rasterised image when resolved (ΣL·Ω,
+    1 %), and an unresolved nucleus (< 0.5 px) is one splat carrying exactly that flux
+    (1e-4), so brightness does not jump when the mesh gives way to the disc."""
+    nuc = Nucleus(radius_km=2.0)
+    omega = CAM.ifov_rad**2
+    near = nucleus_only(nuc, CameraPose.looking_at((60.0, 12.0, 8.0)))
+    mesh = nucleus_mesh(nuc)
+    e_near = disc_irradiance_W_m2_nm(near, mesh)
+    assert abs(float(gl_renderer.render(near).radiance.sum()) * omega / e_near - 1) < 1e-2
+    far = nucleus_only(nuc, CameraPose.looking_at((1.5e5, 3e4, 2e4)))
+    e_far = disc_irradiance_W_m2_nm(far, mesh)
+    img = gl_renderer.render(far).radiance
+    assert abs(float(img.sum(dtype=np.float64)) * omega / e_far - 1) < 1e-4
+    ratio = e_near / e_far
+    assert math.isclose(ratio, (far.pose.r_C @ far.pose.r_C) / (near.pose.r_C @ near.pose.r_C),
+                        rel_tol=1e-3)
