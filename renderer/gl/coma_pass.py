@@ -133,12 +133,12 @@ void main() {
     vec4 geom = texelFetch(u_geom, ip, 0);
     bool inner = b < u_R_in;
     float h_in = inner ? sqrt((u_R_in - b) * (u_R_in + b)) : 0.0;
-    vec4 segs[4];
+    vec4 segs[2];   // each vec4 holds two segments (x_a, x_b, x_a', x_b')
     int n = 1;
     if (u_use_stop == 1) {
         if (geom.z > 0.5) xz = min(xz, geom.x);
         vec4 s2; cut(xa, xz, inner, -h_in, h_in, s2);
-        segs[0] = s2; n = 2;
+        segs[0] = s2;
     } else {
         if (inner && t0 < -h_in) xz = min(xz, -h_in);
         segs[0] = vec4(xa, xz, xz, xz);
