@@ -83,7 +83,8 @@ def main() -> None:
     print(f"numpy reference (coma only, float64) at 1024²: {1e3 * t_ref:.0f} ms/frame")
     print(f"speed-up GL (coma+nucleus+stars+readback) vs reference at 1024²: "
           f"{result['speedup_vs_reference_1024']:.1f}×")
-    print(f"max relative error over {len(CASES)} hard cases: {result['max_rel_err_hard_cases']:.2e}")
+    worst = result["max_rel_err_hard_cases"]
+    print(f"max relative error over {len(CASES)} hard cases: {worst:.2e}")
     out = ROOT / "benchmarks" / "results" / "render_gl.json"
     out.write_text(json.dumps(result, indent=2) + "\n")
 

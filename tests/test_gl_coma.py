@@ -127,7 +127,7 @@ CASES = hard_cases()
 
 
 @pytest.mark.parametrize("scene", [s for _, s in CASES], ids=[n for n, _ in CASES])
-def test_coma_radiance_against_float64_reference(gl_renderer: GLRenderer, scene: Scene) -> None:
+def test_coma_radiance_against_float64_reference(gl_renderer: GLRenderer, scene: Scene) -> None:  # noqa: F811 (fixture from gl_fixtures)
     """Validation Test Description: the GL coma radiance of every pixel equals
     renderer.coma.coma_radiance (float64 closed form) to 1e-5 relative wherever the
     reference is above 1e-6 of the frame's peak, with no NaN/inf pixel, for one case of
@@ -137,7 +137,7 @@ def test_coma_radiance_against_float64_reference(gl_renderer: GLRenderer, scene:
     assert max_rel_err(frame.radiance, reference(scene)) <= REL_TOL
 
 
-def test_limb_grazing_pixel_sits_on_the_limb(gl_renderer: GLRenderer) -> None:
+def test_limb_grazing_pixel_sits_on_the_limb(gl_renderer: GLRenderer) -> None:  # noqa: F811 (fixture from gl_fixtures)
     """Validation Test Description: the limb cases really graze: the boresight pixel's
     radiance 1 m inside the limb (ray cut at the surface) is 0.5–0.7 of the one 1 m
     outside (full column), both from the float64 reference and from GL (to 1e-5)."""
@@ -151,7 +151,7 @@ def test_limb_grazing_pixel_sits_on_the_limb(gl_renderer: GLRenderer) -> None:
 
 
 @pytest.mark.parametrize("s_hat", [(1.0, 0.0, 0.0), (-1.0, 0.0, 0.0), (0.0, 0.0, 1.0)])
-def test_shadowed_coma_against_float64_reference(gl_renderer: GLRenderer, s_hat) -> None:
+def test_shadowed_coma_against_float64_reference(gl_renderer: GLRenderer, s_hat) -> None:  # noqa: F811 (fixture from gl_fixtures)
     """Validation Test Description: with the nucleus shadow on, GL matches
     coma_radiance(shadow=True) to 1e-4 relative (above 1e-6 of the peak). The looser
     tolerance: the shadow cylinder's edges come from a float32 quadratic whose roots
@@ -163,7 +163,7 @@ def test_shadowed_coma_against_float64_reference(gl_renderer: GLRenderer, s_hat)
     assert max_rel_err(gl_renderer.render(scene).radiance, reference(scene)) <= 1e-4
 
 
-def test_mesh_surface_ends_the_rays(gl_renderer: GLRenderer) -> None:
+def test_mesh_surface_ends_the_rays(gl_renderer: GLRenderer) -> None:  # noqa: F811 (fixture from gl_fixtures)
     """Validation Test Description: for an ellipsoid nucleus the coma rays end at the
     rasterised surface: GL equals the float64 reference given s_stop = x_hit − t0 from
     the GL nucleus pass (float64 conversion of the read-back hit coordinate), to 1e-5."""

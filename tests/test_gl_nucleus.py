@@ -56,7 +56,7 @@ def ellipsoid_hits(scene: Scene, axes: np.ndarray):
 )
 @pytest.mark.parametrize("dist_km", [40.0, 400.0])
 def test_silhouette_against_analytic_intersection(
-    gl_renderer: GLRenderer, nuc: Nucleus, dist_km: float
+    gl_renderer: GLRenderer, nuc: Nucleus, dist_km: float  # noqa: F811 (fixture from gl_fixtures)
 ) -> None:
     """Validation Test Description: the rasterised nucleus mask equals the analytic
     ray–sphere/ellipsoid hit test except in pixels whose ray passes within 1 px of the
@@ -77,7 +77,7 @@ def test_silhouette_against_analytic_intersection(
 
 
 @pytest.mark.parametrize("shading", ["lommel-seeliger", "lunar-lambert"])
-def test_radiance_against_photometric_law(gl_renderer: GLRenderer, shading: str) -> None:
+def test_radiance_against_photometric_law(gl_renderer: GLRenderer, shading: str) -> None:  # noqa: F811 (fixture from gl_fixtures)
     """Validation Test Description: nucleus radiance equals the textbook law
     (LS: I/F = 2pμ0/(μ0+μ) f(α); LL: p f(α)[2Lμ0/(μ0+μ) + (1−L)μ0]; f = 10^(−0.4βα°);
     L = I/F·E_sun/π) at the exact ellipsoid surface point, to 2e-3 relative (the normal error of an
@@ -102,7 +102,7 @@ def test_radiance_against_photometric_law(gl_renderer: GLRenderer, shading: str)
     assert np.all(got[night] == 0.0)
 
 
-def test_depth_against_analytic_range(gl_renderer: GLRenderer) -> None:
+def test_depth_against_analytic_range(gl_renderer: GLRenderer) -> None:  # noqa: F811 (fixture from gl_fixtures)
     """Validation Test Description: depth_km (camera → surface distance) equals the
     analytic ray–sphere distance to 1e-3 km where μ > 0.6 (the
     icosphere's sagitta at 2 km radius is 3e-4 km), and is inf elsewhere."""
@@ -116,7 +116,7 @@ def test_depth_against_analytic_range(gl_renderer: GLRenderer) -> None:
     assert np.all(np.isinf(frame.depth_km[~frame.nucleus_mask]))
 
 
-def test_unresolved_nucleus_keeps_its_flux(gl_renderer: GLRenderer) -> None:
+def test_unresolved_nucleus_keeps_its_flux(gl_renderer: GLRenderer) -> None:  # noqa: F811 (fixture from gl_fixtures)
     """Validation Test Description: the disc-integrated irradiance of a Lommel–Seeliger
     sphere (facet sum) matches the integral of the rasterised image when resolved (ΣL·Ω,
     1 %), and an unresolved nucleus (< 0.5 px) is one splat carrying exactly that flux

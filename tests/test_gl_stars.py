@@ -48,7 +48,7 @@ STARS = StarSplats.of(
 )
 
 
-def test_splats_against_float64_erf(gl_renderer: GLRenderer) -> None:
+def test_splats_against_float64_erf(gl_renderer: GLRenderer) -> None:  # noqa: F811 (fixture from gl_fixtures)
     """Validation Test Description: the GL image of five isolated stars equals the sum of
     float64 pixel-integrated Gaussians (scipy erf) to 1e-5 of the brightest pixel, and the
     image's total flux ΣL·Ω equals ΣE to 1e-5."""
@@ -62,7 +62,7 @@ def test_splats_against_float64_erf(gl_renderer: GLRenderer) -> None:
     assert abs(total / STARS.irradiance_W_m2_nm.sum() - 1.0) <= 1e-5
 
 
-def test_centroids_within_a_hundredth_of_a_pixel(gl_renderer: GLRenderer) -> None:
+def test_centroids_within_a_hundredth_of_a_pixel(gl_renderer: GLRenderer) -> None:  # noqa: F811 (fixture from gl_fixtures)
     """Validation Test Description: the intensity-weighted centroid of each star's
     footprint (±5 px window) is within 0.01 px of the position it was given."""
     img = gl_renderer.render(stars_scene(), stars=STARS).radiance.astype(np.float64)
@@ -74,7 +74,7 @@ def test_centroids_within_a_hundredth_of_a_pixel(gl_renderer: GLRenderer) -> Non
         assert abs(cx - x0) < 0.01 and abs(cy - y0) < 0.01
 
 
-def test_stars_behind_the_nucleus_are_hidden(gl_renderer: GLRenderer) -> None:
+def test_stars_behind_the_nucleus_are_hidden(gl_renderer: GLRenderer) -> None:  # noqa: F811 (fixture from gl_fixtures)
     """Validation Test Description: a star placed on the nucleus's disc adds nothing
     (image identical to the star-free one), while a star off the disc still adds its
     full flux (1e-5)."""

@@ -93,8 +93,9 @@ class _Targets:
         self.out = ctx.texture((w, h), 1, dtype="f4")
         self.out_fbo = ctx.framebuffer([self.out])
 
-    def release(self, ctx: moderngl.Context) -> None:
-        for obj in (self.nuc_fbo, self.nuc_rad_fbo, self.out_fbo, self.nuc_rad, self.geom, self.depth, self.out):
+    def release(self) -> None:
+        fbos = (self.nuc_fbo, self.nuc_rad_fbo, self.out_fbo)
+        for obj in (*fbos, self.nuc_rad, self.geom, self.depth, self.out):
             obj.release()
 
 
@@ -102,7 +103,8 @@ class GLRenderer:
     """moderngl renderer of a :class:`~renderer.scene.Scene`.
 
     >>> r = GLRenderer()                                             # doctest: +SKIP
-    >>> frame = r.render(scene, stars=StarSplats.of([10.2], [20.7], [1e-13]))  # doctest: +SKIP
+    >>> stars = StarSplats.of([10.2], [20.7], [1e-13])              # doctest: +SKIP
+    >>> frame = r.render(scene, stars=stars)                         # doctest: +SKIP
     """
 
     def __init__(self, ctx: moderngl.Context | None = None, subdivisions: int = 5) -> None:
@@ -125,7 +127,8 @@ class GLRenderer:
         if self._nucleus is None or self._nucleus[0] != nucleus:
             if self._nucleus is not None:
                 self._nucleus[1].release()
-            self._nucleus = (nucleus, NucleusPass(self.ctx, nucleus_mesh(nucleus, self.subdivisions)))
+            mesh = nucleus_mesh(nucleus, self.subdivisions)
+            self._nucleus = (nucleus, NucleusPass(self.ctx, mesh))
         return self._nucleus[1]
 
     def _projected_radius_px(self, g: FrameGeometry, mesh: NucleusMesh) -> float:
@@ -188,7 +191,7 @@ class GLRenderer:
         self.coma.release()
         self.stars.release()
         for t in self._targets.values():
-            t.release(self.ctx)
+            t.release()
         self._targets.clear()
         if self._nucleus is not None:
             self._nucleus[1].release()

@@ -96,9 +96,9 @@ class StarSplats:
     def from_projected(projected: object) -> StarSplats:
         """From any object with ``x_px``, ``y_px``, ``irradiance_W_m2_nm`` arrays."""
         return StarSplats.of(
-            getattr(projected, "x_px"),
-            getattr(projected, "y_px"),
-            getattr(projected, "irradiance_W_m2_nm"),
+            projected.x_px,
+            projected.y_px,
+            projected.irradiance_W_m2_nm,
         )
 
     def __len__(self) -> int:
