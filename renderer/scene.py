@@ -292,10 +292,11 @@ class Coma:
 class Nucleus:
     """The nucleus: sphere, tri-axial ellipsoid or triangle mesh, and its photometry.
 
-    ``radius_km`` is the sphere's radius; for an ellipsoid or a mesh it is derived
-    (volume-equivalent) unless given. The coma density is defined outside the sphere of
-    ``radius_km`` (the inner boundary of every ray integral) and each ray ends at the
-    first surface hit. ``mesh`` names a file (OBJ/PLY) or a shipped shape
+    ``radius_km`` is the sphere's radius and is ignored by the other shapes. The coma
+    density is defined outside the volume-equivalent sphere
+    (:func:`renderer.nucleus.equivalent_radius_km`, the inner boundary of every ray
+    integral) and each ray ends at the first surface hit. ``mesh`` names a file (OBJ/PLY)
+    or a shipped shape
     ("67p-like"). ``q_PN`` orients the body frame P (scalar last, N → P).
     Photometry: ``albedo`` is the geometric albedo; ``phase_coeff_mag_deg`` the linear
     phase coefficient of the disc-integrated brightness; Lunar–Lambert weight ``L``.

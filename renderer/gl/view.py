@@ -29,6 +29,7 @@ from numpy.typing import NDArray
 
 from renderer.coma import CameraInsideNucleusError
 from renderer.coma_model import bin_weights
+from renderer.nucleus import equivalent_radius_km
 from renderer.radiometry import solar_irradiance_W_m2_nm
 from renderer.scene import Nucleus, Scene
 
@@ -39,13 +40,11 @@ _DIRECT_NZ_FRACTION = 0.1
 
 
 def inner_radius_km(nucleus: Nucleus) -> float:
-    """Radius of the sphere inside which the coma density is not defined [km]."""
-    if nucleus.radius_km is not None:
-        return float(nucleus.radius_km)
-    if nucleus.semi_axes_km is not None:
-        a, b, c = nucleus.semi_axes_km
-        return float((a * b * c) ** (1.0 / 3.0))
-    raise ValueError("a nucleus needs radius_km or semi_axes_km to define its inner sphere")
+    """Radius of the sphere inside which the coma density is not defined [km].
+
+    The same sphere as the reference renderer's: the volume-equivalent one.
+    """
+    return equivalent_radius_km(nucleus)
 
 
 @dataclass(frozen=True, slots=True)
