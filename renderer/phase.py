@@ -14,7 +14,7 @@ dependence of scattering is not modelled); the table is the dust's, not the nucl
 from __future__ import annotations
 
 from functools import lru_cache
-from importlib import resources
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -27,7 +27,7 @@ __all__ = ["halley_marcus", "henyey_greenstein", "phase_function", "halley_marcu
 @lru_cache(maxsize=1)
 def halley_marcus_table() -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """The shipped 1° table: (phase angle [deg], Φ)."""
-    text = resources.files("renderer").joinpath("data/halley_marcus_phase.csv").read_text()
+    text = (Path(__file__).parent / "data" / "halley_marcus_phase.csv").read_text()
     rows = [line for line in text.splitlines() if line and not line.startswith(("#", "phase"))]
     data = np.array([[float(v) for v in row.split(",")] for row in rows])
     deg, phi = data[:, 0], data[:, 1]

@@ -4,6 +4,8 @@
 - ``comet.coma.afrho_cm: 1000`` instead of ``bins``: the documented default bin set scaled
   to that A(0°)fρ (:func:`renderer.coma_model.default_bins`; ``K1``/``K2`` may sit beside it).
 
+A relative ``comet.nucleus.mesh`` path is resolved against the scene file's folder.
+
 Everything else is the dataclasses' fields by name. An unknown key, a wrong type, a
 negative radius or a non-unit quaternion is a :class:`ConfigError` naming file, line, key.
 """
@@ -16,6 +18,7 @@ from typing import Any
 from renderer.coma_model import default_bins
 from renderer.config_yaml import ConfigError, LineMap, load_config, load_yaml_with_lines
 from renderer.config_yaml import validate_with_lines as _validate
+from renderer.nucleus import SHIPPED_MESHES
 from renderer.scene import CameraPose, Scene
 
 __all__ = ["load_scene", "scene_from_yaml_text", "expand_scene_shorthands"]
@@ -84,6 +87,12 @@ def expand_scene_shorthands(data: dict[str, Any], lines: LineMap, source: str) -
         except (ValueError, TypeError) as err:
             raise ConfigError(source, [(lines.line_of(key), "comet.coma", str(err))]) from err
         data["comet"] = {**comet, "coma": coma}
+    nucleus = comet.get("nucleus") if isinstance(comet, dict) else None
+    mesh = nucleus.get("mesh") if isinstance(nucleus, dict) else None
+    if isinstance(mesh, str) and mesh not in SHIPPED_MESHES and not Path(mesh).is_absolute():
+        # A mesh path is relative to the scene file, not to wherever the tool was started.
+        resolved = str((Path(source).parent / mesh).resolve())
+        data["comet"] = {**data["comet"], "nucleus": {**nucleus, "mesh": resolved}}
     return data
 
 

@@ -113,3 +113,15 @@ def test_q_and_look_at_together_is_refused() -> None:
         ConfigError, match=r"bad.yaml:5: pose.look_at_N_km: give q_CN or look_at_N_km"
     ):
         scene_from_yaml_text(text, "bad.yaml")
+
+
+def test_relative_mesh_path_resolves_against_the_scene_file(tmp_path: Path) -> None:
+    """Validation Test Description: `mesh: shapes/x.obj` in a scene under tmp_path resolves
+    to tmp_path/shapes/x.obj whatever the working directory; shipped names stay names."""
+    (tmp_path / "s.yaml").write_text(
+        "pose: {r_CN_N_km: [1.0e4, 0, 0], q_CN: [0.5, 0.5, -0.5, 0.5]}\n"
+        "comet: {nucleus: {shape: mesh, mesh: shapes/x.obj}}\n"
+    )
+    scene = load_scene(tmp_path / "s.yaml")
+    assert scene.comet.nucleus.mesh == str((tmp_path / "shapes" / "x.obj").resolve())
+    assert load_scene(SCENES / "close.yaml").comet.nucleus.mesh == "67p-like"

@@ -14,19 +14,15 @@ one (1.5e-4 R at k = 5, the default): under a pixel unless the nucleus spans mor
 from __future__ import annotations
 
 from dataclasses import dataclass
-from importlib import resources
-from pathlib import Path
 
 import numpy as np
 import trimesh
 from numpy.typing import NDArray
 
+from renderer.nucleus import load_mesh
 from renderer.scene import Nucleus
 
 __all__ = ["NucleusMesh", "nucleus_mesh"]
-
-_SHIPPED = {"67p-like": "data/67p_like.obj"}
-
 
 @dataclass(frozen=True, slots=True)
 class NucleusMesh:
@@ -38,23 +34,10 @@ class NucleusMesh:
     bounding_radius_km: float
 
 
-def _load_file(name: str) -> trimesh.Trimesh:
-    if name in _SHIPPED:
-        path = Path(str(resources.files("renderer").joinpath(_SHIPPED[name])))
-    else:
-        path = Path(name)
-    if not path.is_file():
-        raise FileNotFoundError(f"nucleus mesh {name!r} not found (looked for {path})")
-    mesh = trimesh.load(path, force="mesh")
-    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-        raise ValueError(f"nucleus mesh {path} holds no triangles")
-    return mesh
-
-
 def nucleus_mesh(nucleus: Nucleus, subdivisions: int = 5) -> NucleusMesh:
     """The mesh that the nucleus pass rasterises for ``nucleus``."""
     if nucleus.shape == "mesh":
-        m = _load_file(str(nucleus.mesh))
+        m = load_mesh(str(nucleus.mesh)).mesh
         v = np.asarray(m.vertices, dtype=np.float64)
         nrm = np.asarray(m.vertex_normals, dtype=np.float64)
     else:

@@ -1,0 +1,55 @@
+"""One entry point over the three backends: ``reference`` (float64 numpy), ``gl`` (moderngl,
+the exact coma in a fragment shader) and ``planes`` (the seed paper's emissive planes,
+coma only, kept as the baseline).
+
+Assumptions and limitations: one GL context per process, created on first use and kept
+(creating contexts per frame costs more than rendering one).
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from typing import TYPE_CHECKING, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from renderer.scene import Scene
+
+if TYPE_CHECKING:
+    from renderer.gl.frame import GLRenderer
+
+__all__ = ["Backend", "render_with_backend"]
+
+Backend = Literal["reference", "gl", "planes"]
+
+
+@lru_cache(maxsize=1)
+def _gl_renderer() -> GLRenderer:
+    from renderer.gl.frame import GLRenderer
+
+    return GLRenderer()
+
+
+def render_with_backend(scene: Scene, backend: Backend, n_planes: int = 64) -> NDArray[np.float64]:
+    """The scene's radiance image [W m⁻² sr⁻¹ nm⁻¹] from ``backend``."""
+    if backend == "reference":
+        from renderer.reference import render
+
+        return render(scene).radiance
+    if backend == "gl":
+        from renderer.gl.star_pass import StarSplats
+        from renderer.stars import project_stars
+
+        renderer = _gl_renderer()
+        stars = None
+        if scene.effects.is_on("stars"):
+            stars = StarSplats.from_projected(project_stars(scene))
+        return renderer.render(scene, stars=stars, read_geometry=False).radiance.astype(np.float64)
+    if backend == "planes":
+        from renderer.planes import PlanesRenderer
+
+        planes = PlanesRenderer(_gl_renderer().ctx)
+        planes.bake(scene, n_planes)
+        return planes.render(scene).astype(np.float64)
+    raise ValueError(f"unknown backend {backend!r}: expected 'reference', 'gl' or 'planes'")
