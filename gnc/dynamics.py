@@ -49,7 +49,9 @@ __all__ = [
 ]
 
 _NS_PER_S = 1_000_000_000
-_QUAT_STAB_PER_S = 1.0  # λ of the norm-restoring term [1/s]; mild so CVODES stays non-stiff
+# λ of the norm-restoring term [1/s]: mild so CVODES stays non-stiff, and at most 1/(2h) for
+# RK4 so that λh stays inside RK4's stability interval (|λh| < 2.78)
+_QUAT_STAB_PER_S = 1.0
 
 Vec3 = tuple[float, float, float]
 
@@ -136,9 +138,9 @@ class AngularImpulse:
 
 def _symbolic_rhs(params: SpacecraftParams) -> tuple[ca.SX, ca.SX, ca.SX]:
     x = ca.SX.sym("x", 10)
-    p = ca.SX.sym("p", 7)  # u (3), tau_ext (3), dt (1)
+    p = ca.SX.sym("p", 8)  # u (3), tau_ext (3), dt (1), λ (1)
     q, w, h = x[0:4], x[4:7], x[7:10]
-    u, tau, dt = p[0:3], p[3:6], p[6]
+    u, tau, dt, lam = p[0:3], p[3:6], p[6], p[7]
     inertia = ca.DM(params.inertia)
     friction = params.wheel_friction_per_s * h
     u_net = u - friction
@@ -146,7 +148,7 @@ def _symbolic_rhs(params: SpacecraftParams) -> tuple[ca.SX, ca.SX, ca.SX]:
     qv, qw = q[0:3], q[3]
     # q̇ = −½ [ω,0] ⊗ q (Hamilton product) plus the norm-restoring term
     q_dot = ca.vertcat(-0.5 * (qw * w + ca.cross(w, qv)), 0.5 * ca.dot(w, qv))
-    q_dot += _QUAT_STAB_PER_S * (1.0 - ca.dot(q, q)) * q
+    q_dot += lam * (1.0 - ca.dot(q, q)) * q
     rhs = ca.vertcat(q_dot, w_dot, u_net)
     return x, p, dt * rhs
 
@@ -235,7 +237,11 @@ class AttitudeDynamics:
         x = np.asarray(x, dtype=np.float64)
         if dt_s <= 0:
             return x.copy()
-        p = np.concatenate([np.asarray(u_B, float), np.asarray(tau_ext_B, float), [dt_s]])
+        lam = _QUAT_STAB_PER_S
+        if self.settings.method == "rk":
+            steps = max(1, math.ceil(dt_s / self.settings.rk_max_step_s - 1e-9))
+            lam = min(lam, 0.5 * steps / dt_s)
+        p = np.concatenate([np.asarray(u_B, float), np.asarray(tau_ext_B, float), [dt_s, lam]])
         out = np.asarray(self._integrator(dt_s)(x0=x, p=p)["xf"]).ravel()
         out[0:4] /= np.linalg.norm(out[0:4])
         return out
