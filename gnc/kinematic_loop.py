@@ -61,6 +61,8 @@ class LoopRecord:
     omega_BN_B: NDArray[np.float64]
     h_B: NDArray[np.float64]
     nav_error_km: NDArray[np.float64]
+    nav_min_eig: NDArray[np.float64]  # smallest eigenvalue of the filter covariance
+    nav_asymmetry: NDArray[np.float64]  # max |P − Pᵀ|
 
 
 def _truth_nav(t_ns: int, flyby: StraightLineFlyby) -> NavEstimate:
@@ -95,6 +97,7 @@ def run_kinematic_loop(cfg: LoopConfig) -> LoopRecord:
     status = modes.update(t0, True)
     err_prev = 0.0
     rec_t, rec_err, rec_mode, rec_w, rec_h, rec_nav = [], [], [], [], [], []
+    rec_eig, rec_asym = [], []
     for k in range(n_ticks):
         t_ns = t0 + k * cfg.dt_ns
         r, _ = fb.state_at_ns(t_ns)
@@ -122,5 +125,8 @@ def run_kinematic_loop(cfg: LoopConfig) -> LoopRecord:
         rec_h.append(state.h_B)
         rec_nav.append(float(np.linalg.norm(np.asarray(est.r_BN_N_km) - fb.state_at_ns(
             est.t_ns)[0])))
+        P = est.cov
+        rec_eig.append(float(np.linalg.eigvalsh(P).min()))
+        rec_asym.append(float(np.abs(P - P.T).max()))
     return LoopRecord(np.array(rec_t), np.array(rec_err), tuple(rec_mode), np.array(rec_w),
-                      np.array(rec_h), np.array(rec_nav))
+                      np.array(rec_h), np.array(rec_nav), np.array(rec_eig), np.array(rec_asym))
