@@ -118,10 +118,12 @@ class ShieldPanel:
         return 4.0 * self.half_width_u_m * self.half_width_v_m
 
 
-# A Whipple shield on the +x_B face, 1.8 m × 1.5 m, 1 m ahead of the centre of mass with a
-# few-cm lateral offset (a realistic CoM misalignment, which makes ⟨ΔL⟩ non-zero).
+# A Whipple shield on the −x_B face, 1.8 m × 1.5 m, 1 m ahead of the centre of mass with a
+# few-cm lateral offset (a realistic CoM misalignment, which makes ⟨ΔL⟩ non-zero). With the
+# default camera mounting (+z_B boresight) and guidance roll (+y_C along r × v), −x_B is the
+# ram direction at closest approach, where the dust flux peaks.
 DEFAULT_SHIELD: tuple[ShieldPanel, ...] = (
-    ShieldPanel((1.0, 0.03, -0.02), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), 0.9, 0.75),
+    ShieldPanel((-1.0, 0.03, -0.02), (-1.0, 0.0, 0.0), (0.0, 1.0, 0.0), 0.9, 0.75),
 )
 
 

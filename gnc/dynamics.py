@@ -208,6 +208,9 @@ class AttitudeDynamics:
     _x: NDArray[np.float64] = field(init=False, repr=False)
     _t_ns: int = field(init=False, default=0)
     _cache: dict[int, ca.Function] = field(init=False, repr=False, default_factory=dict)
+    # Σ dcm_NB(t_i) ΔL_i of the impulses applied since reset [N m s], for momentum budgets
+    impulse_sum_N: NDArray[np.float64] = field(init=False, repr=False,
+                                               default_factory=lambda: np.zeros(3))
 
     def __post_init__(self) -> None:
         self._x = np.array([0, 0, 0, 1.0, 0, 0, 0, 0, 0, 0])
@@ -258,6 +261,7 @@ class AttitudeDynamics:
             raise ValueError(f"q_BN must be a unit quaternion [x, y, z, w], got {q_BN!r}")
         self._t_ns = int(t_ns)
         self._x = np.concatenate([q, np.asarray(omega_BN_B, float), np.asarray(h_B, float)])
+        self.impulse_sum_N = np.zeros(3)
         return self.state
 
     @property
@@ -290,7 +294,9 @@ class AttitudeDynamics:
         for imp in pending:
             x = self.propagate(x, u, tau_ext_B, (imp.t_ns - t_cur) / _NS_PER_S)
             x = x.copy()
-            x[4:7] += self._inertia_inv @ np.asarray(imp.dL_B_N_m_s, dtype=np.float64)
+            dL_B = np.asarray(imp.dL_B_N_m_s, dtype=np.float64)
+            x[4:7] += self._inertia_inv @ dL_B
+            self.impulse_sum_N = self.impulse_sum_N + dcm_from_quat(x[0:4]).T @ dL_B
             t_cur = imp.t_ns
         self._x = self.propagate(x, u, tau_ext_B, (t_ns - t_cur) / _NS_PER_S)
         self._t_ns = t_ns

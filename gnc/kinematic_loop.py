@@ -7,7 +7,8 @@ by :class:`gnc.sensors.LosSensor`, so pointing and reacquisition can be tested i
 
 Assumptions and limitations: the attitude estimate is the truth plus star-tracker noise
 (no gyro/star-tracker fusion filter); one exposure per tick, with the exposure at the tick
-time and the measurement delivered ``latency_ns`` later.
+time and the measurement delivered ``latency_ns`` later; dust impacts (optional) see the
+shield at the attitude of the start of each tick.
 """
 
 from __future__ import annotations
@@ -21,7 +22,14 @@ from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from gnc.control import Mode, MPCController, PDController, PointingModeManager, tracking_error
-from gnc.dynamics import AngularImpulse, AttitudeDynamics, IntegratorSettings, SpacecraftParams
+from gnc.dust import DustImpact, DustImpactGenerator, DustImpactParams
+from gnc.dynamics import (
+    AngularImpulse,
+    AttitudeDynamics,
+    IntegratorSettings,
+    SpacecraftParams,
+    inertial_momentum_N,
+)
 from gnc.filter import NavEstimate, NavFilter
 from gnc.frames import dcm_from_quat, quat_from_dcm
 from gnc.guidance import PointingGuidance, pointing_reference
@@ -45,6 +53,7 @@ class LoopConfig:
     los_sigma_rad: float = 0.0
     latency_ns: int = 0
     kicks: tuple[AngularImpulse, ...] = ()
+    dust: DustImpactParams | None = None  # None: no dust impacts
     integrator: IntegratorSettings = field(
         default_factory=lambda: IntegratorSettings("rk", rk_max_step_s=0.025)
     )
@@ -63,6 +72,9 @@ class LoopRecord:
     nav_error_km: NDArray[np.float64]
     nav_min_eig: NDArray[np.float64]  # smallest eigenvalue of the filter covariance
     nav_asymmetry: NDArray[np.float64]  # max |P − Pᵀ|
+    impacts: tuple[DustImpact, ...]
+    momentum_change_N: NDArray[np.float64]  # H_N(end) − H_N(start) [N m s]
+    impulse_sum_N: NDArray[np.float64]  # Σ dcm_NB ΔL over kicks and impacts [N m s]
 
 
 def _truth_nav(t_ns: int, flyby: StraightLineFlyby) -> NavEstimate:
@@ -95,6 +107,12 @@ def run_kinematic_loop(cfg: LoopConfig) -> LoopRecord:
     modes = PointingModeManager()
     modes.reset(t0)
     status = modes.update(t0, True)
+    H_start = inertial_momentum_N(cfg.params, state.q_BN, state.omega_BN_B, state.h_B)
+    dust = None
+    if cfg.dust is not None:
+        dust = DustImpactGenerator(cfg.dust, fb.s_hat_N, np.random.default_rng(rng.integers(2**63)))
+        dust.reset(t0, r0, v0, state.q_BN)
+    impacts: list[DustImpact] = []
     err_prev = 0.0
     rec_t, rec_err, rec_mode, rec_w, rec_h, rec_nav = [], [], [], [], [], []
     rec_eig, rec_asym = [], []
@@ -114,8 +132,14 @@ def run_kinematic_loop(cfg: LoopConfig) -> LoopRecord:
         phi, _, _ = tracking_error(state, ref)
         err_prev = float(np.linalg.norm(phi))
         cmd = ctrl.update(t_ns, state, ref, dt_s)
-        state = dyn.update(t_ns + cfg.dt_ns, cmd, impulses=cfg.kicks)
-        r1, _ = fb.state_at_ns(t_ns + cfg.dt_ns)
+        r1, v1 = fb.state_at_ns(t_ns + cfg.dt_ns)
+        impulses = list(cfg.kicks)
+        if dust is not None:
+            # the attitude at the start of the tick stands for the tick's shield orientation
+            new = dust.update(t_ns + cfg.dt_ns, r1, v1, state.q_BN)
+            impacts.extend(new)
+            impulses.extend(imp.as_impulse() for imp in new)
+        state = dyn.update(t_ns + cfg.dt_ns, cmd, impulses=impulses)
         bore_N = dcm_from_quat(state.q_BN)[2]
         cos_e = float(np.clip(-bore_N @ r1 / np.linalg.norm(r1), -1.0, 1.0))
         rec_t.append((t_ns + cfg.dt_ns) / _NS_PER_S)
@@ -128,5 +152,7 @@ def run_kinematic_loop(cfg: LoopConfig) -> LoopRecord:
         P = est.cov
         rec_eig.append(float(np.linalg.eigvalsh(P).min()))
         rec_asym.append(float(np.abs(P - P.T).max()))
+    H_end = inertial_momentum_N(cfg.params, state.q_BN, state.omega_BN_B, state.h_B)
     return LoopRecord(np.array(rec_t), np.array(rec_err), tuple(rec_mode), np.array(rec_w),
-                      np.array(rec_h), np.array(rec_nav), np.array(rec_eig), np.array(rec_asym))
+                      np.array(rec_h), np.array(rec_nav), np.array(rec_eig), np.array(rec_asym),
+                      tuple(impacts), H_end - H_start, dyn.impulse_sum_N.copy())

@@ -34,8 +34,8 @@ BINS = (
 
 
 def _ram_facing_dcm(fb: StraightLineFlyby) -> np.ndarray:
-    """dcm_BN with +x_B along the fly-by velocity, so the shield (normal +x_B) faces the flow."""
-    x = np.asarray(fb.v_hat_N)
+    """dcm_BN with −x_B along the fly-by velocity, so the shield (normal −x_B) faces the flow."""
+    x = -np.asarray(fb.v_hat_N)
     y = np.asarray(fb.b_hat_N)
     return np.stack([x, y, np.cross(x, y)])
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from gnc.control import Mode, tracking_authority_required
-from gnc.dust import scripted_kick
+from gnc.dust import DustImpactParams, GrainBin, scripted_kick
 from gnc.dynamics import SpacecraftParams
 from gnc.kinematic_loop import LoopConfig, run_kinematic_loop
 from gnc.trajectory import StraightLineFlyby
@@ -91,3 +91,18 @@ def test_kicks_near_ca_stay_numerically_stable(kick_deg_s: float) -> None:
     assert np.abs(rec.h_B).max() <= 40.0 + 1e-9
     assert Mode.SEARCH in rec.mode
     assert rec.nav_min_eig.min() > 0 and rec.nav_asymmetry.max() <= 1e-12
+
+
+def test_dust_impulses_close_the_momentum_budget() -> None:
+    """Validation Test Description: with dust impacts on (a boosted 300 µm bin, β = 2) and a
+    scripted kick, wheel torques are internal, so the system's inertial angular momentum
+    dcm_NB(Iω + h) changes by exactly the sum of the applied impulses dcm_NB(t_i) ΔL_i
+    (1e-9 N m s, the RK4 truth integrator's conservation error over 20 s being far below)."""
+    grain = GrainBin(C_km_inv=3e10, K1=0.5, K2=0.2, mass_kg=1.1e-7, radius_um=300.0)
+    kick = scripted_kick(-3_000_000_000, np.array([0.0, 0.2, 0.0]) * DEG, AGILE)
+    rec = run_kinematic_loop(LoopConfig(
+        StraightLineFlyby.from_sun_geometry(70.0, 1000.0, 0.0, 0.3, -0.4), -10.0, 10.0,
+        params=AGILE, kicks=(kick,), dust=DustImpactParams((grain,), beta=2.0), seed=8))
+    assert len(rec.impacts) > 50
+    assert np.linalg.norm(rec.impulse_sum_N) > 1e-3
+    np.testing.assert_allclose(rec.momentum_change_N, rec.impulse_sum_N, atol=1e-9)
