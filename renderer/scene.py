@@ -39,6 +39,8 @@ __all__ = [
     "Coma",
     "DustBin",
     "Effects",
+    "JetSource",
+    "Jets",
     "Nucleus",
     "PhaseFunctionSpec",
     "Scene",
@@ -341,9 +343,39 @@ class Nucleus:
 
 
 @dataclass(frozen=True, slots=True, config=_CONFIG)
+class JetSource:
+    """One jet: a cone of enhanced dust density from a surface source.
+
+    The source sits at planetocentric ``lat_deg``/``lon_deg`` in the nucleus body frame P
+    (so it rotates with the nucleus through ``Nucleus.q_PN``); the cone's apex is the
+    nucleus centre, its axis the source direction, its half-angle ``half_angle_deg``.
+    """
+
+    lat_deg: float = Field(default=30.0, ge=-90, le=90)
+    lon_deg: float = 0.0
+    half_angle_deg: float = Field(default=15.0, gt=0, lt=90)
+
+    @property
+    def axis_P(self) -> NDArray[np.float64]:
+        lat, lon = math.radians(self.lat_deg), math.radians(self.lon_deg)
+        return np.array([math.cos(lat) * math.cos(lon), math.cos(lat) * math.sin(lon), math.sin(lat)])
+
+
+@dataclass(frozen=True, slots=True, config=_CONFIG)
+class Jets:
+    """Jets of the comet: inside each cone the density of every bin is ``1 + strength``
+    times the ambient coma's isotropic part (the seed paper's J10 is strength 10; 0 = off).
+    """
+
+    strength: float = Field(default=0.0, ge=0)
+    sources: tuple[JetSource, ...] = (JetSource(),)
+
+
+@dataclass(frozen=True, slots=True, config=_CONFIG)
 class Comet:
     nucleus: Nucleus = Nucleus()
     coma: Coma = Coma()
+    jets: Jets = Jets()
 
 
 @dataclass(frozen=True, slots=True, config=_CONFIG)
@@ -378,6 +410,8 @@ class Effects:
     noise: bool | None = None
     display_quantisation: bool | None = None
     dust_impacts: bool | None = None
+    tail: bool | None = False  # Finson–Probstein dust tail (far range)
+    grains: bool | None = False  # individual resolved grains (close range)
 
     def is_on(self, name: str, default: bool = True) -> bool:
         """The switch as a bool, with ``default`` standing in for the planner's choice."""
