@@ -358,7 +358,8 @@ class JetSource:
     @property
     def axis_P(self) -> NDArray[np.float64]:
         lat, lon = math.radians(self.lat_deg), math.radians(self.lon_deg)
-        return np.array([math.cos(lat) * math.cos(lon), math.cos(lat) * math.sin(lon), math.sin(lat)])
+        c = math.cos(lat)
+        return np.array([c * math.cos(lon), c * math.sin(lon), math.sin(lat)])
 
 
 @dataclass(frozen=True, slots=True, config=_CONFIG)
