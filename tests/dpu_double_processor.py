@@ -25,7 +25,7 @@ class BrightestPixelProcessor:
             gain_e_per_dn=1.0,
             mode=DpuMode.TRACK,
             lock_state=LockState.NSO_LOCKED,
-            q_BN=(0.0, 0.0, 0.0, 1.0),
+            q_CN=(0.0, 0.0, 0.0, 1.0),
             q_valid=False,
             nsos=(Nso(float(x), float(y), float(image[y, x]), 1.0, 10.0),),
         )

@@ -63,7 +63,7 @@ def telemetry(draw: st.DrawFn) -> Telemetry:
         gain_e_per_dn=draw(f32_pos),
         mode=draw(st.sampled_from(DpuMode)),
         lock_state=draw(st.sampled_from(LockState)),
-        q_BN=q,
+        q_CN=q,
         q_valid=valid,
         stars=tuple(draw(st.lists(stars, max_size=MAX_LOCKED_STARS))),
         nsos=tuple(draw(st.lists(nsos, max_size=MAX_NSOS))),
@@ -113,7 +113,7 @@ def random_message(rng: np.random.Generator, frame_id: int) -> Message:
         gain_e_per_dn=2.0,
         mode=DpuMode.TRACK,
         lock_state=LockState.FULL_LOCK,
-        q_BN=tuple(float(c) for c in q),
+        q_CN=tuple(float(c) for c in q),
         q_valid=True,
         stars=tuple(
             LockedStar(int(rng.integers(1, 120000)), float(x), float(y), 100.0)

@@ -34,7 +34,7 @@ def test_worked_hex_example_decodes_to_the_documented_values() -> None:
     assert len(packets) == 1 and packets[0].seq_count == 42
     assert packets[0].message == Telemetry(
         frame_id=1000, t_mid_ns=1_500_000_000, exposure_time_us=20000, gain_e_per_dn=2.0,
-        mode=DpuMode.TRACK, lock_state=LockState.FULL_LOCK, q_BN=(0.0, 0.0, 0.0, 1.0),
+        mode=DpuMode.TRACK, lock_state=LockState.FULL_LOCK, q_CN=(0.0, 0.0, 0.0, 1.0),
         q_valid=True, stars=(LockedStar(32349, 512.25, 300.5, 15000.0),),
         nsos=(Nso(520.0, 511.5, 250000.0, 12.0, 85.0),),
     )

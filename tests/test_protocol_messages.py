@@ -45,7 +45,7 @@ def _telemetry(**overrides: object) -> Telemetry:
         gain_e_per_dn=2.0,
         mode=DpuMode.TRACK,
         lock_state=LockState.FULL_LOCK,
-        q_BN=(0.0, 0.0, 0.0, 1.0),
+        q_CN=(0.0, 0.0, 0.0, 1.0),
         q_valid=True,
     )
     fields.update(overrides)
@@ -57,9 +57,9 @@ def _telemetry(**overrides: object) -> Telemetry:
     [
         ({"frame_id": -1}, "frame_id must be an integer in [0, 2**32)"),
         ({"frame_id": 2**32}, "frame_id must be an integer in [0, 2**32)"),
-        ({"q_BN": (0.0, 0.0, 0.0, 2.0)}, "must be a unit quaternion"),
-        ({"q_BN": (0.0, 0.0, 1.0)}, "must have 4 components"),
-        ({"q_BN": (float("nan"), 0.0, 0.0, 1.0)}, "q_BN[0] must be a finite number"),
+        ({"q_CN": (0.0, 0.0, 0.0, 2.0)}, "must be a unit quaternion"),
+        ({"q_CN": (0.0, 0.0, 1.0)}, "must have 4 components"),
+        ({"q_CN": (float("nan"), 0.0, 0.0, 1.0)}, "q_CN[0] must be a finite number"),
         ({"mode": 9}, "Telemetry.mode must be one of"),
         ({"gain_e_per_dn": -1.0}, "gain_e_per_dn must be >= 0"),
         ({"stars": (LockedStar(1, 0.0, 0.0, 1.0),) * 101}, "at most 100 stars"),
@@ -77,7 +77,7 @@ def test_telemetry_constructor_refuses_bad_values(overrides: dict, fragment: str
 def test_invalid_quaternion_may_be_non_unit() -> None:
     """Validation Test Description: a quaternion flagged invalid need not be unit (a DPU with
     no attitude solution sends zeros); it still round-trips exactly."""
-    tm = _telemetry(q_BN=(0.0, 0.0, 0.0, 0.0), q_valid=False)
+    tm = _telemetry(q_CN=(0.0, 0.0, 0.0, 0.0), q_valid=False)
     assert decode_packet(encode_packet(tm, 0)).message == tm
 
 

@@ -161,7 +161,7 @@ class Telemetry:
     gain_e_per_dn: float  # [e-/DN] ADC gain, float32, > 0
     mode: DpuMode
     lock_state: LockState
-    q_BN: tuple[float, float, float, float]  # [-] Hamilton scalar-last [x, y, z, w], float64
+    q_CN: tuple[float, float, float, float]  # [-] Hamilton scalar-last [x, y, z, w], float64
     q_valid: bool
     stars: tuple[LockedStar, ...] = ()
     nsos: tuple[Nso, ...] = ()
@@ -179,18 +179,18 @@ class Telemetry:
         object.__setattr__(
             self, "lock_state", _enum(LockState, self.lock_state, "Telemetry.lock_state")
         )
-        q = tuple(self.q_BN)
+        q = tuple(self.q_CN)
         if len(q) != 4:
-            raise ProtocolError(f"Telemetry.q_BN must have 4 components [x,y,z,w], got {q!r}")
+            raise ProtocolError(f"Telemetry.q_CN must have 4 components [x,y,z,w], got {q!r}")
         for i, c in enumerate(q):
-            _check_float(f"Telemetry.q_BN[{i}]", c)
-        object.__setattr__(self, "q_BN", tuple(float(c) for c in q))
+            _check_float(f"Telemetry.q_CN[{i}]", c)
+        object.__setattr__(self, "q_CN", tuple(float(c) for c in q))
         if not isinstance(self.q_valid, bool):
             raise ProtocolError(f"Telemetry.q_valid must be a bool, got {self.q_valid!r}")
         norm = math.sqrt(sum(c * c for c in q))
         if self.q_valid and abs(norm - 1.0) > _QUAT_NORM_TOL:
             raise ProtocolError(
-                f"Telemetry.q_BN is flagged valid, so it must be a unit quaternion "
+                f"Telemetry.q_CN is flagged valid, so it must be a unit quaternion "
                 f"(|q| within {_QUAT_NORM_TOL} of 1), got |q| = {norm!r}"
             )
         object.__setattr__(self, "stars", tuple(self.stars))
@@ -220,7 +220,7 @@ class Telemetry:
                 self.gain_e_per_dn,
                 int(self.mode),
                 int(self.lock_state),
-                *self.q_BN,
+                *self.q_CN,
                 int(self.q_valid),
                 len(self.stars),
                 len(self.nsos),
@@ -263,7 +263,7 @@ class Telemetry:
             gain_e_per_dn=gain,
             mode=mode,
             lock_state=lock,
-            q_BN=(qx, qy, qz, qw),
+            q_CN=(qx, qy, qz, qw),
             q_valid=bool(q_valid),
             stars=tuple(stars),
             nsos=tuple(nsos),
