@@ -8,7 +8,7 @@ Format (header line required, comments with ``#``)::
 (comet-centred inertial) components. Errors name the file, the line and the column.
 
 Assumptions and limitations: no gaps are inferred; interpolation between rows is the
-caller's (cubic Hermite from positions and velocities, :func:`hermite_interpolate`).
+caller's (cubic Hermite from positions and velocities, :func:`gnc.hermite_interpolate`).
 """
 
 from __future__ import annotations
@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
+
+from gnc.trajectory import hermite_interpolate
 
 __all__ = [
     "COLUMNS",
@@ -52,27 +54,11 @@ class Trajectory:
                 f"[{self.t_s[0]}, {self.t_s[-1]}] s"
             )
         i = int(np.clip(np.searchsorted(self.t_s, t_s, side="right") - 1, 0, len(self.t_s) - 2))
-        return hermite_interpolate(
+        # Only the bracketing rows: a spline over the whole table per call would cost O(n).
+        r, v = hermite_interpolate(
             t_s, self.t_s[i : i + 2], self.r_BN_N_km[i : i + 2], self.v_BN_N_km_s[i : i + 2]
         )
-
-
-def hermite_interpolate(
-    t_s: float, t_tab: NDArray[np.float64], r_tab: NDArray[np.float64], v_tab: NDArray[np.float64]
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Cubic Hermite between two tabulated states (exact for uniform motion)."""
-    h = float(t_tab[1] - t_tab[0])
-    s = (t_s - float(t_tab[0])) / h
-    h00, h10, h01, h11 = (
-        2 * s**3 - 3 * s**2 + 1,
-        s**3 - 2 * s**2 + s,
-        -2 * s**3 + 3 * s**2,
-        s**3 - s**2,
-    )
-    r = h00 * r_tab[0] + h10 * h * v_tab[0] + h01 * r_tab[1] + h11 * h * v_tab[1]
-    d00, d10, d01, d11 = 6 * s**2 - 6 * s, 3 * s**2 - 4 * s + 1, -6 * s**2 + 6 * s, 3 * s**2 - 2 * s
-    v = (d00 * r_tab[0] + d01 * r_tab[1]) / h + d10 * v_tab[0] + d11 * v_tab[1]
-    return r, v
+        return np.asarray(r), np.asarray(v)
 
 
 def read_trajectory_csv(path: str | Path) -> Trajectory:

@@ -153,7 +153,7 @@ class SimulatedCamera:
     ) -> NDArray[np.float32]:
         """Focal-plane radiance after smear, distortion and PSF [W m⁻² sr⁻¹ nm⁻¹]."""
         img = self._check_radiance(radiance)
-        img = self._smear(img, exposure_s, np.asarray(omega_CN_C_rad_s, dtype=np.float64))
+        img = self.smear(img, exposure_s, np.asarray(omega_CN_C_rad_s, dtype=np.float64))
         if self._dist_maps is not None:
             img = cv2.remap(
                 img, *self._dist_maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
@@ -166,7 +166,7 @@ class SimulatedCamera:
             img = cv2.GaussianBlur(img, (0, 0), m.psf_sigma_px, borderType=cv2.BORDER_REPLICATE)
         return img
 
-    def _smear(
+    def smear(
         self, img: NDArray[np.float32], exposure_s: float, omega: NDArray[np.float64]
     ) -> NDArray[np.float32]:
         cam = self.model.intrinsics

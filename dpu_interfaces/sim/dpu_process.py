@@ -8,7 +8,8 @@ the frame buffer, so the measurement is tied to the truth shown); ``free`` expos
 displayed frame at ``--rate-hz`` on its own clock, which ``TimeSync`` sets.
 
 Usage: ``python -m dpu_interfaces.sim.dpu_process --serial /dev/pts/4 --framebuffer fb0
---mode lockstep --processor dpu_interfaces.sim.dpu:make_processor`` (``comet-hil sim-dpu``).
+--mode lockstep --processor-config pipeline.json`` (``comet-hil sim-dpu``; the default
+processor is :func:`dpu_interfaces.sim.pipeline.from_config`).
 
 Assumptions and limitations: in ``STANDBY`` no frame is processed; ``SetExposureMode`` and
 ``SetRoi`` are handed to the processor's optional ``apply_telecommand(msg)`` method if it has
@@ -158,8 +159,10 @@ def _parser() -> argparse.ArgumentParser:
                    help="name of the shared-memory frame buffer the harness created")
     p.add_argument("--mode", choices=("lockstep", "free"), default="lockstep")
     p.add_argument("--rate-hz", type=float, default=10.0, help="frame rate in free mode")
-    p.add_argument("--processor", default="dpu_interfaces.sim.dpu:make_processor",
+    p.add_argument("--processor", default="dpu_interfaces.sim.pipeline:from_config",
                    metavar="MODULE:CALLABLE", help="factory of the FrameProcessor")
+    p.add_argument("--processor-config", metavar="PATH", default=None,
+                   help="passed to the factory as config_path= (the pipeline's JSON)")
     p.add_argument("--can-log", metavar="PATH", help="log CAN frames (.asc or .blf)")
     p.add_argument("--can-fd", action="store_true", help="CAN FD frames (64 bytes)")
     return p
@@ -190,7 +193,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     try:
         with _open_dpu_link(args) as link:
-            SimDpu(link, fb, factory(), args.mode, args.rate_hz).run(stop)
+            processor = (
+                factory() if args.processor_config is None
+                else factory(config_path=args.processor_config)
+            )
+            SimDpu(link, fb, processor, args.mode, args.rate_hz).run(stop)
     except DpuInterfaceError as err:
         print(f"sim-dpu: link failed: {err}", file=sys.stderr)
         return 1

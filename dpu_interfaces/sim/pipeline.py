@@ -1,0 +1,147 @@
+"""The simulated camera + DPU as one frame processor: displayed radiance in, Telemetry out.
+
+This is what sits behind the stimulator's collimator on the bench: the camera exposes the
+light the display emits (the harness hands over that light, resampled to the camera's pixel
+grid, through the shared-memory frame buffer) for the exposure its DPU's automatic shutter
+commanded, and the DPU turns the read-out frame into a telemetry record. The same object
+runs in the simulated-DPU process (``--processor dpu_interfaces.sim.pipeline:from_config``)
+or in the harness's own process for fast lock-step runs, so both paths compute the same
+numbers.
+
+Assumptions and limitations: motion smear is not applied here — on a bench the camera is
+static and the harness draws the smear into the displayed frame; one NSO (the brightest)
+is reported as the comet; the protocol's lock state combines the star tracker's lock
+(attitude valid) with whether an NSO was found.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dpu_interfaces.protocol import DpuMode, LockState, Nso, Telemetry
+from dpu_interfaces.protocol import LockedStar as WireStar
+from dpu_interfaces.sim.camera import CameraModel, SimulatedCamera
+from dpu_interfaces.sim.dpu import DpuReport, SimulatedDpu, make_processor
+from renderer.scene import CameraIntrinsics
+
+__all__ = ["CameraDpuPipeline", "PipelineConfig", "from_config", "report_to_telemetry"]
+
+_MAX_WIRE_STARS = 100
+_MAX_WIRE_NSOS = 32
+
+
+@dataclass(frozen=True, slots=True)
+class PipelineConfig:
+    """Everything the camera + DPU need; JSON-serialisable for the sim-DPU process.
+
+    ``catalogue_npz`` holds the DPU's onboard catalogue (arrays ``u_N`` (M, 3), ``ids``,
+    ``mags``): the harness writes it, because the onboard catalogue may differ from the
+    rendered one, as on a spacecraft.
+    """
+
+    catalogue_npz: str
+    intrinsics: dict[str, Any] = field(default_factory=dict)  # CameraIntrinsics fields
+    camera: dict[str, Any] = field(default_factory=dict)  # CameraModel fields (scalars)
+    dpu: dict[str, Any] = field(default_factory=dict)  # DpuConfig fields (scalars)
+    seed: int = 0
+
+    def to_json(self, path: str | Path) -> Path:
+        p = Path(path)
+        p.write_text(
+            json.dumps(
+                {
+                    "catalogue_npz": self.catalogue_npz,
+                    "intrinsics": self.intrinsics,
+                    "camera": self.camera,
+                    "dpu": self.dpu,
+                    "seed": self.seed,
+                },
+                indent=2,
+            )
+        )
+        return p
+
+    @staticmethod
+    def from_json(path: str | Path) -> PipelineConfig:
+        data = json.loads(Path(path).read_text())
+        return PipelineConfig(**data)
+
+
+def _intrinsics(cfg: PipelineConfig) -> CameraIntrinsics:
+    d = dict(cfg.intrinsics)
+    if "distortion" in d:
+        d["distortion"] = tuple(d["distortion"])
+    return CameraIntrinsics(**d)
+
+
+def report_to_telemetry(report: DpuReport, mode: DpuMode = DpuMode.TRACK) -> Telemetry:
+    """Map the DPU's report onto the wire message (DESIGN.md §6)."""
+    nso_found = len(report.nsos) > 0
+    if report.q_valid and nso_found:
+        lock = LockState.FULL_LOCK
+    elif report.q_valid:
+        lock = LockState.STARS_LOCKED
+    elif nso_found:
+        lock = LockState.NSO_LOCKED
+    else:
+        lock = LockState.NO_LOCK
+    return Telemetry(
+        frame_id=report.frame_id,
+        t_mid_ns=report.t_mid_ns,
+        exposure_time_us=max(1, round(report.exposure_s * 1e6)),
+        gain_e_per_dn=report.gain,
+        mode=mode,
+        lock_state=lock,
+        q_CN=report.q_CN,
+        q_valid=report.q_valid,
+        stars=tuple(
+            WireStar(s.catalogue_id, s.x_px, s.y_px, max(0.0, s.flux_dn))
+            for s in report.stars[:_MAX_WIRE_STARS]
+        ),
+        nsos=tuple(
+            Nso(n.x_px, n.y_px, max(0.0, n.flux_dn), max(0.0, n.size_px / 2), max(0.0, n.snr))
+            for n in report.nsos[:_MAX_WIRE_NSOS]
+        ),
+    )
+
+
+class CameraDpuPipeline:
+    """A :class:`~dpu_interfaces.sim.dpu_process.FrameProcessor`: expose, then process."""
+
+    def __init__(self, camera: SimulatedCamera, dpu: SimulatedDpu) -> None:
+        self.camera = camera
+        self.dpu = dpu
+        self.last_report: DpuReport | None = None
+        self.last_saturated_px = 0
+
+    def reset(self) -> None:
+        self.dpu.reset()
+
+    def process(self, frame_id: int, image: NDArray[np.floating], t_mid_ns: int) -> Telemetry:
+        """``image``: the displayed radiance on the camera's grid [W m⁻² sr⁻¹ nm⁻¹]."""
+        exposure_s = self.dpu.next_exposure_s
+        frame = self.camera.expose(np.asarray(image, dtype=np.float32), exposure_s, t_mid_ns)
+        self.last_saturated_px = frame.saturated_px
+        report = self.dpu.process(frame_id, frame.image_dn, t_mid_ns, exposure_s)
+        self.last_report = report
+        return report_to_telemetry(report)
+
+
+def build_pipeline(cfg: PipelineConfig) -> CameraDpuPipeline:
+    """The pipeline a :class:`PipelineConfig` describes (seeded: same config, same frames)."""
+    intr = _intrinsics(cfg)
+    cat = np.load(cfg.catalogue_npz)
+    dpu = make_processor(cat["u_N"], cat["ids"], cat["mags"], intrinsics=intr, **cfg.dpu)
+    camera = SimulatedCamera(CameraModel(intrinsics=intr, **cfg.camera), seed=cfg.seed)
+    return CameraDpuPipeline(camera, dpu)
+
+
+def from_config(config_path: str) -> CameraDpuPipeline:
+    """Processor factory for ``comet-hil sim-dpu --processor-config PATH``."""
+    return build_pipeline(PipelineConfig.from_json(config_path))

@@ -1,0 +1,240 @@
+"""Scenario files: one closed-loop run, validated, with errors naming file, line and key.
+
+A scenario names a scene file (comet, Sun, stars, camera intrinsics, effects — the pose is
+replaced every frame by the truth), the relative trajectory, the time span and camera
+rate, the loop mode, the renderer, display, camera, DPU link, GNC settings, dust impacts
+and the seed. Paths inside a scenario are relative to the scenario file. Scenario-level
+``comet`` keys override the scene's comet, so campaigns can sweep ``comet.activity`` or
+``comet.jets.strength`` without a scene per case.
+
+Assumptions and limitations: one camera per scenario (several cameras: the multi-camera
+issue); the trajectory is relative to the nucleus (its heliocentric motion enters only
+through ``sun`` and the aberration velocity ``v_sun_km_s``).
+"""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import ConfigDict, Field, field_validator
+from pydantic.dataclasses import dataclass
+
+from renderer.config_yaml import ConfigError, LineMap, load_yaml_with_lines, validate_with_lines
+from renderer.scene import JetSource, Nucleus
+
+__all__ = [
+    "CameraSettings",
+    "CometOverrides",
+    "DisplaySettings",
+    "DpuSettings",
+    "DustSettings",
+    "GncSettings",
+    "JetOverrides",
+    "Kick",
+    "RenderSettings",
+    "Scenario",
+    "TimeSettings",
+    "TrajectorySettings",
+    "apply_overrides",
+    "load_scenario",
+    "scenario_from_dict",
+]
+
+_CONFIG = ConfigDict(extra="forbid")
+Vec3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True, slots=True, config=_CONFIG)
+class TrajectorySettings:
+    """``kind: flyby`` generates a straight-line fly-by; ``csv``/``oem`` read ``file``."""
+
+    kind: Literal["flyby", "csv", "oem"] = "flyby"
+    v_rel_km_s: float = Field(default=70.0, gt=0)
+    miss_km: float = Field(default=1000.0, gt=0)
+    t_ca_s: float = 0.0
+    v_hat_N: Vec3 = (1.0, 0.0, 0.0)  # direction of the relative velocity
+    b_hat_N: Vec3 = (0.0, 1.0, 0.0)  # direction nucleus → closest-approach point
+    file: str | None = None
+
+
+@dataclass(frozen=True, slots=True, config=_CONFIG)
+class TimeSettings:
+    t_start_s: float = -142.5
+    t_end_s: float = 14.3
+    camera_rate_hz: float = Field(default=10.0, gt=0, le=1000)
+
+
+@dataclass(frozen=True, slots=True, config=_CONFIG)
+class RenderSettings:
+    backend: Literal["gl", "reference"] = "gl"
+    size_px: int | None = Field(default=512, gt=7)  # N×N at the scene camera's FOV; None: native
+
+
+@dataclass(frozen=True, slots=True, config=_CONFIG)
+class DisplaySettings:
+    """The stimulator's OLED (harness.display.DisplayModel) and how frames are scaled onto it.
+
+    ``auto_gain``: each frame is scaled so its peak sits at ``headroom`` of the panel's
+    maximum (the bench's brightness control); the camera sees the displayed light divided by
+    the same gain, so the scene's radiometry is kept up to the display's quantisation.
+    """
+
+    bit_depth: Literal[8, 10, 12] = 10
+    dither: Literal["none", "temporal", "spatial"] = "temporal"
+    gamma: float = Field(default=2.2, gt=0)
+    max_radiance: float = Field(default=1.0, gt=0)
+    black_radiance: float = Field(default=1e-7, ge=0)
+    auto_gain: bool = True
+    headroom: float = Field(default=0.9, gt=0, le=1)
+
+
+@dataclass(frozen=True, slots=True, config=_CONFIG)
+class CameraSettings:
+    """Overrides of dpu_interfaces.sim.camera.CameraModel's scalar fields."""
+
+    read_noise_e: float = Field(default=10.0, ge=0)
+    dark_current_e_s: float = Field(default=5.0, ge=0)
+    full_well_e: float = Field(default=1.0e5, gt=0)
+    gain_e_per_dn: float = Field(default=25.0, gt=0)
+    psf_sigma_px: float = Field(default=0.8, ge=0)
+    hot_pixel_fraction: float = Field(default=1e-4, ge=0, le=1)
+    qe: float = Field(default=0.6, gt=0, le=1)
+    transmission: float = Field(default=0.8, gt=0, le=1)
+    band_nm: float = Field(default=100.0, gt=0)
+
+
+@dataclass(frozen=True, slots=True, config=_CONFIG)
+class DpuSettings:
+    """The DPU and its link: ``inprocess`` (no link: fastest), ``serial`` (a pty pair to a
+    ``comet-hil sim-dpu`` process) or ``can`` (python-can's serial interface over a pty)."""
+
+    link: Literal["inprocess", "serial", "can"] = "serial"
+    onboard_mag_limit: float = 7.5
+    latency_ms: float = Field(default=50.0, ge=0)
+    centroid_sigma_px: float = Field(default=0.5, gt=0)
+    response_timeout_s: float = Field(default=5.0, gt=0)
+    initial_exposure_s: float = Field(default=0.01, gt=0)
+
+
+@dataclass(frozen=True, slots=True, config=_CONFIG)
+class GncSettings:
+    controller: Literal["pd", "mpc"] = "pd"
+    spacecraft: Literal["default", "agile"] = "agile"
+    perfect_navigation: bool = False
+    nav_sigma_r_km: float = Field(default=20.0, gt=0)
+    nav_sigma_v_km_s: float = Field(default=0.005, gt=0)
+    integrator: Literal["rk", "cvodes"] = "rk"
+    attitude_knowledge_sigma_rad: float = Field(default=2e-5, ge=0)
+
+
+@dataclass(frozen=True, slots=True, config=_CONFIG)
+class Kick:
+    """A scripted dust kick: a step in body rate at ``t_s``."""
+
+    t_s: float
+    delta_omega_deg_s: Vec3
+
+
+@dataclass(frozen=True, slots=True, config=_CONFIG)
+class DustSettings:
+    sampled: bool = True
+    beta: float = Field(default=1.0, ge=0)  # momentum enhancement
+    kicks: tuple[Kick, ...] = ()
+
+
+@dataclass(frozen=True, slots=True, config=_CONFIG)
+class JetOverrides:
+    strength: float | None = Field(default=None, ge=0)
+    sources: tuple[JetSource, ...] | None = None
+
+
+@dataclass(frozen=True, slots=True, config=_CONFIG)
+class CometOverrides:
+    """Scenario-level changes to the scene's comet."""
+
+    activity: float | None = Field(default=None, ge=0)
+    afrho_cm: float | None = Field(default=None, ge=0)
+    jets: JetOverrides = JetOverrides()
+    nucleus: Nucleus | None = None
+    rotation_period_h: float | None = Field(default=None, gt=0)
+    spin_axis_N: Vec3 = (0.0, 0.0, 1.0)
+
+
+@dataclass(frozen=True, slots=True, config=_CONFIG)
+class Scenario:
+    scene: str  # path of the scene file, relative to the scenario file
+    name: str = "scenario"
+    seed: int = Field(default=0, ge=0)
+    mode: Literal["sil-lockstep", "sil-free", "hil-realtime"] = "sil-lockstep"
+    trajectory: TrajectorySettings = TrajectorySettings()
+    time: TimeSettings = TimeSettings()
+    render: RenderSettings = RenderSettings()
+    display: DisplaySettings = DisplaySettings()
+    camera: CameraSettings = CameraSettings()
+    dpu: DpuSettings = DpuSettings()
+    gnc: GncSettings = GncSettings()
+    dust: DustSettings = DustSettings()
+    comet: CometOverrides = CometOverrides()
+    v_sun_km_s: Vec3 = (0.0, 0.0, 0.0)  # nucleus velocity wrt the barycentre, for aberration
+    source_dir: str = "."  # set by the loader: where relative paths start
+
+    @field_validator("source_dir")
+    @classmethod
+    def _dir(cls, v: str) -> str:
+        return str(v)
+
+    def resolve(self, path: str) -> Path:
+        p = Path(path)
+        return p if p.is_absolute() else (Path(self.source_dir) / p).resolve()
+
+
+def _set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
+    parts = key.split(".")
+    node = data
+    for part in parts[:-1]:
+        nxt = node.get(part)
+        if nxt is None:
+            nxt = node[part] = {}
+        if not isinstance(nxt, dict):
+            raise KeyError(f"override {key!r}: {part!r} is not a mapping")
+        node = nxt
+    node[parts[-1]] = value
+
+
+def apply_overrides(data: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
+    """A copy of scenario ``data`` with dotted-key ``overrides`` applied (``comet.activity``)."""
+    out = copy.deepcopy(data)
+    for key, value in overrides.items():
+        _set_dotted(out, key, value)
+    return out
+
+
+def scenario_from_dict(
+    data: dict[str, Any], source: str = "<scenario>", lines: LineMap | None = None
+) -> Scenario:
+    """Validate a scenario mapping; relative paths start at ``source``'s folder."""
+    if not isinstance(data, dict):
+        raise ConfigError(
+            source, [(1, "", f"expected a mapping of keys, got {type(data).__name__}")]
+        )
+    d = dict(data)
+    d.setdefault("source_dir", str(Path(source).resolve().parent))
+    return validate_with_lines(Scenario, d, lines or LineMap({(): 1}), source)
+
+
+def load_scenario(path: str | Path, overrides: dict[str, Any] | None = None) -> Scenario:
+    """Read and validate a scenario file, with optional dotted-key overrides."""
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as err:
+        raise ConfigError(str(p), [(None, "", f"cannot read the file: {err.strerror}")]) from err
+    data, lines = load_yaml_with_lines(text, str(p))
+    if overrides:
+        try:
+            data = apply_overrides(data, overrides)
+        except KeyError as err:
+            raise ConfigError(str(p), [(None, "", str(err))]) from err
+    return scenario_from_dict(data, str(p), lines)
