@@ -1,0 +1,136 @@
+"""The image chain of one tick: scene → radiance (renderer) → smear → display → camera's light.
+
+On the bench the camera is static behind the collimator, so the attitude motion during the
+exposure has to be drawn into the displayed frame: the harness smears the rendered
+radiance over the exposure the DPU's shutter last commanded, maps it to the OLED's drive
+levels through the display calibration (quantisation and dither included), and resamples
+what the panel emits onto the camera's pixel grid (the virtual display). With ``auto_gain``
+each frame is scaled to fill the panel, and the light is divided by the same gain before
+the camera sees it — the bench's brightness control, which keeps the radiometry and
+leaves the display's quantisation.
+
+Assumptions and limitations: the display has the camera's pixel grid and pixel scale (one
+display pixel per camera pixel through the collimator); the scene's distortion-free image
+is displayed and the simulated camera adds its own distortion.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dpu_interfaces.sim.camera import CameraModel, SimulatedCamera
+from harness.display.calibration import DisplayCalibration
+from harness.display.driver import DisplayDriver
+from harness.display.model import DisplayModel
+from harness.display.virtual_sink import VirtualDisplaySink
+from harness.scenario import DisplaySettings
+from renderer.scene import CameraIntrinsics, Scene
+
+__all__ = ["ChainOutput", "ImageChain", "display_for_camera"]
+
+
+@dataclass(frozen=True, slots=True)
+class ChainOutput:
+    """What one tick's chain produced (``shown`` is what the camera receives)."""
+
+    radiance: NDArray[np.float64]  # rendered truth [W m⁻² sr⁻¹ nm⁻¹]
+    shown: NDArray[np.float32]  # displayed light on the camera grid, gain removed
+    display_gain: float
+    clipped_fraction: float
+    render_ms: float
+    display_ms: float
+
+
+def display_for_camera(settings: DisplaySettings, cam: CameraIntrinsics) -> DisplayModel:
+    """An OLED model with the camera's grid, one display pixel per camera pixel."""
+    pitch_um = 6.3
+    return DisplayModel(
+        width_px=cam.width_px,
+        height_px=cam.height_px,
+        pixel_pitch_um=pitch_um,
+        collimator_focal_mm=pitch_um * 1e-3 / cam.ifov_rad,
+        max_radiance=settings.max_radiance,
+        black_radiance=settings.black_radiance,
+        gamma=settings.gamma,
+        bit_depth=settings.bit_depth,
+        dither=settings.dither,
+    )
+
+
+def _nominal_calibration(model: DisplayModel) -> DisplayCalibration:
+    """The calibration of a display that behaves as its model says (the configured case)."""
+    levels = np.arange(model.max_drive + 1)
+    radiance = model.emitted_radiance(levels)
+    return DisplayCalibration(model.bit_depth, tuple(int(v) for v in levels), tuple(radiance.tolist()))
+
+
+class ImageChain:
+    """Renderer + smear + display for one camera, seeded."""
+
+    def __init__(
+        self,
+        camera: CameraIntrinsics,
+        settings: DisplaySettings,
+        backend: str = "gl",
+        seed: int | np.random.Generator = 0,
+    ) -> None:
+        self.camera = camera
+        self.settings = settings
+        self.backend = backend
+        self.display = display_for_camera(settings, camera)
+        self.driver = DisplayDriver(self.display, _nominal_calibration(self.display), seed=seed)
+        self.sink = VirtualDisplaySink(self.display, camera)
+        self._smearer = SimulatedCamera(CameraModel(intrinsics=camera), seed=0)
+        self._gl = None
+
+    def _render(self, scene: Scene) -> NDArray[np.float64]:
+        if self.backend == "reference":
+            from renderer.reference import render
+
+            return render(scene).radiance
+        if self._gl is None:
+            from renderer.gl.frame import GLRenderer
+
+            self._gl = GLRenderer()
+        from renderer.gl.star_pass import StarSplats
+        from renderer.stars import project_stars
+
+        stars = StarSplats.from_projected(project_stars(scene)) if scene.effects.is_on("stars") else None
+        frame = self._gl.render(scene, stars=stars, read_geometry=False)
+        return np.clip(frame.radiance.astype(np.float64), 0.0, None)
+
+    def frame(
+        self, scene: Scene, omega_CN_C_rad_s: NDArray[np.float64], exposure_s: float
+    ) -> ChainOutput:
+        """Render, smear over ``exposure_s`` at the body rate, display, and hand over."""
+        if (scene.camera.width_px, scene.camera.height_px) != (self.camera.width_px, self.camera.height_px):
+            scene = dataclasses.replace(scene, camera=self.camera)
+        t0 = time.perf_counter()
+        radiance = self._render(scene)
+        t1 = time.perf_counter()
+        smeared = self._smearer.smear(radiance.astype(np.float32), exposure_s, omega_CN_C_rad_s)
+        peak = float(np.max(smeared))
+        s = self.settings
+        gain = s.headroom * s.max_radiance / peak if (s.auto_gain and peak > 0) else 1.0
+        self.driver.scene_gain = gain
+        drive = self.driver.drive_levels(smeared.astype(np.float64))
+        shown = (self.sink.show(drive) / gain).astype(np.float32)
+        t2 = time.perf_counter()
+        return ChainOutput(
+            radiance=radiance,
+            shown=shown,
+            display_gain=gain,
+            clipped_fraction=self.driver.clipped_fraction,
+            render_ms=1e3 * (t1 - t0),
+            display_ms=1e3 * (t2 - t1),
+        )
+
+    def close(self) -> None:
+        if self._gl is not None:
+            self._gl.release()
+            self._gl = None
