@@ -1,0 +1,1 @@
+"""One router per resource: campaigns, benches, health, and the web page."""

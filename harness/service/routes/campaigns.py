@@ -1,0 +1,248 @@
+"""``/campaigns``: submit (YAML or JSON) → 202, list, status with per-run metrics, progress
+as Server-Sent Events (resumable with ``Last-Event-ID``), cancel, report, plots, artifacts."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+from collections.abc import AsyncIterator
+from pathlib import Path
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Header, HTTPException, Query, Request, status
+from fastapi import Path as PathParam
+from fastapi.concurrency import run_in_threadpool
+from fastapi.responses import FileResponse, JSONResponse
+from fastapi.sse import EventSourceResponse, ServerSentEvent
+
+from harness.campaigns.benches import BenchBusyError
+from harness.campaigns.schema import campaign_from_data, parse_campaign_text
+from harness.campaigns.store import FINISHED_CAMPAIGN, CampaignView
+from harness.service.deps import AuthDep, ManagerDep, SettingsDep, StoreDep
+from harness.service.schemas import (
+    CampaignAccepted,
+    CampaignPublic,
+    CampaignsPublic,
+    CampaignSummary,
+    RunPublic,
+)
+from renderer.config_yaml import ConfigError
+
+router = APIRouter(prefix="/campaigns", tags=["campaigns"], dependencies=[AuthDep])
+
+CampaignId = Annotated[str, PathParam(pattern=r"^[0-9a-f-]{36}$", description="campaign id")]
+_YAML_TYPES = ("application/x-yaml", "application/yaml", "text/yaml", "text/plain")
+_SSE_POLL_S = 0.25
+
+_SUBMIT_BODY: dict[str, Any] = {
+    "requestBody": {
+        "required": True,
+        "content": {
+            "application/json": {"schema": {"$ref": "#/components/schemas/Campaign"}},
+            "application/x-yaml": {"schema": {"type": "string"}},
+        },
+    }
+}
+
+
+def _config_error(err: ConfigError) -> HTTPException:
+    return HTTPException(
+        status_code=status.HTTP_422_UNPROCESSABLE_CONTENT,
+        detail=[{"line": line, "key": key, "msg": msg} for line, key, msg in err.problems],
+    )
+
+
+async def _found(store: StoreDep, campaign_id: str) -> CampaignView:
+    view = await run_in_threadpool(store.get_campaign, campaign_id)
+    if view is None:
+        raise HTTPException(status_code=404, detail="Campaign not found")
+    return view
+
+
+@router.post(
+    "",
+    status_code=status.HTTP_202_ACCEPTED,
+    response_model=CampaignAccepted,
+    openapi_extra=_SUBMIT_BODY,
+    responses={401: {}, 409: {}, 413: {}, 415: {}, 422: {}, 503: {}},
+)
+async def submit_campaign(
+    request: Request, store: StoreDep, manager: ManagerDep, settings: SettingsDep
+) -> JSONResponse:
+    body = await request.body()
+    if len(body) > settings.max_body_bytes:
+        raise HTTPException(status_code=413, detail=f"body over {settings.max_body_bytes} bytes")
+    ctype = request.headers.get("content-type", "").split(";")[0].strip().lower()
+    try:
+        text = body.decode("utf-8")
+        if ctype == "application/json":
+            try:
+                data = json.loads(text)
+            except json.JSONDecodeError as err:
+                problem = (err.lineno, "", f"not valid JSON: {err.msg}")
+                raise ConfigError("<request>", [problem]) from err
+            campaign = campaign_from_data(data, source="<request>")
+        elif ctype in _YAML_TYPES:
+            campaign = parse_campaign_text(text, "<request>")
+        else:
+            raise HTTPException(
+                status_code=415,
+                detail=f"expected application/json or application/x-yaml, got {ctype!r}",
+            )
+    except UnicodeDecodeError as err:
+        raise HTTPException(status_code=422, detail=f"body is not UTF-8: {err}") from err
+    except ConfigError as err:
+        raise _config_error(err) from err
+    queued = await run_in_threadpool(store.unfinished_campaigns)
+    if len(queued) >= settings.max_queued_campaigns:
+        raise HTTPException(
+            status_code=503,
+            detail=f"{len(queued)} campaigns are queued or running (limit "
+            f"{settings.max_queued_campaigns}); retry later",
+        )
+    engine = manager.engine
+    try:
+        campaign_id = await run_in_threadpool(
+            engine.create, campaign, text, settings.campaigns_dir, "<request>"
+        )
+    except ConfigError as err:
+        raise _config_error(err) from err
+    except BenchBusyError as err:
+        raise HTTPException(status_code=409, detail=str(err)) from err
+    manager.submit(campaign_id)
+    location = f"/campaigns/{campaign_id}"
+    accepted = CampaignAccepted(
+        id=campaign_id, status="queued", n_runs=campaign.n_runs(), location=location
+    )
+    return JSONResponse(accepted.model_dump(), status_code=202, headers={"Location": location})
+
+
+@router.get("", response_model=CampaignsPublic)
+async def list_campaigns(
+    store: StoreDep,
+    limit: Annotated[int, Query(ge=1, le=500)] = 100,
+    offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
+) -> CampaignsPublic:
+    views = await run_in_threadpool(store.list_campaigns, limit, offset)
+    return CampaignsPublic(data=[CampaignSummary.from_view(v) for v in views], count=len(views))
+
+
+@router.get("/{campaign_id}", response_model=CampaignPublic, responses={404: {}})
+async def get_campaign(campaign_id: CampaignId, store: StoreDep) -> CampaignPublic:
+    view = await _found(store, campaign_id)
+    runs = await run_in_threadpool(store.runs, campaign_id)
+    summary = CampaignSummary.from_view(view)
+    return CampaignPublic(
+        **summary.model_dump(),
+        spec=view.spec,
+        verdict=view.verdict,
+        plots=sorted((view.report or {}).get("plots", {})),
+        error=view.error,
+        runs=[RunPublic.from_view(r) for r in runs],
+    )
+
+
+@router.get(
+    "/{campaign_id}/events", response_class=EventSourceResponse, responses={404: {}}
+)
+async def campaign_events(
+    campaign_id: CampaignId,
+    store: StoreDep,
+    last_event_id: Annotated[str | None, Header(pattern=r"^\d{1,18}$")] = None,
+    after: Annotated[int, Query(ge=0, le=10**18)] = 0,
+) -> AsyncIterator[ServerSentEvent]:
+    """Every status and run event after ``Last-Event-ID`` (or ``after``), then ``end``."""
+    await _found(store, campaign_id)
+    cursor = int(last_event_id) if last_event_id is not None else after
+    while True:
+        events = await run_in_threadpool(store.events_after, campaign_id, cursor)
+        for e in events:
+            cursor = e.id
+            yield ServerSentEvent(id=str(e.id), event=e.kind, data=e.data)
+        if not events:
+            view = await run_in_threadpool(store.get_campaign, campaign_id)
+            if view is None or view.status in FINISHED_CAMPAIGN:
+                if not await run_in_threadpool(store.events_after, campaign_id, cursor):
+                    final = getattr(view, "status", None)
+                    yield ServerSentEvent(event="end", data={"status": final})
+                    return
+            await asyncio.sleep(_SSE_POLL_S)
+
+
+@router.post(
+    "/{campaign_id}/cancel",
+    status_code=status.HTTP_202_ACCEPTED,
+    response_model=CampaignSummary,
+    responses={404: {}, 409: {}},
+)
+async def cancel_campaign(
+    campaign_id: CampaignId, store: StoreDep, manager: ManagerDep
+) -> CampaignSummary:
+    view = await _found(store, campaign_id)
+    if view.status in FINISHED_CAMPAIGN:
+        raise HTTPException(status_code=409, detail=f"Campaign is already {view.status}")
+    await run_in_threadpool(manager.cancel, campaign_id)
+    return CampaignSummary.from_view(await _found(store, campaign_id))
+
+
+def _report_file(view: CampaignView, key: str) -> Path:
+    path = (view.report or {}).get(key)
+    if not path or not Path(path).is_file():
+        raise HTTPException(status_code=404, detail="Report not available yet")
+    return Path(path)
+
+
+@router.get("/{campaign_id}/report", response_class=FileResponse, responses={404: {}})
+async def campaign_report(campaign_id: CampaignId, store: StoreDep) -> FileResponse:
+    """The self-contained HTML report (plots embedded)."""
+    view = await _found(store, campaign_id)
+    return FileResponse(_report_file(view, "html"), media_type="text/html")
+
+
+@router.get("/{campaign_id}/report.json", response_class=FileResponse, responses={404: {}})
+async def campaign_report_json(campaign_id: CampaignId, store: StoreDep) -> FileResponse:
+    view = await _found(store, campaign_id)
+    return FileResponse(_report_file(view, "json"), media_type="application/json")
+
+
+@router.get("/{campaign_id}/plots", response_model=list[str], responses={404: {}})
+async def campaign_plots(campaign_id: CampaignId, store: StoreDep) -> list[str]:
+    view = await _found(store, campaign_id)
+    return sorted((view.report or {}).get("plots", {}))
+
+
+@router.get(
+    "/{campaign_id}/plots/{name}",
+    response_class=FileResponse,
+    responses={404: {}, 200: {"content": {"image/png": {}}}},
+)
+async def campaign_plot(
+    campaign_id: CampaignId,
+    name: Annotated[str, PathParam(max_length=300)],
+    store: StoreDep,
+) -> FileResponse:
+    view = await _found(store, campaign_id)
+    path = (view.report or {}).get("plots", {}).get(name)
+    if path is None or not Path(path).is_file():
+        raise HTTPException(status_code=404, detail="Plot not found")
+    return FileResponse(path, media_type="image/png")
+
+
+@router.get(
+    "/{campaign_id}/runs/{run_index}/artifacts/{name}",
+    response_class=FileResponse,
+    responses={404: {}},
+)
+async def run_artifact(
+    campaign_id: CampaignId,
+    run_index: Annotated[int, PathParam(ge=0, le=10**9)],
+    name: Annotated[str, PathParam(max_length=300)],
+    store: StoreDep,
+) -> FileResponse:
+    """A file a run reported as an artifact (only those: no path is taken from the URL)."""
+    await _found(store, campaign_id)
+    runs = await run_in_threadpool(store.runs, campaign_id)
+    path = next((r.artifacts.get(name) for r in runs if r.run_index == run_index), None)
+    if path is None or not Path(path).is_file():
+        raise HTTPException(status_code=404, detail="Artifact not found")
+    return FileResponse(path, filename=Path(path).name)
