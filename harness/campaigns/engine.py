@@ -82,6 +82,10 @@ class CampaignEngine:
                 ],
             )
         scenario = check_scenario_exists(campaign, base_dir, source)
+        if campaign.baseline is not None:  # stored absolute: the engine may run elsewhere
+            path = str((Path(base_dir) / campaign.baseline.path).resolve())
+            baseline = campaign.baseline.model_copy(update={"path": path})
+            campaign = campaign.model_copy(update={"baseline": baseline})
         campaign_id = str(uuid.uuid4())
         runs = expand_runs(campaign, campaign_id, scenario, self.out_root)
         holder = self.store.create_campaign(
