@@ -9,7 +9,7 @@ from collections.abc import AsyncIterator
 from pathlib import Path
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Header, HTTPException, Query, Request, status
+from fastapi import APIRouter, Depends, Header, HTTPException, Query, Request, status
 from fastapi import Path as PathParam
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse, JSONResponse
@@ -57,6 +57,14 @@ async def _found(store: StoreDep, campaign_id: str) -> CampaignView:
     if view is None:
         raise HTTPException(status_code=404, detail="Campaign not found")
     return view
+
+
+async def _existing(campaign_id: CampaignId, store: StoreDep) -> CampaignView:
+    return await _found(store, campaign_id)
+
+
+# A dependency runs before the response starts: a 404 must not be raised from inside a stream.
+ExistingCampaign = Annotated[CampaignView, Depends(_existing)]
 
 
 @router.post(
@@ -148,11 +156,11 @@ async def get_campaign(campaign_id: CampaignId, store: StoreDep) -> CampaignPubl
 async def campaign_events(
     campaign_id: CampaignId,
     store: StoreDep,
+    _campaign: ExistingCampaign,
     last_event_id: Annotated[str | None, Header(pattern=r"^\d{1,18}$")] = None,
     after: Annotated[int, Query(ge=0, le=10**18)] = 0,
 ) -> AsyncIterator[ServerSentEvent]:
     """Every status and run event after ``Last-Event-ID`` (or ``after``), then ``end``."""
-    await _found(store, campaign_id)
     cursor = int(last_event_id) if last_event_id is not None else after
     while True:
         events = await run_in_threadpool(store.events_after, campaign_id, cursor)
