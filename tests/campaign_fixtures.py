@@ -3,6 +3,7 @@ the toy scenario and runner, and a campaign-text builder."""
 
 from __future__ import annotations
 
+import os
 import uuid
 from collections.abc import Iterator
 from pathlib import Path
@@ -13,7 +14,8 @@ TESTS_DIR = Path(__file__).resolve().parent
 DATA_DIR = TESTS_DIR / "campaign_data"
 TOY_SCENARIO = DATA_DIR / "toy_scenario.yaml"
 TOY_RUNNER = "campaign_toy_runner:run_spec"
-PG_ADMIN = "host=127.0.0.1 port=5432 user=postgres dbname=postgres"
+PG_HOST = os.environ.get("COMET_HIL_TEST_PG_HOST", "127.0.0.1")  # CI containers: "postgres"
+PG_ADMIN = f"host={PG_HOST} port=5432 user=postgres dbname=postgres"
 
 
 def toy_campaign_text(
@@ -43,7 +45,7 @@ def pg_url() -> Iterator[str]:
     with psycopg.connect(PG_ADMIN, autocommit=True) as conn:
         conn.execute(f'CREATE DATABASE "{name}"')
     try:
-        yield f"postgresql+psycopg://postgres@127.0.0.1:5432/{name}"
+        yield f"postgresql+psycopg://postgres@{PG_HOST}:5432/{name}"
     finally:
         with psycopg.connect(PG_ADMIN, autocommit=True) as conn:
             conn.execute(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')

@@ -111,9 +111,11 @@ def test_json_submit_errors_and_cancel(client: TestClient) -> None:
     bad = toy_campaign_text().replace("seeds: 2", "seeds: -1")
     r = client.post("/campaigns", content=bad, headers=YAML)
     assert r.status_code == 422
-    assert r.json()["detail"][0]["line"] == 6 and r.json()["detail"][0]["key"] == "monte_carlo.seeds"
-    r = client.post("/campaigns", content=bad.replace("campaign_toy_runner", "os"), headers=YAML)
-    assert r.status_code == 422
+    [problem] = r.json()["detail"]
+    assert (problem["line"], problem["key"]) == (6, "monte_carlo.seeds")
+    other = toy_campaign_text().replace("campaign_toy_runner:run_spec", "os:getcwd")
+    r = client.post("/campaigns", content=other, headers=YAML)
+    assert r.status_code == 422 and r.json()["detail"][0]["key"] == "runner"
     _wait(client, cid, ("running",))
     t0 = time.monotonic()
     r = client.post(f"/campaigns/{cid}/cancel", headers=AUTH)
@@ -140,8 +142,9 @@ def test_second_hil_campaign_on_a_busy_bench_is_refused(client: TestClient) -> N
     assert benches == {"bench-a": first, "bench-b": None}
 
 
-def test_settings_refuse_default_secret_outside_development(tmp_path: Path,
-                                                            monkeypatch: pytest.MonkeyPatch) -> None:
+def test_settings_refuse_default_secret_outside_development(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """Validation Test Description: the default token is refused in production and
     accepted in development; the token is read from COMET_HIL_API_TOKEN and never appears
     in the settings' repr."""

@@ -1,0 +1,147 @@
+"""Load on the REST service over loopback: 50 concurrent status pollers and 5 concurrent
+submitters for --duration seconds (default 60) against a real uvicorn subprocess.
+
+Prints a table (requests, errors, p50/p99 latency of the status reads and of submissions)
+and writes benchmarks/results/service_load.json. Submissions are the tests' 2-run toy
+campaign (a 32×32 coma render per run); each submitter waits --submit-interval between
+posts, so the backlog stays bounded. Only 127.0.0.1 is used.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import httpx
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+TESTS = REPO / "tests"
+TOKEN = "load-test-token-0123456789"
+RUNNER = "campaign_toy_runner:run_spec"
+CAMPAIGN = (
+    "name: load\nscenario: toy_scenario.yaml\nrunner: campaign_toy_runner:run_spec\n"
+    "vary:\n  grid: {comet.activity: [0.5, 1.0]}\nmetrics: [peak_i_over_f]\n"
+)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _start(tmp: Path, port: int) -> subprocess.Popen[bytes]:
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), str(TESTS)]),
+           "COMET_HIL_ENVIRONMENT": "test", "COMET_HIL_API_TOKEN": TOKEN,
+           "COMET_HIL_RUNNERS": RUNNER}
+    with open(tmp / "service.log", "ab") as log:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "harness.service.cli", "--host", "127.0.0.1", "--port",
+             str(port), "--db", f"sqlite:///{tmp / 'load.db'}", "--data-dir", str(tmp / "data"),
+             "--campaigns-dir", str(TESTS / "campaign_data")],
+            env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True, cwd=REPO)
+    for _ in range(300):
+        try:
+            if httpx.get(f"http://127.0.0.1:{port}/health", timeout=1).status_code == 200:
+                return proc
+        except httpx.HTTPError:
+            time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGKILL)
+    raise RuntimeError("the service did not start")
+
+
+async def _load(base: str, duration_s: float, pollers: int, submitters: int,
+                interval_s: float) -> dict[str, object]:
+    headers = {"Authorization": f"Bearer {TOKEN}"}
+    limits = httpx.Limits(max_connections=pollers + submitters + 5)
+    async with httpx.AsyncClient(base_url=base, headers=headers, limits=limits,
+                                 timeout=30) as client:
+        r = await client.post("/campaigns", content=CAMPAIGN,
+                              headers={"Content-Type": "application/x-yaml"})
+        r.raise_for_status()
+        ids = [r.json()["id"]]
+        status_ms: list[float] = []
+        submit_ms: list[float] = []
+        errors: list[str] = []
+        end = time.monotonic() + duration_s
+
+        async def poll(k: int) -> None:
+            while time.monotonic() < end:
+                t0 = time.perf_counter()
+                try:
+                    resp = await client.get(f"/campaigns/{ids[k % len(ids)]}")
+                    if resp.status_code != 200:
+                        errors.append(f"status {resp.status_code}")
+                except httpx.HTTPError as err:
+                    errors.append(type(err).__name__)
+                status_ms.append((time.perf_counter() - t0) * 1e3)
+
+        async def submit() -> None:
+            while time.monotonic() < end:
+                t0 = time.perf_counter()
+                try:
+                    resp = await client.post("/campaigns", content=CAMPAIGN,
+                                             headers={"Content-Type": "application/x-yaml"})
+                    if resp.status_code == 202:
+                        ids.append(resp.json()["id"])
+                    else:
+                        errors.append(f"submit {resp.status_code}")
+                except httpx.HTTPError as err:
+                    errors.append(type(err).__name__)
+                submit_ms.append((time.perf_counter() - t0) * 1e3)
+                await asyncio.sleep(interval_s)
+
+        await asyncio.gather(*(poll(k) for k in range(pollers)),
+                             *(submit() for _ in range(submitters)))
+    s = np.asarray(status_ms)
+    u = np.asarray(submit_ms)
+    return {
+        "duration_s": duration_s, "pollers": pollers, "submitters": submitters,
+        "requests": int(s.size + u.size), "status_requests": int(s.size),
+        "submissions": int(u.size), "errors": len(errors), "error_kinds": sorted(set(errors)),
+        "p50_status_ms": float(np.percentile(s, 50)), "p99_status_ms": float(np.percentile(s, 99)),
+        "p50_submit_ms": float(np.percentile(u, 50)), "p99_submit_ms": float(np.percentile(u, 99)),
+        "status_rps": float(s.size / duration_s),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--duration", type=float, default=60.0, help="seconds of load")
+    p.add_argument("--pollers", type=int, default=50)
+    p.add_argument("--submitters", type=int, default=5)
+    p.add_argument("--submit-interval", type=float, default=1.0, help="s between posts")
+    p.add_argument("--out", type=Path, default=REPO / "benchmarks/results/service_load.json")
+    args = p.parse_args(argv)
+    with tempfile.TemporaryDirectory(prefix="comet_hil_load_") as tmp:
+        port = _free_port()
+        proc = _start(Path(tmp), port)
+        try:
+            res = asyncio.run(_load(f"http://127.0.0.1:{port}", args.duration, args.pollers,
+                                    args.submitters, args.submit_interval))
+        finally:
+            os.killpg(proc.pid, signal.SIGTERM)
+            proc.wait(timeout=30)
+    print(f"{'quantity':<24}{'value':>12}")
+    for k in ("duration_s", "pollers", "submitters", "requests", "status_requests",
+              "submissions", "errors", "p50_status_ms", "p99_status_ms", "p50_submit_ms",
+              "p99_submit_ms", "status_rps"):
+        v = res[k]
+        print(f"{k:<24}{v:>12.1f}" if isinstance(v, float) else f"{k:<24}{v:>12}")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(res, indent=2) + "\n")
+    return 0 if res["errors"] == 0 else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
