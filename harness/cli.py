@@ -1,4 +1,5 @@
-"""The ``comet-hil`` command line: render a scene, run the demo, start the simulated DPU.
+"""The ``comet-hil`` command line: the demo, closed-loop runs and reports, rendering, the
+simulated DPU, campaigns and the service.
 
 Each subcommand parses its arguments and calls one function in the package; no physics
 lives here.
@@ -12,6 +13,8 @@ import time
 from pathlib import Path
 
 __all__ = ["main"]
+
+DEMO_SCENARIO = Path(__file__).resolve().parent.parent / "campaigns" / "scenarios" / "flyby.yaml"
 
 
 def _cmd_render(args: argparse.Namespace) -> int:
@@ -43,12 +46,50 @@ def _cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_demo(args: argparse.Namespace) -> int:
-    from harness.demo import run_demo
+def _cmd_contact_sheet(args: argparse.Namespace) -> int:
+    from harness.contact_sheet import write_contact_sheet
 
-    report = run_demo(Path(args.out), size_px=args.size, n_frames=args.frames)
-    print(f"demo report: {report}")
+    report = write_contact_sheet(Path(args.out), size_px=args.size, n_frames=args.frames)
+    print(f"contact sheet: {report}")
     return 0
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from harness.orchestrator.run import run_scenario
+
+    overrides = dict(_parse_set(s) for s in args.set)
+    summary, report = run_scenario(
+        args.scenario, args.out, overrides, args.seed, progress=not args.quiet
+    )
+    state = "complete" if summary.complete else f"INCOMPLETE ({summary.error})"
+    fps = summary.frames / max(summary.wall_s, 1e-9)
+    print(
+        f"{summary.frames} frames in {summary.wall_s:.0f} s ({fps:.1f} frames/s), {state}; "
+        f"packets lost {summary.packets_lost}; report: {report}"
+    )
+    return 0 if summary.complete else 1
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    args.scenario = DEMO_SCENARIO
+    args.set, args.seed = [], None
+    return _cmd_run(args)
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from harness.report import write_report
+
+    print(f"report: {write_report(args.run_dir)}")
+    return 0
+
+
+def _parse_set(text: str) -> tuple[str, object]:
+    import yaml
+
+    key, sep, value = text.partition("=")
+    if not sep or not key:
+        raise ValueError(f"--set expects KEY=VALUE (e.g. comet.activity=1.5), got {text!r}")
+    return key.strip(), yaml.safe_load(value)
 
 
 def _cmd_sim_dpu(args: list[str]) -> int:
@@ -70,12 +111,35 @@ def _parser() -> argparse.ArgumentParser:
     )
     r.set_defaults(func=_cmd_render)
 
-    d = sub.add_parser("demo", help="the main job: the shipped fly-by, rendered, with a report")
+    d = sub.add_parser(
+        "demo", help="the main job: a closed-loop 70 km/s fly-by against the simulated DPU"
+    )
     d.add_argument("--out", type=Path, default=Path("runs/demo"))
-    d.add_argument("--size", type=int, default=512, help="frame size in pixels (N×N)")
-    d.add_argument("--frames", type=int, default=12, help="frames along the fly-by")
+    d.add_argument("--quiet", action="store_true", help="no progress bar")
     d.set_defaults(func=_cmd_demo)
 
+    run = sub.add_parser("run", help="run a closed-loop scenario into a run folder with its report")
+    run.add_argument("scenario", type=Path)
+    run.add_argument("--out", type=Path, required=True)
+    run.add_argument("--seed", type=int, default=None)
+    run.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE", help="dotted-key override"
+    )
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.set_defaults(func=_cmd_run)
+
+    rep = sub.add_parser("report", help="(re)write a run folder's report, complete or not")
+    rep.add_argument("run_dir", type=Path)
+    rep.set_defaults(func=_cmd_report)
+
+    cs = sub.add_parser("contact-sheet", help="open-loop frames along the shipped fly-by")
+    cs.add_argument("--out", type=Path, default=Path("runs/contact_sheet"))
+    cs.add_argument("--size", type=int, default=512, help="frame size in pixels (N×N)")
+    cs.add_argument("--frames", type=int, default=12, help="frames along the fly-by")
+    cs.set_defaults(func=_cmd_contact_sheet)
+
+    for name in ("campaign", "serve"):
+        sub.add_parser(name, help=f"see comet-hil {name} --help", add_help=False)
     sub.add_parser(
         "sim-dpu", help="run the simulated camera + DPU process (see --help)", add_help=False
     )
@@ -86,6 +150,14 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv and argv[0] == "sim-dpu":
         return _cmd_sim_dpu(argv[1:])
+    if argv and argv[0] == "campaign":
+        from harness.campaigns.cli import campaign_main
+
+        return campaign_main(argv[1:])
+    if argv and argv[0] == "serve":
+        from harness.service.cli import serve_main
+
+        return serve_main(argv[1:])
     args = _parser().parse_args(argv)
     try:
         return int(args.func(args))

@@ -14,13 +14,13 @@ through ``sun`` and the aberration velocity ``v_sun_km_s``).
 
 from __future__ import annotations
 
-import copy
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import ConfigDict, Field, field_validator
+from pydantic import ConfigDict, Field, field_validator, model_validator
 from pydantic.dataclasses import dataclass
 
+from harness.campaigns.overrides import OverrideError, apply_overrides
 from renderer.config_yaml import ConfigError, LineMap, load_yaml_with_lines, validate_with_lines
 from renderer.scene import JetSource, Nucleus
 
@@ -37,7 +37,6 @@ __all__ = [
     "Scenario",
     "TimeSettings",
     "TrajectorySettings",
-    "apply_overrides",
     "load_scenario",
     "scenario_from_dict",
 ]
@@ -113,7 +112,7 @@ class DpuSettings:
     link: Literal["inprocess", "serial", "can"] = "serial"
     onboard_mag_limit: float = 7.5
     latency_ms: float = Field(default=50.0, ge=0)
-    centroid_sigma_px: float = Field(default=0.5, gt=0)
+    centroid_sigma_px: float = Field(default=2.0, gt=0)  # CoB bias included
     response_timeout_s: float = Field(default=5.0, gt=0)
     initial_exposure_s: float = Field(default=0.01, gt=0)
 
@@ -131,16 +130,24 @@ class GncSettings:
 
 @dataclass(frozen=True, slots=True, config=_CONFIG)
 class Kick:
-    """A scripted dust kick: a step in body rate at ``t_s``."""
+    """A scripted dust kick at ``t_s``: a step in body rate ``delta_omega_deg_s`` or an
+    angular impulse ``dL_Nms`` (body frame), exactly one of them."""
 
     t_s: float
-    delta_omega_deg_s: Vec3
+    delta_omega_deg_s: Vec3 | None = None
+    dL_Nms: Vec3 | None = None
+
+    @model_validator(mode="after")
+    def _one_of(self) -> Kick:
+        if (self.delta_omega_deg_s is None) == (self.dL_Nms is None):
+            raise ValueError("a kick needs exactly one of delta_omega_deg_s and dL_Nms")
+        return self
 
 
 @dataclass(frozen=True, slots=True, config=_CONFIG)
 class DustSettings:
     sampled: bool = True
-    beta: float = Field(default=1.0, ge=0)  # momentum enhancement
+    beta: float = Field(default=1.0, ge=1)  # momentum enhancement
     kicks: tuple[Kick, ...] = ()
 
 
@@ -190,27 +197,6 @@ class Scenario:
         return p if p.is_absolute() else (Path(self.source_dir) / p).resolve()
 
 
-def _set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
-    parts = key.split(".")
-    node = data
-    for part in parts[:-1]:
-        nxt = node.get(part)
-        if nxt is None:
-            nxt = node[part] = {}
-        if not isinstance(nxt, dict):
-            raise KeyError(f"override {key!r}: {part!r} is not a mapping")
-        node = nxt
-    node[parts[-1]] = value
-
-
-def apply_overrides(data: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
-    """A copy of scenario ``data`` with dotted-key ``overrides`` applied (``comet.activity``)."""
-    out = copy.deepcopy(data)
-    for key, value in overrides.items():
-        _set_dotted(out, key, value)
-    return out
-
-
 def scenario_from_dict(
     data: dict[str, Any], source: str = "<scenario>", lines: LineMap | None = None
 ) -> Scenario:
@@ -235,6 +221,6 @@ def load_scenario(path: str | Path, overrides: dict[str, Any] | None = None) -> 
     if overrides:
         try:
             data = apply_overrides(data, overrides)
-        except KeyError as err:
+        except OverrideError as err:
             raise ConfigError(str(p), [(None, "", str(err))]) from err
     return scenario_from_dict(data, str(p), lines)

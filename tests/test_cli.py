@@ -91,10 +91,11 @@ def test_console_script_renders_with_gl_backend(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
-def test_demo_writes_contact_sheet_and_report(tmp_path: Path) -> None:
-    """Validation Test Description: a 3-frame, 64² demo writes three frames, a contact sheet
-    PNG, frames.json whose ranges decrease towards closest approach, and report.md."""
-    assert main(["demo", "--out", str(tmp_path), "--size", "64", "--frames", "3"]) == 0
+def test_contact_sheet_writes_frames_and_report(tmp_path: Path) -> None:
+    """Validation Test Description: a 3-frame, 64² contact sheet writes three frames, a
+    contact sheet PNG, frames.json whose ranges decrease towards closest approach, and
+    report.md."""
+    assert main(["contact-sheet", "--out", str(tmp_path), "--size", "64", "--frames", "3"]) == 0
     assert len(list(tmp_path.glob("frame_*.npy"))) == 3
     sheet = cv2.imread(str(tmp_path / "contact_sheet.png"))
     assert sheet is not None and sheet.size > 0

@@ -82,9 +82,15 @@ def campaign_main(argv: list[str] | None = None) -> int:
             update["monte_carlo"] = campaign.monte_carlo.model_copy(update={"seeds": args.seeds})
         if args.runner is not None:
             update["runner"] = args.runner
-        campaign = campaign.model_validate({**campaign.model_dump(), **{
-            k: (v.model_dump() if hasattr(v, "model_dump") else v) for k, v in update.items()
-        }})
+        campaign = campaign.model_validate(
+            {
+                **campaign.model_dump(),
+                **{
+                    k: (v.model_dump() if hasattr(v, "model_dump") else v)
+                    for k, v in update.items()
+                },
+            }
+        )
         args.out.mkdir(parents=True, exist_ok=True)
         store = Store(args.db or f"sqlite:///{(args.out / 'campaigns.db').resolve()}")
         engine = CampaignEngine(store, args.out)

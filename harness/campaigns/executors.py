@@ -133,9 +133,7 @@ class LocalExecutor:
                 if stop.is_set():
                     for w in pool:
                         if w.job is not None:
-                            yield RunOutcome(
-                                w.job[0], _INTERRUPTED, w.job[1]
-                            )
+                            yield RunOutcome(w.job[0], _INTERRUPTED, w.job[1])
                     return
                 for w in pool:
                     if w.job is not None:

@@ -231,8 +231,7 @@ def _semantic_problems(c: Campaign, lines: LineMap) -> list[tuple[int | None, st
                     (
                         lines.line_of(("plots", i, attr)),
                         f"plots[{i}].{attr}",
-                        f"expected 'case' or a varied key {sorted(axes - {'case'})}, "
-                        f"got {value!r}",
+                        f"expected 'case' or a varied key {sorted(axes - {'case'})}, got {value!r}",
                     )
                 )
     if not problems and c.n_runs() > MAX_RUNS:

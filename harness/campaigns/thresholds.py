@@ -110,7 +110,8 @@ def evaluate(
         values = [
             float(m[t.metric])
             for _, status, m in runs
-            if status == "succeeded" and m.get(t.metric) is not None
+            if status == "succeeded"
+            and m.get(t.metric) is not None
             and math.isfinite(float(m[t.metric]))  # type: ignore[arg-type]
         ]
         base = baseline.get(_key(t)) if baseline else None

@@ -66,7 +66,9 @@ def _nominal_calibration(model: DisplayModel) -> DisplayCalibration:
     """The calibration of a display that behaves as its model says (the configured case)."""
     levels = np.arange(model.max_drive + 1)
     radiance = model.emitted_radiance(levels)
-    return DisplayCalibration(model.bit_depth, tuple(int(v) for v in levels), tuple(radiance.tolist()))
+    return DisplayCalibration(
+        model.bit_depth, tuple(int(v) for v in levels), tuple(radiance.tolist())
+    )
 
 
 class ImageChain:
@@ -100,7 +102,11 @@ class ImageChain:
         from renderer.gl.star_pass import StarSplats
         from renderer.stars import project_stars
 
-        stars = StarSplats.from_projected(project_stars(scene)) if scene.effects.is_on("stars") else None
+        stars = (
+            StarSplats.from_projected(project_stars(scene))
+            if scene.effects.is_on("stars")
+            else None
+        )
         frame = self._gl.render(scene, stars=stars, read_geometry=False)
         return np.clip(frame.radiance.astype(np.float64), 0.0, None)
 
@@ -108,7 +114,10 @@ class ImageChain:
         self, scene: Scene, omega_CN_C_rad_s: NDArray[np.float64], exposure_s: float
     ) -> ChainOutput:
         """Render, smear over ``exposure_s`` at the body rate, display, and hand over."""
-        if (scene.camera.width_px, scene.camera.height_px) != (self.camera.width_px, self.camera.height_px):
+        if (scene.camera.width_px, scene.camera.height_px) != (
+            self.camera.width_px,
+            self.camera.height_px,
+        ):
             scene = dataclasses.replace(scene, camera=self.camera)
         t0 = time.perf_counter()
         radiance = self._render(scene)

@@ -83,27 +83,48 @@ class LinkedDpu:
         link_args = (
             ["--serial", self.cable.port_b]
             if link == "serial"
-            else ["--can", f"serial:{self.cable.port_b}", *(["--can-log", can_log] if can_log else [])]
+            else [
+                "--can",
+                f"serial:{self.cable.port_b}",
+                *(["--can-log", can_log] if can_log else []),
+            ]
         )
-        env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(_ROOT), os.environ.get("PYTHONPATH", "")]))
+        env = dict(
+            os.environ, PYTHONPATH=os.pathsep.join([str(_ROOT), os.environ.get("PYTHONPATH", "")])
+        )
         self.stderr_path = None if log_dir is None else log_dir / "sim_dpu.log"
         self._stderr = open(self.stderr_path, "wb") if self.stderr_path else subprocess.DEVNULL  # noqa: SIM115
         self.proc = subprocess.Popen(
             [
-                sys.executable, "-m", "dpu_interfaces.sim.dpu_process", *link_args,
-                "--framebuffer", self.fb.name, "--mode", mode, "--rate-hz", str(rate_hz),
-                "--processor-config", str(config_path),
+                sys.executable,
+                "-m",
+                "dpu_interfaces.sim.dpu_process",
+                *link_args,
+                "--framebuffer",
+                self.fb.name,
+                "--mode",
+                mode,
+                "--rate-hz",
+                str(rate_hz),
+                "--processor-config",
+                str(config_path),
             ],
-            cwd=_ROOT, env=env, stdout=subprocess.DEVNULL, stderr=self._stderr,
+            cwd=_ROOT,
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=self._stderr,
         )
-        if link == "serial":
-            factory = lambda: SerialLink(self.cable.port_a)  # noqa: E731
-        else:
-            harness_log = None if log_dir is None else str(log_dir / "can_harness.asc")
-            factory = lambda: CanLink(interface="serial", channel=self.cable.port_a, log_path=harness_log)  # noqa: E731
+        port = self.cable.port_a
+        harness_log = None if log_dir is None else str(log_dir / "can_harness.asc")
+
+        def factory() -> SerialLink | CanLink:
+            if link == "serial":
+                return SerialLink(port)
+            return CanLink(interface="serial", channel=port, log_path=harness_log)
+
         self.link = SupervisedLink(factory, silence_timeout_s=max(2.0, response_timeout_s))
         try:
-            self.link.wait_for_dpu(timeout=30.0)
+            self.link.wait_for_dpu(timeout=120.0)  # a loaded machine starts Python slowly
             self.link.send(TimeSync(t_now_ns=time.monotonic_ns()))
             self.link.send(SetMode(DpuMode.TRACK))
         except Exception:

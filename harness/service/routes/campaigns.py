@@ -150,9 +150,7 @@ async def get_campaign(campaign_id: CampaignId, store: StoreDep) -> CampaignPubl
     )
 
 
-@router.get(
-    "/{campaign_id}/events", response_class=EventSourceResponse, responses={404: {}}
-)
+@router.get("/{campaign_id}/events", response_class=EventSourceResponse, responses={404: {}})
 async def campaign_events(
     campaign_id: CampaignId,
     store: StoreDep,

@@ -1,10 +1,10 @@
-"""The demo: the shipped 70 km/s fly-by, rendered frame by frame, with a contact sheet.
+"""A contact sheet of the shipped 70 km/s fly-by: what the camera sees, open loop.
 
-Until the closed loop lands (orchestrator issue) the demo points the camera perfectly at
-the nucleus along the shipped trajectory, renders each frame with the float64 reference
-renderer and writes the frames (.npy), a contact sheet (PNG, log stretch) and a short
-Markdown report with the range, phase angle, peak radiance and the nucleus's photocentre
-offset from the true centre (the bias a centre-of-brightness centroid would see).
+The camera is pointed perfectly at the nucleus along the shipped trajectory; each frame is
+rendered with the float64 reference renderer, and the frames (.npy), a contact sheet (PNG,
+log stretch) and a short Markdown table (range, phase angle, peak radiance, the nucleus's
+photocentre offset from the true centre) are written. It is the quick look at a scene
+before a closed-loop run (``comet-hil contact-sheet``).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from renderer.reference import render
 from renderer.scene import CameraPose, Scene
 from renderer.scene_yaml import load_scene
 
-__all__ = ["run_demo", "DEMO_TRAJECTORY", "DEMO_SCENE"]
+__all__ = ["DEMO_SCENE", "DEMO_TRAJECTORY", "write_contact_sheet"]
 
 _ROOT = Path(__file__).resolve().parent.parent
 DEMO_TRAJECTORY = _ROOT / "campaigns" / "trajectories" / "demo_flyby_70kms.csv"
@@ -34,7 +34,7 @@ def _frame_scene(base: Scene, r_km: np.ndarray, v_km_s: np.ndarray, size_px: int
     return dataclasses.replace(base, pose=pose, camera=base.camera.with_size(size_px, size_px))
 
 
-def run_demo(out_dir: Path, size_px: int = 512, n_frames: int = 12) -> Path:
+def write_contact_sheet(out_dir: Path, size_px: int = 512, n_frames: int = 12) -> Path:
     """Render ``n_frames`` along the demo fly-by into ``out_dir``; return the report path."""
     out_dir.mkdir(parents=True, exist_ok=True)
     traj = read_trajectory_csv(DEMO_TRAJECTORY)
@@ -69,7 +69,7 @@ def run_demo(out_dir: Path, size_px: int = 512, n_frames: int = 12) -> Path:
     (out_dir / "frames.json").write_text(json.dumps(rows, indent=2))
     report = out_dir / "report.md"
     lines = [
-        "# comet-hil demo: 70 km/s, 1000 km fly-by (open loop, perfect pointing)",
+        "# comet-hil contact sheet: 70 km/s, 1000 km fly-by (open loop, perfect pointing)",
         "",
         f"Trajectory: `{DEMO_TRAJECTORY.relative_to(_ROOT)}`; scene template: "
         f"`{DEMO_SCENE.relative_to(_ROOT)}`; {size_px}×{size_px} px, reference renderer.",
@@ -105,7 +105,7 @@ def _contact_sheet(path: Path, frames: list[np.ndarray], rows: list[dict[str, fl
     for ax, img, row in zip(axes.ravel(), frames, rows, strict=False):
         ax.imshow(img, cmap="gray", vmin=0, vmax=255)
         ax.set_title(f"t = {row['t_s']:+.0f} s, {row['range_km']:.0f} km", fontsize=9)
-    fig.suptitle("comet-hil demo fly-by (log stretch, 6 decades)")
+    fig.suptitle("comet-hil fly-by, open loop (log stretch, 6 decades)")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)

@@ -1,0 +1,33 @@
+# The demo: a closed-loop 70 km/s, 1000 km fly-by of a 67P-like nucleus, from 10⁴ km to
+# 10³ km past closest approach, against the simulated DPU over a pty serial link, with
+# sampled dust impacts. Rendered by the GL renderer at 512² (NAVCAM's 5° field).
+name: flyby
+seed: 1
+scene: ../scenes/close.yaml
+mode: sil-lockstep
+trajectory:
+  kind: flyby
+  v_rel_km_s: 70.0
+  miss_km: 1000.0
+  t_ca_s: 0.0
+  v_hat_N: [1.0, 0.0, 0.0]
+  b_hat_N: [0.0, 1.0, 0.0]
+time:
+  t_start_s: -142.5
+  t_end_s: 14.3
+  camera_rate_hz: 10.0
+render:
+  backend: gl
+  size_px: 512
+display:
+  bit_depth: 10
+  dither: temporal
+dpu:
+  link: serial
+  latency_ms: 50.0
+gnc:
+  controller: pd
+  spacecraft: agile
+dust:
+  sampled: true
+  beta: 1.0

@@ -1,0 +1,142 @@
+"""Run metrics from a telemetry table: the numbers a review board asks for.
+
+- angular errors α (camera x) and β (camera y) of the measured centre of brightness (CoB)
+  and of the brightest rendered pixel against the true nucleus centre, their mean, σ and
+  RMS over the run and near closest approach (range below twice the minimum), and the
+  power spectral density of the CoB error (Welch, ``scipy.signal.welch``);
+- the shutter's exposure near closest approach;
+- lock fraction (frames whose telemetry reports the comet: NSO or full lock);
+- time to reacquire after each scripted kick: from the kick to the first frame that starts
+  ``hold_s`` of tracking with the boresight within ``reacquired_below_rad`` of the nucleus;
+- navigation error at the end and its worst 3σ consistency.
+
+Assumptions and limitations: frames without a CoB are left out of the CoB statistics (they
+count against the lock fraction); the Welch PSD treats the valid frames as evenly spaced,
+which holds while the lock is kept.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.signal import welch
+
+__all__ = ["RunMetrics", "compute_metrics", "reacquisition_times", "table_arrays", "welch_psd"]
+
+F64 = NDArray[np.float64]
+_URAD = 1e6
+
+
+def table_arrays(cols: dict[str, list[str]]) -> dict[str, NDArray]:
+    """CSV columns (strings) → numpy arrays (float where possible)."""
+    out: dict[str, NDArray] = {}
+    for k, v in cols.items():
+        try:
+            out[k] = np.array([float(x) for x in v], dtype=np.float64)
+        except ValueError:
+            out[k] = np.array(v, dtype=object)
+    return out
+
+
+@dataclass(frozen=True, slots=True)
+class RunMetrics:
+    values: dict[str, float]
+
+    def __getitem__(self, key: str) -> float:
+        return self.values[key]
+
+
+def _rms(x: F64) -> float:
+    return float(np.sqrt(np.mean(x * x))) if x.size else math.nan
+
+
+def reacquisition_times(
+    t_s: F64,
+    boresight_error_rad: F64,
+    mode: NDArray,
+    kick_times_s: Sequence[float],
+    reacquired_below_rad: float = math.radians(0.1),
+    hold_s: float = 1.0,
+) -> list[float]:
+    """Seconds from each kick to the start of the first ``hold_s`` of good tracking (NaN: never)."""
+    good = (boresight_error_rad < reacquired_below_rad) & (mode == "track")
+    dt = float(np.median(np.diff(t_s))) if t_s.size > 1 else 1.0
+    need = max(1, int(round(hold_s / dt)))
+    out = []
+    for tk in kick_times_s:
+        idx = np.flatnonzero(t_s > tk)
+        found = math.nan
+        run = 0
+        for i in idx:
+            run = run + 1 if good[i] else 0
+            if run >= need:
+                found = float(t_s[i - need + 1] - tk)
+                break
+        out.append(found)
+    return out
+
+
+def compute_metrics(
+    tel: dict[str, NDArray],
+    camera_rate_hz: float,
+    kick_times_s: Sequence[float] = (),
+    packets_lost: int = 0,
+) -> RunMetrics:
+    """All run metrics from the telemetry arrays (see :func:`table_arrays`)."""
+    t = tel["t_s"]
+    if t.size == 0:
+        return RunMetrics({"frames": 0.0})
+    a, b = tel["cob_alpha_rad"], tel["cob_beta_rad"]
+    valid = np.isfinite(a) & np.isfinite(b)
+    err = np.hypot(a, b)
+    rng = tel["range_km"]
+    close = rng < 2.0 * float(np.min(rng))
+    ab, bb = tel["bright_alpha_rad"], tel["bright_beta_rad"]
+    v: dict[str, float] = {
+        "frames": float(t.size),
+        "cob_valid_fraction": float(np.mean(valid)),
+        "cob_error_rms_urad": _rms(err[valid]) * _URAD,
+        "cob_error_close_urad": _rms(err[valid & close]) * _URAD,
+        "cob_error_max_urad": float(np.max(err[valid])) * _URAD if valid.any() else math.nan,
+        "cob_error_alpha_mean_urad": float(np.mean(a[valid])) * _URAD if valid.any() else math.nan,
+        "cob_error_beta_mean_urad": float(np.mean(b[valid])) * _URAD if valid.any() else math.nan,
+        "cob_error_alpha_std_urad": float(np.std(a[valid])) * _URAD if valid.any() else math.nan,
+        "cob_error_beta_std_urad": float(np.std(b[valid])) * _URAD if valid.any() else math.nan,
+        "bright_error_rms_urad": _rms(np.hypot(ab, bb)) * _URAD,
+        "boresight_error_max_deg": math.degrees(float(np.max(tel["boresight_error_rad"]))),
+        "boresight_error_close_deg": math.degrees(float(np.max(tel["boresight_error_rad"][close]))),
+        "shutter_exposure_close_ms": float(np.median(tel["exposure_s"][close])) * 1e3,
+        "lock_fraction": float(np.mean(np.isin(tel["lock_state"], ["NSO_LOCKED", "FULL_LOCK"]))),
+        "star_lock_fraction": float(np.mean(tel["q_dpu_valid"] > 0.5)),
+        "nav_err_final_km": float(tel["nav_err_km"][-1]),
+        "nav_rejected": float(tel["nav_rejected"][-1]),
+        "impacts": float(np.sum(tel["impacts"])),
+        "packets_lost": float(packets_lost),
+    }
+    sig = np.stack([tel[f"nav_sigma_{c}_km"] for c in "xyz"], 1)
+    e = np.stack([tel[f"nav_err_{c}_km"] for c in "xyz"], 1)
+    v["nav_err_over_sigma_max"] = float(np.max(np.abs(e) / sig))
+    f, pa, pb = welch_psd(tel, camera_rate_hz)
+    v["cob_error_psd_peak_urad2_hz"] = float(np.max((pa + pb)[1:])) if f.size > 1 else math.nan
+    if kick_times_s:
+        times = reacquisition_times(t, tel["boresight_error_rad"], tel["mode"], kick_times_s)
+        ok = [x for x in times if math.isfinite(x)]
+        v["reacquired"] = float(len(ok) == len(times))
+        v["reacquisition_time_s"] = max(ok) if len(ok) == len(times) else math.nan
+    return RunMetrics(v)
+
+
+def welch_psd(tel: dict[str, NDArray], camera_rate_hz: float) -> tuple[F64, F64, F64]:
+    """(f [Hz], PSD α, PSD β [µrad²/Hz]) of the CoB error, for the report."""
+    a, b = tel["cob_alpha_rad"], tel["cob_beta_rad"]
+    valid = np.isfinite(a) & np.isfinite(b)
+    if valid.sum() < 16:
+        return np.zeros(0), np.zeros(0), np.zeros(0)
+    nper = int(min(256, valid.sum()))
+    f, pa = welch(a[valid] * _URAD, fs=camera_rate_hz, nperseg=nper)
+    _, pb = welch(b[valid] * _URAD, fs=camera_rate_hz, nperseg=nper)
+    return f, pa, pb

@@ -1,0 +1,264 @@
+"""The run report: figures (PNG) and one HTML page per run folder, complete or not.
+
+Figures follow the seed paper's: the CoB and brightest-pixel angular errors α/β against
+the true nucleus centre through the fly-by (its Figure 12), their PSD (Welch), the shutter
+response, the ROI strip stitched along the fly-by with the centroid marked and scaled by
+flux (its Figure 11), the pointing error with modes, kicks and impacts, and the navigation
+errors with their 3σ bounds. A run whose ``status.json`` is not ``complete`` (killed,
+crashed, or still running) gets a report of what it has, marked INCOMPLETE at the top.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from harness.metrics import RunMetrics, compute_metrics, table_arrays, welch_psd
+from harness.orchestrator.telemetry import read_rows
+
+__all__ = ["write_report"]
+
+
+def _plt():  # noqa: ANN202 - matplotlib's pyplot module
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _fig_errors(tel: dict[str, Any], path: Path) -> None:
+    plt = _plt()
+    t = tel["t_s"]
+    fig, axes = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
+    for ax, key, name in ((axes[0], "alpha", "α (camera x)"), (axes[1], "beta", "β (camera y)")):
+        ax.plot(
+            t,
+            tel[f"bright_{key}_rad"] * 1e6,
+            ".",
+            ms=2,
+            color="0.6",
+            label="brightest rendered pixel",
+        )
+        ax.plot(
+            t, tel[f"cob_{key}_rad"] * 1e6, ".", ms=2, color="C0", label="DPU centre of brightness"
+        )
+        ax.set_ylabel(f"{name} [µrad]")
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="best", fontsize=8)
+    axes[1].set_xlabel("time from closest approach [s]")
+    fig.suptitle("Angular error against the true nucleus centre")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def _fig_psd(tel: dict[str, Any], rate_hz: float, path: Path) -> bool:
+    f, pa, pb = welch_psd(tel, rate_hz)
+    if f.size < 2:
+        return False
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.loglog(f[1:], pa[1:], label="α")
+    ax.loglog(f[1:], pb[1:], label="β")
+    ax.set_xlabel("frequency [Hz]")
+    ax.set_ylabel("PSD [µrad²/Hz]")
+    ax.set_title("CoB error power spectral density (Welch)")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return True
+
+
+def _fig_shutter(tel: dict[str, Any], path: Path) -> None:
+    plt = _plt()
+    t = tel["t_s"]
+    fig, ax = plt.subplots(figsize=(9, 3.5))
+    ax.semilogy(t, tel["exposure_s"] * 1e3, color="C1", label="exposure")
+    ax.set_ylabel("exposure [ms]")
+    ax.set_xlabel("time from closest approach [s]")
+    ax2 = ax.twinx()
+    ax2.plot(t, tel["range_km"], color="0.5", lw=0.8)
+    ax2.set_ylabel("range [km]", color="0.5")
+    ax.set_title("Automatic shutter response through the fly-by")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def _fig_pointing(tel: dict[str, Any], kicks: list[float], path: Path) -> None:
+    plt = _plt()
+    t = tel["t_s"]
+    fig, ax = plt.subplots(figsize=(9, 3.5))
+    ax.semilogy(
+        t,
+        np.degrees(np.maximum(tel["boresight_error_rad"], 1e-9)),
+        color="C2",
+        label="boresight error",
+    )
+    modes = tel["mode"]
+    for m, colour in (("search", "C3"), ("reacquire", "C4")):
+        sel = modes == m
+        if sel.any():
+            ax.plot(
+                t[sel],
+                np.degrees(np.maximum(tel["boresight_error_rad"][sel], 1e-9)),
+                ".",
+                ms=3,
+                color=colour,
+                label=m,
+            )
+    for tk in kicks:
+        ax.axvline(tk, color="k", ls="--", lw=0.8)
+    imp = tel["impacts"] > 0
+    if imp.any():
+        ax.plot(
+            t[imp],
+            np.full(imp.sum(), ax.get_ylim()[0] * 1.5),
+            "|",
+            color="C5",
+            label="dust impacts",
+        )
+    ax.set_ylabel("[deg]")
+    ax.set_xlabel("time from closest approach [s]")
+    ax.set_title("Pointing: boresight to true nucleus (kicks dashed)")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def _fig_nav(tel: dict[str, Any], path: Path) -> None:
+    plt = _plt()
+    t = tel["t_s"]
+    fig, axes = plt.subplots(3, 1, figsize=(9, 6), sharex=True)
+    for ax, c in zip(axes, "xyz", strict=True):
+        s3 = 3 * tel[f"nav_sigma_{c}_km"]
+        ax.fill_between(t, -s3, s3, color="C0", alpha=0.2, label="±3σ")
+        ax.plot(t, tel[f"nav_err_{c}_km"], color="C0", lw=1, label="error")
+        ax.set_ylabel(f"{c} [km]")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    axes[0].set_title("Navigation filter: relative position error and 3σ bounds")
+    axes[-1].set_xlabel("time from closest approach [s]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def _fig_roi_strip(run: Path, path: Path, max_tiles: int = 24) -> bool:
+    files = sorted((run / "rois").glob("roi_*.npz"))
+    if not files:
+        return False
+    step = max(1, math.ceil(len(files) / max_tiles))
+    files = files[::step]
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(files), figsize=(1.2 * len(files), 1.6), squeeze=False)
+    for ax, f in zip(axes[0], files, strict=True):
+        d = np.load(f)
+        crop = d["crop"]
+        peak = float(crop.max())
+        img = np.log10(np.clip(crop, peak * 1e-4, None)) if peak > 0 else crop
+        ax.imshow(img, cmap="gray")
+        ox, oy = d["origin"]
+        tx, ty = d["truth"]
+        ax.plot(tx - ox, ty - oy, "+", color="lime", ms=6)
+        cx, cy = d["cob"]
+        if np.isfinite(cx):
+            ax.plot(
+                cx - ox,
+                cy - oy,
+                "o",
+                mfc="none",
+                color="red",
+                ms=4 + 2 * math.log10(max(peak, 1e-12) / 1e-12) / 4,
+            )
+        ax.set_title(f.stem.split("_")[1].lstrip("0") or "0", fontsize=6)
+        ax.axis("off")
+    fig.suptitle("ROI strip: displayed frames around the nucleus (+ truth, ○ CoB)", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True
+
+
+def write_report(run: Path) -> Path:
+    """(Re)write ``run/report.html`` and its figures from what the run folder holds."""
+    run = Path(run)
+    status = (
+        json.loads((run / "status.json").read_text())
+        if (run / "status.json").exists()
+        else {"state": "unknown"}
+    )
+    scenario = (
+        json.loads((run / "scenario.json").read_text()) if (run / "scenario.json").exists() else {}
+    )
+    rate = float(scenario.get("time", {}).get("camera_rate_hz", 10.0))
+    kicks = [float(k["t_s"]) for k in scenario.get("dust", {}).get("kicks", [])]
+    cols = read_rows(run / "telemetry.csv") if (run / "telemetry.csv").exists() else {}
+    tel = table_arrays(cols) if cols else {}
+    figs: list[tuple[str, str]] = []
+    metrics = RunMetrics({})
+    if tel and tel["t_s"].size > 0:
+        metrics = compute_metrics(tel, rate, kicks, int(status.get("packets_lost", 0)))
+        _fig_errors(tel, run / "fig_errors.png")
+        figs.append(
+            ("fig_errors.png", "CoB and brightest-pixel angular errors (seed paper Fig. 12)")
+        )
+        if _fig_psd(tel, rate, run / "fig_psd.png"):
+            figs.append(("fig_psd.png", "PSD of the CoB error"))
+        _fig_shutter(tel, run / "fig_shutter.png")
+        figs.append(("fig_shutter.png", "Shutter response"))
+        if _fig_roi_strip(run, run / "fig_roi_strip.png"):
+            figs.append(("fig_roi_strip.png", "ROI strip (seed paper Fig. 11)"))
+        _fig_pointing(tel, kicks, run / "fig_pointing.png")
+        figs.append(("fig_pointing.png", "Pointing and reacquisition"))
+        _fig_nav(tel, run / "fig_nav.png")
+        figs.append(("fig_nav.png", "Navigation errors with 3σ bounds"))
+    (run / "metrics.json").write_text(json.dumps(metrics.values, indent=2))
+    complete = status.get("state") == "complete"
+    banner = (
+        ""
+        if complete
+        else f"<p style='background:#fdd;padding:8px;border:1px solid #c00'><b>INCOMPLETE RUN</b> "
+        f"(state: {html.escape(str(status.get('state')))}, {status.get('frames', 0)} frames"
+        f"{'; ' + html.escape(str(status.get('error'))) if status.get('error') else ''}). "
+        "The figures show the telemetry written up to the stop.</p>"
+    )
+    rows = "".join(
+        f"<tr><td>{html.escape(k)}</td><td style='text-align:right'>{v:.6g}</td></tr>"
+        for k, v in metrics.values.items()
+    )
+    fig_html = "".join(
+        f"<h2>{html.escape(cap)}</h2><img src='{name}' style='max-width:100%'>"
+        for name, cap in figs
+    )
+    name = html.escape(str(scenario.get("name", run.name)))
+    page = (
+        "<!doctype html><html><head><meta charset='utf-8'>"
+        f"<title>comet-hil run {name}</title></head>"
+        f"<body style='font-family:sans-serif;max-width:1000px;margin:auto'>"
+        f"<h1>comet-hil closed-loop run: {name}</h1>{banner}"
+        f"<p>Seed {scenario.get('seed')}, mode {html.escape(str(scenario.get('mode')))}, "
+        f"DPU link {html.escape(str(scenario.get('dpu', {}).get('link')))}, renderer "
+        f"{html.escape(str(scenario.get('render', {}).get('backend')))} at "
+        f"{scenario.get('render', {}).get('size_px')} px, {status.get('frames', 0)} frames, "
+        f"packets lost {status.get('packets_lost', 0)}, "
+        f"deadline misses {status.get('deadline_misses', 0)}.</p>"
+        "<h2>Metrics</h2><table border='1' cellpadding='3' style='border-collapse:collapse'>"
+        f"{rows}</table>"
+        f"{fig_html}</body></html>"
+    )
+    out = run / "report.html"
+    out.write_text(page)
+    return out
