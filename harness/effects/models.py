@@ -1,0 +1,547 @@
+"""Effect models: for each switch of :class:`renderer.scene.Effects`, its cost and its bound.
+
+A model answers, for one frame (an :class:`EffectContext`): what the effect costs to run
+(``cost_ms``, a rough figure for this machine's reference pipeline, scaled by pixel count),
+how much it can change any pixel of the expected camera image (``bound_dn``) and how far it
+can move a centroid (``bound_px``; ``None`` for an additive layer, whose centroid change
+follows from its DN through the DPU's centre of brightness and is measured, not claimed),
+and a sentence on the physics behind the bound (``basis``). The planner skips an effect
+whose bounds are within the budget. Renderer-side bounds are radiance [W m⁻² sr⁻¹ nm⁻¹];
+:attr:`EffectContext.dn_per_radiance` converts them through the camera model.
+
+The bounds (each an upper bound, module :mod:`harness.effects.scene_bounds` for the layers):
+
+- stars: the brightest star's centred pixel peak;
+- aberration: the stars move by |v|/c (≤ the exact relativistic shift); a Gaussian of σ
+  moved by δ changes a pixel by ≤ peak·δ/(σ√e) < peak·δ/σ;
+- nucleus_mesh: below 1.5 px of bounding diameter the renderer draws the flux-equivalent
+  disc either way (bound 0); above, the nucleus's peak pixel (mesh and disc share the flux
+  and photocentre, not the pixels);
+- shadow: the shadow cylinder's exact column per pixel ray (scene_bounds);
+- jets: strength 0 changes nothing; otherwise (1 + strength)× the ambient coma's peak;
+- psf: a normalised blur changes a pixel by at most the image's peak;
+- smear: rotation by |ω|·t over the exposure moves the image by |ω| t f px, symmetric about
+  mid-exposure, so a centroid by ≤ half of it; a pixel by ≤ peak·min(1, smear px);
+- noise: its rms, √(read² + dark·t + shot at the peak)/gain; the dark-current and
+  hot-pixel terms are means (biases), bounded by rate·t/gain;
+- display_quantisation: half the largest drive step up to the image's peak;
+- dust_impacts: expected impacts in the frame interval (λ = A ρ v with the whole shield
+  area, gnc.dust) times the pointing change one impact of the bin's largest mass makes over
+  the interval, |r × β m v| / I_min · Δt · f;
+- tail, grains (and any switch without a registered model): no bound, so they run.
+
+Assumptions and limitations: costs are estimates (the benchmark measures the real ones);
+the planner decides effects in registry order, so a model may read decisions made before it
+(aberration reads stars).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from gnc.dust import coma_density_km3
+from harness.display.model import DisplayModel
+from harness.effects.budget import EffectContext
+from harness.effects.scene_bounds import (
+    FieldGeometry,
+    brightest_star,
+    coma_peak_radiance,
+    field_geometry,
+    nucleus_peak_radiance,
+    shadow_radiance_bound,
+)
+from renderer.radiometry import C_LIGHT_KM_S
+
+__all__ = [
+    "EffectModel",
+    "FrameContext",
+    "NoBoundModel",
+    "default_models",
+]
+
+# Reference-pipeline costs on the development machine [ms per 65 536 px] (256²), measured
+# with benchmarks/effects.py: rough, for the record; the planner decides by the bounds.
+_MS_PER_64K = {
+    "stars": 20.0,
+    "aberration": 1.0,
+    "nucleus_mesh": 250.0,
+    "shadow": 50.0,
+    "jets": 0.0,
+    "psf": 1.0,
+    "smear_step": 0.5,
+    "noise": 5.0,
+    "display_quantisation": 3.0,
+    "dust_impacts": 0.5,
+}
+_UNRESOLVED_BELOW_PX = 1.5  # renderer.nucleus.render_nucleus's default
+
+
+class EffectModel(Protocol):
+    """What the planner asks of every effect (``name`` is the Effects field or a sub-term
+    such as ``noise.dark``)."""
+
+    name: str
+
+    def cost_ms(self, ctx: FrameContext) -> float: ...
+
+    def bound_dn(self, ctx: FrameContext) -> float: ...
+
+    def bound_px(self, ctx: FrameContext) -> float | None: ...
+
+    def basis(self, ctx: FrameContext) -> str: ...
+
+
+class FrameContext:
+    """What a model is asked about: the :class:`EffectContext`'s fields (``scene``,
+    ``camera_model``, ``exposure_s``, ``budget``, ``dn_per_radiance``, ...) plus scene
+    quantities several models share, computed once per frame on first use, and the
+    decisions already made (``decided``: name → on)."""
+
+    def __init__(self, ctx: EffectContext) -> None:
+        self._ctx = ctx
+        self._cache: dict[str, object] = {}
+        self.decided: dict[str, bool] = {}
+
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith("_"):
+            raise AttributeError(name)
+        return getattr(self._ctx, name)
+
+    @property
+    def inputs(self) -> EffectContext:
+        return self._ctx
+
+    def _get(self, key: str, fn: Callable[[], object]) -> object:
+        if key not in self._cache:
+            self._cache[key] = fn()
+        return self._cache[key]
+
+    @property
+    def pixel_scale(self) -> float:
+        cam = self._ctx.scene.camera
+        return cam.width_px * cam.height_px / 65536.0
+
+    @property
+    def geometry(self) -> FieldGeometry:
+        return self._get("geom", lambda: field_geometry(self._ctx.scene))  # type: ignore[return-value]
+
+    @property
+    def star_peak_dn(self) -> float:
+        return self._star()[1] * self._ctx.dn_per_radiance
+
+    @property
+    def brightest_vmag(self) -> float:
+        stars = self._star()[0]
+        return float(np.min(stars.vmag)) if len(stars) else math.inf
+
+    @property
+    def n_stars(self) -> int:
+        return len(self._star()[0])
+
+    def _star(self):  # noqa: ANN202 - (ProjectedStars, float)
+        scene = self._ctx.scene
+        if scene.effects.stars is False:
+            from renderer.stars import ProjectedStars
+
+            return ProjectedStars.empty(), 0.0
+        return self._get("stars", lambda: brightest_star(scene))
+
+    @property
+    def coma_peak_dn(self) -> float:
+        return self._get(  # type: ignore[return-value]
+            "coma", lambda: coma_peak_radiance(self._ctx.scene, self.geometry)
+        ) * self._ctx.dn_per_radiance
+
+    @property
+    def nucleus_peak_dn(self) -> float:
+        return self._get(  # type: ignore[return-value]
+            "nuc", lambda: nucleus_peak_radiance(self._ctx.scene, self.geometry)
+        ) * self._ctx.dn_per_radiance
+
+    @property
+    def image_peak_dn(self) -> float:
+        stars = self.star_peak_dn if self.decided.get("stars", True) else 0.0
+        return self.coma_peak_dn + self.nucleus_peak_dn + stars
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.3g}"
+
+
+@dataclass(frozen=True, slots=True)
+class StarsModel:
+    name: str = "stars"
+
+    def cost_ms(self, ctx: FrameContext) -> float:
+        return _MS_PER_64K["stars"]
+
+    def bound_dn(self, ctx: FrameContext) -> float:
+        return ctx.star_peak_dn
+
+    def bound_px(self, ctx: FrameContext) -> float | None:
+        return None
+
+    def basis(self, ctx: FrameContext) -> str:
+        if ctx.n_stars == 0:
+            return "no catalogue star brighter than the limit is in the field"
+        return (
+            f"{ctx.n_stars} stars in the field, the brightest (V {ctx.brightest_vmag:.2f}) "
+            f"peaks at {_fmt(ctx.star_peak_dn)} DN in {ctx.exposure_s:.3g} s"
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class AberrationModel:
+    name: str = "aberration"
+
+    def _shift_px(self, ctx: FrameContext) -> float:
+        v = float(np.linalg.norm(ctx.scene.pose.v_CN_N_km_s))
+        return v / C_LIGHT_KM_S / ctx.scene.camera.ifov_rad
+
+    def cost_ms(self, ctx: FrameContext) -> float:
+        return _MS_PER_64K["aberration"]
+
+    def bound_dn(self, ctx: FrameContext) -> float:
+        if not ctx.decided.get("stars", True):
+            return 0.0
+        return ctx.star_peak_dn * min(1.0, self._shift_px(ctx) / ctx.scene.stars.psf_sigma_px)
+
+    def bound_px(self, ctx: FrameContext) -> float | None:
+        return self._shift_px(ctx) if ctx.decided.get("stars", True) else 0.0
+
+    def basis(self, ctx: FrameContext) -> str:
+        if not ctx.decided.get("stars", True):
+            return "the stars are off, and aberration moves only stars"
+        v = float(np.linalg.norm(ctx.scene.pose.v_CN_N_km_s))
+        return (
+            f"v/c at {v:.3g} km/s moves the stars by up to {_fmt(self._shift_px(ctx))} px "
+            f"({ctx.scene.camera.ifov_rad * 206264.806:.3g}″ pixels)"
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class NucleusMeshModel:
+    name: str = "nucleus_mesh"
+
+    def cost_ms(self, ctx: FrameContext) -> float:
+        return _MS_PER_64K["nucleus_mesh"] if ctx.scene.comet.nucleus.shape == "mesh" else 5.0
+
+    def _disc_anyway(self, ctx: FrameContext) -> bool:
+        return ctx.geometry.bounding_diameter_px < _UNRESOLVED_BELOW_PX
+
+    def bound_dn(self, ctx: FrameContext) -> float:
+        return 0.0 if self._disc_anyway(ctx) else ctx.nucleus_peak_dn
+
+    def bound_px(self, ctx: FrameContext) -> float | None:
+        return 0.0 if self._disc_anyway(ctx) else ctx.geometry.bounding_diameter_px / 2
+
+    def basis(self, ctx: FrameContext) -> str:
+        g = ctx.geometry
+        if self._disc_anyway(ctx):
+            return (
+                f"the nucleus spans {g.bounding_diameter_px:.3g} px (< {_UNRESOLVED_BELOW_PX} "
+                "px), which the renderer draws as its flux-equivalent disc either way"
+            )
+        return (
+            f"the nucleus spans {g.bounding_diameter_px:.3g} px and peaks at up to "
+            f"{_fmt(ctx.nucleus_peak_dn)} DN"
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class ShadowModel:
+    name: str = "shadow"
+
+    def cost_ms(self, ctx: FrameContext) -> float:
+        return _MS_PER_64K["shadow"] * ctx.pixel_scale
+
+    def bound_dn(self, ctx: FrameContext) -> float:
+        if not ctx.scene.effects.is_on("coma"):
+            return 0.0
+        peak = ctx._get("shadow", lambda: float(np.max(shadow_radiance_bound(ctx.scene))))
+        return float(peak) * ctx.dn_per_radiance  # type: ignore[arg-type]
+
+    def bound_px(self, ctx: FrameContext) -> float | None:
+        return None
+
+    def basis(self, ctx: FrameContext) -> str:
+        alpha = math.degrees(ctx.geometry.alpha_nucleus_rad)
+        return (
+            f"the shadow cylinder's column removes at most {_fmt(self.bound_dn(ctx))} "
+            f"DN from a pixel at {ctx.geometry.range_km:.3g} km and {alpha:.0f}° phase"
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class JetsModel:
+    name: str = "jets"
+
+    def _strength(self, ctx: FrameContext) -> float:
+        jets = ctx.scene.comet.jets
+        return jets.strength if jets.sources else 0.0
+
+    def cost_ms(self, ctx: FrameContext) -> float:
+        return _MS_PER_64K["jets"]
+
+    def bound_dn(self, ctx: FrameContext) -> float:
+        s = self._strength(ctx)
+        return 0.0 if s == 0 else (1.0 + s) * ctx.coma_peak_dn
+
+    def bound_px(self, ctx: FrameContext) -> float | None:
+        return None
+
+    def basis(self, ctx: FrameContext) -> str:
+        s = self._strength(ctx)
+        if s == 0:
+            return "the jets' strength is 0 (or there are no sources), so they add no dust"
+        return f"jets of strength {s:.3g} raise the coma by up to {1 + s:.3g}×"
+
+
+@dataclass(frozen=True, slots=True)
+class PsfModel:
+    name: str = "psf"
+
+    def cost_ms(self, ctx: FrameContext) -> float:
+        return _MS_PER_64K["psf"] * ctx.pixel_scale
+
+    def _has_psf(self, ctx: FrameContext) -> bool:
+        m = ctx.camera_model
+        return m.psf_kernel is not None or m.psf_sigma_px > 0
+
+    def bound_dn(self, ctx: FrameContext) -> float:
+        return ctx.image_peak_dn if self._has_psf(ctx) else 0.0
+
+    def bound_px(self, ctx: FrameContext) -> float | None:
+        return None
+
+    def basis(self, ctx: FrameContext) -> str:
+        if not self._has_psf(ctx):
+            return "the camera model has no PSF"
+        return (
+            f"a blur of σ {ctx.camera_model.psf_sigma_px:.3g} px can move up to the image's "
+            f"peak of {_fmt(ctx.image_peak_dn)} DN"
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class SmearModel:
+    name: str = "smear"
+
+    def _smear_px(self, ctx: FrameContext) -> float:
+        return float(np.linalg.norm(ctx.omega)) * ctx.exposure_s * ctx.scene.camera.fx_px
+
+    def cost_ms(self, ctx: FrameContext) -> float:
+        steps = min(max(math.ceil(self._smear_px(ctx) / 0.25), 1), 64)
+        return _MS_PER_64K["smear_step"] * steps * ctx.pixel_scale
+
+    def bound_dn(self, ctx: FrameContext) -> float:
+        s = self._smear_px(ctx)
+        # dpu_interfaces.sim.camera leaves the image untouched below 1e-3 px of smear.
+        return 0.0 if s < 1e-3 else ctx.image_peak_dn * min(1.0, s)
+
+    def bound_px(self, ctx: FrameContext) -> float | None:
+        s = self._smear_px(ctx)
+        return 0.0 if s < 1e-3 else s / 2
+
+    def basis(self, ctx: FrameContext) -> str:
+        rate = float(np.linalg.norm(ctx.omega))
+        return (
+            f"{math.degrees(rate):.3g}°/s over {ctx.exposure_s:.3g} s smears "
+            f"{_fmt(self._smear_px(ctx))} px"
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class NoiseModel:
+    name: str = "noise"
+
+    def cost_ms(self, ctx: FrameContext) -> float:
+        return _MS_PER_64K["noise"] * ctx.pixel_scale
+
+    def bound_dn(self, ctx: FrameContext) -> float:
+        m = ctx.camera_model
+        shot_e = ctx.image_peak_dn * m.gain_e_per_dn
+        var_e = m.read_noise_e**2 + m.dark_current_e_s * ctx.exposure_s + shot_e
+        return math.sqrt(var_e) / m.gain_e_per_dn
+
+    def bound_px(self, ctx: FrameContext) -> float | None:
+        return None
+
+    def basis(self, ctx: FrameContext) -> str:
+        m = ctx.camera_model
+        return (
+            f"read noise alone is {m.read_noise_e / m.gain_e_per_dn:.3g} DN rms; shot noise "
+            f"at the peak brings it to {_fmt(self.bound_dn(ctx))} DN"
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class DarkCurrentModel:
+    """The mean dark signal (a bias); its shot noise is part of ``noise``."""
+
+    name: str = "noise.dark"
+
+    def cost_ms(self, ctx: FrameContext) -> float:
+        return 0.2 * ctx.pixel_scale
+
+    def bound_dn(self, ctx: FrameContext) -> float:
+        m = ctx.camera_model
+        return m.dark_current_e_s * ctx.exposure_s / m.gain_e_per_dn
+
+    def bound_px(self, ctx: FrameContext) -> float | None:
+        return None
+
+    def basis(self, ctx: FrameContext) -> str:
+        m = ctx.camera_model
+        return f"{m.dark_current_e_s:.3g} e⁻/s over {ctx.exposure_s:.3g} s"
+
+
+@dataclass(frozen=True, slots=True)
+class HotPixelModel:
+    name: str = "noise.hot_pixels"
+
+    def cost_ms(self, ctx: FrameContext) -> float:
+        return 0.2 * ctx.pixel_scale
+
+    def bound_dn(self, ctx: FrameContext) -> float:
+        m = ctx.camera_model
+        if m.hot_pixel_fraction == 0:
+            return 0.0
+        return m.hot_pixel_dark_e_s * ctx.exposure_s / m.gain_e_per_dn
+
+    def bound_px(self, ctx: FrameContext) -> float | None:
+        return None
+
+    def basis(self, ctx: FrameContext) -> str:
+        m = ctx.camera_model
+        return (
+            f"hot pixels ({m.hot_pixel_fraction:.2g} of them) collect "
+            f"{m.hot_pixel_dark_e_s:.3g} e⁻/s"
+        )
+
+
+def _half_step_radiance(display: DisplayModel, up_to: float) -> float:
+    levels = np.arange(display.max_drive + 1)
+    emitted = display.emitted_radiance(levels)
+    steps = np.diff(emitted)
+    reach = int(np.searchsorted(emitted, up_to, side="right"))
+    return 0.5 * float(np.max(steps[: max(min(reach, steps.size), 1)]))
+
+
+@dataclass(frozen=True, slots=True)
+class DisplayQuantisationModel:
+    """The display in the loop emits the scene radiance (scene gain 1) quantised to its
+    drive levels; the bound is half the largest step up to the frame's peak."""
+
+    name: str = "display_quantisation"
+
+    def cost_ms(self, ctx: FrameContext) -> float:
+        return _MS_PER_64K["display_quantisation"] * ctx.pixel_scale
+
+    def bound_dn(self, ctx: FrameContext) -> float:
+        if ctx.display is None:
+            return 0.0
+        peak_radiance = ctx.image_peak_dn / ctx.dn_per_radiance
+        return _half_step_radiance(ctx.display, peak_radiance) * ctx.dn_per_radiance
+
+    def bound_px(self, ctx: FrameContext) -> float | None:
+        return None
+
+    def basis(self, ctx: FrameContext) -> str:
+        if ctx.display is None:
+            return "no display is in this loop: the camera sees the rendered radiance"
+        d = ctx.display
+        return (
+            f"a {d.bit_depth}-bit display (γ {d.gamma:.3g}, dither {d.dither}) steps by up to "
+            f"{_fmt(2 * self.bound_dn(ctx))} DN"
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class DustImpactsModel:
+    name: str = "dust_impacts"
+
+    def _expected(self, ctx: FrameContext) -> tuple[float, float]:
+        """(expected impacts, expected pointing change [px]) over the frame interval."""
+        dust = ctx.dust
+        if dust is None or not dust.bins:
+            return 0.0, 0.0
+        scene = ctx.scene
+        v = np.asarray(scene.pose.v_CN_N_km_s, dtype=np.float64)
+        speed = float(np.linalg.norm(v))
+        area_km2 = sum(p.area_m2 for p in dust.panels) * 1e-6
+        rho = coma_density_km3(
+            dust.bins, scene.pose.r_C, scene.sun.s_hat, dust.R_nucleus_km, dust.R_max_km
+        )
+        n_i = rho * area_km2 * speed * ctx.frame_interval_s
+        arm_m = max(float(np.linalg.norm(p.centre_B_m)) + math.hypot(
+            p.half_width_u_m, p.half_width_v_m) for p in dust.panels)
+        i_min = float(np.linalg.eigvalsh(ctx.spacecraft.inertia).min())
+        m_max = np.array([b.mass_kg * 10 ** (b.mass_spread_dex / 2) for b in dust.bins])
+        d_omega = arm_m * dust.beta * m_max * speed * 1e3 / i_min  # [rad/s] per impact
+        shift_px = d_omega * ctx.frame_interval_s * scene.camera.fx_px
+        return float(np.sum(n_i)), float(np.sum(n_i * shift_px))
+
+    def cost_ms(self, ctx: FrameContext) -> float:
+        return _MS_PER_64K["dust_impacts"]
+
+    def bound_dn(self, ctx: FrameContext) -> float:
+        n, shift = self._expected(ctx)
+        return 0.0 if n == 0 else ctx.image_peak_dn * min(1.0, shift)
+
+    def bound_px(self, ctx: FrameContext) -> float | None:
+        return self._expected(ctx)[1]
+
+    def basis(self, ctx: FrameContext) -> str:
+        if ctx.dust is None:
+            return "no dust model is in this loop"
+        n, shift = self._expected(ctx)
+        return (
+            f"{n:.3g} impacts expected in {ctx.frame_interval_s:.3g} s, moving the pointing "
+            f"by {_fmt(shift)} px on average"
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class NoBoundModel:
+    """An effect nobody has bounded yet (e.g. ``tail``, ``grains`` until their renderer
+    registers a model): it cannot be shown negligible, so the planner runs it."""
+
+    name: str
+
+    def cost_ms(self, ctx: FrameContext) -> float:
+        return math.nan
+
+    def bound_dn(self, ctx: FrameContext) -> float:
+        return math.inf
+
+    def bound_px(self, ctx: FrameContext) -> float | None:
+        return math.inf
+
+    def basis(self, ctx: FrameContext) -> str:
+        return f"no bound model is registered for {self.name}, so it cannot be shown negligible"
+
+
+def default_models() -> tuple[EffectModel, ...]:
+    """The shipped models, in decision order (stars before aberration)."""
+    return (
+        StarsModel(),
+        AberrationModel(),
+        NucleusMeshModel(),
+        ShadowModel(),
+        JetsModel(),
+        PsfModel(),
+        SmearModel(),
+        NoiseModel(),
+        DarkCurrentModel(),
+        HotPixelModel(),
+        DisplayQuantisationModel(),
+        DustImpactsModel(),
+        NoBoundModel("tail"),
+        NoBoundModel("grains"),
+    )
