@@ -32,7 +32,8 @@ The bounds (each an upper bound, module :mod:`harness.effects.scene_bounds` for 
 
 Assumptions and limitations: costs are estimates (the benchmark measures the real ones);
 the planner decides effects in registry order, so a model may read decisions made before it
-(aberration reads stars).
+(aberration reads stars; the renderer-side bounds read display_quantisation: through a
+quantising display any non-zero change may flip a pixel by one drive step).
 """
 
 from __future__ import annotations
@@ -163,6 +164,15 @@ class FrameContext:
             "nuc", lambda: nucleus_peak_radiance(self._ctx.scene, self.geometry)
         ) * self._ctx.dn_per_radiance
 
+    def through_display(self, bound_dn: float) -> float:
+        """A renderer-side change seen through a quantising display: any non-zero change
+        can flip a pixel to the next drive level, so it costs up to one full step more."""
+        if bound_dn == 0.0 or not self.decided.get("display_quantisation", False):
+            return bound_dn
+        display = self._ctx.display
+        step = 2.0 * _half_step_radiance(display, self.image_peak_dn / self.dn_per_radiance)
+        return bound_dn + step * self.dn_per_radiance
+
     @property
     def image_peak_dn(self) -> float:
         stars = self.star_peak_dn if self.decided.get("stars", True) else 0.0
@@ -181,7 +191,7 @@ class StarsModel:
         return _MS_PER_64K["stars"]
 
     def bound_dn(self, ctx: FrameContext) -> float:
-        return ctx.star_peak_dn
+        return ctx.through_display(ctx.star_peak_dn)
 
     def bound_px(self, ctx: FrameContext) -> float | None:
         return None
@@ -209,7 +219,8 @@ class AberrationModel:
     def bound_dn(self, ctx: FrameContext) -> float:
         if not ctx.decided.get("stars", True):
             return 0.0
-        return ctx.star_peak_dn * min(1.0, self._shift_px(ctx) / ctx.scene.stars.psf_sigma_px)
+        shift = self._shift_px(ctx) / ctx.scene.stars.psf_sigma_px
+        return ctx.through_display(ctx.star_peak_dn * min(1.0, shift))
 
     def bound_px(self, ctx: FrameContext) -> float | None:
         return self._shift_px(ctx) if ctx.decided.get("stars", True) else 0.0
@@ -235,7 +246,7 @@ class NucleusMeshModel:
         return ctx.geometry.bounding_diameter_px < _UNRESOLVED_BELOW_PX
 
     def bound_dn(self, ctx: FrameContext) -> float:
-        return 0.0 if self._disc_anyway(ctx) else ctx.nucleus_peak_dn
+        return 0.0 if self._disc_anyway(ctx) else ctx.through_display(ctx.nucleus_peak_dn)
 
     def bound_px(self, ctx: FrameContext) -> float | None:
         return 0.0 if self._disc_anyway(ctx) else ctx.geometry.bounding_diameter_px / 2
@@ -264,7 +275,7 @@ class ShadowModel:
         if not ctx.scene.effects.is_on("coma"):
             return 0.0
         peak = ctx._get("shadow", lambda: float(np.max(shadow_radiance_bound(ctx.scene))))
-        return float(peak) * ctx.dn_per_radiance  # type: ignore[arg-type]
+        return ctx.through_display(float(peak) * ctx.dn_per_radiance)  # type: ignore[arg-type]
 
     def bound_px(self, ctx: FrameContext) -> float | None:
         return None
@@ -290,7 +301,7 @@ class JetsModel:
 
     def bound_dn(self, ctx: FrameContext) -> float:
         s = self._strength(ctx)
-        return 0.0 if s == 0 else (1.0 + s) * ctx.coma_peak_dn
+        return 0.0 if s == 0 else ctx.through_display((1.0 + s) * ctx.coma_peak_dn)
 
     def bound_px(self, ctx: FrameContext) -> float | None:
         return None
@@ -530,6 +541,7 @@ class NoBoundModel:
 def default_models() -> tuple[EffectModel, ...]:
     """The shipped models, in decision order (stars before aberration)."""
     return (
+        DisplayQuantisationModel(),
         StarsModel(),
         AberrationModel(),
         NucleusMeshModel(),
@@ -540,7 +552,6 @@ def default_models() -> tuple[EffectModel, ...]:
         NoiseModel(),
         DarkCurrentModel(),
         HotPixelModel(),
-        DisplayQuantisationModel(),
         DustImpactsModel(),
         NoBoundModel("tail"),
         NoBoundModel("grains"),

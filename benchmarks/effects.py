@@ -1,0 +1,159 @@
+"""Planned effects vs all effects on, over the demo fly-by (open loop).
+
+Each frame of ``campaigns/trajectories/demo_flyby_70kms.csv`` (every ``--stride``-th row)
+becomes a scene like ``campaigns/scenes/far.yaml`` with the camera at the trajectory's
+position, pointed at the nucleus and turning with the line of sight (ω = r × v / r²), on a
+``--size``² grid with NAVCAM's field. The exposure fills ~70 % of the full well at the
+scene's peak-radiance bound. The frame runs through ``harness.effects.frame_pipeline``
+(reference renderer → 8-bit virtual display → simulated camera → CoB) twice: with every
+switch on, and with the switches the planner resolves (``harness.effects.plan_effects``,
+default budget 0.1 DN / 0.01 px; its own time counts in the planned run).
+
+Prints a table per range band and writes ``benchmarks/results/effects.json`` with
+``speedup_far`` (range > 5000 km), ``speedup_overall``, ``max_diff_dn`` (largest |ΔDN| of
+the expected images), ``max_centroid_diff_px`` (largest CoB shift), ``budget_dn``,
+``budget_px``, plus per-frame rows.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from dpu_interfaces.sim.camera import CameraModel  # noqa: E402
+from harness.effects import ErrorBudget, plan_effects  # noqa: E402
+from harness.effects.frame_pipeline import (  # noqa: E402
+    display_for_exposure,
+    run_frame,
+    saturation_radiance,
+)
+from harness.effects.scene_bounds import (  # noqa: E402
+    coma_peak_radiance,
+    field_geometry,
+    nucleus_peak_radiance,
+)
+from harness.trajectory_csv import read_trajectory_csv  # noqa: E402
+from renderer.scene import CameraPose, Effects, Scene  # noqa: E402
+from renderer.scene_yaml import load_scene  # noqa: E402
+
+RESULTS = ROOT / "benchmarks" / "results"
+FAR_KM = 5000.0
+ALL_ON = Effects(**{f.name: True for f in dataclasses.fields(Effects)})
+PLANNED = Effects(**{f.name: None for f in dataclasses.fields(Effects)} | {"coma": True,
+                                                                            "nucleus": True})
+
+
+def frame_scene(template: Scene, r_km: np.ndarray, v_km_s: np.ndarray, size: int) -> Scene:
+    pose = CameraPose.looking_at(r_km, (0.0, 0.0, 0.0), v_CN_N_km_s=tuple(v_km_s))
+    return dataclasses.replace(template, pose=pose, camera=template.camera.with_size(size, size))
+
+
+def exposure_for(scene: Scene, model: CameraModel) -> float:
+    geom = field_geometry(scene)
+    peak = coma_peak_radiance(scene, geom) + nucleus_peak_radiance(scene, geom)
+    return float(np.clip(0.7 * saturation_radiance(model, 1.0) / max(peak, 1e-30), 1e-4, 0.5))
+
+
+def los_rate_C(scene: Scene, r: np.ndarray, v: np.ndarray) -> tuple[float, float, float]:
+    omega_N = np.cross(r, v) / float(r @ r)
+    w = scene.pose.dcm_CN @ omega_N
+    return float(w[0]), float(w[1]), float(w[2])
+
+
+def run(size: int, stride: int, budget: ErrorBudget) -> dict:
+    traj = read_trajectory_csv(ROOT / "campaigns/trajectories/demo_flyby_70kms.csv")
+    template = load_scene(ROOT / "campaigns/scenes/far.yaml")
+    rows = []
+    for i in range(0, len(traj.t_s), stride):
+        r, v = traj.r_BN_N_km[i], traj.v_BN_N_km_s[i]
+        base = frame_scene(template, r, v, size)
+        model = CameraModel(intrinsics=base.camera)
+        exp_s = exposure_for(base, model)
+        omega = los_rate_C(base, r, v)
+        display = display_for_exposure(model, exp_s)
+        t0 = time.perf_counter()
+        full = run_frame(
+            dataclasses.replace(base, effects=ALL_ON), model, exp_s, ALL_ON, omega, display
+        )
+        t_all = (time.perf_counter() - t0) * 1e3
+        t0 = time.perf_counter()
+        scene = dataclasses.replace(base, effects=PLANNED)
+        plan = plan_effects(scene, model, exp_s, budget, omega_CN_C_rad_s=omega, display=display)
+        planned = run_frame(
+            plan.apply(scene), plan.camera_model(model), exp_s, plan.effects, omega, display
+        )
+        t_plan = (time.perf_counter() - t0) * 1e3
+        diff = float(np.max(np.abs(planned.expected_dn - full.expected_dn)))
+        dc = math.hypot(planned.cob_px[0] - full.cob_px[0], planned.cob_px[1] - full.cob_px[1])
+        rows.append({
+            "t_s": float(traj.t_s[i]),
+            "range_km": float(np.linalg.norm(r)),
+            "exposure_s": exp_s,
+            "all_on_ms": t_all,
+            "planned_ms": t_plan,
+            "planning_ms": plan.planning_ms,
+            "max_diff_dn": diff,
+            "centroid_diff_px": dc,
+            "skipped": list(plan.skipped),
+        })
+        print(f"t={traj.t_s[i]:7.1f} s  {rows[-1]['range_km']:8.0f} km  all-on {t_all:7.0f} ms"
+              f"  planned {t_plan:7.0f} ms  |ΔDN| {diff:.3g}  ΔCoB {dc:.3g} px  "
+              f"skipped {','.join(plan.skipped)}", flush=True)
+    return summarise(rows, budget, size, stride)
+
+
+def summarise(rows: list[dict], budget: ErrorBudget, size: int, stride: int) -> dict:
+    far = [r for r in rows if r["range_km"] > FAR_KM]
+    near = [r for r in rows if r["range_km"] <= FAR_KM]
+
+    def speedup(sel: list[dict]) -> float:
+        return sum(r["all_on_ms"] for r in sel) / sum(r["planned_ms"] for r in sel)
+
+    centroid = [r["centroid_diff_px"] for r in rows if math.isfinite(r["centroid_diff_px"])]
+    out = {
+        "speedup_far": speedup(far),
+        "speedup_overall": speedup(rows),
+        "max_diff_dn": max(r["max_diff_dn"] for r in rows),
+        "max_centroid_diff_px": max(centroid) if centroid else None,
+        "budget_dn": budget.dn,
+        "budget_px": budget.px,
+        "grid_px": size,
+        "stride": stride,
+        "far_range_km": FAR_KM,
+        "frames": rows,
+    }
+    print()
+    print(f"{'band':<16}{'frames':>7}{'all-on [ms]':>13}{'planned [ms]':>14}{'speed-up':>10}")
+    for name, sel in (("far > 5000 km", far), ("near ≤ 5000 km", near), ("overall", rows)):
+        if sel:
+            a = sum(r["all_on_ms"] for r in sel) / len(sel)
+            p = sum(r["planned_ms"] for r in sel) / len(sel)
+            print(f"{name:<16}{len(sel):>7}{a:>13.0f}{p:>14.0f}{a / p:>10.2f}")
+    print(f"max |ΔDN| {out['max_diff_dn']:.3g} (budget {budget.dn}), max ΔCoB "
+          f"{out['max_centroid_diff_px']} px (budget {budget.px})")
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--size", type=int, default=128)
+    ap.add_argument("--stride", type=int, default=6)
+    args = ap.parse_args(argv)
+    out = run(args.size, args.stride, ErrorBudget())
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / "effects.json").write_text(json.dumps(out, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,127 @@
+"""An open-loop frame: render → (display) → camera → comet centre of brightness.
+
+Used by the ablation tests and by ``benchmarks/effects.py`` to run the same frame with the
+planned effects and with everything on. Stages and the switches they obey:
+
+- reference renderer (``renderer.reference.render``): stars, aberration, nucleus_mesh,
+  shadow, jets, tail, grains — read from ``scene.effects``;
+- display (``display_quantisation``): the radiance goes through a virtual display whose full
+  drive is the camera's saturation radiance at this exposure (the stimulator's brightness
+  set so that the camera sees the scene's radiance, scene gain 1), drive levels quantised;
+- camera (``dpu_interfaces.sim.camera``): ``smear`` (the rate during the exposure, else 0),
+  ``psf`` and the noise sub-terms through :meth:`EffectPlan.camera_model`; the *expected*
+  image [DN, float] is electrons/gain + bias without noise, ADC rounding or clipping, so
+  that two runs can be compared to a fraction of a DN; with ``noise`` on the noisy frame is
+  drawn too (its cost counts);
+- the comet's centre of brightness: ``dpu_interfaces.sim.nso.detect_nsos`` on the expected
+  image (brightest NSO).
+
+Assumptions and limitations: open loop (the pose is given; dust impacts are not fed back
+into the pointing here); the camera's hot-pixel map is seeded per pipeline.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dpu_interfaces.sim.camera import CameraModel, SimulatedCamera
+from dpu_interfaces.sim.nso import detect_nsos
+from harness.display.calibration import DisplayCalibration
+from harness.display.driver import DisplayDriver
+from harness.display.model import DisplayModel
+from harness.display.virtual_sink import VirtualDisplaySink
+from renderer.reference import render
+from renderer.scene import Effects, Scene
+
+__all__ = ["FrameOutput", "display_for_exposure", "run_frame", "saturation_radiance"]
+
+
+@dataclass(frozen=True, slots=True)
+class FrameOutput:
+    expected_dn: NDArray[np.float64]  # (h, w) noise-free camera image [DN]
+    cob_px: tuple[float, float]  # comet centre of brightness (nan if none found)
+    timings_ms: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def total_ms(self) -> float:
+        return float(sum(self.timings_ms.values()))
+
+
+def saturation_radiance(model: CameraModel, exposure_s: float) -> float:
+    """Radiance that fills the full well in ``exposure_s`` [W m⁻² sr⁻¹ nm⁻¹]."""
+    return model.full_well_e / (model.electrons_per_radiance_s * exposure_s)
+
+
+def display_for_exposure(
+    model: CameraModel, exposure_s: float, bit_depth: int = 8, gamma: float = 2.2
+) -> DisplayModel:
+    """A virtual display of the camera's grid whose full drive saturates the camera."""
+    cam = model.intrinsics
+    top = saturation_radiance(model, exposure_s)
+    return DisplayModel(
+        width_px=cam.width_px,
+        height_px=cam.height_px,
+        pixel_pitch_um=cam.pixel_pitch_um,
+        collimator_focal_mm=cam.focal_length_mm,
+        max_radiance=top,
+        black_radiance=top * 1e-6,
+        gamma=gamma,
+        bit_depth=bit_depth,  # type: ignore[arg-type]
+    )
+
+
+def _calibration(display: DisplayModel) -> DisplayCalibration:
+    levels = np.arange(display.max_drive + 1)
+    emitted = display.emitted_radiance(levels)
+    return DisplayCalibration(display.bit_depth, tuple(int(v) for v in levels), tuple(emitted))
+
+
+def run_frame(
+    scene: Scene,
+    camera_model: CameraModel,
+    exposure_s: float,
+    effects: Effects,
+    omega_CN_C_rad_s: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    display: DisplayModel | None = None,
+    seed: int = 0,
+) -> FrameOutput:
+    """Run one frame with resolved ``effects`` (every switch True/False) and the camera
+    model the plan gives (:meth:`EffectPlan.camera_model`)."""
+    times: dict[str, float] = {}
+    t = time.perf_counter()
+    image = render(_with(scene, effects)).radiance
+    times["render"] = (time.perf_counter() - t) * 1e3
+    t = time.perf_counter()
+    if display is not None and effects.display_quantisation:
+        driver = DisplayDriver(display, _calibration(display), seed=seed)
+        image = VirtualDisplaySink(display, scene.camera).show(driver.drive_levels(image))
+    times["display"] = (time.perf_counter() - t) * 1e3
+    t = time.perf_counter()
+    camera = SimulatedCamera(camera_model, seed=seed)
+    omega = np.asarray(omega_CN_C_rad_s if effects.smear else (0.0, 0.0, 0.0))
+    optical = camera.optical_image(image, exposure_s, omega).astype(np.float64)
+    m = camera_model
+    hot = camera.hot_pixel_mask * m.hot_pixel_dark_e_s
+    mean_e = optical * (m.electrons_per_radiance_s * exposure_s)
+    mean_e += (m.dark_current_e_s + hot) * exposure_s
+    expected = mean_e / m.gain_e_per_dn + m.bias_dn
+    times["camera"] = (time.perf_counter() - t) * 1e3
+    if effects.noise:
+        t = time.perf_counter()
+        camera.expose(image, exposure_s, omega_CN_C_rad_s=omega)
+        times["noise"] = (time.perf_counter() - t) * 1e3
+    t = time.perf_counter()
+    nsos, _ = detect_nsos(expected, gain_e_per_dn=m.gain_e_per_dn)
+    cob = (nsos[0].x_px, nsos[0].y_px) if nsos else (float("nan"), float("nan"))
+    times["dpu"] = (time.perf_counter() - t) * 1e3
+    return FrameOutput(expected, cob, times)
+
+
+def _with(scene: Scene, effects: Effects) -> Scene:
+    import dataclasses
+
+    return dataclasses.replace(scene, effects=effects)
