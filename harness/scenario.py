@@ -185,6 +185,8 @@ class Scenario:
     dust: DustSettings = DustSettings()
     comet: CometOverrides = CometOverrides()
     v_sun_km_s: Vec3 = (0.0, 0.0, 0.0)  # nucleus velocity wrt the barycentre, for aberration
+    effects_budget_dn: float = Field(default=0.1, gt=0)  # the effect planner's image budget
+    effects_budget_px: float = Field(default=0.01, gt=0)  # … and centroid budget
     source_dir: str = "."  # set by the loader: where relative paths start
 
     @field_validator("source_dir")

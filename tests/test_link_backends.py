@@ -4,6 +4,7 @@ CAN logging/bus-off, the registry, fault injection and the watchdog."""
 from __future__ import annotations
 
 import itertools
+import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -29,6 +30,7 @@ from dpu_interfaces.protocol import (
     LinkInitializationError,
     LinkOperationError,
     Ping,
+    Pong,
     Telemetry,
 )
 from tests.protocol_strategies import random_message
@@ -224,3 +226,36 @@ def test_supervised_link_declares_a_silent_peer_lost_and_reconnects() -> None:
         assert sup.stats.reconnects == 1 and not sup.link.closed
         sup.close()
         peer.close()
+
+
+def test_wait_for_dpu_is_not_kept_behind_by_late_pongs() -> None:
+    """Validation Test Description: regression for issue_stale_pong (found in the
+    orchestrator: sim-DPU starts that never completed). A DPU that starts with answers to
+    three pings it received while starting (stale tokens) and then answers every ping at
+    once: wait_for_dpu must skip the stale pongs and return within a few ping periods; the
+    old code re-pinged on every stale pong and stayed one ping behind for ever."""
+    with PtyNullModem() as cable:
+        dpu = SerialLink(cable.port_b)
+        stop = threading.Event()
+
+        def serve() -> None:
+            for token in (9001, 9002, 9003):
+                dpu.send(Pong(token=token, t_ping_ns=0, t_dpu_ns=0))
+            while not stop.is_set():
+                msg = dpu.recv(0.05)
+                if isinstance(msg, Ping):
+                    dpu.send(Pong(token=msg.token, t_ping_ns=msg.t_sent_ns, t_dpu_ns=0))
+
+        t = threading.Thread(target=serve, daemon=True)
+        t.start()
+        sup = SupervisedLink(lambda: SerialLink(cable.port_a), ping_period_s=0.2)
+        try:
+            t0 = time.monotonic()
+            sup.wait_for_dpu(timeout=5.0)
+            assert time.monotonic() - t0 < 1.0
+            assert sup.stats.pings_sent <= 3
+        finally:
+            stop.set()
+            t.join(timeout=2)
+            sup.close()
+            dpu.close()

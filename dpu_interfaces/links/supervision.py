@@ -149,12 +149,16 @@ class SupervisedLink:
                 _log.info("DPU not answering yet: %s", err)
                 continue
             self.watchdog.kick(self._clock())
-            reply = self.link.recv(min(self.ping_period_s, max(0.0, deadline - time.monotonic())),
-                                   accept=(Pong,))
-            if reply is not None and reply.token == self._token:
-                self.stats.pongs += 1
-                self.stats.last_rtt_ns = self._clock() - reply.t_ping_ns
-                return self.stats.last_rtt_ns
+            # Wait out the ping period for *this* ping's pong: answers to earlier pings (sent
+            # while the DPU was starting) arrive late, and re-pinging on each of them would
+            # keep the exchange one ping behind for ever.
+            period_end = min(deadline, time.monotonic() + self.ping_period_s)
+            while (left := period_end - time.monotonic()) > 0:
+                reply = self.link.recv(left, accept=(Pong,))
+                if reply is not None and reply.token == self._token:
+                    self.stats.pongs += 1
+                    self.stats.last_rtt_ns = self._clock() - reply.t_ping_ns
+                    return self.stats.last_rtt_ns
         raise LinkTimeoutError(f"The DPU did not answer a ping within {timeout} s")
 
     def request(self, message: Message, expect: type, timeout: float) -> Message:

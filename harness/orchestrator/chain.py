@@ -111,9 +111,17 @@ class ImageChain:
         return np.clip(frame.radiance.astype(np.float64), 0.0, None)
 
     def frame(
-        self, scene: Scene, omega_CN_C_rad_s: NDArray[np.float64], exposure_s: float
+        self,
+        scene: Scene,
+        omega_CN_C_rad_s: NDArray[np.float64],
+        exposure_s: float,
+        smear: bool = True,
+        quantise: bool = True,
     ) -> ChainOutput:
-        """Render, smear over ``exposure_s`` at the body rate, display, and hand over."""
+        """Render, smear over ``exposure_s`` at the body rate, display, and hand over.
+
+        ``smear``/``quantise`` False skip the smear and the display (the effect planner's
+        choice when they are below the frame's error budget)."""
         if (scene.camera.width_px, scene.camera.height_px) != (
             self.camera.width_px,
             self.camera.height_px,
@@ -122,7 +130,12 @@ class ImageChain:
         t0 = time.perf_counter()
         radiance = self._render(scene)
         t1 = time.perf_counter()
-        smeared = self._smearer.smear(radiance.astype(np.float32), exposure_s, omega_CN_C_rad_s)
+        smeared = radiance.astype(np.float32)
+        if smear:
+            smeared = self._smearer.smear(smeared, exposure_s, omega_CN_C_rad_s)
+        if not quantise:
+            t2 = time.perf_counter()
+            return ChainOutput(radiance, smeared, 1.0, 0.0, 1e3 * (t1 - t0), 1e3 * (t2 - t1))
         peak = float(np.max(smeared))
         s = self.settings
         gain = s.headroom * s.max_radiance / peak if (s.auto_gain and peak > 0) else 1.0

@@ -124,7 +124,7 @@ class LinkedDpu:
 
         self.link = SupervisedLink(factory, silence_timeout_s=max(2.0, response_timeout_s))
         try:
-            self.link.wait_for_dpu(timeout=120.0)  # a loaded machine starts Python slowly
+            self.link.wait_for_dpu(timeout=20.0)  # a loaded machine starts Python slowly
             self.link.send(TimeSync(t_now_ns=time.monotonic_ns()))
             self.link.send(SetMode(DpuMode.TRACK))
         except Exception:

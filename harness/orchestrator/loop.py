@@ -11,6 +11,12 @@ folder. Modes:
 - ``sil-free``: the simulated DPU exposes the latest displayed frame on its own clock at the
   camera rate; the loop runs paced to the wall clock and takes whatever telemetry arrived,
   matched to the truth by frame id, counting dropped and repeated frames;
+The effect planner (harness.effects) decides each frame which renderer- and harness-side
+effects the frame calls for (stars, aberration, mesh or disc, shadow, jets, smear, display
+quantisation) within the scenario's error budget; its decisions and reasons go to
+``effects.jsonl``, one line per frame. Camera-side effects (PSF, noise terms) are the
+scenario's: they run inside the DPU's process.
+
 - ``hil-realtime``: wall-clock paced to the display refresh, triggered exposures; render,
   display and DPU latencies are logged per frame and a frame that misses its deadline is
   counted, not hidden.
@@ -37,6 +43,7 @@ from scipy.spatial.transform import Rotation
 
 from dpu_interfaces.links.supervision import DpuLostError
 from dpu_interfaces.protocol import Telemetry
+from dpu_interfaces.sim.camera import CameraModel
 from dpu_interfaces.sim.pipeline import PipelineConfig
 from gnc import (
     AngularImpulse,
@@ -60,6 +67,7 @@ from gnc.filter import LosMeasurement
 from gnc.frames import quat_from_dcm
 from gnc.guidance import pointing_reference
 from gnc.sensors import LatencyLine
+from harness.effects import ErrorBudget, plan_effects
 from harness.orchestrator.chain import ImageChain
 from harness.orchestrator.dpu_session import InProcessDpu, LinkedDpu, open_dpu_session
 from harness.orchestrator.dust_swarm import DustInLoop
@@ -231,6 +239,8 @@ class Orchestrator:
                 self.rng_dust,
             )
         self.pipeline_config = self._pipeline_config(seeds[4])
+        self.camera_model = CameraModel(intrinsics=self.camera, **dataclasses.asdict(sc.camera))
+        self.budget = ErrorBudget(dn=sc.effects_budget_dn, px=sc.effects_budget_px)
         (self.out_dir / "scenario.json").write_text(
             json.dumps(_jsonable(dataclasses.asdict(sc)), indent=2)
         )
@@ -397,6 +407,7 @@ class Orchestrator:
         misses = 0
         pending = _Pending()
         bar = _progress(self.n_ticks) if self.progress else None
+        effects_log = open(self.out_dir / "effects.jsonl", "w")  # noqa: SIM115 - for the run
         est: NavEstimate
         for k in range(self.n_ticks):
             t_ns = t0 + k * dt_ns
@@ -409,7 +420,27 @@ class Orchestrator:
             scene = self._scene_at(t_ns, r, v, state.q_BN)
             dcm_CN = scene.pose.dcm_CN
             omega_C = self.dcm_CB @ np.asarray(state.omega_BN_B)
-            out = self.chain.frame(scene, omega_C, exposure_s)
+            plan = plan_effects(
+                scene,
+                self.camera_model,
+                exposure_s,
+                self.budget,
+                omega_CN_C_rad_s=tuple(float(c) for c in omega_C),
+                display=self.chain.display,
+                frame_interval_s=dt_s,
+                dust=None if self.dust is None else self.dust.params,
+                spacecraft=self.params,
+            )
+            scene = plan.apply(scene)
+            out = self.chain.frame(
+                scene,
+                omega_C,
+                exposure_s,
+                smear=plan.is_on("smear"),
+                quantise=plan.is_on("display_quantisation"),
+            )
+            effects_log.write(json.dumps({"frame_id": k, **plan.to_record()}) + "\n")
+            effects_log.flush()
             u_C_true = dcm_CN @ (-r / np.linalg.norm(r))
             x_true, y_true = self._pixel(u_C_true)
             by, bx = np.unravel_index(int(np.argmax(out.radiance)), out.radiance.shape)
@@ -595,6 +626,7 @@ class Orchestrator:
                 bar.update(1)
         if bar is not None:
             bar.close()
+        effects_log.close()
         if sc.mode == "sil-free":
             (self.out_dir / "free_running.json").write_text(
                 json.dumps(
