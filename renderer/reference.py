@@ -8,7 +8,11 @@ A frame is the sum of three optically thin layers, each exact in its own terms:
 - nucleus: ray-traced shape with Lommel–Seeliger / Lunar–Lambert photometry, limb pixels
   supersampled, a flux-equivalent disc below about a pixel (:mod:`renderer.nucleus`);
 - stars: Hipparcos with proper motion and aberration, pixel-integrated PSF splats, hidden
-  behind the nucleus (:mod:`renderer.stars`, :mod:`renderer.psf`).
+  behind the nucleus (:mod:`renderer.stars`, :mod:`renderer.psf`);
+- tail (``effects.tail``): the Finson–Probstein layer added to the coma outside the join
+  radius, the sum clamped at zero (:mod:`renderer.tail`);
+- grains (``effects.grains``): resolved grains near the camera as motion-blurred streaks,
+  seeded by the grain config (:mod:`renderer.grains`).
 
 Radiance is W m⁻² sr⁻¹ nm⁻¹ at the band centre (550 nm). The coma is point-sampled at
 pixel centres (it varies on the scale of the distance to the nucleus, ≫ a pixel, except in
@@ -26,10 +30,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from renderer.coma import coma_radiance
+from renderer.grains import GrainConfig, GrainStreaks, grain_streaks, render_grains, sample_grains
 from renderer.nucleus import NucleusImage, equivalent_radius_km, render_nucleus
 from renderer.psf import render_stars
 from renderer.scene import Scene
 from renderer.stars import ProjectedStars
+from renderer.tail import TailCache, TailConfig, tail_radiance
 
 __all__ = ["RadianceImage", "render", "camera_rays_N"]
 
@@ -41,7 +47,8 @@ class RadianceImage:
     """One rendered frame and its layers.
 
     ``radiance`` (h, w) total; ``coma`` (h, w) its coma layer; ``nucleus`` the nucleus
-    layer with depth and mask (None if switched off); ``stars`` the stars drawn.
+    layer with depth and mask (None if switched off); ``stars`` the stars drawn; ``tail``
+    the (signed) tail layer and ``grains`` the grain streaks (None when switched off).
     """
 
     scene: Scene
@@ -49,6 +56,8 @@ class RadianceImage:
     coma: F64
     nucleus: NucleusImage | None
     stars: ProjectedStars
+    tail: F64 | None = None
+    grains: GrainStreaks | None = None
 
     @property
     def peak(self) -> float:
@@ -61,8 +70,19 @@ def camera_rays_N(scene: Scene) -> F64:
     return d_C @ scene.pose.dcm_CN  # d_N = dcm_CNᵀ d_C, as row vectors
 
 
-def render(scene: Scene) -> RadianceImage:
-    """Render ``scene`` in float64."""
+def render(
+    scene: Scene,
+    *,
+    tail_config: TailConfig | None = None,
+    tail_cache: TailCache | None = None,
+    grain_config: GrainConfig | None = None,
+) -> RadianceImage:
+    """Render ``scene`` in float64.
+
+    The tail and grains layers are drawn when their effect switches are on: the tail from
+    ``tail_cache`` (reused across frames) or a fresh map with ``tail_config``; the grains
+    sampled with ``grain_config`` (exposure, pixel noise, seed; default ``GrainConfig()``).
+    """
     cam = scene.camera
     shape = (cam.height_px, cam.width_px)
     fx = scene.effects
@@ -84,9 +104,23 @@ def render(scene: Scene) -> RadianceImage:
             shadow=fx.is_on("shadow", default=False),
         ).reshape(shape)
     image = coma.copy()
+    tail = None
+    if fx.is_on("tail", default=False) and scene.comet.coma.bins:
+        cache = tail_cache if tail_cache is not None else TailCache(tail_config or TailConfig())
+        tail = tail_radiance(scene, cache.get(scene))
+        np.maximum(image + tail, 0.0, out=image)
     mask = None
     if nucleus is not None:
         image += nucleus.radiance
         mask = nucleus.mask
     stars = render_stars(scene, image, occlusion_mask=mask)
-    return RadianceImage(scene=scene, radiance=image, coma=coma, nucleus=nucleus, stars=stars)
+    streaks = None
+    if fx.is_on("grains", default=False) and scene.comet.coma.bins:
+        cfg = grain_config or GrainConfig()
+        grains = sample_grains(scene, cfg, np.random.default_rng(cfg.seed))
+        streaks = grain_streaks(scene, grains, cfg)
+        render_grains(scene, streaks, image)
+    return RadianceImage(
+        scene=scene, radiance=image, coma=coma, nucleus=nucleus, stars=stars, tail=tail,
+        grains=streaks,
+    )
