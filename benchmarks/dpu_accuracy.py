@@ -3,7 +3,8 @@
 Prints tables and writes ``benchmarks/results/dpu_accuracy.json`` (keys
 ``star_centroid_rms_px_snr50``, ``star_centroid_rms_px_snr10``,
 ``attitude_cross_boresight_arcsec``, ``attitude_about_boresight_arcsec``,
-``lost_in_space_solved`` (of 20), ``cob_error``, plus the details) and
+``lost_in_space_solved`` (of 20), ``cob_error``, ``false_stars_per_frame_grains``,
+``lis_success_grains``, ``effect_cost_ms_1024``, plus the details) and
 ``benchmarks/results/shutter_response.png`` (the auto-shutter over a fly-by).
 
 - Centroids: grids of pixel-integrated Gaussian stars (σ 0.8 px, random sub-pixel phase),
@@ -17,6 +18,12 @@ Prints tables and writes ``benchmarks/results/dpu_accuracy.json`` (keys
   10 µm bin with a sunward asymmetry K1 = 0.7, C chosen for Afρ ≈ 100 cm at activity 1;
   the Sun is perpendicular to the line of sight so the asymmetry lies in the image. If the
   renderer is not importable, ``cob_error`` says so and nothing is faked.
+
+- Grains: 20 random pointings at 1000 km and 300 km from an active comet (Afρ 10⁴ cm,
+  bins 1 µm … 10 cm) at 70 km/s, 0.2 s exposures; with and without resolved grains sampled
+  from the coma model (renderer.grains). False stars = star detections farther than 2 px
+  from every rendered star; LIS success as above. Also the cost [ms/frame, 1024²] of the
+  tail layer (map refresh, and sampling a cached map) and of the grains layer.
 
 Why the CoB is biased sunward: the DPU's CoB is the intensity-weighted mean over the pixels
 above its threshold. A coma brighter on the sunward side (1 + K1 cos θ) pulls that mean
@@ -244,6 +251,90 @@ def shutter_benchmark() -> dict:
     }
 
 
+def grains_benchmark() -> dict:
+    """False stars per frame and lost-in-space success with and without grains."""
+    sys.path.insert(0, str(ROOT / "tests"))
+    from _dpu_grainfield import grain_star_field
+
+    dpu = make_processor(*load_hipparcos(CATALOGUE_MAG_LIMIT), gain_e_per_dn=1.0, bias_dn=100.0)
+    false_stars: dict[str, dict[str, float]] = {}
+    lis: dict[str, dict[str, float]] = {}
+    print("\nGrain contamination (20 pointings, 0.2 s, Afρ 1e4 cm, 70 km/s)")
+    print(f"{'range km':>9} {'grains':>7} {'grains/frame':>12} {'false stars/frame':>18} "
+          f"{'LIS ok':>7}")
+    for range_km in (1000.0, 300.0):
+        key = f"{range_km:g}km"
+        false_stars[key], lis[key] = {}, {}
+        for with_grains in (False, True):
+            rng = np.random.default_rng(31)
+            n_false, ok, n_grains, per_frame = 0, 0, 0, []
+            quats = random_quaternions(20, seed=17)
+            for k, q in enumerate(quats):
+                img, xy, _, n = grain_star_field(q, range_km, rng, grains=with_grains)
+                n_grains += n
+                det = detect_stars(img, SIGMA_PSF, 5.0, 1.0)
+                if len(det):
+                    d = np.hypot(det.x_px[:, None] - xy[None, :, 0],
+                                 det.y_px[:, None] - xy[None, :, 1])
+                    per_frame.append(int(np.sum(d.min(axis=1) > 2.0)))
+                    n_false += per_frame[-1]
+                dpu.reset()
+                rep = dpu.process(k, img, 0)
+                if rep.q_valid:
+                    rv = (Rotation.from_quat(rep.q_CN) * Rotation.from_quat(q).inv()).as_rotvec()
+                    ok += bool(np.linalg.norm(rv) / ARCSEC < 60)
+            label = "with" if with_grains else "without"
+            false_stars[key][label] = n_false / len(quats)
+            false_stars[key][f"{label}_median"] = float(np.median(per_frame or [0]))
+            false_stars[key][f"{label}_max"] = float(max(per_frame or [0]))
+            lis[key][label] = ok / len(quats)
+            print(f"{range_km:9.0f} {label:>7} {n_grains / len(quats):12.2f} "
+                  f"{n_false / len(quats):18.2f} {ok:4d}/{len(quats)}")
+    return {"false_stars_per_frame_grains": false_stars, "lis_success_grains": lis}
+
+
+def effect_cost_benchmark() -> dict:
+    """ms/frame at 1024² of the tail layer (refresh, cached) and the grains layer."""
+    from renderer.grains import GrainConfig, grain_streaks, render_grains, sample_grains
+    from renderer.scene import CameraPose, Coma, Comet, Scene, Sun
+    from renderer.tail import TailConfig, tail_map, tail_radiance
+    from tests._dpu_grainfield import GRAIN_BINS
+
+    def best_ms(fn, n: int = 3) -> float:
+        times = []
+        for _ in range(n):
+            t = time.perf_counter()
+            fn()
+            times.append(time.perf_counter() - t)
+        return 1e3 * min(times)
+
+    far = Scene(pose=CameraPose.looking_at((0.0, -1e5, 0.0)), sun=Sun(s_hat_N=(1.0, 0, 0)),
+                comet=Comet(coma=Coma(bins=GRAIN_BINS)))
+    cfg = TailConfig()
+    tmap = tail_map(far, cfg)
+    near = Scene(pose=CameraPose.looking_at((0.0, -300.0, 0.0), (0.0, -300.0, 1.0),
+                                            v_CN_N_km_s=(70.0, 0.0, 0.0)),
+                 sun=Sun(s_hat_N=(1.0, 0, 0)), comet=Comet(coma=Coma(bins=GRAIN_BINS)))
+    gcfg = GrainConfig(exposure_s=0.01, noise_radiance=3e-7)
+
+    def grains_frame() -> None:
+        img = np.zeros((1024, 1024))
+        g = sample_grains(near, gcfg, np.random.default_rng(0))
+        render_grains(near, grain_streaks(near, g, gcfg), img)
+
+    out = {
+        "tail_map_refresh_ms": best_ms(lambda: tail_map(far, cfg), 2),
+        "tail_cached_frame_ms": best_ms(lambda: tail_radiance(far, tmap)),
+        "grains_frame_ms": best_ms(grains_frame),
+        "tail_grid_px": cfg.grid_px,
+        "grains_scene": "300 km, 70 km/s, Afρ 1e4 cm, bins to 10 cm, 10 ms exposure",
+    }
+    print("\nEffect cost at 1024² (reference numpy, this machine)")
+    for k, v in out.items():
+        print(f"  {k}: {v if isinstance(v, str) else f'{v:.1f}'}")
+    return {"effect_cost_ms_1024": out}
+
+
 def main() -> None:
     RESULTS.mkdir(parents=True, exist_ok=True)
     r50, f50 = centroid_rms_px(50.0, 1)
@@ -256,6 +347,8 @@ def main() -> None:
     result.update(attitude_benchmark())
     result["cob_error"] = cob_benchmark()
     result["shutter"] = shutter_benchmark()
+    result.update(grains_benchmark())
+    result.update(effect_cost_benchmark())
     (RESULTS / "dpu_accuracy.json").write_text(json.dumps(result, indent=1))
     print(f"\nwrote {RESULTS / 'dpu_accuracy.json'}")
 
