@@ -28,7 +28,15 @@ from dpu_interfaces.links.can_link import CanLink
 from dpu_interfaces.links.pty_pair import PtyNullModem
 from dpu_interfaces.links.serial_link import SerialLink
 from dpu_interfaces.links.supervision import DpuLostError, SupervisedLink
-from dpu_interfaces.protocol import DpuMode, SetMode, Telemetry, TimeSync, TriggerExposure
+from dpu_interfaces.protocol import (
+    DpuMode,
+    SetMode,
+    Telemetry,
+    TimeSync,
+    TriggerExposure,
+    decode_packet,
+    encode_packet,
+)
 from dpu_interfaces.sim.framebuffer import SharedFrameBuffer
 from dpu_interfaces.sim.pipeline import CameraDpuPipeline, PipelineConfig, build_pipeline
 
@@ -53,7 +61,12 @@ class InProcessDpu:
         self.stale_responses = 0
 
     def exchange(self, frame_id: int, shown: NDArray[np.float32], t_mid_ns: int) -> Telemetry:
-        return self.pipeline.process(frame_id, shown, t_mid_ns)
+        # Through the wire encoding (float32 fields) so that in-process and linked runs
+        # compute exactly the same numbers.
+        tm = self.pipeline.process(frame_id, shown, t_mid_ns)
+        decoded = decode_packet(encode_packet(tm, seq_count=frame_id & 0x3FFF)).message
+        assert isinstance(decoded, Telemetry)
+        return decoded
 
     def close(self) -> None:
         return None
