@@ -17,6 +17,7 @@ is reported as the comet; the protocol's lock state combines the star tracker's 
 from __future__ import annotations
 
 import json
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -119,6 +120,8 @@ class CameraDpuPipeline:
         self.dpu = dpu
         self.last_report: DpuReport | None = None
         self.last_saturated_px = 0
+        self.last_camera_ms = 0.0
+        self.last_dpu_ms = 0.0
 
     def reset(self) -> None:
         self.dpu.reset()
@@ -126,9 +129,12 @@ class CameraDpuPipeline:
     def process(self, frame_id: int, image: NDArray[np.floating], t_mid_ns: int) -> Telemetry:
         """``image``: the displayed radiance on the camera's grid [W m⁻² sr⁻¹ nm⁻¹]."""
         exposure_s = self.dpu.next_exposure_s
+        t0 = time.perf_counter()
         frame = self.camera.expose(np.asarray(image, dtype=np.float32), exposure_s, t_mid_ns)
+        t1 = time.perf_counter()
         self.last_saturated_px = frame.saturated_px
         report = self.dpu.process(frame_id, frame.image_dn, t_mid_ns, exposure_s)
+        self.last_camera_ms, self.last_dpu_ms = 1e3 * (t1 - t0), 1e3 * (time.perf_counter() - t1)
         self.last_report = report
         return report_to_telemetry(report)
 

@@ -1,0 +1,150 @@
+"""Benchmark: frames per second of the whole closed loop in SIL lock-step, split by stage.
+
+Runs the demo scenario (campaigns/scenarios/flyby.yaml: 70 km/s, 1000 km, 67P-like
+nucleus, GL renderer, 10-bit display with dither, noisy NAVCAM, simulated DPU, EKF, PD
+control, sampled dust) for a window around closest approach at 1024² (and 512²), with the
+DPU in-process — where the camera and DPU stages are timed separately — and over the pty
+serial link, whose extra cost is the link stage. Prints a table and writes
+benchmarks/results/closed_loop.json (loop_fps_1024, loop_fps_512, per-stage ms).
+Wall-clock on this shared 2-core machine: compare ratios within one run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+from harness.metrics import table_arrays
+from harness.orchestrator.dpu_session import InProcessDpu
+from harness.orchestrator.loop import Orchestrator
+from harness.orchestrator.telemetry import read_rows
+from harness.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parent.parent
+SCENARIO = ROOT / "campaigns" / "scenarios" / "flyby.yaml"
+
+
+class _TimedInProcess(InProcessDpu):
+    """Records the camera and DPU stages of each in-process exchange."""
+
+    def __init__(self, config) -> None:  # noqa: ANN001 - PipelineConfig
+        super().__init__(config)
+        self.camera_ms: list[float] = []
+        self.dpu_ms: list[float] = []
+
+    def exchange(self, frame_id, shown, t_mid_ns):  # noqa: ANN001, ANN201
+        tm = super().exchange(frame_id, shown, t_mid_ns)
+        self.camera_ms.append(self.pipeline.last_camera_ms)
+        self.dpu_ms.append(self.pipeline.last_dpu_ms)
+        return tm
+
+
+def _run(size: int, link: str, frames: int, out: Path) -> dict[str, float]:
+    sc = load_scenario(
+        SCENARIO,
+        {
+            "render.size_px": size,
+            "dpu.link": link,
+            "time.t_start_s": -frames / 20.0,
+            "time.t_end_s": frames / 20.0,
+            "dust.sampled": True,
+        },
+    )
+    orch = Orchestrator(sc, out)
+    timed: list[_TimedInProcess] = []
+    if link == "inprocess":
+        import harness.orchestrator.loop as loop_mod
+
+        original = loop_mod.open_dpu_session
+
+        def patched(link_kind, config, *a, **k):  # noqa: ANN001, ANN202
+            d = _TimedInProcess(config)
+            timed.append(d)
+            return d
+
+        loop_mod.open_dpu_session = patched
+        try:
+            t0 = time.perf_counter()
+            summary = orch.run()
+        finally:
+            loop_mod.open_dpu_session = original
+    else:
+        t0 = time.perf_counter()
+        summary = orch.run()
+    wall = time.perf_counter() - t0
+    if not summary.complete:
+        raise RuntimeError(f"benchmark run failed: {summary.error}")
+    t = table_arrays(read_rows(out / "timing.csv"))
+    skip = 3  # warm-up: GL context, shader compile, mesh upload
+    med = lambda k: float(statistics.median(t[k][skip:]))  # noqa: E731
+    row = {
+        "fps": (summary.frames - skip) / float(sum(t["tick_ms"][skip:]) / 1e3),
+        "wall_s": wall,
+        "render_ms": med("render_ms"),
+        "display_ms": med("display_ms"),
+        "dpu_exchange_ms": med("dpu_ms"),
+        "gnc_ms": med("gnc_ms"),
+        "tick_ms": med("tick_ms"),
+    }
+    if timed:
+        row["camera_ms"] = float(statistics.median(timed[0].camera_ms[skip:]))
+        row["dpu_ms"] = float(statistics.median(timed[0].dpu_ms[skip:]))
+    return row
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--frames", type=int, default=40)
+    args = p.parse_args()
+    results: dict[str, dict[str, float]] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for size, link in (
+            (1024, "inprocess"),
+            (1024, "serial"),
+            (512, "inprocess"),
+            (512, "serial"),
+        ):
+            results[f"{size}_{link}"] = _run(size, link, args.frames, Path(tmp) / f"{size}_{link}")
+    print(
+        f"{'case':16s} {'fps':>6s} {'render':>8s} {'display':>8s} {'camera':>8s} {'DPU':>8s} "
+        f"{'link':>8s} {'GNC':>8s}   [median ms per frame]"
+    )
+    for size in (1024, 512):
+        ip, se = results[f"{size}_inprocess"], results[f"{size}_serial"]
+        link_ms = se["dpu_exchange_ms"] - ip["dpu_exchange_ms"]
+        ip["link_ms"] = link_ms
+        for name, r in ((f"{size}² in-process", ip), (f"{size}² serial", se)):
+            print(
+                f"{name:16s} {r['fps']:6.1f} {r['render_ms']:8.1f} {r['display_ms']:8.1f} "
+                f"{ip.get('camera_ms', float('nan')):8.1f} {ip.get('dpu_ms', float('nan')):8.1f} "
+                f"{(link_ms if r is se else 0.0):8.1f} {r['gnc_ms']:8.1f}"
+            )
+    summary = {
+        "loop_fps_1024": results["1024_serial"]["fps"],
+        "loop_fps_1024_inprocess": results["1024_inprocess"]["fps"],
+        "loop_fps_512": results["512_serial"]["fps"],
+        "stage_ms_1024": {
+            "render": results["1024_inprocess"]["render_ms"],
+            "display": results["1024_inprocess"]["display_ms"],
+            "camera": results["1024_inprocess"]["camera_ms"],
+            "dpu": results["1024_inprocess"]["dpu_ms"],
+            "link": results["1024_inprocess"]["link_ms"],
+            "gnc": results["1024_inprocess"]["gnc_ms"],
+        },
+        "cases": results,
+        "frames_per_case": args.frames,
+    }
+    out = ROOT / "benchmarks" / "results" / "closed_loop.json"
+    out.write_text(json.dumps(summary, indent=2) + "\n")
+    print(
+        f"loop_fps_1024 = {summary['loop_fps_1024']:.1f} (serial link), "
+        f"{summary['loop_fps_1024_inprocess']:.1f} in-process → {out.relative_to(ROOT)}"
+    )
+
+
+if __name__ == "__main__":
+    main()
