@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test nightly nightly-short bench clean
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -20,6 +20,12 @@ test: $(STAMP)
 	scripts/ensure_system_packages.sh
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q -p no:cacheprovider
+
+nightly: $(STAMP)
+	$(BIN)/comet-hil campaign campaigns/nightly.yaml --out runs/nightly
+
+nightly-short: $(STAMP)
+	$(BIN)/comet-hil campaign campaigns/nightly.yaml --seeds 1 --out runs/ci-artifacts/nightly
 
 bench: $(STAMP)
 	for b in benchmarks/*.py; do $(BIN)/python $$b || exit 1; done

@@ -5,7 +5,7 @@ name: activity-sweep
 description: >
   Angular error of the measured centre of brightness against the true nucleus centre, and its
   noise, as dust activity grows (D0 to D150) and with jets (J10).
-scenario: scenarios/flyby.yaml
+scenario: scenarios/campaign_flyby.yaml
 mode: sil
 vary:
   cases:

@@ -2,7 +2,7 @@
 # Run it with `comet-hil campaign campaigns/demo.yaml` (or POST it to `comet-hil serve`).
 name: demo
 description: SIL fly-by at 70 km/s, 1000 km miss, three dust activities, two seeds each.
-scenario: scenarios/flyby.yaml
+scenario: scenarios/campaign_flyby.yaml
 mode: sil
 vary:
   grid:

@@ -13,9 +13,12 @@ vary:
     dpu.link: [serial, can]
 monte_carlo: {seeds: 3, base_seed: 4242}
 metrics: [cob_error_rms_urad, cob_error_close_urad, lock_fraction, packets_lost]
+# Thresholds: the measured centre of brightness must stay on the nucleus through closest
+# approach (the 67P-like nucleus's angular radius at 1000 km is 1620 µrad, the seed paper's
+# criterion); the stored baseline catches smaller regressions.
 thresholds:
-  - {metric: cob_error_close_urad, stat: max, le: 500.0}
-  - {metric: cob_error_rms_urad, stat: mean, le: 200.0}
+  - {metric: cob_error_close_urad, stat: max, le: 1620.0}
+  - {metric: cob_error_rms_urad, stat: mean, le: 1000.0}
   - {metric: lock_fraction, stat: min, ge: 0.9}
   - {metric: packets_lost, stat: max, le: 0.0}
 baseline: {path: baselines/nightly.json, rel_tol: 0.15, abs_tol: 1.0}

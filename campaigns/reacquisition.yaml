@@ -6,7 +6,7 @@ scenario: scenarios/reacquisition.yaml
 mode: sil
 vary:
   grid:
-    dust.kicks[0].dL_Nms: [0.05, 0.1, 0.3, 1.0]
+    dust.kicks[0].dL_Nms: [[0.0, 0.5, 0.0], [0.0, 1.0, 0.0], [0.0, 3.0, 0.0], [0.0, 8.0, 0.0]]
     dust.kicks[0].t_s: [-20.0, 0.0, 20.0]
 monte_carlo: {seeds: 5, base_seed: 2000}
 metrics: [reacquisition_time_s, reacquired, lock_fraction]
