@@ -14,6 +14,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
+	scripts/ensure_system_packages.sh --render-only
 	$(BIN)/comet-hil demo --out runs/demo
 
 test: $(STAMP)
