@@ -1,0 +1,733 @@
+"""CCSDS Orbit Ephemeris Messages (OEM, CCSDS 502.0-B-2 and 502.0-B-3), KVN notation.
+
+An OEM holds one or more segments, each a metadata block (``META_START`` … ``META_STOP``)
+followed by ephemeris lines ``epoch x y z vx vy vz [ax ay az]`` in km, km/s, km/s² and an
+optional covariance block. :func:`read_oem` checks the message against the standard and
+:meth:`Oem.as_trajectory` turns it into the harness's :class:`Trajectory` (seconds from a
+scenario epoch), interpolating each segment on its own with the method its metadata
+recommends (``INTERPOLATION`` / ``INTERPOLATION_DEGREE``: HERMITE, LAGRANGE or LINEAR).
+
+Rules enforced, with the clause of 502.0-B-3 they come from; every error names the file,
+the line and the keyword or value:
+
+- the first line is ``CCSDS_OEM_VERS`` (1.0, 2.0 or 3.0); mandatory header and metadata
+  keywords present (tables 5-2, 5-3), no unknown keywords (5.2.3.2);
+  ``INTERPOLATION_DEGREE`` present when ``INTERPOLATION`` is (table 5-3);
+- within a segment, epochs increase strictly and lie in [START_TIME, STOP_TIME]
+  (table 5-3); useable spans of consecutive segments do not overlap (5.2.4.4);
+  one TIME_SYSTEM for the whole message (5.2.4.5);
+- a new metadata block is a discontinuity: no interpolation across it (5.2.4.6);
+- each segment has enough lines for its interpolation method (5.2.4.7), checked by
+  ``as_trajectory`` (a file that cannot be interpolated can still be read and inspected).
+
+The gap rule (our reading, not the book's words): 5.2.4.6 and the OCM's 6.2.5.7 say a
+discontinuity or a gap "across which interpolation should not be performed" is marked by a
+new metadata block. So a step between consecutive ephemeris lines that is more than
+``max_step_ratio`` (default 10) times the larger of its neighbouring steps is a gap that
+needed its own segment, and is refused. Smoothly varying steps (dense sampling near closest
+approach) pass; a sudden jump does not. The book's own annex examples elide records
+("< intervening data records omitted here >"), so they are read with
+``max_step_ratio=None``. Ephemeris lines after a covariance block without a new
+``META_START`` are refused too.
+
+Why not the ``oem`` package (PyPI, B. Sease): it reads v1-v3 KVN and XML well, but its
+errors name neither the line nor, for data, the value ("Malformed data section."), and the
+harness must point a user at the offending line. This parser is hand-written for that; the
+tests cross-check its values against ``oem``.
+
+Assumptions and limitations: KVN only (no XML). Time systems UTC, TAI, TT, TDB, TCB, TCG
+and GPS (astropy.time; GPS = TAI − 19 s); UT1, MET, MRT and SCLK are refused. Trajectory
+seconds are TT (SI) seconds from the epoch. Covariances are parsed and kept, not used.
+``as_trajectory`` accepts only frames with ICRF/EME2000 axes and, unless told the centre,
+refuses the Sun, planets, Moon and barycentres as centres: the harness needs positions
+relative to the nucleus.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass
+from datetime import date
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from astropy import units as u
+from astropy.time import Time, TimeDelta
+from numpy.typing import NDArray
+from scipy.interpolate import BarycentricInterpolator, KroghInterpolator
+
+from gnc.trajectory import hermite_interpolate
+from harness.trajectory_csv import Trajectory
+
+__all__ = [
+    "CcsdsFileError",
+    "Oem",
+    "OemCovariance",
+    "OemSegment",
+    "OemTrajectory",
+    "parse_ccsds_epochs",
+    "read_oem",
+]
+
+_VERSIONS = ("1.0", "2.0", "3.0")
+_HEADER_MANDATORY = ("CREATION_DATE", "ORIGINATOR")
+_HEADER_OPTIONAL = ("MESSAGE_ID", "CLASSIFICATION")
+_META_MANDATORY = (
+    "OBJECT_NAME",
+    "OBJECT_ID",
+    "CENTER_NAME",
+    "REF_FRAME",
+    "TIME_SYSTEM",
+    "START_TIME",
+    "STOP_TIME",
+)
+_META_OPTIONAL = (
+    "REF_FRAME_EPOCH",
+    "USEABLE_START_TIME",
+    "USEABLE_STOP_TIME",
+    "INTERPOLATION",
+    "INTERPOLATION_DEGREE",
+)
+_METHODS = ("HERMITE", "LAGRANGE", "LINEAR")
+# Frames whose axes are ICRF/EME2000 (to < 0.1"); GCRF is ICRF axes at the geocentre.
+_INERTIAL_FRAMES = ("ICRF", "ICRF1", "ICRF2", "ICRF3", "EME2000", "J2000", "GCRF")
+_NOT_A_NUCLEUS = (
+    "SUN",
+    "SOLAR SYSTEM BARYCENTER",
+    "MERCURY",
+    "VENUS",
+    "EARTH",
+    "MOON",
+    "MARS",
+    "JUPITER",
+    "SATURN",
+    "URANUS",
+    "NEPTUNE",
+    "PLUTO",
+)
+_SCALES = {"UTC": "utc", "TAI": "tai", "TT": "tt", "TDB": "tdb", "TCB": "tcb", "TCG": "tcg"}
+_GPS_MINUS_TAI_S = -19.0  # GPS time = TAI − 19 s (fixed since 1980)
+_KV = re.compile(r"^([A-Z_0-9]+)\s*=\s*(.*?)\s*$")
+_EPOCH_YMD = re.compile(r"^(\d{4})-(\d{2})-(\d{2})T(\d{2}):(\d{2}):(\d{2}(?:\.\d*)?)Z?$")
+_EPOCH_DOY = re.compile(r"^(\d{4})-(\d{3})T(\d{2}):(\d{2}):(\d{2}(?:\.\d*)?)Z?$")
+
+
+class CcsdsFileError(ValueError):
+    """A CCSDS message breaks the standard; the message names the file, line and keyword."""
+
+
+@dataclass(frozen=True, slots=True)
+class OemCovariance:
+    """One 6×6 covariance matrix [km², km²/s, km²/s²] of a segment's covariance block."""
+
+    epoch: str
+    frame: str | None  # COV_REF_FRAME; None: the segment's REF_FRAME
+    matrix: NDArray[np.float64]
+    line: int
+
+
+@dataclass(frozen=True, slots=True)
+class OemSegment:
+    """A metadata block and its ephemeris lines; ``time`` is the epochs on the TT scale."""
+
+    metadata: Mapping[str, str]
+    meta_times: Mapping[str, Time]  # START/STOP/USEABLE_* times (TT) of the metadata
+    meta_line: int
+    comments: tuple[str, ...]
+    epochs: tuple[str, ...]
+    time: Time
+    r_km: NDArray[np.float64]  # (n, 3)
+    v_km_s: NDArray[np.float64]  # (n, 3)
+    a_km_s2: NDArray[np.float64]  # (n, 3); NaN where a line carries no accelerations
+    lines: NDArray[np.int64]  # file line of each ephemeris record
+    covariances: tuple[OemCovariance, ...]
+
+    @property
+    def center_name(self) -> str:
+        return self.metadata["CENTER_NAME"]
+
+    @property
+    def ref_frame(self) -> str:
+        return self.metadata["REF_FRAME"]
+
+    @property
+    def time_system(self) -> str:
+        return self.metadata["TIME_SYSTEM"]
+
+    @property
+    def interpolation(self) -> str | None:
+        m = self.metadata.get("INTERPOLATION")
+        return m.upper() if m else None
+
+    @property
+    def interpolation_degree(self) -> int | None:
+        d = self.metadata.get("INTERPOLATION_DEGREE")
+        return int(d) if d else None
+
+    def useable_span(self) -> tuple[Time, Time]:
+        """USEABLE_START/STOP_TIME (TT) where given, else START/STOP_TIME (5.2.4.4)."""
+        return (
+            _meta_time(self, "USEABLE_START_TIME", "START_TIME"),
+            _meta_time(self, "USEABLE_STOP_TIME", "STOP_TIME"),
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class _Piece:
+    """One segment ready to interpolate: nodes in scenario seconds and its useable window."""
+
+    t0_s: float
+    t1_s: float
+    t_s: NDArray[np.float64]
+    r_km: NDArray[np.float64]
+    v_km_s: NDArray[np.float64]
+    method: str  # HERMITE, LAGRANGE or LINEAR
+    nodes: int  # interpolation window size
+
+    def state(self, t: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        n = len(self.t_s)
+        k = int(np.clip(np.searchsorted(self.t_s, t, side="right") - 1, 0, n - 2))
+        if self.method == "LINEAR":
+            f = (t - self.t_s[k]) / (self.t_s[k + 1] - self.t_s[k])
+            return (
+                (1 - f) * self.r_km[k] + f * self.r_km[k + 1],
+                (1 - f) * self.v_km_s[k] + f * self.v_km_s[k + 1],
+            )
+        if self.method == "HERMITE" and self.nodes == 2:
+            r, v = hermite_interpolate(
+                t, self.t_s[k : k + 2], self.r_km[k : k + 2], self.v_km_s[k : k + 2]
+            )
+            return np.asarray(r), np.asarray(v)
+        i0 = int(np.clip(k - (self.nodes // 2 - 1), 0, n - self.nodes))
+        sl = slice(i0, i0 + self.nodes)
+        tc = 0.5 * (self.t_s[sl][0] + self.t_s[sl][-1])
+        h = 0.5 * (self.t_s[sl][-1] - self.t_s[sl][0])
+        x = (self.t_s[sl] - tc) / h  # scaled to [-1, 1] to keep the polynomial well conditioned
+        xq = (t - tc) / h
+        if self.method == "LAGRANGE":
+            r = BarycentricInterpolator(x, self.r_km[sl], axis=0)(xq)
+            v = BarycentricInterpolator(x, self.v_km_s[sl], axis=0)(xq)
+            return np.asarray(r), np.asarray(v)
+        # Hermite through positions and velocities: a Krogh interpolator with each node
+        # repeated takes the derivative at the repeat (scipy KroghInterpolator docs).
+        xi = np.repeat(x, 2)
+        yi = np.empty((2 * self.nodes, 3))
+        yi[0::2] = self.r_km[sl]
+        yi[1::2] = self.v_km_s[sl] * h
+        d = KroghInterpolator(xi, yi, axis=0).derivatives(xq, der=2)
+        return np.asarray(d[0]), np.asarray(d[1] / h)
+
+
+@dataclass(frozen=True, slots=True)
+class OemTrajectory(Trajectory):
+    """A :class:`Trajectory` made of independent segments (never interpolated across).
+
+    ``t_s``/``r_BN_N_km``/``v_BN_N_km_s`` are all segments' records back to back (an epoch
+    may repeat at a segment boundary, 5.2.4.4); :meth:`state_at` picks the segment whose
+    useable span holds ``t_s`` (the later one at a shared endpoint) and interpolates in it.
+    """
+
+    pieces: tuple[_Piece, ...] = ()
+
+    def state_at(self, t_s: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Position [km] and velocity [km/s] at ``t_s`` [s from the epoch]."""
+        for piece in reversed(self.pieces):
+            if piece.t0_s <= t_s <= piece.t1_s:
+                return piece.state(t_s)
+        spans = ", ".join(f"[{p.t0_s:.6g}, {p.t1_s:.6g}]" for p in self.pieces)
+        raise ValueError(
+            f"t = {t_s} s is outside every useable segment span of {self.source} ({spans} s)"
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class Oem:
+    """A parsed OEM: ``version``, ``header`` keywords and ``segments``."""
+
+    version: str
+    header: Mapping[str, str]
+    segments: tuple[OemSegment, ...]
+    source: str
+
+    def as_trajectory(self, epoch: str | None = None, center: str | None = None) -> OemTrajectory:
+        """The spacecraft's states relative to the segments' centre, as seconds from ``epoch``.
+
+        ``epoch``: a UTC ISO-8601 time; None: the first segment's first ephemeris epoch.
+        ``center``: the CENTER_NAME the caller expects (compared ignoring case and
+        blanks/underscores); None accepts any centre that is not the Sun, a planet, the Moon
+        or a barycentre, since the harness reads the result as nucleus-relative.
+        """
+        for seg in self.segments:
+            where = f"{self.source}:{seg.meta_line}"
+            if _norm(seg.ref_frame) not in _INERTIAL_FRAMES:
+                raise CcsdsFileError(
+                    f"{where}: REF_FRAME must have ICRF/EME2000 axes "
+                    f"({', '.join(_INERTIAL_FRAMES)}), got {seg.ref_frame!r}"
+                )
+            c = _norm(seg.center_name)
+            if center is not None and c != _norm(center):
+                raise CcsdsFileError(
+                    f"{where}: CENTER_NAME must be {center!r}, got {seg.center_name!r}"
+                )
+            if center is None and (c in _NOT_A_NUCLEUS or c.endswith(" BARYCENTER")):
+                raise CcsdsFileError(
+                    f"{where}: CENTER_NAME {seg.center_name!r} is not a comet nucleus; the "
+                    "harness needs nucleus-relative states (pass center= to accept it)"
+                )
+        t0 = (
+            self.segments[0].time[0]
+            if epoch is None
+            else Time(epoch, format="isot", scale="utc").tt
+        )
+        pieces = []
+        for seg in self.segments:
+            start, stop = seg.useable_span()
+            t = np.asarray((seg.time - t0).to_value(u.s), dtype=np.float64)
+            method = seg.interpolation or "HERMITE"
+            nodes = _nodes_needed(method, seg.interpolation_degree)
+            if len(seg.epochs) < nodes:
+                raise CcsdsFileError(
+                    f"{self.source}:{seg.meta_line}: the segment has {len(seg.epochs)} "
+                    f"ephemeris line(s); {method} interpolation of degree "
+                    f"{seg.interpolation_degree} needs at least {nodes} (5.2.4.7)"
+                )
+            pieces.append(
+                _Piece(
+                    t0_s=float((start - t0).to_value(u.s)),
+                    t1_s=float((stop - t0).to_value(u.s)),
+                    t_s=t,
+                    r_km=seg.r_km,
+                    v_km_s=seg.v_km_s,
+                    method=method,
+                    nodes=nodes,
+                )
+            )
+        return OemTrajectory(
+            t_s=np.concatenate([p.t_s for p in pieces]),
+            r_BN_N_km=np.concatenate([p.r_km for p in pieces]),
+            v_BN_N_km_s=np.concatenate([p.v_km_s for p in pieces]),
+            source=self.source,
+            pieces=tuple(pieces),
+        )
+
+
+def read_oem(path: str | Path, max_step_ratio: float | None = 10.0) -> Oem:
+    """Read and check a KVN OEM; breaches of the standard raise :class:`CcsdsFileError`.
+
+    ``max_step_ratio``: the gap rule of the module docstring; None switches it off.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except (OSError, UnicodeDecodeError) as err:
+        raise CcsdsFileError(f"{p}: cannot read the OEM: {err}") from err
+    return _parse(text.splitlines(), str(p), max_step_ratio)
+
+
+def parse_ccsds_epochs(
+    epochs: list[str], lines: list[int], time_system: str, where: str, ts_line: int
+) -> Time:
+    """CCSDS epochs (7.5.10: ``YYYY-MM-DDThh:mm:ss[.d…][Z]`` or ``YYYY-DDDThh:mm:ss…``) → TT.
+
+    ``where`` is the file name for messages; ``lines`` the line of each epoch and
+    ``ts_line`` the TIME_SYSTEM line.
+    """
+    system = time_system.strip().upper()
+    if system not in _SCALES and system != "GPS":
+        raise CcsdsFileError(
+            f"{where}:{ts_line}: TIME_SYSTEM must be one of "
+            f"{', '.join([*_SCALES, 'GPS'])}, got {time_system!r}"
+        )
+    ydays = [_to_yday(e, where, n) for e, n in zip(epochs, lines, strict=True)]
+    scale = "tai" if system == "GPS" else _SCALES[system]
+    t = Time(ydays, format="yday", scale=scale, precision=9)
+    if system == "GPS":
+        t = t - TimeDelta(_GPS_MINUS_TAI_S, format="sec")
+    return t.tt
+
+
+def _to_yday(epoch: str, where: str, line: int) -> str:
+    """One CCSDS epoch as astropy's ``yday`` string, with its fields range-checked."""
+    m = _EPOCH_YMD.match(epoch)
+    try:
+        if m:
+            y, mo, d, hh, mm, ss = m.groups()
+            doy = date(int(y), int(mo), int(d)).timetuple().tm_yday
+        else:
+            m = _EPOCH_DOY.match(epoch)
+            if not m:
+                raise ValueError("not YYYY-MM-DDThh:mm:ss or YYYY-DDDThh:mm:ss")
+            y, doy_s, hh, mm, ss = m.groups()
+            doy = int(doy_s)
+            if not 1 <= doy <= (366 if _leap(int(y)) else 365):
+                raise ValueError(f"day of year {doy} does not exist in {y}")
+        if int(hh) > 23 or int(mm) > 59 or float(ss) >= 61:
+            raise ValueError("hour, minute or second out of range")
+    except ValueError as err:
+        raise CcsdsFileError(
+            f"{where}:{line}: epoch {epoch!r} is not a CCSDS time: {err}"
+        ) from None
+    return f"{y}:{doy:03d}:{hh}:{mm}:{ss}"
+
+
+def _leap(y: int) -> bool:
+    return y % 4 == 0 and (y % 100 != 0 or y % 400 == 0)
+
+
+def _norm(name: str) -> str:
+    return " ".join(name.upper().replace("_", " ").split())
+
+
+def _nodes_needed(method: str, degree: int | None) -> int:
+    """Interpolation window: Hermite degree d uses ⌈(d+1)/2⌉ nodes (r and v at each)."""
+    if method == "LINEAR":
+        return 2
+    if method == "LAGRANGE":
+        return max(2, (degree or 1) + 1)
+    return max(2, math.ceil(((degree or 3) + 1) / 2))
+
+
+def _meta_time(seg: OemSegment, key: str, fallback: str) -> Time:
+    return seg.meta_times[key] if key in seg.meta_times else seg.meta_times[fallback]
+
+
+class _Builder:
+    """Collects one segment while the file is scanned (mutable; frozen into OemSegment)."""
+
+    def __init__(self, meta_line: int) -> None:
+        self.meta_line = meta_line
+        self.meta: dict[str, str] = {}
+        self.meta_lines: dict[str, int] = {}
+        self.comments: list[str] = []
+        self.epochs: list[str] = []
+        self.rows: list[list[float]] = []
+        self.lines: list[int] = []
+        self.covs: list[OemCovariance] = []
+
+
+def _parse(lines: list[str], src: str, max_step_ratio: float | None) -> Oem:
+    state = "start"
+    version = ""
+    header: dict[str, str] = {}
+    header_lines: dict[str, int] = {}
+    segs: list[_Builder] = []
+    cur: _Builder | None = None
+    cov: dict[str, Any] | None = None
+    for n, raw in enumerate(lines, start=1):
+        line = raw.strip()
+        if not line:
+            continue
+        word = line.split(None, 1)[0]
+        if word == "COMMENT":
+            if cur is not None:
+                cur.comments.append(line[7:].strip())
+            continue
+        if state == "start":
+            m = _KV.match(line)
+            if not m or m.group(1) != "CCSDS_OEM_VERS":
+                raise CcsdsFileError(
+                    f"{src}:{n}: an OEM must begin with 'CCSDS_OEM_VERS = x.y', got {line!r}"
+                )
+            version = m.group(2)
+            if version not in _VERSIONS:
+                raise CcsdsFileError(
+                    f"{src}:{n}: CCSDS_OEM_VERS must be one of {', '.join(_VERSIONS)}, "
+                    f"got {version!r}"
+                )
+            state = "header"
+            continue
+        if line == "META_START":
+            if state == "header":
+                _require(header, header_lines, _HEADER_MANDATORY, src, n, "the header")
+            elif state in ("meta", "cov"):
+                raise CcsdsFileError(
+                    f"{src}:{n}: META_START inside an open {state} block (opened at line "
+                    f"{cur.meta_line if cur and state == 'meta' else cov and cov['line']})"
+                )
+            elif cur is not None and not cur.rows:
+                raise CcsdsFileError(
+                    f"{src}:{n}: the segment opened at line {cur.meta_line} has no ephemeris lines"
+                )
+            cur = _Builder(n)
+            segs.append(cur)
+            state = "meta"
+            continue
+        if state == "header":
+            m = _KV.match(line)
+            if not m:
+                raise CcsdsFileError(
+                    f"{src}:{n}: expected 'KEYWORD = value' or META_START, got {line!r}"
+                )
+            key = m.group(1)
+            allowed = _HEADER_MANDATORY + (_HEADER_OPTIONAL if version == "3.0" else ())
+            if key not in allowed:
+                raise CcsdsFileError(
+                    f"{src}:{n}: {key} is not an OEM {version} header keyword "
+                    f"(expected one of {', '.join(allowed)})"
+                )
+            _store(header, header_lines, key, m.group(2), src, n)
+            continue
+        assert cur is not None
+        if state == "meta":
+            if line == "META_STOP":
+                _check_meta(cur, src, n)
+                state = "data"
+                continue
+            m = _KV.match(line)
+            if not m:
+                raise CcsdsFileError(
+                    f"{src}:{n}: expected 'KEYWORD = value' or META_STOP in the metadata block "
+                    f"opened at line {cur.meta_line}, got {line!r}"
+                )
+            if m.group(1) not in _META_MANDATORY + _META_OPTIONAL:
+                raise CcsdsFileError(
+                    f"{src}:{n}: {m.group(1)} is not an OEM metadata keyword (5.2.3.2)"
+                )
+            _store(cur.meta, cur.meta_lines, m.group(1), m.group(2), src, n)
+            continue
+        if state == "cov":
+            cov = _cov_line(cov, cur, line, src, n)
+            if cov is None:
+                state = "after_cov"
+            continue
+        if line == "COVARIANCE_START":
+            if state == "after_cov":
+                raise CcsdsFileError(
+                    f"{src}:{n}: a segment may hold one covariance block (5.2.5.1)"
+                )
+            cov = {"line": n, "epoch": None, "frame": None, "rows": [], "mline": n}
+            state = "cov"
+            continue
+        if state == "after_cov":
+            raise CcsdsFileError(
+                f"{src}:{n}: ephemeris lines after a covariance block need a new META_START "
+                f"(5.2.4.6), got {line!r}"
+            )
+        if _KV.match(line) or line in ("META_STOP", "COVARIANCE_STOP"):
+            raise CcsdsFileError(
+                f"{src}:{n}: keyword line {line!r} inside the ephemeris data of the segment "
+                f"opened at line {cur.meta_line}"
+            )
+        _data_line(cur, line, src, n)
+    if state in ("start", "header"):
+        raise CcsdsFileError(f"{src}: the OEM has no segment (no META_START)")
+    if state == "meta" and cur is not None:
+        raise CcsdsFileError(
+            f"{src}: the metadata block opened at line {cur.meta_line} has no META_STOP"
+        )
+    if state == "cov" and cov is not None:
+        raise CcsdsFileError(
+            f"{src}: the covariance block opened at line {cov['line']} has no COVARIANCE_STOP"
+        )
+    segments = tuple(_finish(b, src, max_step_ratio) for b in segs)
+    _check_between(segments, src)
+    return Oem(version=version, header=dict(header), segments=segments, source=src)
+
+
+def _store(
+    d: dict[str, str], where: dict[str, int], key: str, value: str, src: str, n: int
+) -> None:
+    if key in d:
+        raise CcsdsFileError(f"{src}:{n}: {key} given twice (first at line {where[key]})")
+    if not value:
+        raise CcsdsFileError(f"{src}:{n}: {key} has no value")
+    d[key] = value
+    where[key] = n
+
+
+def _require(
+    d: Mapping[str, str],
+    where: Mapping[str, int],
+    keys: tuple[str, ...],
+    src: str,
+    n: int,
+    what: str,
+) -> None:
+    missing = [k for k in keys if k not in d]
+    if missing:
+        raise CcsdsFileError(
+            f"{src}:{n}: {what} ends without the mandatory "
+            f"keyword{'s' if len(missing) > 1 else ''} {', '.join(missing)}"
+        )
+
+
+def _check_meta(b: _Builder, src: str, n: int) -> None:
+    _require(b.meta, b.meta_lines, _META_MANDATORY, src, n,
+             f"the metadata block opened at line {b.meta_line}")
+    if "INTERPOLATION" in b.meta:
+        ln = b.meta_lines["INTERPOLATION"]
+        if b.meta["INTERPOLATION"].upper() not in _METHODS:
+            raise CcsdsFileError(
+                f"{src}:{ln}: INTERPOLATION must be one of {', '.join(_METHODS)}, "
+                f"got {b.meta['INTERPOLATION']!r}"
+            )
+        if "INTERPOLATION_DEGREE" not in b.meta:
+            raise CcsdsFileError(
+                f"{src}:{n}: the metadata block opened at line {b.meta_line} gives INTERPOLATION "
+                f"(line {ln}) without INTERPOLATION_DEGREE, mandatory with it (table 5-3)"
+            )
+    if "INTERPOLATION_DEGREE" in b.meta:
+        ln = b.meta_lines["INTERPOLATION_DEGREE"]
+        d = b.meta["INTERPOLATION_DEGREE"]
+        if not d.isdigit() or int(d) < 1:
+            raise CcsdsFileError(
+                f"{src}:{ln}: INTERPOLATION_DEGREE must be a positive integer, got {d!r}"
+            )
+
+
+def _data_line(b: _Builder, line: str, src: str, n: int) -> None:
+    cells = line.split()
+    if len(cells) not in (7, 10):
+        raise CcsdsFileError(
+            f"{src}:{n}: an ephemeris line holds an epoch and 6 or 9 numbers "
+            f"(5.2.4.1), got {len(cells)} fields: {line!r}"
+        )
+    vals = []
+    for i, c in enumerate(cells[1:], start=1):
+        try:
+            v = float(c)
+        except ValueError:
+            v = math.nan
+        if not math.isfinite(v):
+            raise CcsdsFileError(f"{src}:{n}: field {i + 1} is not a finite number: {c!r}")
+        vals.append(v)
+    b.epochs.append(cells[0])
+    b.rows.append(vals + [math.nan] * (9 - len(vals)))
+    b.lines.append(n)
+
+
+def _cov_line(
+    cov: dict[str, Any] | None, b: _Builder, line: str, src: str, n: int
+) -> dict[str, Any] | None:
+    """One line of a covariance block; returns None when the block closes."""
+    assert cov is not None
+    m = _KV.match(line)
+    if line == "COVARIANCE_STOP" or (m and m.group(1) == "EPOCH"):
+        if cov["rows"]:
+            if len(cov["rows"]) != 6:
+                raise CcsdsFileError(
+                    f"{src}:{n}: the covariance matrix at line {cov['mline']} has "
+                    f"{len(cov['rows'])} rows, expected 6 (lower triangle, 5.2.5.4)"
+                )
+            if cov["epoch"] is None:
+                raise CcsdsFileError(
+                    f"{src}:{cov['mline']}: a covariance matrix needs EPOCH (5.2.5.3)"
+                )
+            mat = np.zeros((6, 6))
+            for i, row in enumerate(cov["rows"]):
+                mat[i, : i + 1] = row
+            mat = mat + np.tril(mat, -1).T
+            b.covs.append(OemCovariance(cov["epoch"], cov["frame"], mat, cov["mline"]))
+            cov.update(epoch=None, frame=None, rows=[])
+        if line == "COVARIANCE_STOP":
+            return None
+    if m:
+        key, value = m.groups()
+        if key == "EPOCH":
+            cov.update(epoch=value, mline=n)
+        elif key == "COV_REF_FRAME":
+            cov["frame"] = value
+        else:
+            raise CcsdsFileError(f"{src}:{n}: {key} is not a covariance keyword (table 5-4)")
+        return cov
+    k = len(cov["rows"]) + 1
+    try:
+        row = [float(c) for c in line.split()]
+    except ValueError:
+        raise CcsdsFileError(f"{src}:{n}: covariance row {k} is not numbers: {line!r}") from None
+    if len(row) != k:
+        raise CcsdsFileError(
+            f"{src}:{n}: covariance row {k} must hold {k} values (lower triangle), got {len(row)}"
+        )
+    cov["rows"].append(row)
+    return cov
+
+
+def _finish(b: _Builder, src: str, max_step_ratio: float | None) -> OemSegment:
+    ts_line = b.meta_lines["TIME_SYSTEM"]
+    names = ("START_TIME", "STOP_TIME", "USEABLE_START_TIME", "USEABLE_STOP_TIME")
+    keys = [k for k in names if k in b.meta]
+    meta_t = parse_ccsds_epochs(
+        [b.meta[k] for k in keys],
+        [b.meta_lines[k] for k in keys],
+        b.meta["TIME_SYSTEM"],
+        src,
+        ts_line,
+    )
+    mt = dict(zip(keys, meta_t, strict=True))
+    if mt["STOP_TIME"] < mt["START_TIME"]:
+        raise CcsdsFileError(f"{src}:{b.meta_lines['STOP_TIME']}: STOP_TIME precedes START_TIME")
+    for k in ("USEABLE_START_TIME", "USEABLE_STOP_TIME"):
+        if k in mt and not (mt["START_TIME"] <= mt[k] <= mt["STOP_TIME"]):
+            raise CcsdsFileError(
+                f"{src}:{b.meta_lines[k]}: {k} lies outside [START_TIME, STOP_TIME]"
+            )
+    if not b.rows:
+        raise CcsdsFileError(
+            f"{src}:{b.meta_line}: the segment opened here has no ephemeris lines"
+        )
+    t = parse_ccsds_epochs(b.epochs, b.lines, b.meta["TIME_SYSTEM"], src, ts_line)
+    ts = np.asarray((t - t[0]).to_value(u.s), dtype=np.float64)
+    steps = np.diff(ts)
+    if np.any(steps <= 0):
+        k = int(np.argmax(steps <= 0))
+        raise CcsdsFileError(
+            f"{src}:{b.lines[k + 1]}: epochs must increase within a segment; "
+            f"{b.epochs[k + 1]} does not follow {b.epochs[k]} (line {b.lines[k]})"
+        )
+    lo = float((mt["START_TIME"] - t[0]).to_value(u.s))
+    hi = float((mt["STOP_TIME"] - t[0]).to_value(u.s))
+    tol = 1e-6  # [s] epochs are compared after two string→time conversions
+    bad = np.flatnonzero((ts < lo - tol) | (ts > hi + tol))
+    if bad.size:
+        i = int(bad[0])
+        raise CcsdsFileError(
+            f"{src}:{b.lines[i]}: epoch {b.epochs[i]} lies outside the segment's "
+            f"[START_TIME, STOP_TIME] = [{b.meta['START_TIME']}, {b.meta['STOP_TIME']}]"
+        )
+    if max_step_ratio is not None and steps.size >= 2:
+        prev = np.concatenate([[0.0], steps[:-1]])
+        nxt = np.concatenate([steps[1:], [0.0]])
+        big = np.flatnonzero(steps > max_step_ratio * np.maximum(prev, nxt))
+        if big.size:
+            i = int(big[0])
+            raise CcsdsFileError(
+                f"{src}:{b.lines[i + 1]}: a gap of {steps[i]:.6g} s after line {b.lines[i]}, "
+                f"more than {max_step_ratio:g} times the neighbouring steps, without a new "
+                "metadata block: a discontinuity or data gap must start a new segment (5.2.4.6)"
+            )
+    a = np.asarray(b.rows, dtype=np.float64)
+    return OemSegment(
+        metadata=dict(b.meta),
+        meta_times=mt,
+        meta_line=b.meta_line,
+        comments=tuple(b.comments),
+        epochs=tuple(b.epochs),
+        time=t,
+        r_km=a[:, 0:3],
+        v_km_s=a[:, 3:6],
+        a_km_s2=a[:, 6:9],
+        lines=np.asarray(b.lines, dtype=np.int64),
+        covariances=tuple(b.covs),
+    )
+
+
+
+def _check_between(segments: tuple[OemSegment, ...], src: str) -> None:
+    first = segments[0].time_system.upper()
+    for seg in segments[1:]:
+        if seg.time_system.upper() != first:
+            raise CcsdsFileError(
+                f"{src}:{seg.meta_line}: TIME_SYSTEM must stay {first} within an OEM "
+                f"(5.2.4.5), got {seg.time_system!r}"
+            )
+    for a, b in zip(segments, segments[1:], strict=False):
+        if a.useable_span()[1] > b.useable_span()[0]:
+            raise CcsdsFileError(
+                f"{src}:{b.meta_line}: this segment's useable span starts before the previous "
+                f"segment's (line {a.meta_line}) ends; consecutive useable spans must not "
+                "overlap (5.2.4.4)"
+            )
