@@ -16,10 +16,11 @@ conjugated first); version 2 dropped both (scalar last, A to B), and they are re
 
 Unit-norm tolerance: a record's quaternion may differ from unit norm by at most
 ``max(1e-6, Σᵢ ½·10^(−dᵢ))``, dᵢ the decimals component i is written with (exponent
-included; a written zero is exact and adds nothing): rounding each component to its printed precision moves |q| by at most the sum
-of the half-units (triangle inequality). So the book's five-decimal examples pass (their
-norms are off by up to 3.4e-6) while a quaternion written to 9 decimals must be unit to
-1e-6. Anything beyond is refused naming the line; nothing is silently normalised.
+included; a written zero is exact and adds nothing): rounding each component to its
+printed precision moves |q| by at most the sum of the half-units (triangle inequality).
+So the book's five-decimal examples pass (their norms are off by up to 3.4e-6) while a
+quaternion written to 9 decimals must be unit to 1e-6. Anything beyond is refused naming
+the line; nothing is silently normalised.
 
 Assumptions and limitations: KVN only; ATTITUDE_TYPE QUATERNION, QUATERNION/DERIVATIVE,
 QUATERNION/RATE (v1) and QUATERNION/ANGVEL (v2) — the derivative/rate columns are checked

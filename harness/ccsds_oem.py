@@ -36,7 +36,8 @@ harness must point a user at the offending line. This parser is hand-written for
 tests cross-check its values against ``oem``.
 
 Assumptions and limitations: KVN only (no XML). Time systems UTC, TAI, TT, TDB, TCB, TCG
-and GPS (astropy.time; GPS = TAI − 19 s); UT1, MET, MRT and SCLK are refused. Trajectory
+and GPS (astropy.time; GPS = TAI − 19 s); UT1, MET, MRT and SCLK are refused. UTC
+after the last known leap second assumes no new one (ERFA's "dubious year" is silenced). Trajectory
 seconds are TT (SI) seconds from the epoch. Covariances are parsed and kept, not used.
 ``as_trajectory`` accepts only frames with ICRF/EME2000 axes and, unless told the centre,
 refuses the Sun, planets, Moon and barycentres as centres: the harness needs positions
@@ -47,7 +48,9 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Mapping
+import warnings
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import date
 from pathlib import Path
@@ -56,6 +59,7 @@ from typing import Any
 import numpy as np
 from astropy import units as u
 from astropy.time import Time, TimeDelta
+from erfa import ErfaWarning
 from numpy.typing import NDArray
 from scipy.interpolate import BarycentricInterpolator, KroghInterpolator
 
@@ -69,7 +73,9 @@ __all__ = [
     "OemSegment",
     "OemTrajectory",
     "parse_ccsds_epochs",
+    "future_utc_ok",
     "read_oem",
+    "utc_to_tt",
 ]
 
 _VERSIONS = ("1.0", "2.0", "3.0")
@@ -280,7 +286,7 @@ class Oem:
         t0 = (
             self.segments[0].time[0]
             if epoch is None
-            else Time(epoch, format="isot", scale="utc").tt
+            else utc_to_tt(epoch)
         )
         pieces = []
         for seg in self.segments:
@@ -343,10 +349,29 @@ def parse_ccsds_epochs(
         )
     ydays = [_to_yday(e, where, n) for e, n in zip(epochs, lines, strict=True)]
     scale = "tai" if system == "GPS" else _SCALES[system]
-    t = Time(ydays, format="yday", scale=scale, precision=9)
-    if system == "GPS":
-        t = t - TimeDelta(_GPS_MINUS_TAI_S, format="sec")
-    return t.tt
+    with future_utc_ok():
+        t = Time(ydays, format="yday", scale=scale, precision=9)
+        if system == "GPS":
+            t = t - TimeDelta(_GPS_MINUS_TAI_S, format="sec")
+        return t.tt
+
+
+def utc_to_tt(epoch_utc: str) -> Time:
+    """A UTC ISO-8601 time on the TT scale (future UTC: see :func:`future_utc_ok`)."""
+    with future_utc_ok():
+        return Time(epoch_utc, format="isot", scale="utc").tt
+
+
+@contextmanager
+def future_utc_ok() -> Iterator[None]:
+    """Let UTC run past the last known leap second (ERFA's "dubious year" warning).
+
+    A fly-by in 2030 has UTC epochs after the leap-second table; ERFA then uses the last
+    TAI−UTC, i.e. assumes no new leap second, which is the best anyone can do today.
+    """
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*dubious year", category=ErfaWarning)
+        yield
 
 
 def _to_yday(epoch: str, where: str, line: int) -> str:
