@@ -115,6 +115,7 @@ class DpuSettings:
     centroid_sigma_px: float = Field(default=2.0, gt=0)  # CoB bias included
     response_timeout_s: float = Field(default=5.0, gt=0)
     initial_exposure_s: float = Field(default=0.01, gt=0)
+    nso_peak_fraction: float = Field(default=0.25, ge=0, lt=1)  # CoB threshold vs the peak
 
 
 @dataclass(frozen=True, slots=True, config=_CONFIG)

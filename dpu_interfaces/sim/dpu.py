@@ -76,6 +76,7 @@ class DpuConfig:
     psf_sigma_px: float = 0.8  # [px] expected PSF σ (centroid window)
     star_k_sigma: float = 5.0
     nso_k_sigma: float = 5.0
+    nso_peak_fraction: float = 0.0  # NSO threshold as a fraction of the peak (0: k σ only)
     gain_e_per_dn: float = 25.0  # [e⁻/DN]
     bias_dn: float = 50.0  # [DN] for the shutter's peak level
     track_gate_rad: float = 3e-3  # matching gate around predicted star directions
@@ -223,7 +224,8 @@ class SimulatedDpu:
                 self._history = []
         star_xy = np.array([[s.x_px, s.y_px] for s in stars]).reshape(-1, 2)
         nsos, brightest = detect_nsos(
-            img, self.roi, cfg.nso_k_sigma, gain_e_per_dn=cfg.gain_e_per_dn, exclude_xy_px=star_xy
+            img, self.roi, cfg.nso_k_sigma, gain_e_per_dn=cfg.gain_e_per_dn, exclude_xy_px=star_xy,
+            peak_fraction=cfg.nso_peak_fraction,
         )
         full_scale = 2**cfg.intrinsics.adc_bits - 1 - cfg.bias_dn
         peak = (brightest.value_dn - cfg.bias_dn) / full_scale

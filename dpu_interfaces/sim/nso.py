@@ -58,8 +58,15 @@ def detect_nsos(
     exclude_xy_px: NDArray[np.float64] | None = None,
     exclude_radius_px: float = 2.0,
     max_count: int = 8,
+    peak_fraction: float = 0.0,
 ) -> tuple[list[NsoDetection], BrightestPixel]:
-    """NSOs in the ROI (brightest first, at most ``max_count``) and the brightest pixel."""
+    """NSOs in the ROI (brightest first, at most ``max_count``) and the brightest pixel.
+
+    ``peak_fraction`` > 0 raises the threshold to that fraction of the (median-filtered)
+    peak above the background, as navigation DPUs do to centroid the nucleus rather than
+    the whole coma: the CoB bias of an asymmetric coma scales with the radius the threshold
+    lets in (k·R/4 above), and a peak-relative threshold keeps R near the nucleus.
+    """
     full = np.asarray(image)
     roi = Roi(0, 0, full.shape[1], full.shape[0]) if roi is None else roi
     img = np.asarray(roi.crop(full), dtype=np.float64)
@@ -72,7 +79,8 @@ def detect_nsos(
     iy, ix = np.unravel_index(int(np.argmax(med)), med.shape)
     brightest = BrightestPixel(float(ix + roi.x0), float(iy + roi.y0), float(med[iy, ix]))
     sub = img - bg
-    mask = (sub > k_sigma * sigma).astype(np.uint8)
+    threshold = max(k_sigma * sigma, peak_fraction * (float(med[iy, ix]) - bg))
+    mask = (sub > threshold).astype(np.uint8)
     n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
     found: list[NsoDetection] = []
     for k in range(1, n):

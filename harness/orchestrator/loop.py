@@ -277,6 +277,7 @@ class Orchestrator:
             "gain_e_per_dn": sc.camera.gain_e_per_dn,
             "psf_sigma_px": max(sc.camera.psf_sigma_px, 0.5),
             "initial_exposure_s": sc.dpu.initial_exposure_s,
+            "nso_peak_fraction": sc.dpu.nso_peak_fraction,
         }
         return PipelineConfig(str(npz), intr, camera, dpu, seed=int(seed.generate_state(1)[0]))
 
