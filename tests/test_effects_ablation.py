@@ -28,9 +28,9 @@ SIZE = 128
 BUDGET = ErrorBudget()
 UNDECIDED = Effects(**{f.name: None for f in dataclasses.fields(Effects)} | {"coma": True,
                                                                              "nucleus": True})
-# Effects the pipeline renders or simulates (tail/grains have no bound model: never skipped).
+# Effects the pipeline renders or simulates.
 ABLATABLE = ("stars", "aberration", "nucleus_mesh", "shadow", "jets", "psf", "smear",
-             "display_quantisation", "noise.dark", "noise.hot_pixels")
+             "display_quantisation", "noise.dark", "noise.hot_pixels", "tail", "grains")
 
 
 def _scene(name: str, **pose_changes: object) -> Scene:

@@ -26,7 +26,16 @@ from gnc.dynamics import SpacecraftParams
 from harness.display.model import DisplayModel
 from renderer.scene import Scene
 
-__all__ = ["EffectContext", "ErrorBudget", "PlannerInputError"]
+__all__ = ["EffectContext", "ErrorBudget", "PlannerInputError", "read_noise_radiance"]
+
+
+def read_noise_radiance(model: CameraModel, exposure_s: float) -> float:
+    """One pixel's read noise σ as a radiance [W m⁻² sr⁻¹ nm⁻¹] at ``exposure_s``: the
+    grains effect's resolution threshold. Read noise only, so that the threshold does not
+    move when the planner drops the dark-current term (its shot noise, √(dark·t) e⁻, is
+    ≪ the read noise at navigation-camera exposures)."""
+    sigma_e = max(model.read_noise_e, 1e-3)
+    return sigma_e / (model.electrons_per_radiance_s * exposure_s)
 
 
 class PlannerInputError(ValueError):

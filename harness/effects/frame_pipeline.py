@@ -5,6 +5,9 @@ planned effects and with everything on. Stages and the switches they obey:
 
 - reference renderer (``renderer.reference.render``): stars, aberration, nucleus_mesh,
   shadow, jets, tail, grains — read from ``scene.effects``;
+  the grains sampled above the camera model's pixel noise at this exposure (the planner's
+  threshold, :func:`harness.effects.budget.read_noise_radiance`), the tail from a
+  :class:`renderer.tail.TailCache` passed in (warm across frames) or a fresh map;
 - display (``display_quantisation``): the radiance goes through a virtual display whose full
   drive is the camera's saturation radiance at this exposure (the stimulator's brightness
   set so that the camera sees the scene's radiance, scene gain 1), drive levels quantised;
@@ -34,8 +37,11 @@ from harness.display.calibration import DisplayCalibration
 from harness.display.driver import DisplayDriver
 from harness.display.model import DisplayModel
 from harness.display.virtual_sink import VirtualDisplaySink
+from harness.effects.budget import read_noise_radiance
+from renderer.grains import GrainConfig
 from renderer.reference import render
 from renderer.scene import Effects, Scene
+from renderer.tail import TailCache
 
 __all__ = ["FrameOutput", "display_for_exposure", "run_frame", "saturation_radiance"]
 
@@ -88,12 +94,15 @@ def run_frame(
     omega_CN_C_rad_s: tuple[float, float, float] = (0.0, 0.0, 0.0),
     display: DisplayModel | None = None,
     seed: int = 0,
+    tail_cache: TailCache | None = None,
 ) -> FrameOutput:
     """Run one frame with resolved ``effects`` (every switch True/False) and the camera
     model the plan gives (:meth:`EffectPlan.camera_model`)."""
     times: dict[str, float] = {}
     t = time.perf_counter()
-    image = render(_with(scene, effects)).radiance
+    sigma = read_noise_radiance(camera_model, exposure_s)
+    grains = GrainConfig(exposure_s=exposure_s, noise_radiance=sigma, seed=seed)
+    image = render(_with(scene, effects), tail_cache=tail_cache, grain_config=grains).radiance
     times["render"] = (time.perf_counter() - t) * 1e3
     t = time.perf_counter()
     if display is not None and effects.display_quantisation:

@@ -28,7 +28,16 @@ The bounds (each an upper bound, module :mod:`harness.effects.scene_bounds` for 
 - dust_impacts: expected impacts in the frame interval (λ = A ρ v with the whole shield
   area, gnc.dust) times the pointing change one impact of the bin's largest mass makes over
   the interval, |r × β m v| / I_min · Δt · f;
-- tail, grains (and any switch without a registered model): no bound, so they run.
+- tail: ``renderer.tail.tail_peak_radiance`` (twice a coarse map's peak; exactly 0 within
+  3 join radii of the nucleus, where the renderer's layer is zero by construction);
+- grains: the renderer draws only grains above one pixel's read noise σ (the camera
+  model's, at this exposure, in radiance: ``budget.read_noise_radiance``). With Λ the
+  expected number of such grains (``renderer.grains.expected_grains_in_frame``) the layer
+  is empty with probability e^(−Λ): the bound is 0 when Λ ≤ ``p_exceed`` (1 % per frame),
+  else the level
+  that a grain exceeds with probability ``p_exceed`` (``grain_peak_radiance``); a bound
+  that holds with probability ≥ 1 − p_exceed, not surely;
+- any switch without a registered model: no bound, so it runs.
 
 Assumptions and limitations: costs are estimates (the benchmark measures the real ones);
 the planner decides effects in registry order, so a model may read decisions made before it
@@ -47,7 +56,7 @@ import numpy as np
 
 from gnc.dust import coma_density_km3
 from harness.display.model import DisplayModel
-from harness.effects.budget import EffectContext
+from harness.effects.budget import EffectContext, read_noise_radiance
 from harness.effects.scene_bounds import (
     FieldGeometry,
     brightest_star,
@@ -56,12 +65,16 @@ from harness.effects.scene_bounds import (
     nucleus_peak_radiance,
     shadow_radiance_bound,
 )
+from renderer.grains import expected_grains_in_frame, grain_peak_radiance
 from renderer.radiometry import C_LIGHT_KM_S
+from renderer.tail import TailConfig, tail_peak_radiance
 
 __all__ = [
     "EffectModel",
     "FrameContext",
+    "GrainsModel",
     "NoBoundModel",
+    "TailModel",
     "default_models",
 ]
 
@@ -79,6 +92,11 @@ _MS_PER_64K = {
     "display_quantisation": 3.0,
     "dust_impacts": 0.5,
 }
+# Measured at 128² on the development machine (tests/… and docs/accuracy_and_cost.md give
+# the 1024² figures): a tail-map refresh (its 256² sky-plane grid, independent of the image
+# size) and the grains' sampling + streaks per 64k px.
+_TAIL_REFRESH_MS = 340.0
+_GRAINS_MS_PER_64K = 5.0
 _UNRESOLVED_BELOW_PX = 1.5  # renderer.nucleus.render_nucleus's default
 
 
@@ -519,9 +537,81 @@ class DustImpactsModel:
 
 
 @dataclass(frozen=True, slots=True)
+class TailModel:
+    """The Finson–Probstein tail layer (renderer.tail)."""
+
+    config: TailConfig = TailConfig()
+    name: str = "tail"
+
+    def _peak_dn(self, ctx: FrameContext) -> float:
+        if not ctx.scene.effects.is_on("coma"):
+            return 0.0
+        peak = ctx._get("tail", lambda: tail_peak_radiance(ctx.scene, self.config))
+        return float(peak) * ctx.dn_per_radiance  # type: ignore[arg-type]
+
+    def cost_ms(self, ctx: FrameContext) -> float:
+        # A map refresh; a cached map costs one resampling (~ the smear step's cost).
+        return _TAIL_REFRESH_MS
+
+    def bound_dn(self, ctx: FrameContext) -> float:
+        return ctx.through_display(self._peak_dn(ctx))
+
+    def bound_px(self, ctx: FrameContext) -> float | None:
+        return None
+
+    def basis(self, ctx: FrameContext) -> str:
+        peak = self._peak_dn(ctx)
+        if peak == 0.0:
+            return (
+                f"at {ctx.geometry.range_km:.3g} km the camera is within 3 join radii of the "
+                "nucleus, where the tail layer is zero (the coma is the solution there)"
+            )
+        return f"the radiation-pressure tail reaches {_fmt(peak)} DN in this field"
+
+
+@dataclass(frozen=True, slots=True)
+class GrainsModel:
+    """Individual resolved grains (renderer.grains)."""
+
+    p_exceed: float = 0.01  # per-frame probability that the claimed bound fails
+    name: str = "grains"
+
+    def _expected(self, ctx: FrameContext) -> float:
+        return ctx._get(  # type: ignore[return-value]
+            "grains_n",
+            lambda: expected_grains_in_frame(
+                ctx.scene, ctx.exposure_s, read_noise_radiance(ctx.camera_model, ctx.exposure_s)
+            ),
+        )
+
+    def _peak_dn(self, ctx: FrameContext) -> float:
+        if not ctx.scene.comet.coma.bins or self._expected(ctx) <= self.p_exceed:
+            return 0.0
+        sigma = read_noise_radiance(ctx.camera_model, ctx.exposure_s)
+        peak = grain_peak_radiance(ctx.scene, ctx.exposure_s, sigma, self.p_exceed)
+        return peak * ctx.dn_per_radiance
+
+    def cost_ms(self, ctx: FrameContext) -> float:
+        return _GRAINS_MS_PER_64K * ctx.pixel_scale
+
+    def bound_dn(self, ctx: FrameContext) -> float:
+        return ctx.through_display(self._peak_dn(ctx))
+
+    def bound_px(self, ctx: FrameContext) -> float | None:
+        return None
+
+    def basis(self, ctx: FrameContext) -> str:
+        n = self._expected(ctx)
+        sigma_dn = read_noise_radiance(ctx.camera_model, ctx.exposure_s) * ctx.dn_per_radiance
+        return (
+            f"{n:.3g} grains above the pixel noise ({sigma_dn:.3g} DN) expected in this "
+            f"frame (bound at {100 * (1 - self.p_exceed):g} % confidence)"
+        )
+
+
+@dataclass(frozen=True, slots=True)
 class NoBoundModel:
-    """An effect nobody has bounded yet (e.g. ``tail``, ``grains`` until their renderer
-    registers a model): it cannot be shown negligible, so the planner runs it."""
+    """An effect nobody has bounded yet: it cannot be shown negligible, so it runs."""
 
     name: str
 
@@ -553,6 +643,6 @@ def default_models() -> tuple[EffectModel, ...]:
         DarkCurrentModel(),
         HotPixelModel(),
         DustImpactsModel(),
-        NoBoundModel("tail"),
-        NoBoundModel("grains"),
+        TailModel(),
+        GrainsModel(),
     )

@@ -1,8 +1,8 @@
 """The registry of effect models: the planner asks each registered model, in order.
 
-Another module (e.g. ``renderer.tail``'s bound helpers wrapped in a model) plugs in with
-:func:`register_effect_model`, which replaces the model of the same name in place (so a
-real ``tail`` model supersedes the shipped no-bound placeholder and keeps its position).
+Another module plugs in with :func:`register_effect_model`, which replaces the model of the
+same name in place (keeping its position in the decision order), e.g. a ``GrainsModel``
+with another ``p_exceed``.
 
 Assumptions and limitations: one process-wide registry; registration is not thread-safe
 (register at import time, before planning starts).
