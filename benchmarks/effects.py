@@ -1,13 +1,18 @@
-"""Planned effects vs all effects on, over the demo fly-by (open loop).
+"""Planned effects vs all effects on, over the demo fly-by (per frame, and in the closed loop).
 
 Each frame of ``campaigns/trajectories/demo_flyby_70kms.csv`` (every ``--stride``-th row)
-becomes a scene like ``campaigns/scenes/far.yaml`` with the camera at the trajectory's
-position, pointed at the nucleus and turning with the line of sight (ω = r × v / r²), on a
+becomes a scene like ``campaigns/scenes/close.yaml`` (the demo scenario's scene) with the
+camera at the trajectory's position, pointed at the nucleus and turning with the line of
+sight (ω = r × v / r²), on a
 ``--size``² grid with NAVCAM's field. The exposure fills ~70 % of the full well at the
 scene's peak-radiance bound. The frame runs through ``harness.effects.frame_pipeline``
 (reference renderer → 8-bit virtual display → simulated camera → CoB) twice: with every
-switch on, and with the switches the planner resolves (``harness.effects.plan_effects``,
-default budget 0.1 DN / 0.01 px; its own time counts in the planned run).
+switch on (tail, grains, shadow, mesh included), and with the switches the planner resolves
+(``harness.effects.plan_effects``, default budget 0.1 DN / 0.01 px; its own time counts in
+the planned run). Fairness: each arm keeps its own warm tail cache across frames, both arms
+run once untimed on each frame, then ``--repeats`` times each in alternating order; the
+median counts. ``closed_loop``: the Orchestrator (reference renderer, in-process DPU) for
+one second at the fly-by's start, both arms, alternating, median tick time.
 
 Prints a table per range band and writes ``benchmarks/results/effects.json`` with
 ``speedup_far`` (range > 5000 km), ``speedup_overall``, ``max_diff_dn`` (largest |ΔDN| of
@@ -45,6 +50,7 @@ from harness.effects.scene_bounds import (  # noqa: E402
 from harness.trajectory_csv import read_trajectory_csv  # noqa: E402
 from renderer.scene import CameraPose, Effects, Scene  # noqa: E402
 from renderer.scene_yaml import load_scene  # noqa: E402
+from renderer.tail import TailCache  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results"
 FAR_KM = 5000.0
@@ -70,31 +76,53 @@ def los_rate_C(scene: Scene, r: np.ndarray, v: np.ndarray) -> tuple[float, float
     return float(w[0]), float(w[1]), float(w[2])
 
 
-def run(size: int, stride: int, budget: ErrorBudget) -> dict:
+def _timed(fn, repeats: int) -> tuple[float, object]:
+    """Median wall time [ms] of ``repeats`` calls and the last result."""
+    times, out = [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append((time.perf_counter() - t0) * 1e3)
+    return float(np.median(times)), out
+
+
+def run(size: int, stride: int, budget: ErrorBudget, repeats: int) -> dict:
     traj = read_trajectory_csv(ROOT / "campaigns/trajectories/demo_flyby_70kms.csv")
-    template = load_scene(ROOT / "campaigns/scenes/far.yaml")
+    template = load_scene(ROOT / "campaigns/scenes/close.yaml")  # the demo fly-by's scene
+    caches = {"all": TailCache(), "plan": TailCache()}  # warm across frames, one per arm
     rows = []
-    for i in range(0, len(traj.t_s), stride):
+    for n, i in enumerate(range(0, len(traj.t_s), stride)):
         r, v = traj.r_BN_N_km[i], traj.v_BN_N_km_s[i]
         base = frame_scene(template, r, v, size)
         model = CameraModel(intrinsics=base.camera)
         exp_s = exposure_for(base, model)
         omega = los_rate_C(base, r, v)
         display = display_for_exposure(model, exp_s)
-        t0 = time.perf_counter()
-        full = run_frame(
-            dataclasses.replace(base, effects=ALL_ON), model, exp_s, ALL_ON, omega, display
-        )
-        t_all = (time.perf_counter() - t0) * 1e3
-        t0 = time.perf_counter()
+        full_scene = dataclasses.replace(base, effects=ALL_ON)
         scene = dataclasses.replace(base, effects=PLANNED)
-        plan = plan_effects(scene, model, exp_s, budget, omega_CN_C_rad_s=omega, display=display)
-        planned = run_frame(
-            plan.apply(scene), plan.camera_model(model), exp_s, plan.effects, omega, display
-        )
-        t_plan = (time.perf_counter() - t0) * 1e3
-        diff = float(np.max(np.abs(planned.expected_dn - full.expected_dn)))
-        dc = math.hypot(planned.cob_px[0] - full.cob_px[0], planned.cob_px[1] - full.cob_px[1])
+
+        def all_on(full_scene=full_scene, exp_s=exp_s, omega=omega, display=display,
+                   model=model):
+            return run_frame(full_scene, model, exp_s, ALL_ON, omega, display,
+                             tail_cache=caches["all"])
+
+        def planned(scene=scene, exp_s=exp_s, omega=omega, display=display, model=model):
+            plan = plan_effects(scene, model, exp_s, budget, omega_CN_C_rad_s=omega,
+                                display=display)
+            out = run_frame(plan.apply(scene), plan.camera_model(model), exp_s, plan.effects,
+                            omega, display, tail_cache=caches["plan"])
+            return plan, out
+
+        # Warm both arms' caches on this frame, then time them in alternating order.
+        all_on(), planned()
+        if n % 2 == 0:
+            t_all, full = _timed(all_on, repeats)
+            t_plan, (plan, got) = _timed(planned, repeats)
+        else:
+            t_plan, (plan, got) = _timed(planned, repeats)
+            t_all, full = _timed(all_on, repeats)
+        pre = float(np.max(np.abs(got.expected_dn - full.expected_dn)))
+        dc = math.hypot(got.cob_px[0] - full.cob_px[0], got.cob_px[1] - full.cob_px[1])
         rows.append({
             "t_s": float(traj.t_s[i]),
             "range_km": float(np.linalg.norm(r)),
@@ -102,14 +130,57 @@ def run(size: int, stride: int, budget: ErrorBudget) -> dict:
             "all_on_ms": t_all,
             "planned_ms": t_plan,
             "planning_ms": plan.planning_ms,
-            "max_diff_dn": diff,
+            "all_on_stages_ms": full.timings_ms,
+            "planned_stages_ms": got.timings_ms,
+            "max_diff_dn": pre,
             "centroid_diff_px": dc,
             "skipped": list(plan.skipped),
         })
-        print(f"t={traj.t_s[i]:7.1f} s  {rows[-1]['range_km']:8.0f} km  all-on {t_all:7.0f} ms"
-              f"  planned {t_plan:7.0f} ms  |ΔDN| {diff:.3g}  ΔCoB {dc:.3g} px  "
+        print(f"t={traj.t_s[i]:7.1f} s  {rows[-1]['range_km']:8.0f} km  all-on {t_all:6.0f} ms"
+              f"  planned {t_plan:6.0f} ms  |ΔDN| {pre:.3g}  ΔCoB {dc:.3g} px  "
               f"skipped {','.join(plan.skipped)}", flush=True)
     return summarise(rows, budget, size, stride)
+
+
+def closed_loop(size: int, repeats: int, window_s: float = 1.0) -> dict:
+    """Median tick time [ms] of the closed loop (Orchestrator, reference renderer, in-process
+    DPU) over ``window_s`` at the fly-by's start (10⁴ km), all effects on vs planned."""
+    import tempfile
+
+    import yaml
+
+    from harness.orchestrator.loop import Orchestrator
+    from harness.scenario import load_scenario
+
+    scene_yaml = yaml.safe_load((ROOT / "campaigns/scenes/close.yaml").read_text())
+    out: dict[str, list[float]] = {"all_on": [], "planned": []}
+    stages: dict[str, dict[str, float]] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for arm, fx in (("all_on", ALL_ON), ("planned", PLANNED)):
+            d = dict(scene_yaml, effects={f.name: getattr(fx, f.name)
+                                          for f in dataclasses.fields(Effects)})
+            (Path(tmp) / f"{arm}.yaml").write_text(yaml.safe_dump(d))
+        for k in range(repeats):
+            arms = ("all_on", "planned") if k % 2 == 0 else ("planned", "all_on")
+            for arm in arms:
+                ov = {"scene": str(Path(tmp) / f"{arm}.yaml"), "render.backend": "reference",
+                      "render.size_px": size, "dpu.link": "inprocess",
+                      "time.t_start_s": -142.5, "time.t_end_s": -142.5 + window_s}
+                sc = load_scenario(ROOT / "campaigns/scenarios/flyby.yaml", ov)
+                run_dir = Path(tmp) / f"run_{arm}_{k}"
+                Orchestrator(sc, run_dir).run()
+                lines = (run_dir / "timing.csv").read_text().splitlines()
+                head = lines[0].split(",")
+                rows = [dict(zip(head, ln.split(","), strict=True)) for ln in lines[2:]]
+                out[arm].append(float(np.median([float(r["tick_ms"]) for r in rows])))
+                stages[arm] = {c: float(np.median([float(r[c]) for r in rows]))
+                               for c in ("render_ms", "display_ms", "dpu_ms", "gnc_ms")}
+    res = {arm: float(np.median(v)) for arm, v in out.items()}
+    res["speedup"] = res["all_on"] / res["planned"]
+    res["stages_ms"] = stages
+    print(f"closed loop at 10⁴ km ({size}², reference): all-on {res['all_on']:.0f} ms/tick, "
+          f"planned {res['planned']:.0f} ms/tick, speed-up {res['speedup']:.2f}")
+    return res
 
 
 def summarise(rows: list[dict], budget: ErrorBudget, size: int, stride: int) -> dict:
@@ -148,8 +219,11 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--size", type=int, default=128)
     ap.add_argument("--stride", type=int, default=6)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--loop-repeats", type=int, default=2)
     args = ap.parse_args(argv)
-    out = run(args.size, args.stride, ErrorBudget())
+    out = run(args.size, args.stride, ErrorBudget(), args.repeats)
+    out["closed_loop"] = closed_loop(args.size, args.loop_repeats)
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "effects.json").write_text(json.dumps(out, indent=1))
     return 0
