@@ -75,6 +75,9 @@ def decision_table() -> tuple[list[str], dict[str, dict[str, Any]]]:
 def effect_costs_ms(size: int = 1024) -> dict[str, dict[str, float]]:
     """ms/frame of each renderer-side effect when on, at size², in the scene where it does
     work (reference renderer; on minus off, median of 3 after one warm-up)."""
+    from dpu_interfaces.sim.camera import CameraModel
+    from harness.effects.budget import read_noise_radiance
+    from renderer.grains import GrainConfig
     from renderer.reference import render
     from renderer.tail import TailCache
 
@@ -90,15 +93,19 @@ def effect_costs_ms(size: int = 1024) -> dict[str, dict[str, float]]:
                 fx = dataclasses.replace(fx, stars=True)
             scene = dataclasses.replace(base, effects=fx)
             cache = TailCache()
-            render(scene, tail_cache=cache)
+            exp_s = SCENE_EXPOSURES_S[scene_name]  # grains above the planner's threshold
+            sigma = read_noise_radiance(CameraModel(intrinsics=scene.camera), exp_s)
+            grains = GrainConfig(exposure_s=exp_s, noise_radiance=sigma)
+            render(scene, tail_cache=cache, grain_config=grains)
             ts = []
             for _ in range(3):
                 t0 = time.perf_counter()
-                render(scene, tail_cache=cache if effect != "tail" else TailCache())
+                render(scene, tail_cache=cache if effect != "tail" else TailCache(),
+                       grain_config=grains)
                 ts.append((time.perf_counter() - t0) * 1e3)
             times[state] = float(np.median(ts))
-        out[effect] = {"scene": scene_name, "on_ms": times["on"], "off_ms": times["off"],  # type: ignore[dict-item]
-                       "cost_ms": times["on"] - times["off"]}
+        out[effect] = {"scene": scene_name, "on_ms": times["on"],  # type: ignore[dict-item]
+                       "off_ms": times["off"], "cost_ms": times["on"] - times["off"]}
     return out
 
 
