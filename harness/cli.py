@@ -138,7 +138,7 @@ def _parser() -> argparse.ArgumentParser:
     cs.add_argument("--frames", type=int, default=12, help="frames along the fly-by")
     cs.set_defaults(func=_cmd_contact_sheet)
 
-    for name in ("campaign", "serve"):
+    for name in ("campaign", "serve", "accuracy-report"):
         sub.add_parser(name, help=f"see comet-hil {name} --help", add_help=False)
     sub.add_parser(
         "sim-dpu", help="run the simulated camera + DPU process (see --help)", add_help=False
@@ -154,6 +154,10 @@ def main(argv: list[str] | None = None) -> int:
         from harness.campaigns.cli import campaign_main
 
         return campaign_main(argv[1:])
+    if argv and argv[0] == "accuracy-report":
+        from harness.effects.report import main as accuracy_report_main
+
+        return accuracy_report_main(argv[1:])
     if argv and argv[0] == "serve":
         from harness.service.cli import serve_main
 

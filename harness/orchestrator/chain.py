@@ -28,8 +28,10 @@ from harness.display.calibration import DisplayCalibration
 from harness.display.driver import DisplayDriver
 from harness.display.model import DisplayModel
 from harness.display.virtual_sink import VirtualDisplaySink
+from harness.effects.budget import read_noise_radiance
 from harness.scenario import DisplaySettings
 from renderer.scene import CameraIntrinsics, Scene
+from renderer.tail import TailCache
 
 __all__ = ["ChainOutput", "ImageChain", "display_for_camera"]
 
@@ -80,6 +82,7 @@ class ImageChain:
         settings: DisplaySettings,
         backend: str = "gl",
         seed: int | np.random.Generator = 0,
+        camera_model: CameraModel | None = None,
     ) -> None:
         self.camera = camera
         self.settings = settings
@@ -87,14 +90,26 @@ class ImageChain:
         self.display = display_for_camera(settings, camera)
         self.driver = DisplayDriver(self.display, _nominal_calibration(self.display), seed=seed)
         self.sink = VirtualDisplaySink(self.display, camera)
+        self._camera_model = camera_model or CameraModel(intrinsics=camera)
         self._smearer = SimulatedCamera(CameraModel(intrinsics=camera), seed=0)
+        self._tail_cache = TailCache()
+        self._frames = 0
         self._gl = None
 
-    def _render(self, scene: Scene) -> NDArray[np.float64]:
+    def _render(self, scene: Scene, exposure_s: float) -> NDArray[np.float64]:
         if self.backend == "reference":
+            from renderer.grains import GrainConfig
             from renderer.reference import render
 
-            return render(scene).radiance
+            # One tail cache for the run (the map is refreshed only when the geometry has
+            # moved beyond its budget); grains drawn down to the camera's read noise, the
+            # effect planner's threshold.
+            grains = GrainConfig(
+                exposure_s=exposure_s,
+                noise_radiance=read_noise_radiance(self._camera_model, exposure_s),
+                seed=self._frames,
+            )
+            return render(scene, tail_cache=self._tail_cache, grain_config=grains).radiance
         if self._gl is None:
             from renderer.gl.frame import GLRenderer
 
@@ -128,7 +143,8 @@ class ImageChain:
         ):
             scene = dataclasses.replace(scene, camera=self.camera)
         t0 = time.perf_counter()
-        radiance = self._render(scene)
+        radiance = self._render(scene, exposure_s)
+        self._frames += 1
         t1 = time.perf_counter()
         smeared = radiance.astype(np.float32)
         if smear:
