@@ -180,6 +180,7 @@ class PlanesRenderer:
         p["u_size"].value = (w, h)
         p["u_c"].value = g.c_px
         p["u_f"].value = g.f_px
+        p["u_inv_f"].value = (1.0 / g.f_px[0], 1.0 / g.f_px[1])
         self.phase_tex.use(0)
         set_phase_uniforms(p, scene.comet.coma.phase, 0)
         self._tex.use(1)

@@ -40,14 +40,15 @@ uniform int u_projected;
 uniform vec2 u_uv_n;
 uniform vec2 u_px_int;
 uniform vec2 u_px_frac;
-// t0 = o.d, b = |o x d|, gamma = q^.s, delta = d.s, and the unit direction d.
-void ray_geometry(vec2 px, out vec3 d, out float t0, out float b, out float g, out float dl) {
+// t0 = o.d, b = |o x d| (and 1/b, 1 where b = 0), gamma = q^.s, delta = d.s, unit d.
+void ray_geometry(vec2 px, out vec3 d, out float t0, out float b, out float inv_b, out float g,
+                  out float dl) {
     vec3 w = ray_uv1(px);
-    float inv_norm = 1.0 / sqrt(dot(w, w));
+    float inv_norm = inversesqrt(dot(w, w));
     d = w * inv_norm;
     vec3 c;   // n x d
     if (u_projected == 1) {
-        vec2 duv = ((px - u_px_int) - u_px_frac) / u_f;
+        vec2 duv = ((px - u_px_int) - u_px_frac) * u_inv_f;
         c = u_n.z * vec3(-duv.y, duv.x, u_uv_n.x * duv.y - u_uv_n.y * duv.x) * inv_norm;
         t0 = -u_n.z * (u_uv_n.x * w.x + u_uv_n.y * w.y + 1.0) * inv_norm;
     } else {
@@ -55,36 +56,21 @@ void ray_geometry(vec2 px, out vec3 d, out float t0, out float b, out float g, o
         t0 = -dot(u_n, d);
     }
     b = sqrt(dot(c, c));
+    inv_b = b > 0.0 ? 1.0 / b : 1.0;
     vec3 q = cross(c, d);   // closest-approach point relative to the nucleus
-    g = b > 0.0 ? dot(q, u_s) / b : 0.0;
+    g = b > 0.0 ? dot(q, u_s) * inv_b : 0.0;
     dl = dot(d, u_s);
 }
 """
 
-COMA_FS = (
-    "#version 430\n"
-    + COMMON
-    + COLUMN
-    + PHASE
-    + RAY
-    + RAY_GEOMETRY
-    + """
+COMA_MAIN = """
 uniform float u_R_in;
-uniform float u_R_max;      // <= 0: unbounded
+uniform float u_R_max;
 uniform vec3 u_w;           // W0..W2 * E_sun/pi
-uniform int u_use_stop;     // 1: the nucleus pass's x_hit ends the rays (mesh/ellipsoid)
-uniform int u_shadow;
-uniform int u_coma_on;
-uniform sampler2D u_geom;   // (x_hit [km], s_hit [km], hit, 0)
-uniform sampler2D u_nuc;    // nucleus radiance
+uniform sampler2D u_geom;   // (x_hit [km], s_hit [km], hit, nucleus radiance)
 out vec4 frag;
 
-// [a, z] minus (c1, c2): two segments, possibly empty.
-void cut(float a, float z, bool has, float c1, float c2, out vec4 seg) {
-    if (!has || !(c2 > c1)) { seg = vec4(a, z, z, z); return; }
-    seg = vec4(a, min(z, c1), max(a, c2), z);
-}
-
+#ifdef SHADOW
 // Port of renderer.ray_segments._shadow_interval.
 bool shadow_interval(float b, float g, float dl, out float lo, out float hi) {
     float R = u_R_in;
@@ -114,59 +100,87 @@ bool shadow_interval(float b, float g, float dl, out float lo, out float hi) {
     lo = max(lo_c, lo_h); hi = min(hi_c, hi_h);
     return hi > lo;
 }
+#endif
+
+// One lit segment [a, z] of the ray: minus the shadow's (c1, c2) when that is on.
+void add_lit(inout vec3 I, float b, float inv_b, float a, float z, float g, float dl,
+             bool has_sh, float c1, float c2) {
+#ifdef SHADOW
+    if (has_sh) {
+        add_segment(I, b, inv_b, a, min(z, c1), g, dl);
+        add_segment(I, b, inv_b, max(a, c2), z, g, dl);
+        return;
+    }
+#endif
+    add_segment(I, b, inv_b, a, z, g, dl);
+}
 
 void main() {
-    vec2 px = pixel_coords();
-    ivec2 ip = ivec2(gl_FragCoord.xy);
-    float nuc = texelFetch(u_nuc, ip, 0).r;
-    if (u_coma_on == 0) { frag = vec4(nuc, 0.0, 0.0, 0.0); return; }
-    vec3 d; float t0, b, g, dl;
-    ray_geometry(px, d, t0, b, g, dl);
-    float INF = f_inf();
-    float xa = t0, xz = INF;
-    if (u_R_max > 0.0) {
-        if (b < u_R_max) {
-            float h = sqrt((u_R_max - b) * (u_R_max + b));
-            xa = max(xa, -h); xz = h;
-        } else { xa = 0.0; xz = 0.0; }
-    }
-    vec4 geom = texelFetch(u_geom, ip, 0);
-    bool inner = b < u_R_in;
-    float h_in = inner ? sqrt((u_R_in - b) * (u_R_in + b)) : 0.0;
-    vec4 segs[2];   // each vec4 holds two segments (x_a, x_b, x_a', x_b')
-    int n = 1;
-    if (u_use_stop == 1) {
-        if (geom.z > 0.5) xz = min(xz, geom.x);
-        vec4 s2; cut(xa, xz, inner, -h_in, h_in, s2);
-        segs[0] = s2;
-    } else {
-        if (inner && t0 < -h_in) xz = min(xz, -h_in);
-        segs[0] = vec4(xa, xz, xz, xz);
-    }
-    if (u_shadow == 1) {
-        float c1, c2;
-        bool has = shadow_interval(b, g, dl, c1, c2);
-        vec4 a0, a1;
-        cut(segs[0].x, segs[0].y, has, c1, c2, a0);
-        cut(segs[0].z, segs[0].w, has, c1, c2, a1);
-        segs[0] = a0; segs[1] = a1; n = 2;
-    }
+    vec4 geom = texelFetch(u_geom, ivec2(gl_FragCoord.xy), 0);
+#ifdef COMA_OFF
+    frag = vec4(geom.w, 0.0, 0.0, 0.0);
+#else
+    vec3 d; float t0, b, inv_b, g, dl;
+    ray_geometry(pixel_coords(), d, t0, b, inv_b, g, dl);
+    float xa = t0, xz = f_inf();
+#ifdef BOUNDED
+    if (b < u_R_max) {
+        float h = sqrt((u_R_max - b) * (u_R_max + b));
+        xa = max(xa, -h); xz = h;
+    } else { xa = 0.0; xz = 0.0; }
+#endif
+    bool has_sh = false;
+    float c1 = 0.0, c2 = 0.0;
+#ifdef SHADOW
+    has_sh = shadow_interval(b, g, dl, c1, c2);
+#endif
     vec3 I = vec3(0.0);
-    for (int k = 0; k < n; ++k) {
-        I += column_integrals(b, segs[k].x, segs[k].y, g, dl);
-        I += column_integrals(b, segs[k].z, segs[k].w, g, dl);
+#ifdef USE_STOP
+    if (geom.z > 0.5) xz = min(xz, geom.x);
+    if (b < u_R_in) {
+        float h_in = sqrt((u_R_in - b) * (u_R_in + b));
+        add_lit(I, b, inv_b, xa, min(xz, -h_in), g, dl, has_sh, c1, c2);
+        add_lit(I, b, inv_b, max(xa, h_in), xz, g, dl, has_sh, c1, c2);
+    } else {
+        add_lit(I, b, inv_b, xa, xz, g, dl, has_sh, c1, c2);
     }
-    float rad = phase_function(phase_angle(d, u_s)) * dot(u_w, I);
-    frag = vec4(rad + nuc, 0.0, 0.0, 0.0);
+#else
+    if (b < u_R_in) {
+        float h_in = sqrt((u_R_in - b) * (u_R_in + b));
+        if (t0 < -h_in) xz = min(xz, -h_in);
+    }
+    add_lit(I, b, inv_b, xa, xz, g, dl, has_sh, c1, c2);
+#endif
+    float rad = phase_along(d, u_s) * dot(u_w, I);
+    frag = vec4(rad + geom.w, 0.0, 0.0, 0.0);
+#endif
 }
 """
-)
+
+
+def coma_fragment_shader(
+    bounded: bool, use_stop: bool, shadow: bool, coma_on: bool = True
+) -> str:
+    """The coma pass's fragment shader specialised to one frame's case.
+
+    Specialised by ``#define`` rather than by uniforms: llvmpipe runs every side of a
+    branch that any lane of a SIMD group takes, and the untaken cases (outer radius,
+    surface stop, shadow) cost nearly as much as the taken one.
+    """
+    flags = {"BOUNDED": bounded, "USE_STOP": use_stop, "SHADOW": shadow, "COMA_OFF": not coma_on}
+    defines = "".join(f"#define {k}\n" for k, on in flags.items() if on)
+    return "#version 430\n" + defines + COMMON + COLUMN + PHASE + RAY + RAY_GEOMETRY + COMA_MAIN
 
 
 def log_phase_texture(ctx: moderngl.Context) -> moderngl.Texture:
-    """The Halley–Marcus table as a 181×1 R32F texture of ln Φ (np.interp in log Φ)."""
+    """The Halley–Marcus table as a 181×1 RG32F texture: ln Φ and its step to the next degree.
+
+    One fetch per pixel gives both ends of the interpolation (np.interp in log Φ).
+    """
     _, phi = halley_marcus_table()
-    tex = ctx.texture((phi.size, 1), 1, np.log(phi).astype("f4").tobytes(), dtype="f4")
+    ln = np.log(phi)
+    table = np.stack([ln, np.append(np.diff(ln), 0.0)], axis=1)
+    tex = ctx.texture((phi.size, 1), 2, table.astype("f4").tobytes(), dtype="f4")
     tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
     return tex
 
@@ -176,6 +190,7 @@ def set_frame_uniforms(prog: moderngl.Program, g: FrameGeometry) -> None:
     values = {
         "u_c": g.c_px,
         "u_f": g.f_px,
+        "u_inv_f": (1.0 / g.f_px[0], 1.0 / g.f_px[1]),
         "u_n": tuple(float(v) for v in g.n_C_km),
         "u_s": tuple(float(v) for v in g.s_C),
         "u_projected": int(g.projected),
@@ -189,11 +204,11 @@ def set_frame_uniforms(prog: moderngl.Program, g: FrameGeometry) -> None:
 
 
 def set_phase_uniforms(prog: moderngl.Program, spec: PhaseFunctionSpec, unit: int) -> None:
-    prog["u_phase_kind"].value = 0 if spec.kind == "halley-marcus" else 1
-    if "u_hg_g" in prog:
-        prog["u_hg_g"].value = spec.g
-    if "u_log_phase" in prog:
-        prog["u_log_phase"].value = unit
+    values = {"u_phase_kind": 0 if spec.kind == "halley-marcus" else 1, "u_hg_g": spec.g,
+              "u_log_phase": unit}
+    for name, value in values.items():
+        if name in prog:  # a specialised program may have compiled some out
+            prog[name].value = value
 
 
 class ComaPass:
@@ -201,37 +216,50 @@ class ComaPass:
 
     def __init__(self, ctx: moderngl.Context) -> None:
         self.ctx = ctx
-        self.prog = ctx.program(vertex_shader=FULLSCREEN_VS, fragment_shader=COMA_FS)
-        self.vao = ctx.vertex_array(self.prog, [])
+        self._programs: dict[tuple[bool, ...], tuple[moderngl.Program, moderngl.VertexArray]] = {}
         self.phase_tex = log_phase_texture(ctx)
+
+    def program(self, key: tuple[bool, bool, bool, bool]) -> moderngl.Program:
+        """The compiled variant for (bounded, use_stop, shadow, coma_on), built once."""
+        if key not in self._programs:
+            prog = self.ctx.program(
+                vertex_shader=FULLSCREEN_VS, fragment_shader=coma_fragment_shader(*key)
+            )
+            self._programs[key] = (prog, self.ctx.vertex_array(prog, []))
+        return self._programs[key][0]
 
     def render(
         self,
         g: FrameGeometry,
         phase: PhaseFunctionSpec,
         geom_tex: moderngl.Texture,
-        nucleus_tex: moderngl.Texture,
         use_stop: bool,
         shadow: bool,
         coma_on: bool,
     ) -> None:
         """Draw into the currently bound framebuffer (size ``g.width_px × g.height_px``)."""
-        p = self.prog
+        coma_on = coma_on and any(w != 0.0 for w in g.weights)
+        key = (g.R_max_km is not None, use_stop, shadow, coma_on)
+        p = self.program(key)
         set_frame_uniforms(p, g)
-        p["u_R_in"].value = g.R_inner_km
-        p["u_R_max"].value = g.R_max_km if g.R_max_km is not None else -1.0
-        p["u_w"].value = g.weights
-        p["u_use_stop"].value = int(use_stop)
-        p["u_shadow"].value = int(shadow)
-        p["u_coma_on"].value = int(coma_on and any(w != 0.0 for w in g.weights))
-        self.phase_tex.use(0)
+        values = {
+            "u_R_in": g.R_inner_km,
+            "u_R_max": g.R_max_km if g.R_max_km is not None else -1.0,
+            "u_w": g.weights,
+            "u_geom": 1,
+        }
+        for name, value in values.items():
+            if name in p:
+                p[name].value = value
         geom_tex.use(1)
-        nucleus_tex.use(2)
-        set_phase_uniforms(p, phase, 0)
-        p["u_geom"].value = 1
-        p["u_nuc"].value = 2
-        self.vao.render(moderngl.TRIANGLES, vertices=3)
+        if coma_on:
+            self.phase_tex.use(0)
+            set_phase_uniforms(p, phase, 0)
+        self._programs[key][1].render(moderngl.TRIANGLES, vertices=3)
 
     def release(self) -> None:
-        for obj in (self.vao, self.prog, self.phase_tex):
-            obj.release()
+        for prog, vao in self._programs.values():
+            vao.release()
+            prog.release()
+        self._programs.clear()
+        self.phase_tex.release()

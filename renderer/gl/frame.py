@@ -83,19 +83,18 @@ class _Targets:
 
     def __init__(self, ctx: moderngl.Context, w: int, h: int) -> None:
         self.size = (w, h)
-        self.nuc_rad = ctx.texture((w, h), 1, dtype="f4")
-        self.geom = ctx.texture((w, h), 4, dtype="f4")
-        for t in (self.nuc_rad, self.geom):
-            t.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        self.geom = ctx.texture((w, h), 4, dtype="f4")  # (x_hit, s_hit, hit, radiance)
+        self.geom.filter = (moderngl.NEAREST, moderngl.NEAREST)
         self.depth = ctx.depth_texture((w, h))
-        self.nuc_fbo = ctx.framebuffer([self.nuc_rad, self.geom], self.depth)
-        self.nuc_rad_fbo = ctx.framebuffer([self.nuc_rad])
+        self.nuc_fbo = ctx.framebuffer([self.geom], self.depth)
         self.out = ctx.texture((w, h), 1, dtype="f4")
         self.out_fbo = ctx.framebuffer([self.out])
+        # Readback straight into preallocated host memory: no per-frame allocation.
+        self.radiance = np.empty((h, w), np.float32)
+        self.geom_host = np.empty((h, w, 4), np.float32)
 
     def release(self) -> None:
-        fbos = (self.nuc_fbo, self.nuc_rad_fbo, self.out_fbo)
-        for obj in (*fbos, self.nuc_rad, self.geom, self.depth, self.out):
+        for obj in (self.nuc_fbo, self.out_fbo, self.geom, self.depth, self.out):
             obj.release()
 
 
@@ -155,9 +154,8 @@ class GLRenderer:
             npass = self._nucleus_pass(nuc)
             resolved = self._projected_radius_px(g, npass.mesh) >= UNRESOLVED_RADIUS_PX
             if resolved or not nucleus_on:
-                npass.render(scene, g)
-                if not nucleus_on:  # its geometry still ends the rays; its light is off
-                    t.nuc_rad_fbo.clear(0.0, 0.0, 0.0, 0.0)
+                # Off: its geometry still ends the rays; its light is off.
+                npass.render(scene, g, light=nucleus_on)
             else:
                 disc = disc_irradiance_W_m2_nm(scene, npass.mesh)
                 px = g.px_n_int[0] + g.px_n_frac[0], g.px_n_int[1] + g.px_n_frac[1]
@@ -169,7 +167,7 @@ class GLRenderer:
         t.out_fbo.use()
         ctx.viewport = (0, 0, w, h)
         self.coma.render(
-            g, scene.comet.coma.phase, t.geom, t.nuc_rad, use_stop,
+            g, scene.comet.coma.phase, t.geom, use_stop,
             fx.is_on("shadow", False), fx.is_on("coma"),
         )
         if splats is not None:
@@ -177,11 +175,13 @@ class GLRenderer:
             self.stars.render(
                 splats, (w, h), scene.stars.psf_sigma_px, cam.ifov_rad * cam.ifov_rad, t.geom
             )
-        radiance = np.frombuffer(t.out_fbo.read(components=1, dtype="f4"), "f4").reshape(h, w)
+        t.out_fbo.read_into(t.radiance, components=1, dtype="f4")
+        radiance = t.radiance.copy()
         if not read_geometry:
             empty = np.empty((0, 0), np.float32)
             return GLFrame(radiance, empty, empty, np.empty((0, 0), bool))
-        geom = np.frombuffer(t.geom.read(), "f4").reshape(h, w, 4)
+        t.geom.read_into(t.geom_host)
+        geom = t.geom_host
         mask = geom[..., 2] > 0.5
         depth = np.where(mask, geom[..., 1], np.float32(np.inf)).astype(np.float32)
         return GLFrame(radiance, depth, geom[..., 0].copy(), mask)

@@ -35,10 +35,21 @@ float atan_c(float x) {
     y += t * atan_poly_over_x(t);
     return x < 0.0 ? -y : y;
 }
+// atan(y/x) for y >= 0, x > 0, with one division: Cephes's range reduction applied to
+// the pair (y, x), so (y/x - 1)/(y/x + 1) becomes (y - x)/(y + x).
+float atan_ratio(float y, float x) {
+    float base = 0.0;
+    float num = y;
+    float den = x;
+    if (y > 2.414213562373095 * x) { base = HALF_PI; num = -x; den = y; }
+    else if (y > 0.4142135623730950 * x) { base = QUARTER_PI; num = y - x; den = y + x; }
+    float t = num / den;
+    return base + t * atan_poly_over_x(t);
+}
 // atan2 for y >= 0 (every caller has a non-negative numerator).
 float atan2_c(float y, float x) {
-    if (x > 0.0) return atan_c(y / x);
-    if (x < 0.0) return PI - atan_c(y / -x);
+    if (x > 0.0) return atan_ratio(y, x);
+    if (x < 0.0) return PI - atan_ratio(y, -x);
     return HALF_PI;
 }
 // atan(z)/z for 0 <= z <= 1, no 0/0 at z = 0.
@@ -50,48 +61,81 @@ float atan_over_z(float z) {
 """
 
 COLUMN = """
-// I0, I1, I2 of one segment [xa, xb] (xb may be +inf); port of renderer.coma_integral.
-vec3 column_integrals(float b, float xa, float xb, float g, float dl) {
-    if (!(xb > xa)) return vec3(0.0);
-    float b_pos = b > 0.0 ? b : 1.0;
-    float i0, gxr, inv_r, inv_r2, x_r2;
-    float ra = sqrt(xa * xa + b * b);
-    if (isinf(xb)) {
-        bool xa_pos = xa > 0.0;
-        if (xa_pos && b <= xa) i0 = atan_over_z(b / xa) / xa;
-        else i0 = atan2_c(b, xa) / b_pos;
-        if (xa_pos) gxr = g * b / ((ra + xa) * ra);
-        else gxr = g * (1.0 - xa / ra) / b_pos;
-        inv_r = -1.0 / ra;
-        inv_r2 = -1.0 / (ra * ra);
-        x_r2 = -xa / (ra * ra);
-    } else {
-        float D = xb - xa;
-        float S = xb + xa;
-        float rb = sqrt(xb * xb + b * b);
-        float b2 = b * b;
-        float den = b2 + xa * xb;
-        float z = den > 0.0 ? b * D / den : 2.0;
-        if (den > 0.0 && z <= 1.0) i0 = D / den * atan_over_z(z);
-        else i0 = atan2_c(b * D, den) / b_pos;
-        if (xa * xb > 0.0) gxr = g * b * D * S / ((xb * ra + xa * rb) * ra * rb);
-        else gxr = g * (xb / rb - xa / ra) / b_pos;
-        inv_r = -D * S / ((ra + rb) * ra * rb);
-        float rr = ra * rb;
-        float ra2rb2 = rr * rr;
-        inv_r2 = -D * S / ra2rb2;
-        x_r2 = D * (b2 - xa * xb) / ra2rb2;
+// Ports of renderer.coma_integral (same branches, same stable forms), split by segment
+// kind so that a frame's fragments take one coherent path: llvmpipe skips an if-block
+// whose lanes are all off, but runs both sides of a divergent one. Every reciprocal is
+// formed once and multiplied (a division costs several multiplies on llvmpipe).
+// inv_b = 1/b, or 1 where b = 0 (as b_pos in the float64 form).
+
+// I0 of a finite segment [xa, xb], xb > xa.
+float i0_fin(float b, float inv_b, float xa, float xb) {
+    float D = xb - xa;
+    float den = b * b + xa * xb;
+    if (den > 0.0) {
+        float q = 1.0 / den;
+        float z = b * D * q;
+        if (z <= 1.0) return D * q * atan_over_z(z);
     }
+    return atan2_c(b * D, den) * inv_b;
+}
+// I0 of [xa, +inf).
+float i0_inf(float b, float inv_b, float xa) {
+    if (xa > 0.0) {
+        float inv_xa = 1.0 / xa;
+        float z = b * inv_xa;
+        if (z <= 0.4142135623730950) return atan_poly_over_x(z) * inv_xa;
+        return atan_ratio(b, xa) * inv_b;   // b is not small against xa here
+    }
+    if (xa < 0.0) return (PI - atan_ratio(b, -xa)) * inv_b;
+    return HALF_PI * inv_b;
+}
+vec3 i12(float b, float i0, float gxr, float inv_r, float inv_r2, float x_r2, float g, float dl) {
     float i1 = gxr - dl * inv_r;
     float g2 = g * g;
     float d2 = dl * dl;
     float i2 = 0.5 * (g2 + d2) * i0 + 0.5 * (g2 - d2) * x_r2 - g * dl * b * inv_r2;
     return vec3(i0, i1, i2);
 }
+// I0, I1, I2 of [xa, xb], finite, xb > xa.
+vec3 column_fin(float b, float inv_b, float xa, float xb, float g, float dl) {
+    float D = xb - xa;
+    float S = xb + xa;
+    float b2 = b * b;
+    float ra = sqrt(xa * xa + b2);
+    float rb = sqrt(xb * xb + b2);
+    float i0 = i0_fin(b, inv_b, xa, xb);
+    float inv_rr = 1.0 / (ra * rb);
+    float gxr;
+    if (xa * xb > 0.0) gxr = g * b * D * S * inv_rr / (xb * ra + xa * rb);
+    else gxr = g * (xb * ra - xa * rb) * inv_rr * inv_b;
+    float DS = D * S * inv_rr;
+    float inv_r = -DS / (ra + rb);
+    float inv_r2 = -DS * inv_rr;
+    float x_r2 = D * (b2 - xa * xb) * inv_rr * inv_rr;
+    return i12(b, i0, gxr, inv_r, inv_r2, x_r2, g, dl);
+}
+// I0, I1, I2 of [xa, +inf).
+vec3 column_inf(float b, float inv_b, float xa, float g, float dl) {
+    float ra = sqrt(xa * xa + b * b);
+    float inv_ra = 1.0 / ra;
+    float i0 = i0_inf(b, inv_b, xa);
+    float gxr;
+    if (xa > 0.0) gxr = g * b * inv_ra / (ra + xa);
+    else gxr = g * (1.0 - xa * inv_ra) * inv_b;
+    float inv_r2 = -inv_ra * inv_ra;
+    return i12(b, i0, gxr, -inv_ra, inv_r2, xa * inv_r2, g, dl);
+}
+// Adds one segment [a, z] (z may be +inf; empty when z <= a) to I.
+void add_segment(inout vec3 I, float b, float inv_b, float a, float z, float g, float dl) {
+    if (z > a) {
+        if (isinf(z)) I += column_inf(b, inv_b, a, g, dl);
+        else I += column_fin(b, inv_b, a, z, g, dl);
+    }
+}
 """
 
 PHASE = """
-uniform sampler2D u_log_phase;   // 181 x 1, ln Phi at 0..180 deg (Halley-Marcus)
+uniform sampler2D u_log_phase;   // 181 x 1 RG: ln Phi at 0..180 deg and its step to the next
 uniform int u_phase_kind;        // 0 Halley-Marcus table, 1 Henyey-Greenstein
 uniform float u_hg_g;
 // Phase angle between the Sun direction s and the direction to the observer -d, stable
@@ -100,22 +144,27 @@ float phase_angle(vec3 d, vec3 s) {
     vec3 c = cross(d, s);
     return atan2_c(sqrt(dot(c, c)), -dot(d, s));
 }
-float phase_function(float alpha) {
-    if (u_phase_kind == 1) {
-        float g = u_hg_g;
-        float ct = -cos(alpha);
-        float q = 1.0 + g * g - 2.0 * g * ct;
-        float qb = (1.0 + g) * (1.0 + g);
-        // P(theta)/P(pi) = ((1+g)^2 / q)^{3/2}
-        float r = qb / q;
-        return r * sqrt(r);
-    }
+// P(theta)/P(pi) = ((1+g)^2 / q)^{3/2}, with -cos(alpha) = d.s for unit d, s.
+float henyey_greenstein(float ct) {
+    float g = u_hg_g;
+    float q = 1.0 + g * g - 2.0 * g * ct;
+    float r = (1.0 + g) * (1.0 + g) / q;
+    return r * sqrt(r);
+}
+float halley_marcus(float alpha) {
     float deg = clamp(alpha * (180.0 / PI), 0.0, 180.0);
     int i = min(int(floor(deg)), 179);
-    float f = deg - float(i);
-    float l0 = texelFetch(u_log_phase, ivec2(i, 0), 0).r;
-    float l1 = texelFetch(u_log_phase, ivec2(i + 1, 0), 0).r;
-    return exp(l0 + f * (l1 - l0));
+    vec2 l = texelFetch(u_log_phase, ivec2(i, 0), 0).rg;
+    return exp(l.x + (deg - float(i)) * l.y);
+}
+float phase_function(float alpha) {
+    if (u_phase_kind == 1) return henyey_greenstein(-cos(alpha));
+    return halley_marcus(alpha);
+}
+// Phi along the unit ray d: Henyey-Greenstein needs no angle at all.
+float phase_along(vec3 d, vec3 s) {
+    if (u_phase_kind == 1) return henyey_greenstein(dot(d, s));
+    return halley_marcus(phase_angle(d, s));
 }
 """
 
@@ -143,6 +192,7 @@ RAY = """
 // window's row j is image row j, pixel centres at integers).
 uniform vec2 u_c;      // principal point [px]
 uniform vec2 u_f;      // fx, fy [px]
+uniform vec2 u_inv_f;  // 1/fx, 1/fy (a multiply per pixel instead of a division)
 vec2 pixel_coords() { return gl_FragCoord.xy - 0.5; }
-vec3 ray_uv1(vec2 px) { return vec3((px - u_c) / u_f, 1.0); }
+vec3 ray_uv1(vec2 px) { return vec3((px - u_c) * u_inv_f, 1.0); }
 """

@@ -67,8 +67,7 @@ uniform float u_L;
 uniform float u_e_over_pi;
 in vec3 v_rel;
 in vec3 v_nrm;
-layout(location = 0) out vec4 out_rad;
-layout(location = 1) out vec4 out_geom;
+out vec4 out_geom;   // (x_hit, s_hit, hit, radiance): one fetch for the coma pass
 void main() {
     vec3 w = ray_uv1(pixel_coords());
     vec3 d = w / sqrt(dot(w, w));
@@ -84,9 +83,8 @@ void main() {
         i_f = u_lunar_lambert == 1 ? u_albedo * f * (u_L * ls + (1.0 - u_L) * mu0)
                                    : u_albedo * f * ls;
     }
-    out_rad = vec4(i_f * u_e_over_pi, 0.0, 0.0, 0.0);
     vec3 p_cam = u_n + v_rel;
-    out_geom = vec4(dot(v_rel, d), sqrt(dot(p_cam, p_cam)), 1.0, 0.0);
+    out_geom = vec4(dot(v_rel, d), sqrt(dot(p_cam, p_cam)), 1.0, i_f * u_e_over_pi);
 }
 """
 )
@@ -122,8 +120,12 @@ class NucleusPass:
         proj = np.where(np.isfinite(proj), proj, 0.0)
         return np.concatenate([proj, rel, nrm], axis=1).astype("f4")
 
-    def render(self, scene: Scene, g: FrameGeometry) -> None:
-        """Draw into the bound framebuffer (two colour attachments + depth)."""
+    def render(self, scene: Scene, g: FrameGeometry, light: bool = True) -> None:
+        """Draw into the bound framebuffer (geometry + radiance attachment, depth).
+
+        ``light`` False draws the geometry only (radiance 0): the surface still ends the
+        coma rays while the nucleus's own light is switched off.
+        """
         nuc = scene.comet.nucleus
         self.vbo.write(self.vertex_data(scene, g).tobytes())
         p = self.prog
@@ -138,7 +140,9 @@ class NucleusPass:
         p["u_beta_ln"].value = 0.4 * math.log(10.0) * nuc.phase_coeff_mag_deg
         p["u_lunar_lambert"].value = int(nuc.shading == "lunar-lambert")
         p["u_L"].value = nuc.lunar_lambert_L
-        p["u_e_over_pi"].value = solar_irradiance_W_m2_nm(scene.sun.r_h_au) / math.pi
+        p["u_e_over_pi"].value = (
+            solar_irradiance_W_m2_nm(scene.sun.r_h_au) / math.pi if light else 0.0
+        )
         self.ctx.enable(moderngl.DEPTH_TEST)
         self.ctx.disable(moderngl.CULL_FACE)
         self.vao.render(moderngl.TRIANGLES)
