@@ -68,6 +68,7 @@ uniform float u_R_in;
 uniform float u_R_max;
 uniform vec3 u_w;           // W0..W2 * E_sun/pi
 uniform sampler2D u_geom;   // (x_hit [km], s_hit [km], hit, nucleus radiance)
+uniform ivec4 u_box;        // the nucleus pass wrote only x0 <= x < x1, y0 <= y < y1
 out vec4 frag;
 
 #ifdef SHADOW
@@ -116,7 +117,10 @@ void add_lit(inout vec3 I, float b, float inv_b, float a, float z, float g, floa
 }
 
 void main() {
-    vec4 geom = texelFetch(u_geom, ivec2(gl_FragCoord.xy), 0);
+    ivec2 ip = ivec2(gl_FragCoord.xy);
+    vec4 geom = vec4(0.0);
+    if (all(greaterThanEqual(ip, u_box.xy)) && all(lessThan(ip, u_box.zw)))
+        geom = texelFetch(u_geom, ip, 0);
 #ifdef COMA_OFF
     frag = vec4(geom.w, 0.0, 0.0, 0.0);
 #else
@@ -236,8 +240,13 @@ class ComaPass:
         use_stop: bool,
         shadow: bool,
         coma_on: bool,
+        box: tuple[int, int, int, int] | None = None,
     ) -> None:
-        """Draw into the currently bound framebuffer (size ``g.width_px × g.height_px``)."""
+        """Draw into the currently bound framebuffer (size ``g.width_px × g.height_px``).
+
+        ``box`` (x0, y0, x1, y1): where ``geom_tex`` holds this frame's nucleus pass
+        (None: everywhere); elsewhere no surface and no nucleus light.
+        """
         coma_on = coma_on and any(w != 0.0 for w in g.weights)
         key = (g.R_max_km is not None, use_stop, shadow, coma_on)
         p = self.program(key)
@@ -247,6 +256,7 @@ class ComaPass:
             "u_R_max": g.R_max_km if g.R_max_km is not None else -1.0,
             "u_w": g.weights,
             "u_geom": 1,
+            "u_box": box if box is not None else (0, 0, g.width_px, g.height_px),
         }
         for name, value in values.items():
             if name in p:

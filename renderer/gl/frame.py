@@ -14,6 +14,7 @@ Jets are not rendered by this backend.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -30,9 +31,12 @@ from renderer.gl.view import FrameGeometry, frame_geometry
 from renderer.radiometry import solar_irradiance_W_m2_nm
 from renderer.scene import Nucleus, Scene
 
-__all__ = ["GLFrame", "GLRenderer", "UNRESOLVED_RADIUS_PX", "disc_irradiance_W_m2_nm"]
+__all__ = [
+    "GLFrame", "GLRenderer", "SAGITTA_PX", "UNRESOLVED_RADIUS_PX", "disc_irradiance_W_m2_nm"
+]
 
 UNRESOLVED_RADIUS_PX = 0.5
+SAGITTA_PX = 0.05  # largest facet-to-surface gap of a sphere/ellipsoid mesh, in pixels
 F32 = NDArray[np.float32]
 
 
@@ -78,6 +82,11 @@ def disc_irradiance_W_m2_nm(scene: Scene, mesh: NucleusMesh) -> float:
     return float(np.sum(rad * solid))
 
 
+@functools.lru_cache(maxsize=4)
+def _finest_mesh(nucleus: Nucleus, subdivisions: int) -> NucleusMesh:
+    return nucleus_mesh(nucleus, subdivisions)
+
+
 class _Targets:
     """Render targets for one image size."""
 
@@ -113,7 +122,7 @@ class GLRenderer:
         self.coma = ComaPass(self.ctx)
         self.stars = StarPass(self.ctx)
         self._targets: dict[tuple[int, int], _Targets] = {}
-        self._nucleus: tuple[Nucleus, NucleusPass] | None = None
+        self._nucleus: dict[tuple[Nucleus, int], NucleusPass] = {}
 
     def _targets_for(self, w: int, h: int) -> _Targets:
         # Kept per size, not re-created: on Mesa, creating a framebuffer after releasing
@@ -122,13 +131,35 @@ class GLRenderer:
             self._targets[(w, h)] = _Targets(self.ctx, w, h)
         return self._targets[(w, h)]
 
-    def _nucleus_pass(self, nucleus: Nucleus) -> NucleusPass:
-        if self._nucleus is None or self._nucleus[0] != nucleus:
-            if self._nucleus is not None:
-                self._nucleus[1].release()
-            mesh = nucleus_mesh(nucleus, self.subdivisions)
-            self._nucleus = (nucleus, NucleusPass(self.ctx, mesh))
-        return self._nucleus[1]
+    def _level(self, nucleus: Nucleus, g: FrameGeometry) -> int:
+        """The coarsest icosphere level whose sagitta is under ``SAGITTA_PX`` in this frame.
+
+        A level-k icosphere's edges subtend θ_k ≈ 63.4°/2ᵏ, its facets lie within
+        R θ_k²/8 of the sphere (R the largest semi-axis, which bounds an ellipsoid's
+        too); rasterising 20 480 facets when a few hundred draw the same silhouette
+        costs llvmpipe milliseconds a frame.
+        """
+        if nucleus.shape == "mesh":
+            return self.subdivisions
+        r_km = float(nucleus.radius_km) if nucleus.shape == "sphere" else max(
+            nucleus.semi_axes_km
+        )
+        r_px = r_km / float(np.linalg.norm(g.n_C_km)) * max(g.f_px)
+        for k in range(1, self.subdivisions):
+            theta = math.radians(63.43494882) / 2**k
+            if r_px * theta * theta / 8.0 <= SAGITTA_PX:
+                return k
+        return self.subdivisions
+
+    def _nucleus_pass(self, nucleus: Nucleus, level: int) -> NucleusPass:
+        if any(key[0] != nucleus for key in self._nucleus):
+            for npass in self._nucleus.values():
+                npass.release()
+            self._nucleus.clear()
+        if (nucleus, level) not in self._nucleus:
+            mesh = nucleus_mesh(nucleus, level)
+            self._nucleus[(nucleus, level)] = NucleusPass(self.ctx, mesh)
+        return self._nucleus[(nucleus, level)]
 
     def _projected_radius_px(self, g: FrameGeometry, mesh: NucleusMesh) -> float:
         dist = float(np.linalg.norm(g.n_C_km))
@@ -144,20 +175,32 @@ class GLRenderer:
         ctx = self.ctx
         t.nuc_fbo.use()
         ctx.viewport = (0, 0, w, h)  # after use(): a framebuffer keeps its own viewport
-        t.nuc_fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        # The geometry target is valid inside `box` only (cleared there, drawn there); the
+        # coma and star passes read it nowhere else. Read back, it must be valid everywhere.
+        full = (0, 0, w, h)
+        box = full if read_geometry else (0, 0, 0, 0)
+        if read_geometry:
+            t.nuc_fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
         fx = scene.effects
         nucleus_on = fx.is_on("nucleus")
         splats = stars if (stars is not None and fx.is_on("stars")) else None
         nuc = scene.comet.nucleus
         use_stop = nuc.shape != "sphere"
         if nucleus_on or use_stop:
-            npass = self._nucleus_pass(nuc)
+            npass = self._nucleus_pass(nuc, self._level(nuc, g))
             resolved = self._projected_radius_px(g, npass.mesh) >= UNRESOLVED_RADIUS_PX
             if resolved or not nucleus_on:
+                drawn = npass.upload(scene, g)
+                if not read_geometry and drawn[2] > drawn[0]:
+                    box = drawn
+                    x0, y0, x1, y1 = box
+                    t.nuc_fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0,
+                                    viewport=(x0, y0, x1 - x0, y1 - y0))
                 # Off: its geometry still ends the rays; its light is off.
                 npass.render(scene, g, light=nucleus_on)
             else:
-                disc = disc_irradiance_W_m2_nm(scene, npass.mesh)
+                # The flux of the finest mesh, whatever level would have been drawn.
+                disc = disc_irradiance_W_m2_nm(scene, _finest_mesh(nuc, self.subdivisions))
                 px = g.px_n_int[0] + g.px_n_frac[0], g.px_n_int[1] + g.px_n_frac[1]
                 nucleus_splat = StarSplats.of([px[0]], [px[1]], [disc])
                 splats = nucleus_splat if splats is None else StarSplats.of(
@@ -168,12 +211,13 @@ class GLRenderer:
         ctx.viewport = (0, 0, w, h)
         self.coma.render(
             g, scene.comet.coma.phase, t.geom, use_stop,
-            fx.is_on("shadow", False), fx.is_on("coma"),
+            fx.is_on("shadow", False), fx.is_on("coma"), box,
         )
         if splats is not None:
             cam = scene.camera
             self.stars.render(
-                splats, (w, h), scene.stars.psf_sigma_px, cam.ifov_rad * cam.ifov_rad, t.geom
+                splats, (w, h), scene.stars.psf_sigma_px, cam.ifov_rad * cam.ifov_rad, t.geom,
+                box,
             )
         t.out_fbo.read_into(t.radiance, components=1, dtype="f4")
         radiance = t.radiance.copy()
@@ -193,7 +237,8 @@ class GLRenderer:
         for t in self._targets.values():
             t.release()
         self._targets.clear()
-        if self._nucleus is not None:
-            self._nucleus[1].release()
+        for npass in self._nucleus.values():
+            npass.release()
+        self._nucleus.clear()
         if self._owns_ctx:
             self.ctx.release()

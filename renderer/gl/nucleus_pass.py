@@ -32,7 +32,25 @@ from renderer.gl.view import FrameGeometry
 from renderer.radiometry import solar_irradiance_W_m2_nm
 from renderer.scene import Scene
 
-__all__ = ["NucleusPass"]
+__all__ = ["NucleusPass", "PixelBox", "covered_box"]
+
+PixelBox = tuple[int, int, int, int]  # x0, y0, x1, y1: pixels x0 ≤ x < x1, y0 ≤ y < y1
+
+
+def covered_box(proj: np.ndarray, width_px: int, height_px: int) -> PixelBox:
+    """The pixels whose centres the mesh with projected vertices ``proj`` (x, y, z) can cover.
+
+    A rasterised triangle covers only pixel centres inside its vertices' hull, so the
+    vertices' box (plus a pixel for rounding) bounds the mesh's; a vertex at or behind the
+    camera plane (z ≤ 0) makes the projection unbounded and the box the whole frame.
+    """
+    if np.any(proj[:, 2] <= 0):
+        return 0, 0, width_px, height_px
+    x0 = int(np.clip(math.floor(proj[:, 0].min()) - 1, 0, width_px))
+    x1 = int(np.clip(math.ceil(proj[:, 0].max()) + 2, 0, width_px))
+    y0 = int(np.clip(math.floor(proj[:, 1].min()) - 1, 0, height_px))
+    y1 = int(np.clip(math.ceil(proj[:, 1].max()) + 2, 0, height_px))
+    return (x0, y0, x1, y1) if x1 > x0 and y1 > y0 else (0, 0, 0, 0)
 
 NUCLEUS_VS = """
 #version 430
@@ -65,13 +83,31 @@ uniform float u_beta_ln;     // 0.4 ln(10) beta [1/deg]
 uniform int u_lunar_lambert;
 uniform float u_L;
 uniform float u_e_over_pi;
+uniform int u_analytic;      // 1: sphere/ellipsoid, surface point and normal from u_M
+uniform mat3 u_M;            // ellipsoid p^T M p = 1 in C, M = dcm_CP diag(a^-2) dcm_CP^T
 in vec3 v_rel;
 in vec3 v_nrm;
 out vec4 out_geom;   // (x_hit, s_hit, hit, radiance): one fetch for the coma pass
 void main() {
     vec3 w = ray_uv1(pixel_coords());
     vec3 d = w / sqrt(dot(w, w));
-    vec3 nrm = normalize(v_nrm);
+    vec3 rel = v_rel;
+    vec3 nrm;
+    if (u_analytic == 1) {
+        // The facet point lies just inside the surface (an inscribed mesh); step along
+        // the ray to the surface: f(t) = A t^2 + 2 B t + C = 0 with C = f(rel) <= 0, the
+        // camera-side root in its cancellation-free form.
+        vec3 Md = u_M * d;
+        float A = dot(d, Md);
+        float B = dot(rel, Md);
+        float C = dot(rel, u_M * rel) - 1.0;
+        float sq = sqrt(max(B * B - A * C, 0.0));
+        float t = B <= 0.0 ? C / (sq - B) : -(sq + B) / A;
+        rel += t * d;
+        nrm = normalize(u_M * rel);
+    } else {
+        nrm = normalize(v_nrm);
+    }
     float mu0 = dot(nrm, u_s);
     float mu = -dot(nrm, d);
     vec3 sc = cross(d, u_s);
@@ -83,8 +119,8 @@ void main() {
         i_f = u_lunar_lambert == 1 ? u_albedo * f * (u_L * ls + (1.0 - u_L) * mu0)
                                    : u_albedo * f * ls;
     }
-    vec3 p_cam = u_n + v_rel;
-    out_geom = vec4(dot(v_rel, d), sqrt(dot(p_cam, p_cam)), 1.0, i_f * u_e_over_pi);
+    vec3 p_cam = u_n + rel;
+    out_geom = vec4(dot(rel, d), sqrt(dot(p_cam, p_cam)), 1.0, i_f * u_e_over_pi);
 }
 """
 )
@@ -120,14 +156,19 @@ class NucleusPass:
         proj = np.where(np.isfinite(proj), proj, 0.0)
         return np.concatenate([proj, rel, nrm], axis=1).astype("f4")
 
+    def upload(self, scene: Scene, g: FrameGeometry) -> PixelBox:
+        """Write this frame's vertices; returns the pixel box the mesh can cover."""
+        data = self.vertex_data(scene, g)
+        self.vbo.write(data.tobytes())
+        return covered_box(data[:, :3].astype(np.float64), g.width_px, g.height_px)
+
     def render(self, scene: Scene, g: FrameGeometry, light: bool = True) -> None:
-        """Draw into the bound framebuffer (geometry + radiance attachment, depth).
+        """Draw the uploaded vertices into the bound framebuffer (geometry target, depth).
 
         ``light`` False draws the geometry only (radiance 0): the surface still ends the
         coma rays while the nucleus's own light is switched off.
         """
         nuc = scene.comet.nucleus
-        self.vbo.write(self.vertex_data(scene, g).tobytes())
         p = self.prog
         set_frame_uniforms(p, g)
         dist = float(np.linalg.norm(g.n_C_km))
@@ -140,6 +181,13 @@ class NucleusPass:
         p["u_beta_ln"].value = 0.4 * math.log(10.0) * nuc.phase_coeff_mag_deg
         p["u_lunar_lambert"].value = int(nuc.shading == "lunar-lambert")
         p["u_L"].value = nuc.lunar_lambert_L
+        p["u_analytic"].value = int(nuc.shape != "mesh")
+        if nuc.shape != "mesh":
+            axes = (np.full(3, float(nuc.radius_km)) if nuc.shape == "sphere"
+                    else np.asarray(nuc.semi_axes_km, dtype=np.float64))
+            dcm_CP = scene.pose.dcm_CN @ nuc.dcm_PN.T
+            m_C = dcm_CP @ np.diag(axes**-2.0) @ dcm_CP.T
+            p["u_M"].write(m_C.T.astype("f4").tobytes())  # GLSL matrices are column-major
         p["u_e_over_pi"].value = (
             solar_irradiance_W_m2_nm(scene.sun.r_h_au) / math.pi if light else 0.0
         )

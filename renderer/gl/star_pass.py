@@ -35,13 +35,15 @@ in vec2 in_corner;           // (-1,-1) .. (1,1)
 in vec3 in_star;             // x_px, y_px, irradiance [W m^-2 nm^-1]
 uniform vec2 u_size;
 uniform float u_half_px;     // footprint half-width [px]
-uniform sampler2D u_geom;    // nucleus pass: (x_hit, s_hit, hit, 0)
+uniform sampler2D u_geom;    // nucleus pass: (x_hit, s_hit, hit, radiance)
+uniform ivec4 u_box;         // where u_geom holds this frame's nucleus pass
 flat out vec3 v_star;
 void main() {
     v_star = in_star;
     ivec2 c = clamp(ivec2(floor(in_star.xy + 0.5)), ivec2(0), ivec2(u_size) - 1);
     bool inside = all(greaterThanEqual(in_star.xy, vec2(-0.5)))
                   && all(lessThan(in_star.xy, u_size - 0.5));
+    inside = inside && all(greaterThanEqual(c, u_box.xy)) && all(lessThan(c, u_box.zw));
     bool hidden = inside && texelFetch(u_geom, c, 0).z > 0.5;
     vec2 px = in_star.xy + in_corner * u_half_px;
     vec2 ndc = (px + 0.5) / u_size * 2.0 - 1.0;
@@ -134,7 +136,9 @@ class StarPass:
         sigma_px: float,
         pixel_solid_angle_sr: float,
         geom_tex: moderngl.Texture,
+        box: tuple[int, int, int, int] | None = None,
     ) -> None:
+        """Splat ``stars``; ``box`` is where ``geom_tex`` is valid (None: everywhere)."""
         n = len(stars)
         if n == 0:
             return
@@ -149,6 +153,7 @@ class StarPass:
         p["u_inv_omega"].value = 1.0 / pixel_solid_angle_sr
         geom_tex.use(1)
         p["u_geom"].value = 1
+        p["u_box"].value = box if box is not None else (0, 0, size[0], size[1])
         self.ctx.enable(moderngl.BLEND)
         self.ctx.blend_func = moderngl.ONE, moderngl.ONE
         self.ctx.blend_equation = moderngl.FUNC_ADD
