@@ -82,6 +82,8 @@ def render(scene: Scene) -> RadianceImage:
             R_inner,
             s_stop_km=s_stop,
             shadow=fx.is_on("shadow", default=False),
+            jets=scene.comet.jets if fx.is_on("jets", default=False) else None,
+            dcm_PN=scene.comet.nucleus.dcm_PN,
         ).reshape(shape)
     image = coma.copy()
     mask = None
