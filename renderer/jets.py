@@ -57,7 +57,7 @@ def cone_intervals(b: F64, alpha: F64, beta: F64, cos_half: float) -> tuple[F64,
     b, alpha, beta = (np.asarray(v, dtype=np.float64) for v in (b, alpha, beta))
     c = float(cos_half)
     inf = np.inf
-    A = (beta - c) * (beta + c)
+    A = (beta - c) * (beta + c) + 0.0  # + 0.0: −0 → +0, so q/A takes the A → 0⁺ side
     B = alpha * beta
     C = (alpha - c * b) * (alpha + c * b)
     with np.errstate(all="ignore"):

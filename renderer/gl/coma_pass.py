@@ -8,9 +8,20 @@ segment (:mod:`renderer.gl.glsl`) and adds the nucleus pass's radiance. The mult
 collapses exactly onto three weights W0..W2 (:func:`renderer.coma_model.bin_weights`)
 because I0, I1, I2 do not depend on the bin, so any number of bins costs one evaluation.
 
-Assumptions and limitations: float32 throughout the shader (measured ≤ 1e-5 relative
-against the float64 reference over the hard-case suite, tests/test_gl_coma.py); the
-shadow is that of the inner sphere, as in the reference.
+Jets (:mod:`renderer.jets`) add strength · W0 · I0 over each segment's parts inside each
+cone; the cone geometry is float64 in the shader (see the shader's comment), the rest
+float32.
+
+One program per frame case (outer radius or not, surface stop or not, shadow, jet count),
+compiled on first use: llvmpipe executes both sides of any branch its SIMD lanes disagree
+on, and skips a block no lane takes, so each case's shader carries only its own code and
+keeps its branches coherent across the frame.
+
+Assumptions and limitations: float32 except the cone geometry (measured ≤ 1e-5 relative
+against the float64 reference over the hard-case suite, tests/test_gl_coma.py and
+tests/test_gl_jets.py); the shadow is that of the inner sphere, as in the reference; at
+most ``MAX_JETS`` jets; fp64 in GLSL is core since 4.0 but slow on consumer GPUs (only the
+jets use it).
 """
 
 from __future__ import annotations
@@ -23,7 +34,9 @@ from renderer.gl.view import FrameGeometry
 from renderer.phase import halley_marcus_table
 from renderer.scene import PhaseFunctionSpec
 
-__all__ = ["ComaPass", "FULLSCREEN_VS"]
+__all__ = ["ComaPass", "FULLSCREEN_VS", "MAX_JETS", "coma_fragment_shader"]
+
+MAX_JETS = 8
 
 FULLSCREEN_VS = """
 #version 430
@@ -43,10 +56,10 @@ uniform vec2 u_px_frac;
 // t0 = o.d, b = |o x d| (and 1/b, 1 where b = 0), gamma = q^.s, delta = d.s, unit d.
 void ray_geometry(vec2 px, out vec3 d, out float t0, out float b, out float inv_b, out float g,
                   out float dl) {
+    vec3 c;   // n x d
     vec3 w = ray_uv1(px);
     float inv_norm = inversesqrt(dot(w, w));
     d = w * inv_norm;
-    vec3 c;   // n x d
     if (u_projected == 1) {
         vec2 duv = ((px - u_px_int) - u_px_frac) * u_inv_f;
         c = u_n.z * vec3(-duv.y, duv.x, u_uv_n.x * duv.y - u_uv_n.y * duv.x) * inv_norm;
@@ -103,17 +116,114 @@ bool shadow_interval(float b, float g, float dl, out float lo, out float hi) {
 }
 #endif
 
+#ifdef JETS
+// The cone geometry runs in float64 (GLSL 4 doubles; native on llvmpipe): where a ray
+// grazes a cone's wall the inside sliver's length goes as the square root of the
+// discriminant, so float32 pixel rays (1e-7) would move it by ~3e-4 of itself and the
+// frame off by up to 1e-4. Only + - * / sqrt are needed in double; the I0 of each piece
+// is float32 from its double ends and its double length.
+uniform dvec3 u_n_d;               // as u_n, u_c, u_inv_f, u_uv_n, u_px: float64
+uniform dvec2 u_c_d;
+uniform dvec2 u_inv_f_d;
+uniform dvec2 u_uv_n_d;
+uniform dvec2 u_px_n_d;            // the nucleus's projected pixel
+uniform dvec3 u_jet_axis[N_JETS];  // cone axes, C
+uniform dvec2 u_jet_cs[N_JETS];    // cos, sin of the half-angles
+uniform float u_jet_w;             // strength * W0 * E_sun/pi
+dvec4 g_cone[N_JETS];              // this ray's two x-intervals inside each cone
+float g_jet_i0 = 0.0;
+
+// As ray_geometry, in float64: unit d, q (closest approach), c = n x d, b = |c|.
+void ray_geometry_d(vec2 px, out dvec3 d, out dvec3 q, out dvec3 c, out double b) {
+    dvec2 p = dvec2(px);
+    dvec3 w = dvec3((p - u_c_d) * u_inv_f_d, 1.0lf);
+    double inv_norm = 1.0lf / sqrt(dot(w, w));
+    d = w * inv_norm;
+    if (u_projected == 1) {
+        dvec2 duv = (p - u_px_n_d) * u_inv_f_d;
+        c = u_n_d.z * dvec3(-duv.y, duv.x, u_uv_n_d.x * duv.y - u_uv_n_d.y * duv.x) * inv_norm;
+    } else {
+        c = cross(u_n_d, d);
+    }
+    b = sqrt(dot(c, c));
+    q = cross(c, d);
+}
+
+// Port of renderer.jets.cone_intervals: (lo1, hi1, lo2, hi2), empty as hi <= lo.
+// kappa = (n x d).a: the discriminant (B^2 - AC)/c^2 = al^2 + b^2 A is, with the axis
+// in the ray's frame (d, q^, n x d / b), b^2 (s^2 - tau^2), tau = kappa/b: a product of
+// differences, not a cancelling sum.
+dvec4 cone_intervals(double b, double al, double be, double kappa, dvec2 cs) {
+    double INF = double(f_inf());
+    dvec4 iv = dvec4(INF, -INF, INF, -INF);
+    double c = cs.x;
+    double A = (be - c) * (be + c);
+    double B = al * be;
+    double C = (al - c * b) * (al + c * b);
+    double sb = cs.y * b;
+    double e = (sb - kappa) * (sb + kappa);
+    double sq = c * sqrt(max(e, 0.0lf));
+    double qq = -(B + (B >= 0.0lf ? sq : -sq));
+    if (qq == 0.0lf) {
+        if (C > 0.0lf || (C == 0.0lf && A >= 0.0lf)) iv = dvec4(-INF, INF, INF, -INF);
+    } else {
+        double r1 = A != 0.0lf ? qq / A : (qq < 0.0lf ? -INF : INF);
+        double r2 = C / qq;
+        double lo = min(r1, r2), hi = max(r1, r2);
+        bool real = e > 0.0lf;
+        if (A >= 0.0lf) iv = real ? dvec4(-INF, lo, hi, INF) : dvec4(-INF, INF, INF, -INF);
+        else if (real) iv = dvec4(lo, hi, INF, -INF);
+    }
+    // The forward nappe: al + be x >= 0.
+    double h_lo = -INF, h_hi = INF;
+    if (be > 0.0lf) h_lo = -al / be;
+    else if (be < 0.0lf) h_hi = -al / be;
+    else if (!(al > 0.0lf)) h_lo = INF;
+    iv.x = max(iv.x, h_lo); iv.y = min(iv.y, h_hi);
+    iv.z = max(iv.z, h_lo); iv.w = min(iv.w, h_hi);
+    return iv;
+}
+void jet_setup(vec2 px) {
+    dvec3 d, q, c; double b;
+    ray_geometry_d(px, d, q, c, b);
+    for (int k = 0; k < N_JETS; ++k) {
+        dvec3 ax = u_jet_axis[k];
+        g_cone[k] = cone_intervals(b, dot(q, ax), dot(d, ax), dot(c, ax), u_jet_cs[k]);
+    }
+}
+void add_i0(float b, float inv_b, double a, double z) {
+    if (z > a) {
+        if (isinf(z)) g_jet_i0 += i0_inf(b, inv_b, float(a));
+        else g_jet_i0 += i0_fin_D(b, inv_b, float(a), float(z), float(z - a));
+    }
+}
+#endif
+
+// One segment [a, z]: the ambient column, and with jets the parts inside each cone.
+void add_piece(inout vec3 I, float b, float inv_b, float a, float z, float g, float dl) {
+    add_segment(I, b, inv_b, a, z, g, dl);
+#ifdef JETS
+    if (z > a) {
+        for (int k = 0; k < N_JETS; ++k) {
+            dvec4 iv = g_cone[k];
+            add_i0(b, inv_b, max(double(a), iv.x), min(double(z), iv.y));
+            add_i0(b, inv_b, max(double(a), iv.z), min(double(z), iv.w));
+        }
+    }
+#endif
+}
+
 // One lit segment [a, z] of the ray: minus the shadow's (c1, c2) when that is on.
 void add_lit(inout vec3 I, float b, float inv_b, float a, float z, float g, float dl,
              bool has_sh, float c1, float c2) {
 #ifdef SHADOW
     if (has_sh) {
-        add_segment(I, b, inv_b, a, min(z, c1), g, dl);
-        add_segment(I, b, inv_b, max(a, c2), z, g, dl);
+        add_piece(I, b, inv_b, a, min(z, c1), g, dl);
+        add_piece(I, b, inv_b, max(a, c2), z, g, dl);
         return;
     }
 #endif
-    add_segment(I, b, inv_b, a, z, g, dl);
+    add_piece(I, b, inv_b, a, z, g, dl);
 }
 
 void main() {
@@ -126,6 +236,9 @@ void main() {
 #else
     vec3 d; float t0, b, inv_b, g, dl;
     ray_geometry(pixel_coords(), d, t0, b, inv_b, g, dl);
+#ifdef JETS
+    jet_setup(pixel_coords());
+#endif
     float xa = t0, xz = f_inf();
 #ifdef BOUNDED
     if (b < u_R_max) {
@@ -155,7 +268,11 @@ void main() {
     }
     add_lit(I, b, inv_b, xa, xz, g, dl, has_sh, c1, c2);
 #endif
-    float rad = phase_along(d, u_s) * dot(u_w, I);
+    float column = dot(u_w, I);
+#ifdef JETS
+    column += u_jet_w * g_jet_i0;
+#endif
+    float rad = phase_along(d, u_s) * column;
     frag = vec4(rad + geom.w, 0.0, 0.0, 0.0);
 #endif
 }
@@ -163,16 +280,21 @@ void main() {
 
 
 def coma_fragment_shader(
-    bounded: bool, use_stop: bool, shadow: bool, coma_on: bool = True
+    bounded: bool, use_stop: bool, shadow: bool, coma_on: bool = True, n_jets: int = 0
 ) -> str:
     """The coma pass's fragment shader specialised to one frame's case.
 
     Specialised by ``#define`` rather than by uniforms: llvmpipe runs every side of a
     branch that any lane of a SIMD group takes, and the untaken cases (outer radius,
-    surface stop, shadow) cost nearly as much as the taken one.
+    surface stop, shadow, jets) cost nearly as much as the taken one.
     """
-    flags = {"BOUNDED": bounded, "USE_STOP": use_stop, "SHADOW": shadow, "COMA_OFF": not coma_on}
+    if not 0 <= n_jets <= MAX_JETS:
+        raise ValueError(f"the GL coma pass renders 0 to {MAX_JETS} jets, got {n_jets}")
+    flags = {"BOUNDED": bounded, "USE_STOP": use_stop, "SHADOW": shadow, "COMA_OFF": not coma_on,
+             "JETS": n_jets > 0}
     defines = "".join(f"#define {k}\n" for k, on in flags.items() if on)
+    if n_jets:
+        defines += f"#define N_JETS {n_jets}\n"
     return "#version 430\n" + defines + COMMON + COLUMN + PHASE + RAY + RAY_GEOMETRY + COMA_MAIN
 
 
@@ -220,11 +342,11 @@ class ComaPass:
 
     def __init__(self, ctx: moderngl.Context) -> None:
         self.ctx = ctx
-        self._programs: dict[tuple[bool, ...], tuple[moderngl.Program, moderngl.VertexArray]] = {}
+        self._programs: dict[tuple, tuple[moderngl.Program, moderngl.VertexArray]] = {}
         self.phase_tex = log_phase_texture(ctx)
 
-    def program(self, key: tuple[bool, bool, bool, bool]) -> moderngl.Program:
-        """The compiled variant for (bounded, use_stop, shadow, coma_on), built once."""
+    def program(self, key: tuple[bool, bool, bool, bool, int]) -> moderngl.Program:
+        """The compiled variant for (bounded, use_stop, shadow, coma_on, n_jets), built once."""
         if key not in self._programs:
             prog = self.ctx.program(
                 vertex_shader=FULLSCREEN_VS, fragment_shader=coma_fragment_shader(*key)
@@ -248,8 +370,20 @@ class ComaPass:
         (None: everywhere); elsewhere no surface and no nucleus light.
         """
         coma_on = coma_on and any(w != 0.0 for w in g.weights)
-        key = (g.R_max_km is not None, use_stop, shadow, coma_on)
+        n_jets = g.jet_axes_C.shape[0] if coma_on else 0
+        key = (g.R_max_km is not None, use_stop, shadow, coma_on, n_jets)
         p = self.program(key)
+        if n_jets:
+            p["u_jet_axis"].write(g.jet_axes_C.astype("f8").tobytes())
+            cs = np.stack([g.jet_cos, np.sqrt((1.0 - g.jet_cos) * (1.0 + g.jet_cos))], axis=1)
+            p["u_jet_cs"].write(cs.astype("f8").tobytes())
+            p["u_jet_w"].value = g.jet_weight
+            p["u_n_d"].write(np.asarray(g.n_C_km, dtype="f8").tobytes())
+            p["u_c_d"].write(np.asarray(g.c_px, dtype="f8").tobytes())
+            p["u_inv_f_d"].write((1.0 / np.asarray(g.f_px, dtype="f8")).tobytes())
+            p["u_uv_n_d"].write(np.asarray(g.uv_n, dtype="f8").tobytes())
+            px_n = np.add(g.px_n_int, g.px_n_frac)
+            p["u_px_n_d"].write(px_n.astype("f8").tobytes())
         set_frame_uniforms(p, g)
         values = {
             "u_R_in": g.R_inner_km,

@@ -9,7 +9,8 @@ sphere (as the float64 reference does with ``s_stop_km=None``) while its image i
 rasterised icosphere; ellipsoids and meshes end the rays at the rasterised surface. A
 nucleus smaller than ``UNRESOLVED_RADIUS_PX`` is drawn as a flux-equivalent splat (its
 disc-integrated irradiance, summed over the mesh's facets in float64) instead of a mesh.
-Jets are not rendered by this backend.
+Jets (up to ``MAX_JETS`` cones) are rendered by the coma pass when the ``jets`` effect is
+on, as in the float64 reference.
 """
 
 from __future__ import annotations

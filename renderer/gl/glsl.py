@@ -67,9 +67,9 @@ COLUMN = """
 // formed once and multiplied (a division costs several multiplies on llvmpipe).
 // inv_b = 1/b, or 1 where b = 0 (as b_pos in the float64 form).
 
-// I0 of a finite segment [xa, xb], xb > xa.
-float i0_fin(float b, float inv_b, float xa, float xb) {
-    float D = xb - xa;
+// I0 of a finite segment [xa, xb], xb > xa, of length D (given, where the caller has
+// it more accurately than xb - xa).
+float i0_fin_D(float b, float inv_b, float xa, float xb, float D) {
     float den = b * b + xa * xb;
     if (den > 0.0) {
         float q = 1.0 / den;
@@ -77,6 +77,9 @@ float i0_fin(float b, float inv_b, float xa, float xb) {
         if (z <= 1.0) return D * q * atan_over_z(z);
     }
     return atan2_c(b * D, den) * inv_b;
+}
+float i0_fin(float b, float inv_b, float xa, float xb) {
+    return i0_fin_D(b, inv_b, xa, xb, xb - xa);
 }
 // I0 of [xa, +inf).
 float i0_inf(float b, float inv_b, float xa) {

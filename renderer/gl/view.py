@@ -29,6 +29,7 @@ from numpy.typing import NDArray
 
 from renderer.coma import CameraInsideNucleusError
 from renderer.coma_model import bin_weights
+from renderer.jets import jet_axes_N
 from renderer.nucleus import equivalent_radius_km
 from renderer.radiometry import solar_irradiance_W_m2_nm
 from renderer.scene import Nucleus, Scene
@@ -64,6 +65,9 @@ class FrameGeometry:
     weights: tuple[float, float, float]  # W0, W1, W2 · E_sun/π [W m⁻² sr⁻¹ nm⁻¹ km]
     R_inner_km: float
     R_max_km: float | None
+    jet_axes_C: F64  # (m, 3) unit cone axes, C; m = 0 without jets
+    jet_cos: F64  # (m,) cos of the cones' half-angles
+    jet_weight: float  # strength · W0 · E_sun/π [W m⁻² sr⁻¹ nm⁻¹ km]
 
 
 def frame_geometry(scene: Scene) -> FrameGeometry:
@@ -94,6 +98,12 @@ def frame_geometry(scene: Scene) -> FrameGeometry:
     coma = scene.comet.coma
     scale = solar_irradiance_W_m2_nm(scene.sun.r_h_au) / math.pi
     w = bin_weights(coma) if coma.bins else (0.0, 0.0, 0.0)
+    jets = scene.comet.jets
+    axes_C, cos_half, jet_w = np.zeros((0, 3)), np.zeros(0), 0.0
+    if scene.effects.is_on("jets", False) and jets.strength > 0 and jets.sources and coma.bins:
+        axes_N, cos_half = jet_axes_N(jets, scene.comet.nucleus.dcm_PN)
+        axes_C = axes_N @ dcm_CN.T
+        jet_w = jets.strength * w[0] * scale
     return FrameGeometry(
         width_px=cam.width_px,
         height_px=cam.height_px,
@@ -108,4 +118,7 @@ def frame_geometry(scene: Scene) -> FrameGeometry:
         weights=(w[0] * scale, w[1] * scale, w[2] * scale),
         R_inner_km=R_in,
         R_max_km=coma.R_max_km,
+        jet_axes_C=axes_C,
+        jet_cos=cos_half,
+        jet_weight=float(jet_w),
     )
