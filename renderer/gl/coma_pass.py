@@ -81,7 +81,6 @@ uniform float u_R_in;
 uniform float u_R_max;
 uniform vec3 u_w;           // W0..W2 * E_sun/pi
 uniform sampler2D u_geom;   // (x_hit [km], s_hit [km], hit, nucleus radiance)
-uniform ivec4 u_box;        // the nucleus pass wrote only x0 <= x < x1, y0 <= y < y1
 out vec4 frag;
 
 #ifdef SHADOW
@@ -227,10 +226,11 @@ void add_lit(inout vec3 I, float b, float inv_b, float a, float z, float g, floa
 }
 
 void main() {
-    ivec2 ip = ivec2(gl_FragCoord.xy);
-    vec4 geom = vec4(0.0);
-    if (all(greaterThanEqual(ip, u_box.xy)) && all(lessThan(ip, u_box.zw)))
-        geom = texelFetch(u_geom, ip, 0);
+#ifdef NO_GEOM
+    vec4 geom = vec4(0.0);   // outside the nucleus's box: no surface, no nucleus light
+#else
+    vec4 geom = texelFetch(u_geom, ivec2(gl_FragCoord.xy), 0);
+#endif
 #ifdef COMA_OFF
     frag = vec4(geom.w, 0.0, 0.0, 0.0);
 #else
@@ -280,7 +280,12 @@ void main() {
 
 
 def coma_fragment_shader(
-    bounded: bool, use_stop: bool, shadow: bool, coma_on: bool = True, n_jets: int = 0
+    bounded: bool,
+    use_stop: bool,
+    shadow: bool,
+    coma_on: bool = True,
+    n_jets: int = 0,
+    geom: bool = True,
 ) -> str:
     """The coma pass's fragment shader specialised to one frame's case.
 
@@ -291,7 +296,7 @@ def coma_fragment_shader(
     if not 0 <= n_jets <= MAX_JETS:
         raise ValueError(f"the GL coma pass renders 0 to {MAX_JETS} jets, got {n_jets}")
     flags = {"BOUNDED": bounded, "USE_STOP": use_stop, "SHADOW": shadow, "COMA_OFF": not coma_on,
-             "JETS": n_jets > 0}
+             "JETS": n_jets > 0, "NO_GEOM": not geom}
     defines = "".join(f"#define {k}\n" for k, on in flags.items() if on)
     if n_jets:
         defines += f"#define N_JETS {n_jets}\n"
@@ -345,8 +350,8 @@ class ComaPass:
         self._programs: dict[tuple, tuple[moderngl.Program, moderngl.VertexArray]] = {}
         self.phase_tex = log_phase_texture(ctx)
 
-    def program(self, key: tuple[bool, bool, bool, bool, int]) -> moderngl.Program:
-        """The compiled variant for (bounded, use_stop, shadow, coma_on, n_jets), built once."""
+    def program(self, key: tuple[bool, bool, bool, bool, int, bool]) -> moderngl.Program:
+        """The variant for (bounded, use_stop, shadow, coma_on, n_jets, geom), built once."""
         if key not in self._programs:
             prog = self.ctx.program(
                 vertex_shader=FULLSCREEN_VS, fragment_shader=coma_fragment_shader(*key)
@@ -371,8 +376,26 @@ class ComaPass:
         """
         coma_on = coma_on and any(w != 0.0 for w in g.weights)
         n_jets = g.jet_axes_C.shape[0] if coma_on else 0
-        key = (g.R_max_km is not None, use_stop, shadow, coma_on, n_jets)
+        case = (g.R_max_km is not None, use_stop, shadow, coma_on, n_jets)
+        w, h = g.width_px, g.height_px
+        x0, y0, x1, y1 = box if box is not None else (0, 0, w, h)
+        if (x0, y0, x1, y1) == (0, 0, w, h):
+            self._draw((*case, True), g, phase, geom_tex)
+            return
+        # Outside the box there is no surface: a variant without the geometry fetch (an
+        # RGBA32F fetch is a third of the pass on llvmpipe) covers the frame, then the
+        # fetching one redraws the box.
+        self._draw((*case, False), g, phase, geom_tex)
+        if x1 > x0 and y1 > y0:
+            self.ctx.scissor = (x0, y0, x1 - x0, y1 - y0)
+            self._draw((*case, True), g, phase, geom_tex)
+            self.ctx.scissor = None
+
+    def _draw(
+        self, key: tuple, g: FrameGeometry, phase: PhaseFunctionSpec, geom_tex: moderngl.Texture
+    ) -> None:
         p = self.program(key)
+        n_jets, coma_on = key[4], key[3]
         if n_jets:
             p["u_jet_axis"].write(g.jet_axes_C.astype("f8").tobytes())
             cs = np.stack([g.jet_cos, np.sqrt((1.0 - g.jet_cos) * (1.0 + g.jet_cos))], axis=1)
@@ -390,7 +413,6 @@ class ComaPass:
             "u_R_max": g.R_max_km if g.R_max_km is not None else -1.0,
             "u_w": g.weights,
             "u_geom": 1,
-            "u_box": box if box is not None else (0, 0, g.width_px, g.height_px),
         }
         for name, value in values.items():
             if name in p:
