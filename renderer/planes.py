@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from renderer.coma_integral import column_integrals
-from renderer.gl.coma_pass import log_phase_texture, set_phase_uniforms
+from renderer.gl.coma_pass import set_phase_uniforms
 from renderer.gl.context import create_context
 from renderer.gl.glsl import COMMON, PHASE, RAY
 from renderer.gl.view import frame_geometry
@@ -138,7 +138,6 @@ class PlanesRenderer:
         corners = np.array([[-1, -1], [1, -1], [-1, 1], [1, 1]], dtype="f4")
         self.vbo = self.ctx.buffer(corners.tobytes())
         self.vao = self.ctx.vertex_array(self.prog, [(self.vbo, "2f", "in_corner")])
-        self.phase_tex = log_phase_texture(self.ctx)
         self._fbos: dict[tuple[int, int], moderngl.Framebuffer] = {}
         self._tex: moderngl.TextureArray | None = None
         self._stack: PlaneStack | None = None
@@ -181,8 +180,7 @@ class PlanesRenderer:
         p["u_c"].value = g.c_px
         p["u_f"].value = g.f_px
         p["u_inv_f"].value = (1.0 / g.f_px[0], 1.0 / g.f_px[1])
-        self.phase_tex.use(0)
-        set_phase_uniforms(p, scene.comet.coma.phase, 0)
+        set_phase_uniforms(p, scene.comet.coma.phase)
         self._tex.use(1)
         p["u_tex"].value = 1
         self.ctx.enable(moderngl.BLEND)
@@ -192,7 +190,7 @@ class PlanesRenderer:
         return np.frombuffer(fbo.read(components=1, dtype="f4"), "f4").reshape(h, w)
 
     def release(self) -> None:
-        for obj in (self.vao, self.vbo, self.prog, self.phase_tex, *self._fbos.values()):
+        for obj in (self.vao, self.vbo, self.prog, *self._fbos.values()):
             obj.release()
         if self._tex is not None:
             self._tex.release()

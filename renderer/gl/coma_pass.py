@@ -303,19 +303,6 @@ def coma_fragment_shader(
     return "#version 430\n" + defines + COMMON + COLUMN + PHASE + RAY + RAY_GEOMETRY + COMA_MAIN
 
 
-def log_phase_texture(ctx: moderngl.Context) -> moderngl.Texture:
-    """The Halley–Marcus table as a 181×1 RG32F texture: ln Φ and its step to the next degree.
-
-    One fetch per pixel gives both ends of the interpolation (np.interp in log Φ).
-    """
-    _, phi = halley_marcus_table()
-    ln = np.log(phi)
-    table = np.stack([ln, np.append(np.diff(ln), 0.0)], axis=1)
-    tex = ctx.texture((phi.size, 1), 2, table.astype("f4").tobytes(), dtype="f4")
-    tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
-    return tex
-
-
 def set_frame_uniforms(prog: moderngl.Program, g: FrameGeometry) -> None:
     """Upload the frame geometry (float64 → float32) to any program that uses it."""
     values = {
@@ -334,12 +321,27 @@ def set_frame_uniforms(prog: moderngl.Program, g: FrameGeometry) -> None:
             prog[name].value = value
 
 
-def set_phase_uniforms(prog: moderngl.Program, spec: PhaseFunctionSpec, unit: int) -> None:
-    values = {"u_phase_kind": 0 if spec.kind == "halley-marcus" else 1, "u_hg_g": spec.g,
-              "u_log_phase": unit}
-    for name, value in values.items():
+def log_phase_table() -> np.ndarray:
+    """The Halley–Marcus table as (181, 2) float32: ln Φ and its step to the next degree.
+
+    One lookup per pixel gives both ends of the interpolation (np.interp in log Φ).
+    """
+    _, phi = halley_marcus_table()
+    ln = np.log(phi)
+    return np.stack([ln, np.append(np.diff(ln), 0.0)], axis=1).astype("f4")
+
+
+_LOG_PHASE = log_phase_table().tobytes()
+
+
+def set_phase_uniforms(prog: moderngl.Program, spec: PhaseFunctionSpec, unit: int = 0) -> None:
+    """The phase function's uniforms (``unit`` is unused; kept for callers' signature)."""
+    kind = 0 if spec.kind == "halley-marcus" else 1
+    for name, value in (("u_phase_kind", kind), ("u_hg_g", spec.g)):
         if name in prog:  # a specialised program may have compiled some out
             prog[name].value = value
+    if kind == 0 and "u_log_phase" in prog:
+        prog["u_log_phase"].write(_LOG_PHASE)
 
 
 class ComaPass:
@@ -348,7 +350,6 @@ class ComaPass:
     def __init__(self, ctx: moderngl.Context) -> None:
         self.ctx = ctx
         self._programs: dict[tuple, tuple[moderngl.Program, moderngl.VertexArray]] = {}
-        self.phase_tex = log_phase_texture(ctx)
 
     def program(self, key: tuple[bool, bool, bool, bool, int, bool]) -> moderngl.Program:
         """The variant for (bounded, use_stop, shadow, coma_on, n_jets, geom), built once."""
@@ -419,8 +420,7 @@ class ComaPass:
                 p[name].value = value
         geom_tex.use(1)
         if coma_on:
-            self.phase_tex.use(0)
-            set_phase_uniforms(p, phase, 0)
+            set_phase_uniforms(p, phase)
         self._programs[key][1].render(moderngl.TRIANGLES, vertices=3)
 
     def release(self) -> None:
@@ -428,4 +428,3 @@ class ComaPass:
             vao.release()
             prog.release()
         self._programs.clear()
-        self.phase_tex.release()

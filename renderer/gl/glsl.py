@@ -138,7 +138,8 @@ void add_segment(inout vec3 I, float b, float inv_b, float a, float z, float g, 
 """
 
 PHASE = """
-uniform sampler2D u_log_phase;   // 181 x 1 RG: ln Phi at 0..180 deg and its step to the next
+uniform vec2 u_log_phase[181];  // ln Phi at 0..180 deg and its step to the next (a uniform
+                                 // array: llvmpipe gathers it faster than a texel fetch)
 uniform int u_phase_kind;        // 0 Halley-Marcus table, 1 Henyey-Greenstein
 uniform float u_hg_g;
 // Phase angle between the Sun direction s and the direction to the observer -d, stable
@@ -157,7 +158,7 @@ float henyey_greenstein(float ct) {
 float halley_marcus(float alpha) {
     float deg = clamp(alpha * (180.0 / PI), 0.0, 180.0);
     int i = min(int(floor(deg)), 179);
-    vec2 l = texelFetch(u_log_phase, ivec2(i, 0), 0).rg;
+    vec2 l = u_log_phase[i];
     return exp(l.x + (deg - float(i)) * l.y);
 }
 float phase_function(float alpha) {
