@@ -2,8 +2,9 @@
 
 References: analytic ray–sphere and ray–ellipsoid intersection (float64 numpy) for the
 silhouette (within 1 px) and the Lommel–Seeliger / Lunar–Lambert I/F formulas evaluated at
-the exact surface point (within 2e-3 relative away from the limb and terminator, the
-icosphere's tessellation limit).
+the exact surface point (within 2e-3 relative away from the limb and terminator); the
+float64 reference renderer (renderer.nucleus.render_nucleus, ray-traced with shadow rays)
+for the 67P-like mesh's self-shadowed flux (within 1 %).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from gl_fixtures import gl_errors, gl_renderer  # noqa: F401
 
 from renderer.gl.frame import GLRenderer, disc_irradiance_W_m2_nm
 from renderer.gl.nucleus_mesh import nucleus_mesh
+from renderer.nucleus import render_nucleus
 from renderer.radiometry import radiance_from_i_over_f
 from renderer.scene import NAVCAM, CameraPose, Coma, Comet, Effects, Nucleus, Scene, Sun
 
@@ -79,9 +81,9 @@ def test_silhouette_against_analytic_intersection(
 @pytest.mark.parametrize("shading", ["lommel-seeliger", "lunar-lambert"])
 def test_radiance_against_photometric_law(gl_renderer: GLRenderer, shading: str) -> None:  # noqa: F811 (fixture from gl_fixtures)
     """Validation Test Description: nucleus radiance equals the textbook law
-    (LS: I/F = 2pμ0/(μ0+μ) f(α); LL: p f(α)[2Lμ0/(μ0+μ) + (1−L)μ0]; f = 10^(−0.4βα°);
-    L = I/F·E_sun/π) at the exact ellipsoid surface point, to 2e-3 relative (the normal error of an
-    icosphere(5) stretched to 3 : 2 : 1.5 km) where
+    (LS: I/F = 2pμ0/(μ0+μ) f(α); LL: p f(α)[2Lμ0/(μ0+μ) + (1−L)·1.5μ0], the reference's
+    normalisation; f = 10^(−0.4βα°); L = I/F·E_sun/π) at the exact ellipsoid surface
+    point, to 2e-3 relative (GL steps onto the exact surface and takes its normal) where
     μ0, μ > 0.2, and is zero on the night side."""
     axes = np.array([3.0, 2.0, 1.5])
     nuc = Nucleus(shape="ellipsoid", semi_axes_km=tuple(axes), radius_km=1.4, shading=shading,
@@ -92,7 +94,7 @@ def test_radiance_against_photometric_law(gl_renderer: GLRenderer, shading: str)
     mu0, mu = n @ s, -np.sum(n * d, axis=1)
     f = 10.0 ** (-0.4 * 0.035 * np.degrees(np.arccos(-(d @ s))))
     ls = 2 * mu0 / (mu0 + mu)
-    i_f = 0.06 * f * (ls if shading == "lommel-seeliger" else 0.3 * ls + 0.7 * mu0)
+    i_f = 0.06 * f * (ls if shading == "lommel-seeliger" else 0.3 * ls + 0.7 * 1.5 * mu0)
     ref = radiance_from_i_over_f(i_f, 1.0).reshape(128, 128)
     got = gl_renderer.render(scene).radiance
     good = hit & (mu0.reshape(128, 128) > 0.2) & (mu.reshape(128, 128) > 0.2)
@@ -134,3 +136,28 @@ def test_unresolved_nucleus_keeps_its_flux(gl_renderer: GLRenderer) -> None:  # 
     ratio = e_near / e_far
     assert math.isclose(ratio, (far.pose.r_C @ far.pose.r_C) / (near.pose.r_C @ near.pose.r_C),
                         rel_tol=1e-3)
+
+
+SHADOW_CASES = [((60.0, 0.0, 0.0), (1.0, 0.0, 1.0)), ((0.0, 60.0, 0.0), (1.0, 0.0, 0.0)),
+                ((40.0, 40.0, 10.0), (1.0, 0.0, 1.0))]
+
+
+@pytest.mark.parametrize("pos, sun", SHADOW_CASES, ids=["x-view", "y-view", "oblique"])
+def test_mesh_self_shadowing_flux_against_reference(gl_renderer: GLRenderer, pos, sun) -> None:  # noqa: F811 (fixture from gl_fixtures)
+    """Validation Test Description: the 67P-like mesh's disc-integrated radiance (sum over
+    the frame) from GL equals the float64 ray-traced reference (shadow rays to the Sun) to
+    1 %, at phase angles of 45–90° where the neck shadows the lobes; without the Sun's
+    depth map GL is more than 3 % off in the same geometry, so the test sees the shadow."""
+    s_hat = tuple(np.asarray(sun) / np.linalg.norm(sun))
+    scene = Scene(pose=CameraPose.looking_at(pos), camera=CAM, sun=Sun(s_hat_N=s_hat),
+                  comet=Comet(nucleus=Nucleus(shape="mesh", mesh="67p-like")),
+                  effects=Effects(coma=False, stars=False))
+    ref = float(render_nucleus(scene).radiance.sum())
+    got = float(gl_renderer.render(scene).radiance.sum(dtype=np.float64))
+    assert abs(got / ref - 1) < 1e-2
+    gl_renderer.self_shadowing = False
+    try:
+        unshadowed = float(gl_renderer.render(scene).radiance.sum(dtype=np.float64))
+    finally:
+        gl_renderer.self_shadowing = True
+    assert unshadowed / ref - 1 > 3e-2

@@ -27,6 +27,7 @@ from renderer.gl.coma_pass import ComaPass
 from renderer.gl.context import create_context
 from renderer.gl.nucleus_mesh import NucleusMesh, nucleus_mesh
 from renderer.gl.nucleus_pass import NucleusPass
+from renderer.gl.shadow_map import SunShadowMap
 from renderer.gl.star_pass import StarPass, StarSplats
 from renderer.gl.view import FrameGeometry, frame_geometry
 from renderer.radiometry import solar_irradiance_W_m2_nm
@@ -75,7 +76,7 @@ def disc_irradiance_W_m2_nm(scene: Scene, mesh: NucleusMesh) -> float:
     f = 10.0 ** (-0.4 * nuc.phase_coeff_mag_deg * alpha_deg)
     ls = 2.0 * np.where(lit, mu0 / np.where(lit, mu0 + mu, 1.0), 0.0)
     if nuc.shading == "lunar-lambert":
-        i_f = nuc.albedo * f * (nuc.lunar_lambert_L * ls + (1 - nuc.lunar_lambert_L) * mu0)
+        i_f = nuc.albedo * f * (nuc.lunar_lambert_L * ls + (1 - nuc.lunar_lambert_L) * 1.5 * mu0)
     else:
         i_f = nuc.albedo * f * ls
     rad = np.where(lit, i_f, 0.0) * solar_irradiance_W_m2_nm(scene.sun.r_h_au) / math.pi
@@ -116,9 +117,17 @@ class GLRenderer:
     >>> frame = r.render(scene, stars=stars)                         # doctest: +SKIP
     """
 
-    def __init__(self, ctx: moderngl.Context | None = None, subdivisions: int = 5) -> None:
+    def __init__(
+        self,
+        ctx: moderngl.Context | None = None,
+        subdivisions: int = 5,
+        self_shadowing: bool = True,
+    ) -> None:
         self._owns_ctx = ctx is None
         self.ctx = ctx if ctx is not None else create_context()
+        # A mesh's shadow on itself: one Sun depth map, kept (see _targets_for on Mesa).
+        self.shadows = SunShadowMap(self.ctx)
+        self.self_shadowing = self_shadowing  # may be switched between frames
         self.subdivisions = subdivisions
         self.coma = ComaPass(self.ctx)
         self.stars = StarPass(self.ctx)
@@ -159,7 +168,7 @@ class GLRenderer:
             self._nucleus.clear()
         if (nucleus, level) not in self._nucleus:
             mesh = nucleus_mesh(nucleus, level)
-            self._nucleus[(nucleus, level)] = NucleusPass(self.ctx, mesh)
+            self._nucleus[(nucleus, level)] = NucleusPass(self.ctx, mesh, self.shadows)
         return self._nucleus[(nucleus, level)]
 
     def _projected_radius_px(self, g: FrameGeometry, mesh: NucleusMesh) -> float:
@@ -191,7 +200,7 @@ class GLRenderer:
             npass = self._nucleus_pass(nuc, self._level(nuc, g))
             resolved = self._projected_radius_px(g, npass.mesh) >= UNRESOLVED_RADIUS_PX
             if resolved or not nucleus_on:
-                drawn = npass.upload(scene, g)
+                drawn = npass.upload(scene, g, self.self_shadowing)
                 if not read_geometry and drawn[2] > drawn[0]:
                     box = drawn
                     x0, y0, x1, y1 = box
@@ -241,5 +250,6 @@ class GLRenderer:
         for npass in self._nucleus.values():
             npass.release()
         self._nucleus.clear()
+        self.shadows.release()
         if self._owns_ctx:
             self.ctx.release()
