@@ -2,8 +2,11 @@
 
 Prints frames/s at 512², 1024², 2048², the speed-up over the float64 numpy reference
 (renderer.coma.coma_radiance, coma only) at 1024² in the same run, and the GL coma's max
-relative error over the hard-case suite of tests/test_gl_coma.py. Writes
-benchmarks/results/render_gl.json.
+relative error over the hard-case suite of tests/test_gl_coma.py. At 1024² it also prints
+each stage's wall time (GL queue drained between stages, GLRenderer.render's pass_ms), the
+process CPU time per frame (llvmpipe's threads included: on a shared machine this, over
+the cores free, bounds the frame rate), and the frame rate with three jets and with the
+67P-like mesh (self-shadowed). Writes benchmarks/results/render_gl.json.
 
 Scene: camera 1000 km from a 3 × 2 × 1.5 km ellipsoid nucleus (rasterised mesh, rays
 ended at its surface), default five-bin coma, 300 stars.
@@ -11,7 +14,10 @@ ended at its surface), default five-bin coma, 300 stars.
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import os
+import resource
 import sys
 import time
 from pathlib import Path
@@ -27,7 +33,17 @@ from renderer.coma import coma_radiance  # noqa: E402
 from renderer.coma_model import default_coma  # noqa: E402
 from renderer.gl.frame import GLRenderer  # noqa: E402
 from renderer.gl.star_pass import StarSplats  # noqa: E402
-from renderer.scene import NAVCAM, CameraPose, Comet, Effects, Nucleus, Scene, Sun  # noqa: E402
+from renderer.scene import (  # noqa: E402
+    NAVCAM,
+    CameraPose,
+    Comet,
+    Effects,
+    Jets,
+    JetSource,
+    Nucleus,
+    Scene,
+    Sun,
+)
 
 SIZES = (512, 1024, 2048)
 MIN_SECONDS = 1.5
@@ -61,6 +77,25 @@ def fps(renderer: GLRenderer, scene: Scene, stars: StarSplats) -> float:
             return n / dt
 
 
+def cpu_s() -> float:
+    u = resource.getrusage(resource.RUSAGE_SELF)
+    return u.ru_utime + u.ru_stime
+
+
+def breakdown(renderer: GLRenderer, scene: Scene, stars: StarSplats, n: int = 15):
+    """Median per-stage ms over n frames, and CPU ms per frame (no draining)."""
+    runs: list[dict[str, float]] = []
+    for _ in range(n):
+        d: dict[str, float] = {}
+        renderer.render(scene, stars=stars, read_geometry=False, pass_ms=d)
+        runs.append(d)
+    med = {k: float(np.median([r[k] for r in runs])) for k in runs[0]}
+    c0 = cpu_s()
+    for _ in range(n):
+        renderer.render(scene, stars=stars, read_geometry=False)
+    return med, 1e3 * (cpu_s() - c0) / n
+
+
 def main() -> None:
     rng = np.random.default_rng(3)
     renderer = GLRenderer()
@@ -71,6 +106,28 @@ def main() -> None:
         result[f"fps_{size}"] = f
         print(f"{size:>6} {f:8.1f} {1e3 / f:9.1f}")
     scene = bench_scene(1024)
+    stars = bench_stars(1024, rng)
+    med, cpu_ms = breakdown(renderer, scene, stars)
+    result["pass_ms_1024"] = med
+    result["cpu_ms_per_frame_1024"] = cpu_ms
+    result["cpu_count"] = os.cpu_count() or 0
+    result["load_average_1min"] = os.getloadavg()[0]
+    print("1024² stages [ms]: " + ", ".join(f"{k} {v:.2f}" for k, v in med.items()))
+    print(f"CPU per frame (all threads): {cpu_ms:.1f} ms on {result['cpu_count']} cores, "
+          f"load average {result['load_average_1min']:.2f}")
+    sources = tuple(JetSource(lat_deg=la, lon_deg=lo, half_angle_deg=h)
+                    for la, lo, h in ((30.0, 0.0, 15.0), (-40.0, 120.0, 25.0), (70.0, 250.0, 8.0)))
+    jets = Jets(strength=10.0, sources=sources)
+    jet_scene = dataclasses.replace(
+        scene, comet=dataclasses.replace(scene.comet, jets=jets),
+        effects=dataclasses.replace(scene.effects, jets=True))
+    result["fps_1024_jets3"] = fps(renderer, jet_scene, stars)
+    mesh_scene = dataclasses.replace(
+        scene, pose=CameraPose.looking_at((60.0, 10.0, 5.0)),
+        comet=dataclasses.replace(scene.comet, nucleus=Nucleus(shape="mesh", mesh="67p-like")))
+    result["fps_1024_67p_shadowed"] = fps(renderer, mesh_scene, stars)
+    print(f"1024² with 3 jets: {result['fps_1024_jets3']:.1f} fps; 67P-like mesh at 60 km, "
+          f"self-shadowed: {result['fps_1024_67p_shadowed']:.1f} fps")
     d_N = scene.camera.ray_directions_C().reshape(-1, 3) @ scene.pose.dcm_CN
     t0 = time.perf_counter()
     coma_radiance(scene.comet.coma, scene.sun, scene.pose.r_C, d_N, 1.4)

@@ -54,9 +54,9 @@ uniform vec2 u_uv_n;
 uniform vec2 u_px_int;
 uniform vec2 u_px_frac;
 // t0 = o.d, b = |o x d| (and 1/b, 1 where b = 0), gamma = q^.s, delta = d.s, unit d.
+// q: the closest-approach point relative to the nucleus, C [km]; c = n x d (|c| = b).
 void ray_geometry(vec2 px, out vec3 d, out float t0, out float b, out float inv_b, out float g,
-                  out float dl) {
-    vec3 c;   // n x d
+                  out float dl, out vec3 q, out vec3 c) {
     vec3 w = ray_uv1(px);
     float inv_norm = inversesqrt(dot(w, w));
     d = w * inv_norm;
@@ -70,11 +70,56 @@ void ray_geometry(vec2 px, out vec3 d, out float t0, out float b, out float inv_
     }
     b = sqrt(dot(c, c));
     inv_b = b > 0.0 ? 1.0 / b : 1.0;
-    vec3 q = cross(c, d);   // closest-approach point relative to the nucleus
+    q = cross(c, d);
     g = b > 0.0 ? dot(q, u_s) * inv_b : 0.0;
     dl = dot(d, u_s);
 }
 """
+
+_CONE_TEMPLATE = r"""
+// Port of renderer.jets.cone_intervals: (lo1, hi1, lo2, hi2), empty as hi <= lo.
+// kappa = (n x d).a: the discriminant (B^2 - AC)/c^2 = al^2 + b^2 A is, with the axis
+// in the ray's frame (d, q^, n x d / b), b^2 (s^2 - tau^2), tau = kappa/b: a product of
+// differences, not a cancelling sum. One body, instantiated in float and in double.
+V4 cone_intervals(T b, T al, T be, T kappa, V2 cs) {
+    T INF = T(f_inf());
+    V4 iv = V4(INF, -INF, INF, -INF);
+    T c = cs.x;
+    T A = (be - c) * (be + c);
+    T B = al * be;
+    T C = (al - c * b) * (al + c * b);
+    T sb = cs.y * b;
+    T e = (sb - kappa) * (sb + kappa);
+    T sq = c * sqrt(max(e, T(0)));
+    T qq = -(B + (B >= T(0) ? sq : -sq));
+    if (qq == T(0)) {
+        if (C > T(0) || (C == T(0) && A >= T(0))) iv = V4(-INF, INF, INF, -INF);
+    } else {
+        T r1 = A != T(0) ? qq / A : (qq < T(0) ? -INF : INF);
+        T r2 = C / qq;
+        T lo = min(r1, r2), hi = max(r1, r2);
+        bool real = e > T(0);
+        if (A >= T(0)) iv = real ? V4(-INF, lo, hi, INF) : V4(-INF, INF, INF, -INF);
+        else if (real) iv = V4(lo, hi, INF, -INF);
+    }
+    // The forward nappe: al + be x >= 0.
+    T h_lo = -INF, h_hi = INF;
+    if (be > T(0)) h_lo = -al / be;
+    else if (be < T(0)) h_hi = -al / be;
+    else if (!(al > T(0))) h_lo = INF;
+    iv.x = max(iv.x, h_lo); iv.y = min(iv.y, h_hi);
+    iv.z = max(iv.z, h_lo); iv.w = min(iv.w, h_hi);
+    return iv;
+}
+"""
+
+
+def _cone_glsl(t: str, v2: str, v4: str) -> str:
+    return (_CONE_TEMPLATE.replace("V4", v4).replace("V2", v2)
+            .replace("T(", t + "(").replace("T ", t + " "))
+
+
+CONE_GLSL = _cone_glsl("float", "vec2", "vec4") + _cone_glsl("double", "dvec2", "dvec4")
 
 COMA_MAIN = """
 uniform float u_R_in;
@@ -116,11 +161,10 @@ bool shadow_interval(float b, float g, float dl, out float lo, out float hi) {
 #endif
 
 #ifdef JETS
-// The cone geometry runs in float64 (GLSL 4 doubles; native on llvmpipe): where a ray
-// grazes a cone's wall the inside sliver's length goes as the square root of the
-// discriminant, so float32 pixel rays (1e-7) would move it by ~3e-4 of itself and the
-// frame off by up to 1e-4. Only + - * / sqrt are needed in double; the I0 of each piece
-// is float32 from its double ends and its double length.
+// Where a ray grazes a cone's wall the inside sliver's length goes as the square root of
+// the discriminant, so float32 pixel rays (1e-7) would move it by ~3e-4 of itself and the
+// frame off by up to 1e-4: there the cone geometry is redone in float64 (GLSL 4 doubles;
+// only + - * / sqrt). Doubles cost llvmpipe ~10x, so only those rays pay.
 uniform dvec3 u_n_d;               // as u_n, u_c, u_inv_f, u_uv_n, u_px: float64
 uniform dvec2 u_c_d;
 uniform dvec2 u_inv_f_d;
@@ -128,8 +172,10 @@ uniform dvec2 u_uv_n_d;
 uniform dvec2 u_px_n_d;            // the nucleus's projected pixel
 uniform dvec3 u_jet_axis[N_JETS];  // cone axes, C
 uniform dvec2 u_jet_cs[N_JETS];    // cos, sin of the half-angles
+uniform vec3 u_jet_axis_f[N_JETS]; // the same in float32 (no per-pixel conversion)
+uniform vec2 u_jet_cs_f[N_JETS];
 uniform float u_jet_w;             // strength * W0 * E_sun/pi
-dvec4 g_cone[N_JETS];              // this ray's two x-intervals inside each cone
+vec4 g_cone[N_JETS];               // this ray's two x-intervals inside each cone
 float g_jet_i0 = 0.0;
 
 // As ray_geometry, in float64: unit d, q (closest approach), c = n x d, b = |c|.
@@ -148,52 +194,37 @@ void ray_geometry_d(vec2 px, out dvec3 d, out dvec3 q, out dvec3 c, out double b
     q = cross(c, d);
 }
 
-// Port of renderer.jets.cone_intervals: (lo1, hi1, lo2, hi2), empty as hi <= lo.
-// kappa = (n x d).a: the discriminant (B^2 - AC)/c^2 = al^2 + b^2 A is, with the axis
-// in the ray's frame (d, q^, n x d / b), b^2 (s^2 - tau^2), tau = kappa/b: a product of
-// differences, not a cancelling sum.
-dvec4 cone_intervals(double b, double al, double be, double kappa, dvec2 cs) {
-    double INF = double(f_inf());
-    dvec4 iv = dvec4(INF, -INF, INF, -INF);
-    double c = cs.x;
-    double A = (be - c) * (be + c);
-    double B = al * be;
-    double C = (al - c * b) * (al + c * b);
-    double sb = cs.y * b;
-    double e = (sb - kappa) * (sb + kappa);
-    double sq = c * sqrt(max(e, 0.0lf));
-    double qq = -(B + (B >= 0.0lf ? sq : -sq));
-    if (qq == 0.0lf) {
-        if (C > 0.0lf || (C == 0.0lf && A >= 0.0lf)) iv = dvec4(-INF, INF, INF, -INF);
-    } else {
-        double r1 = A != 0.0lf ? qq / A : (qq < 0.0lf ? -INF : INF);
-        double r2 = C / qq;
-        double lo = min(r1, r2), hi = max(r1, r2);
-        bool real = e > 0.0lf;
-        if (A >= 0.0lf) iv = real ? dvec4(-INF, lo, hi, INF) : dvec4(-INF, INF, INF, -INF);
-        else if (real) iv = dvec4(lo, hi, INF, -INF);
-    }
-    // The forward nappe: al + be x >= 0.
-    double h_lo = -INF, h_hi = INF;
-    if (be > 0.0lf) h_lo = -al / be;
-    else if (be < 0.0lf) h_hi = -al / be;
-    else if (!(al > 0.0lf)) h_lo = INF;
-    iv.x = max(iv.x, h_lo); iv.y = min(iv.y, h_hi);
-    iv.z = max(iv.z, h_lo); iv.w = min(iv.w, h_hi);
-    return iv;
-}
-void jet_setup(vec2 px) {
-    dvec3 d, q, c; double b;
-    ray_geometry_d(px, d, q, c, b);
+CONE_GLSL
+// Near a cone's apparent edge (e < TANGENT_FRACTION (s b)^2) the interval ends go as
+// sqrt(e) and float32 would cost up to 1e-4; there the cone is redone in float64.
+const float TANGENT_FRACTION = 0.1;
+void jet_setup(vec2 px, float b, vec3 d, vec3 q, vec3 c) {
+    bool redo = false;
+    bool need[N_JETS];
     for (int k = 0; k < N_JETS; ++k) {
-        dvec3 ax = u_jet_axis[k];
-        g_cone[k] = cone_intervals(b, dot(q, ax), dot(d, ax), dot(c, ax), u_jet_cs[k]);
+        vec3 ax = u_jet_axis_f[k];
+        vec2 cs = u_jet_cs_f[k];
+        float kappa = dot(c, ax);
+        float sb = cs.y * b;
+        need[k] = abs((sb - kappa) * (sb + kappa)) <= TANGENT_FRACTION * sb * sb;
+        redo = redo || need[k];
+        g_cone[k] = cone_intervals(b, dot(q, ax), dot(d, ax), kappa, cs);
+    }
+    if (redo) {
+        dvec3 dd, qd, cd; double bd;
+        ray_geometry_d(px, dd, qd, cd, bd);
+        for (int k = 0; k < N_JETS; ++k) {
+            if (!need[k]) continue;
+            dvec3 ax = u_jet_axis[k];
+            g_cone[k] = vec4(cone_intervals(bd, dot(qd, ax), dot(dd, ax), dot(cd, ax),
+                                            u_jet_cs[k]));
+        }
     }
 }
-void add_i0(float b, float inv_b, double a, double z) {
+void add_i0(float b, float inv_b, float a, float z) {
     if (z > a) {
-        if (isinf(z)) g_jet_i0 += i0_inf(b, inv_b, float(a));
-        else g_jet_i0 += i0_fin_D(b, inv_b, float(a), float(z), float(z - a));
+        if (isinf(z)) g_jet_i0 += i0_inf(b, inv_b, a);
+        else g_jet_i0 += i0_fin(b, inv_b, a, z);
     }
 }
 #endif
@@ -204,9 +235,9 @@ void add_piece(inout vec3 I, float b, float inv_b, float a, float z, float g, fl
 #ifdef JETS
     if (z > a) {
         for (int k = 0; k < N_JETS; ++k) {
-            dvec4 iv = g_cone[k];
-            add_i0(b, inv_b, max(double(a), iv.x), min(double(z), iv.y));
-            add_i0(b, inv_b, max(double(a), iv.z), min(double(z), iv.w));
+            vec4 iv = g_cone[k];
+            add_i0(b, inv_b, max(a, iv.x), min(z, iv.y));
+            add_i0(b, inv_b, max(a, iv.z), min(z, iv.w));
         }
     }
 #endif
@@ -234,10 +265,10 @@ void main() {
 #ifdef COMA_OFF
     frag = vec4(geom.w, 0.0, 0.0, 0.0);
 #else
-    vec3 d; float t0, b, inv_b, g, dl;
-    ray_geometry(pixel_coords(), d, t0, b, inv_b, g, dl);
+    vec3 d, q, c; float t0, b, inv_b, g, dl;
+    ray_geometry(pixel_coords(), d, t0, b, inv_b, g, dl, q, c);
 #ifdef JETS
-    jet_setup(pixel_coords());
+    jet_setup(pixel_coords(), b, d, q, c);
 #endif
     float xa = t0, xz = f_inf();
 #ifdef BOUNDED
@@ -300,7 +331,8 @@ def coma_fragment_shader(
     defines = "".join(f"#define {k}\n" for k, on in flags.items() if on)
     if n_jets:
         defines += f"#define N_JETS {n_jets}\n"
-    return "#version 430\n" + defines + COMMON + COLUMN + PHASE + RAY + RAY_GEOMETRY + COMA_MAIN
+    main = COMA_MAIN.replace("CONE_GLSL\n", CONE_GLSL)
+    return "#version 430\n" + defines + COMMON + COLUMN + PHASE + RAY + RAY_GEOMETRY + main
 
 
 def set_frame_uniforms(prog: moderngl.Program, g: FrameGeometry) -> None:
@@ -398,16 +430,20 @@ class ComaPass:
         p = self.program(key)
         n_jets, coma_on = key[4], key[3]
         if n_jets:
-            p["u_jet_axis"].write(g.jet_axes_C.astype("f8").tobytes())
             cs = np.stack([g.jet_cos, np.sqrt((1.0 - g.jet_cos) * (1.0 + g.jet_cos))], axis=1)
-            p["u_jet_cs"].write(cs.astype("f8").tobytes())
+            arrays = {"u_jet_axis": g.jet_axes_C, "u_jet_cs": cs}
+            for name, value in arrays.items():
+                for suffix, dtype in (("", "f8"), ("_f", "f4")):
+                    if name + suffix in p:
+                        p[name + suffix].write(value.astype(dtype).tobytes())
             p["u_jet_w"].value = g.jet_weight
-            p["u_n_d"].write(np.asarray(g.n_C_km, dtype="f8").tobytes())
-            p["u_c_d"].write(np.asarray(g.c_px, dtype="f8").tobytes())
-            p["u_inv_f_d"].write((1.0 / np.asarray(g.f_px, dtype="f8")).tobytes())
-            p["u_uv_n_d"].write(np.asarray(g.uv_n, dtype="f8").tobytes())
-            px_n = np.add(g.px_n_int, g.px_n_frac)
-            p["u_px_n_d"].write(px_n.astype("f8").tobytes())
+            doubles = {
+                "u_n_d": g.n_C_km, "u_c_d": g.c_px, "u_inv_f_d": 1.0 / np.asarray(g.f_px),
+                "u_uv_n_d": g.uv_n, "u_px_n_d": np.add(g.px_n_int, g.px_n_frac),
+            }
+            for name, value in doubles.items():
+                if name in p:  # compiled out where no ray of the frame needs them
+                    p[name].write(np.asarray(value, dtype="f8").tobytes())
         set_frame_uniforms(p, g)
         values = {
             "u_R_in": g.R_inner_km,

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import functools
 import math
+import time
 from dataclasses import dataclass
 
 import moderngl
@@ -87,6 +88,22 @@ def disc_irradiance_W_m2_nm(scene: Scene, mesh: NucleusMesh) -> float:
 @functools.lru_cache(maxsize=4)
 def _finest_mesh(nucleus: Nucleus, subdivisions: int) -> NucleusMesh:
     return nucleus_mesh(nucleus, subdivisions)
+
+
+class _PassClock:
+    """Per-stage wall times for GLRenderer.render's ``pass_ms`` (no-op without it)."""
+
+    def __init__(self, ctx: moderngl.Context, out: dict[str, float] | None) -> None:
+        self.ctx, self.out = ctx, out
+        self.t = time.perf_counter()
+
+    def mark(self, name: str) -> None:
+        if self.out is None:
+            return
+        self.ctx.finish()
+        now = time.perf_counter()
+        self.out[name] = self.out.get(name, 0.0) + 1e3 * (now - self.t)
+        self.t = now
 
 
 class _Targets:
@@ -176,9 +193,18 @@ class GLRenderer:
         return mesh.bounding_radius_km / dist * max(g.f_px)
 
     def render(
-        self, scene: Scene, stars: StarSplats | None = None, read_geometry: bool = True
+        self,
+        scene: Scene,
+        stars: StarSplats | None = None,
+        read_geometry: bool = True,
+        pass_ms: dict[str, float] | None = None,
     ) -> GLFrame:
-        """Render ``scene`` (plus ``stars`` if given and the stars effect is on)."""
+        """Render ``scene`` (plus ``stars`` if given and the stars effect is on).
+
+        ``pass_ms``, if given, receives each stage's wall time [ms] (setup, nucleus, coma,
+        stars, readback), the GL queue drained after each (which costs a little overlap).
+        """
+        clock = _PassClock(self.ctx, pass_ms)
         g = frame_geometry(scene)
         w, h = g.width_px, g.height_px
         t = self._targets_for(w, h)
@@ -191,6 +217,7 @@ class GLRenderer:
         box = full if read_geometry else (0, 0, 0, 0)
         if read_geometry:
             t.nuc_fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        clock.mark("setup")
         fx = scene.effects
         nucleus_on = fx.is_on("nucleus")
         splats = stars if (stars is not None and fx.is_on("stars")) else None
@@ -217,20 +244,24 @@ class GLRenderer:
                     np.r_[splats.x_px, px[0]], np.r_[splats.y_px, px[1]],
                     np.r_[splats.irradiance_W_m2_nm, disc],
                 )
+        clock.mark("nucleus")
         t.out_fbo.use()
         ctx.viewport = (0, 0, w, h)
         self.coma.render(
             g, scene.comet.coma.phase, t.geom, use_stop,
             fx.is_on("shadow", False), fx.is_on("coma"), box,
         )
+        clock.mark("coma")
         if splats is not None:
             cam = scene.camera
             self.stars.render(
                 splats, (w, h), scene.stars.psf_sigma_px, cam.ifov_rad * cam.ifov_rad, t.geom,
                 box,
             )
+        clock.mark("stars")
         t.out_fbo.read_into(t.radiance, components=1, dtype="f4")
         radiance = t.radiance.copy()
+        clock.mark("readback")
         if not read_geometry:
             empty = np.empty((0, 0), np.float32)
             return GLFrame(radiance, empty, empty, np.empty((0, 0), bool))
