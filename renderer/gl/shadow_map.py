@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 
 __all__ = ["SHADOW_GLSL", "SunShadowMap", "shadow_map_size", "sun_basis"]
 
-MIN_SIZE, MAX_SIZE = 256, 4096
+MIN_SIZE, MAX_SIZE = 256, 2048
 
 SHADOW_VS = """
 #version 430
@@ -73,8 +73,8 @@ def sun_basis(s_C: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 def shadow_map_size(radius_px: float) -> int:
-    """Map side: four texels per image pixel across the nucleus, a power of two."""
-    want = max(4.0 * 2.0 * radius_px, 1.0)
+    """Map side: a texel per image pixel across the nucleus, a power of two."""
+    want = max(2.0 * radius_px, 1.0)
     return int(min(max(2 ** math.ceil(math.log2(want)), MIN_SIZE), MAX_SIZE))
 
 
