@@ -1,12 +1,15 @@
 """The GL renderer's frame API: scene in, float32 radiance image (and depth) out.
 
-Pipeline per frame: nucleus pass (mesh → nucleus radiance, hit geometry, depth) → coma
-pass (closed form per pixel, rays ended at the nucleus, plus the nucleus radiance) →
-star pass (additive PSF splats, hidden behind the nucleus) → readback to numpy.
+Pipeline per frame: nucleus pass (a mesh's Sun depth map; mesh → hit geometry and
+nucleus radiance in one RGBA32F target, cleared and drawn only inside the mesh's pixel
+box) → coma pass (closed form per pixel, rays ended at the nucleus, plus the nucleus
+radiance; the geometry is fetched only inside that box) → star pass (additive PSF
+splats, hidden behind the nucleus) → readback into preallocated numpy buffers.
 
 Assumptions and limitations: a sphere nucleus ends the coma rays at the exact inner
 sphere (as the float64 reference does with ``s_stop_km=None``) while its image is the
-rasterised icosphere; ellipsoids and meshes end the rays at the rasterised surface. A
+rasterised icosphere, snapped onto the exact sphere per fragment; ellipsoids end the rays
+at their exact surface, meshes at the rasterised facets. A
 nucleus smaller than ``UNRESOLVED_RADIUS_PX`` is drawn as a flux-equivalent splat (its
 disc-integrated irradiance, summed over the mesh's facets in float64) instead of a mesh.
 Jets (up to ``MAX_JETS`` cones) are rendered by the coma pass when the ``jets`` effect is

@@ -8,7 +8,9 @@ uses trimesh's area-weighted vertex normals.
 Assumptions and limitations: an icosphere of subdivision level k has an edge angle of
 ≈ 63.4°/2ᵏ, so its inscribed silhouette lies within R·(1 − cos(edge/2)) of the true
 one (1.5e-4 R at k = 5, the default): under a pixel unless the nucleus spans more than
-~6000 px. Coordinates are in the body frame P [km].
+~6000 px. The renderer draws the coarsest level whose gap is under 0.05 px and steps each
+fragment onto the exact quadric (renderer.gl.nucleus_pass). Coordinates are in the body
+frame P [km].
 """
 
 from __future__ import annotations
