@@ -206,9 +206,16 @@ void jet_setup(vec2 px, float b, vec3 d, vec3 q, vec3 c) {
         vec2 cs = u_jet_cs_f[k];
         float kappa = dot(c, ax);
         float sb = cs.y * b;
-        need[k] = abs((sb - kappa) * (sb + kappa)) <= TANGENT_FRACTION * sb * sb;
+        float e = (sb - kappa) * (sb + kappa);
+        need[k] = abs(e) <= TANGENT_FRACTION * sb * sb;
         redo = redo || need[k];
-        g_cone[k] = cone_intervals(b, dot(q, ax), dot(d, ax), kappa, cs);
+        float be = dot(d, ax);
+        if (!need[k] && e < 0.0 && (be - cs.x) * (be + cs.x) < 0.0) {
+            // A < 0 and no real roots: this ray misses the cone (most rays, for a jet).
+            g_cone[k] = vec4(f_inf(), -f_inf(), f_inf(), -f_inf());
+        } else {
+            g_cone[k] = cone_intervals(b, dot(q, ax), be, kappa, cs);
+        }
     }
     if (redo) {
         dvec3 dd, qd, cd; double bd;
