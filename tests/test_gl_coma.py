@@ -177,3 +177,26 @@ def test_mesh_surface_ends_the_rays(gl_renderer: GLRenderer) -> None:  # noqa: F
     t0 = d_N @ pose.r_C
     s_stop = np.where(frame.nucleus_mask.ravel(), frame.x_hit_km.ravel() - t0, np.inf)
     assert max_rel_err(frame.radiance, reference(scene, s_stop)) <= REL_TOL
+
+
+def test_boxed_fast_path_equals_full_frame(gl_renderer: GLRenderer) -> None:  # noqa: F811 (fixture from gl_fixtures)
+    """Validation Test Description: the fast path (read_geometry=False: the nucleus's
+    target cleared, drawn and fetched only inside its pixel box) gives the same radiance
+    as the full-frame path (to 1e-6 relative of the peak) for an ellipsoid nucleus with coma
+    and stars, on a frame that follows one with the nucleus elsewhere in the image, so
+    nothing left outside the new box from the old frame leaks in."""
+    from renderer.gl.star_pass import StarSplats
+
+    nuc = Nucleus(shape="ellipsoid", semi_axes_km=(3.0, 2.0, 1.5), radius_km=1.4)
+    comet = Comet(nucleus=nuc, coma=default_coma())
+    stars = StarSplats.of([10.3, 50.7, 80.1], [20.2, 47.5, 70.9], [1e-13, 2e-13, 5e-14])
+    first = Scene(pose=CameraPose.looking_at((60.0, 5.0, 3.0), (0.0, 4.0, 3.0)), camera=CAM,
+                  comet=comet, sun=SUN_ABEAM, effects=Effects(stars=True))
+    second = dataclasses.replace(first, pose=CameraPose.looking_at((60.0, 5.0, 3.0),
+                                                                   (0.0, -3.0, -2.0)))
+    gl_renderer.render(first, stars=stars, read_geometry=False)
+    fast = gl_renderer.render(second, stars=stars, read_geometry=False).radiance
+    full = gl_renderer.render(second, stars=stars).radiance
+    assert np.all(np.isfinite(fast))
+    assert np.max(np.abs(fast - full)) <= 1e-6 * full.max()
+    assert (full > 0).all()
