@@ -8,9 +8,20 @@ segment (:mod:`renderer.gl.glsl`) and adds the nucleus pass's radiance. The mult
 collapses exactly onto three weights W0..W2 (:func:`renderer.coma_model.bin_weights`)
 because I0, I1, I2 do not depend on the bin, so any number of bins costs one evaluation.
 
-Assumptions and limitations: float32 throughout the shader (measured ≤ 1e-5 relative
-against the float64 reference over the hard-case suite, tests/test_gl_coma.py); the
-shadow is that of the inner sphere, as in the reference.
+Jets (:mod:`renderer.jets`) add strength · W0 · I0 over each segment's parts inside each
+cone; the cone geometry is float64 in the shader (see the shader's comment), the rest
+float32.
+
+One program per frame case (outer radius or not, surface stop or not, shadow, jet count),
+compiled on first use: llvmpipe executes both sides of any branch its SIMD lanes disagree
+on, and skips a block no lane takes, so each case's shader carries only its own code and
+keeps its branches coherent across the frame.
+
+Assumptions and limitations: float32 except the cone geometry (measured ≤ 1e-5 relative
+against the float64 reference over the hard-case suite, tests/test_gl_coma.py and
+tests/test_gl_jets.py); the shadow is that of the inner sphere, as in the reference; at
+most ``MAX_JETS`` jets; fp64 in GLSL is core since 4.0 but slow on consumer GPUs (only the
+jets use it).
 """
 
 from __future__ import annotations
@@ -23,7 +34,9 @@ from renderer.gl.view import FrameGeometry
 from renderer.phase import halley_marcus_table
 from renderer.scene import PhaseFunctionSpec
 
-__all__ = ["ComaPass", "FULLSCREEN_VS"]
+__all__ = ["ComaPass", "FULLSCREEN_VS", "MAX_JETS", "coma_fragment_shader"]
+
+MAX_JETS = 8
 
 FULLSCREEN_VS = """
 #version 430
@@ -40,14 +53,15 @@ uniform int u_projected;
 uniform vec2 u_uv_n;
 uniform vec2 u_px_int;
 uniform vec2 u_px_frac;
-// t0 = o.d, b = |o x d|, gamma = q^.s, delta = d.s, and the unit direction d.
-void ray_geometry(vec2 px, out vec3 d, out float t0, out float b, out float g, out float dl) {
+// t0 = o.d, b = |o x d| (and 1/b, 1 where b = 0), gamma = q^.s, delta = d.s, unit d.
+// q: the closest-approach point relative to the nucleus, C [km]; c = n x d (|c| = b).
+void ray_geometry(vec2 px, out vec3 d, out float t0, out float b, out float inv_b, out float g,
+                  out float dl, out vec3 q, out vec3 c) {
     vec3 w = ray_uv1(px);
-    float inv_norm = 1.0 / sqrt(dot(w, w));
+    float inv_norm = inversesqrt(dot(w, w));
     d = w * inv_norm;
-    vec3 c;   // n x d
     if (u_projected == 1) {
-        vec2 duv = ((px - u_px_int) - u_px_frac) / u_f;
+        vec2 duv = ((px - u_px_int) - u_px_frac) * u_inv_f;
         c = u_n.z * vec3(-duv.y, duv.x, u_uv_n.x * duv.y - u_uv_n.y * duv.x) * inv_norm;
         t0 = -u_n.z * (u_uv_n.x * w.x + u_uv_n.y * w.y + 1.0) * inv_norm;
     } else {
@@ -55,36 +69,66 @@ void ray_geometry(vec2 px, out vec3 d, out float t0, out float b, out float g, o
         t0 = -dot(u_n, d);
     }
     b = sqrt(dot(c, c));
-    vec3 q = cross(c, d);   // closest-approach point relative to the nucleus
-    g = b > 0.0 ? dot(q, u_s) / b : 0.0;
+    inv_b = b > 0.0 ? 1.0 / b : 1.0;
+    q = cross(c, d);
+    g = b > 0.0 ? dot(q, u_s) * inv_b : 0.0;
     dl = dot(d, u_s);
 }
 """
 
-COMA_FS = (
-    "#version 430\n"
-    + COMMON
-    + COLUMN
-    + PHASE
-    + RAY
-    + RAY_GEOMETRY
-    + """
+_CONE_TEMPLATE = r"""
+// Port of renderer.jets.cone_intervals: (lo1, hi1, lo2, hi2), empty as hi <= lo.
+// kappa = (n x d).a: the discriminant (B^2 - AC)/c^2 = al^2 + b^2 A is, with the axis
+// in the ray's frame (d, q^, n x d / b), b^2 (s^2 - tau^2), tau = kappa/b: a product of
+// differences, not a cancelling sum. One body, instantiated in float and in double.
+V4 cone_intervals(T b, T al, T be, T kappa, V2 cs) {
+    T INF = T(f_inf());
+    V4 iv = V4(INF, -INF, INF, -INF);
+    T c = cs.x;
+    T A = (be - c) * (be + c);
+    T B = al * be;
+    T C = (al - c * b) * (al + c * b);
+    T sb = cs.y * b;
+    T e = (sb - kappa) * (sb + kappa);
+    T sq = c * sqrt(max(e, T(0)));
+    T qq = -(B + (B >= T(0) ? sq : -sq));
+    if (qq == T(0)) {
+        if (C > T(0) || (C == T(0) && A >= T(0))) iv = V4(-INF, INF, INF, -INF);
+    } else {
+        T r1 = A != T(0) ? qq / A : (qq < T(0) ? -INF : INF);
+        T r2 = C / qq;
+        T lo = min(r1, r2), hi = max(r1, r2);
+        bool real = e > T(0);
+        if (A >= T(0)) iv = real ? V4(-INF, lo, hi, INF) : V4(-INF, INF, INF, -INF);
+        else if (real) iv = V4(lo, hi, INF, -INF);
+    }
+    // The forward nappe: al + be x >= 0.
+    T h_lo = -INF, h_hi = INF;
+    if (be > T(0)) h_lo = -al / be;
+    else if (be < T(0)) h_hi = -al / be;
+    else if (!(al > T(0))) h_lo = INF;
+    iv.x = max(iv.x, h_lo); iv.y = min(iv.y, h_hi);
+    iv.z = max(iv.z, h_lo); iv.w = min(iv.w, h_hi);
+    return iv;
+}
+"""
+
+
+def _cone_glsl(t: str, v2: str, v4: str) -> str:
+    return (_CONE_TEMPLATE.replace("V4", v4).replace("V2", v2)
+            .replace("T(", t + "(").replace("T ", t + " "))
+
+
+CONE_GLSL = _cone_glsl("float", "vec2", "vec4") + _cone_glsl("double", "dvec2", "dvec4")
+
+COMA_MAIN = """
 uniform float u_R_in;
-uniform float u_R_max;      // <= 0: unbounded
+uniform float u_R_max;
 uniform vec3 u_w;           // W0..W2 * E_sun/pi
-uniform int u_use_stop;     // 1: the nucleus pass's x_hit ends the rays (mesh/ellipsoid)
-uniform int u_shadow;
-uniform int u_coma_on;
-uniform sampler2D u_geom;   // (x_hit [km], s_hit [km], hit, 0)
-uniform sampler2D u_nuc;    // nucleus radiance
+uniform sampler2D u_geom;   // (x_hit [km], s_hit [km], hit, nucleus radiance)
 out vec4 frag;
 
-// [a, z] minus (c1, c2): two segments, possibly empty.
-void cut(float a, float z, bool has, float c1, float c2, out vec4 seg) {
-    if (!has || !(c2 > c1)) { seg = vec4(a, z, z, z); return; }
-    seg = vec4(a, min(z, c1), max(a, c2), z);
-}
-
+#ifdef SHADOW
 // Port of renderer.ray_segments._shadow_interval.
 bool shadow_interval(float b, float g, float dl, out float lo, out float hi) {
     float R = u_R_in;
@@ -114,61 +158,188 @@ bool shadow_interval(float b, float g, float dl, out float lo, out float hi) {
     lo = max(lo_c, lo_h); hi = min(hi_c, hi_h);
     return hi > lo;
 }
+#endif
+
+#ifdef JETS
+// Where a ray grazes a cone's wall the inside sliver's length goes as the square root of
+// the discriminant, so float32 pixel rays (1e-7) would move it by ~3e-4 of itself and the
+// frame off by up to 1e-4: there the cone geometry is redone in float64 (GLSL 4 doubles;
+// only + - * / sqrt). Doubles cost llvmpipe ~10x, so only those rays pay.
+uniform dvec3 u_n_d;               // as u_n, u_c, u_inv_f, u_uv_n, u_px: float64
+uniform dvec2 u_c_d;
+uniform dvec2 u_inv_f_d;
+uniform dvec2 u_uv_n_d;
+uniform dvec2 u_px_n_d;            // the nucleus's projected pixel
+uniform dvec3 u_jet_axis[N_JETS];  // cone axes, C
+uniform dvec2 u_jet_cs[N_JETS];    // cos, sin of the half-angles
+uniform vec3 u_jet_axis_f[N_JETS]; // the same in float32 (no per-pixel conversion)
+uniform vec2 u_jet_cs_f[N_JETS];
+uniform float u_jet_w;             // strength * W0 * E_sun/pi
+vec4 g_cone[N_JETS];               // this ray's two x-intervals inside each cone
+float g_jet_i0 = 0.0;
+
+// As ray_geometry, in float64: unit d, q (closest approach), c = n x d, b = |c|.
+void ray_geometry_d(vec2 px, out dvec3 d, out dvec3 q, out dvec3 c, out double b) {
+    dvec2 p = dvec2(px);
+    dvec3 w = dvec3((p - u_c_d) * u_inv_f_d, 1.0lf);
+    double inv_norm = 1.0lf / sqrt(dot(w, w));
+    d = w * inv_norm;
+    if (u_projected == 1) {
+        dvec2 duv = (p - u_px_n_d) * u_inv_f_d;
+        c = u_n_d.z * dvec3(-duv.y, duv.x, u_uv_n_d.x * duv.y - u_uv_n_d.y * duv.x) * inv_norm;
+    } else {
+        c = cross(u_n_d, d);
+    }
+    b = sqrt(dot(c, c));
+    q = cross(c, d);
+}
+
+CONE_GLSL
+// Near a cone's apparent edge (e < TANGENT_FRACTION (s b)^2) the interval ends go as
+// sqrt(e) and float32 would cost up to 1e-4; there the cone is redone in float64.
+const float TANGENT_FRACTION = 0.1;
+void jet_setup(vec2 px, float b, vec3 d, vec3 q, vec3 c) {
+    bool redo = false;
+    bool need[N_JETS];
+    for (int k = 0; k < N_JETS; ++k) {
+        vec3 ax = u_jet_axis_f[k];
+        vec2 cs = u_jet_cs_f[k];
+        float kappa = dot(c, ax);
+        float sb = cs.y * b;
+        float e = (sb - kappa) * (sb + kappa);
+        need[k] = abs(e) <= TANGENT_FRACTION * sb * sb;
+        redo = redo || need[k];
+        float be = dot(d, ax);
+        if (!need[k] && e < 0.0 && (be - cs.x) * (be + cs.x) < 0.0) {
+            // A < 0 and no real roots: this ray misses the cone (most rays, for a jet).
+            g_cone[k] = vec4(f_inf(), -f_inf(), f_inf(), -f_inf());
+        } else {
+            g_cone[k] = cone_intervals(b, dot(q, ax), be, kappa, cs);
+        }
+    }
+    if (redo) {
+        dvec3 dd, qd, cd; double bd;
+        ray_geometry_d(px, dd, qd, cd, bd);
+        for (int k = 0; k < N_JETS; ++k) {
+            if (!need[k]) continue;
+            dvec3 ax = u_jet_axis[k];
+            g_cone[k] = vec4(cone_intervals(bd, dot(qd, ax), dot(dd, ax), dot(cd, ax),
+                                            u_jet_cs[k]));
+        }
+    }
+}
+void add_i0(float b, float inv_b, float a, float z) {
+    if (z > a) {
+        if (isinf(z)) g_jet_i0 += i0_inf(b, inv_b, a);
+        else g_jet_i0 += i0_fin(b, inv_b, a, z);
+    }
+}
+#endif
+
+// One segment [a, z]: the ambient column, and with jets the parts inside each cone.
+void add_piece(inout vec3 I, float b, float inv_b, float a, float z, float g, float dl) {
+    add_segment(I, b, inv_b, a, z, g, dl);
+#ifdef JETS
+    if (z > a) {
+        for (int k = 0; k < N_JETS; ++k) {
+            vec4 iv = g_cone[k];
+            add_i0(b, inv_b, max(a, iv.x), min(z, iv.y));
+            add_i0(b, inv_b, max(a, iv.z), min(z, iv.w));
+        }
+    }
+#endif
+}
+
+// One lit segment [a, z] of the ray: minus the shadow's (c1, c2) when that is on.
+void add_lit(inout vec3 I, float b, float inv_b, float a, float z, float g, float dl,
+             bool has_sh, float c1, float c2) {
+#ifdef SHADOW
+    if (has_sh) {
+        add_piece(I, b, inv_b, a, min(z, c1), g, dl);
+        add_piece(I, b, inv_b, max(a, c2), z, g, dl);
+        return;
+    }
+#endif
+    add_piece(I, b, inv_b, a, z, g, dl);
+}
 
 void main() {
-    vec2 px = pixel_coords();
-    ivec2 ip = ivec2(gl_FragCoord.xy);
-    float nuc = texelFetch(u_nuc, ip, 0).r;
-    if (u_coma_on == 0) { frag = vec4(nuc, 0.0, 0.0, 0.0); return; }
-    vec3 d; float t0, b, g, dl;
-    ray_geometry(px, d, t0, b, g, dl);
-    float INF = f_inf();
-    float xa = t0, xz = INF;
-    if (u_R_max > 0.0) {
-        if (b < u_R_max) {
-            float h = sqrt((u_R_max - b) * (u_R_max + b));
-            xa = max(xa, -h); xz = h;
-        } else { xa = 0.0; xz = 0.0; }
-    }
-    vec4 geom = texelFetch(u_geom, ip, 0);
-    bool inner = b < u_R_in;
-    float h_in = inner ? sqrt((u_R_in - b) * (u_R_in + b)) : 0.0;
-    vec4 segs[2];   // each vec4 holds two segments (x_a, x_b, x_a', x_b')
-    int n = 1;
-    if (u_use_stop == 1) {
-        if (geom.z > 0.5) xz = min(xz, geom.x);
-        vec4 s2; cut(xa, xz, inner, -h_in, h_in, s2);
-        segs[0] = s2;
-    } else {
-        if (inner && t0 < -h_in) xz = min(xz, -h_in);
-        segs[0] = vec4(xa, xz, xz, xz);
-    }
-    if (u_shadow == 1) {
-        float c1, c2;
-        bool has = shadow_interval(b, g, dl, c1, c2);
-        vec4 a0, a1;
-        cut(segs[0].x, segs[0].y, has, c1, c2, a0);
-        cut(segs[0].z, segs[0].w, has, c1, c2, a1);
-        segs[0] = a0; segs[1] = a1; n = 2;
-    }
+#ifdef NO_GEOM
+    vec4 geom = vec4(0.0);   // outside the nucleus's box: no surface, no nucleus light
+#else
+    vec4 geom = texelFetch(u_geom, ivec2(gl_FragCoord.xy), 0);
+#endif
+#ifdef COMA_OFF
+    frag = vec4(geom.w, 0.0, 0.0, 0.0);
+#else
+    vec3 d, q, c; float t0, b, inv_b, g, dl;
+    ray_geometry(pixel_coords(), d, t0, b, inv_b, g, dl, q, c);
+#ifdef JETS
+    jet_setup(pixel_coords(), b, d, q, c);
+#endif
+    float xa = t0, xz = f_inf();
+#ifdef BOUNDED
+    if (b < u_R_max) {
+        float h = sqrt((u_R_max - b) * (u_R_max + b));
+        xa = max(xa, -h); xz = h;
+    } else { xa = 0.0; xz = 0.0; }
+#endif
+    bool has_sh = false;
+    float c1 = 0.0, c2 = 0.0;
+#ifdef SHADOW
+    has_sh = shadow_interval(b, g, dl, c1, c2);
+#endif
     vec3 I = vec3(0.0);
-    for (int k = 0; k < n; ++k) {
-        I += column_integrals(b, segs[k].x, segs[k].y, g, dl);
-        I += column_integrals(b, segs[k].z, segs[k].w, g, dl);
+#ifdef USE_STOP
+    if (geom.z > 0.5) xz = min(xz, geom.x);
+    if (b < u_R_in) {
+        float h_in = sqrt((u_R_in - b) * (u_R_in + b));
+        add_lit(I, b, inv_b, xa, min(xz, -h_in), g, dl, has_sh, c1, c2);
+        add_lit(I, b, inv_b, max(xa, h_in), xz, g, dl, has_sh, c1, c2);
+    } else {
+        add_lit(I, b, inv_b, xa, xz, g, dl, has_sh, c1, c2);
     }
-    float rad = phase_function(phase_angle(d, u_s)) * dot(u_w, I);
-    frag = vec4(rad + nuc, 0.0, 0.0, 0.0);
+#else
+    if (b < u_R_in) {
+        float h_in = sqrt((u_R_in - b) * (u_R_in + b));
+        if (t0 < -h_in) xz = min(xz, -h_in);
+    }
+    add_lit(I, b, inv_b, xa, xz, g, dl, has_sh, c1, c2);
+#endif
+    float column = dot(u_w, I);
+#ifdef JETS
+    column += u_jet_w * g_jet_i0;
+#endif
+    float rad = phase_along(d, u_s) * column;
+    frag = vec4(rad + geom.w, 0.0, 0.0, 0.0);
+#endif
 }
 """
-)
 
 
-def log_phase_texture(ctx: moderngl.Context) -> moderngl.Texture:
-    """The Halley–Marcus table as a 181×1 R32F texture of ln Φ (np.interp in log Φ)."""
-    _, phi = halley_marcus_table()
-    tex = ctx.texture((phi.size, 1), 1, np.log(phi).astype("f4").tobytes(), dtype="f4")
-    tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
-    return tex
+def coma_fragment_shader(
+    bounded: bool,
+    use_stop: bool,
+    shadow: bool,
+    coma_on: bool = True,
+    n_jets: int = 0,
+    geom: bool = True,
+) -> str:
+    """The coma pass's fragment shader specialised to one frame's case.
+
+    Specialised by ``#define`` rather than by uniforms: llvmpipe runs every side of a
+    branch that any lane of a SIMD group takes, and the untaken cases (outer radius,
+    surface stop, shadow, jets) cost nearly as much as the taken one.
+    """
+    if not 0 <= n_jets <= MAX_JETS:
+        raise ValueError(f"the GL coma pass renders 0 to {MAX_JETS} jets, got {n_jets}")
+    flags = {"BOUNDED": bounded, "USE_STOP": use_stop, "SHADOW": shadow, "COMA_OFF": not coma_on,
+             "JETS": n_jets > 0, "NO_GEOM": not geom}
+    defines = "".join(f"#define {k}\n" for k, on in flags.items() if on)
+    if n_jets:
+        defines += f"#define N_JETS {n_jets}\n"
+    main = COMA_MAIN.replace("CONE_GLSL\n", CONE_GLSL)
+    return "#version 430\n" + defines + COMMON + COLUMN + PHASE + RAY + RAY_GEOMETRY + main
 
 
 def set_frame_uniforms(prog: moderngl.Program, g: FrameGeometry) -> None:
@@ -176,6 +347,7 @@ def set_frame_uniforms(prog: moderngl.Program, g: FrameGeometry) -> None:
     values = {
         "u_c": g.c_px,
         "u_f": g.f_px,
+        "u_inv_f": (1.0 / g.f_px[0], 1.0 / g.f_px[1]),
         "u_n": tuple(float(v) for v in g.n_C_km),
         "u_s": tuple(float(v) for v in g.s_C),
         "u_projected": int(g.projected),
@@ -188,12 +360,27 @@ def set_frame_uniforms(prog: moderngl.Program, g: FrameGeometry) -> None:
             prog[name].value = value
 
 
-def set_phase_uniforms(prog: moderngl.Program, spec: PhaseFunctionSpec, unit: int) -> None:
-    prog["u_phase_kind"].value = 0 if spec.kind == "halley-marcus" else 1
-    if "u_hg_g" in prog:
-        prog["u_hg_g"].value = spec.g
-    if "u_log_phase" in prog:
-        prog["u_log_phase"].value = unit
+def log_phase_table() -> np.ndarray:
+    """The Halley–Marcus table as (181, 2) float32: ln Φ and its step to the next degree.
+
+    One lookup per pixel gives both ends of the interpolation (np.interp in log Φ).
+    """
+    _, phi = halley_marcus_table()
+    ln = np.log(phi)
+    return np.stack([ln, np.append(np.diff(ln), 0.0)], axis=1).astype("f4")
+
+
+_LOG_PHASE = log_phase_table().tobytes()
+
+
+def set_phase_uniforms(prog: moderngl.Program, spec: PhaseFunctionSpec, unit: int = 0) -> None:
+    """The phase function's uniforms (``unit`` is unused; kept for callers' signature)."""
+    kind = 0 if spec.kind == "halley-marcus" else 1
+    for name, value in (("u_phase_kind", kind), ("u_hg_g", spec.g)):
+        if name in prog:  # a specialised program may have compiled some out
+            prog[name].value = value
+    if kind == 0 and "u_log_phase" in prog:
+        prog["u_log_phase"].write(_LOG_PHASE)
 
 
 class ComaPass:
@@ -201,37 +388,86 @@ class ComaPass:
 
     def __init__(self, ctx: moderngl.Context) -> None:
         self.ctx = ctx
-        self.prog = ctx.program(vertex_shader=FULLSCREEN_VS, fragment_shader=COMA_FS)
-        self.vao = ctx.vertex_array(self.prog, [])
-        self.phase_tex = log_phase_texture(ctx)
+        self._programs: dict[tuple, tuple[moderngl.Program, moderngl.VertexArray]] = {}
+
+    def program(self, key: tuple[bool, bool, bool, bool, int, bool]) -> moderngl.Program:
+        """The variant for (bounded, use_stop, shadow, coma_on, n_jets, geom), built once."""
+        if key not in self._programs:
+            prog = self.ctx.program(
+                vertex_shader=FULLSCREEN_VS, fragment_shader=coma_fragment_shader(*key)
+            )
+            self._programs[key] = (prog, self.ctx.vertex_array(prog, []))
+        return self._programs[key][0]
 
     def render(
         self,
         g: FrameGeometry,
         phase: PhaseFunctionSpec,
         geom_tex: moderngl.Texture,
-        nucleus_tex: moderngl.Texture,
         use_stop: bool,
         shadow: bool,
         coma_on: bool,
+        box: tuple[int, int, int, int] | None = None,
     ) -> None:
-        """Draw into the currently bound framebuffer (size ``g.width_px × g.height_px``)."""
-        p = self.prog
+        """Draw into the currently bound framebuffer (size ``g.width_px × g.height_px``).
+
+        ``box`` (x0, y0, x1, y1): where ``geom_tex`` holds this frame's nucleus pass
+        (None: everywhere); elsewhere no surface and no nucleus light.
+        """
+        coma_on = coma_on and any(w != 0.0 for w in g.weights)
+        n_jets = g.jet_axes_C.shape[0] if coma_on else 0
+        case = (g.R_max_km is not None, use_stop, shadow, coma_on, n_jets)
+        w, h = g.width_px, g.height_px
+        x0, y0, x1, y1 = box if box is not None else (0, 0, w, h)
+        if (x0, y0, x1, y1) == (0, 0, w, h):
+            self._draw((*case, True), g, phase, geom_tex)
+            return
+        # Outside the box there is no surface: a variant without the geometry fetch (an
+        # RGBA32F fetch is a third of the pass on llvmpipe) covers the frame, then the
+        # fetching one redraws the box.
+        self._draw((*case, False), g, phase, geom_tex)
+        if x1 > x0 and y1 > y0:
+            self.ctx.scissor = (x0, y0, x1 - x0, y1 - y0)
+            self._draw((*case, True), g, phase, geom_tex)
+            self.ctx.scissor = None
+
+    def _draw(
+        self, key: tuple, g: FrameGeometry, phase: PhaseFunctionSpec, geom_tex: moderngl.Texture
+    ) -> None:
+        p = self.program(key)
+        n_jets, coma_on = key[4], key[3]
+        if n_jets:
+            cs = np.stack([g.jet_cos, np.sqrt((1.0 - g.jet_cos) * (1.0 + g.jet_cos))], axis=1)
+            arrays = {"u_jet_axis": g.jet_axes_C, "u_jet_cs": cs}
+            for name, value in arrays.items():
+                for suffix, dtype in (("", "f8"), ("_f", "f4")):
+                    if name + suffix in p:
+                        p[name + suffix].write(value.astype(dtype).tobytes())
+            p["u_jet_w"].value = g.jet_weight
+            doubles = {
+                "u_n_d": g.n_C_km, "u_c_d": g.c_px, "u_inv_f_d": 1.0 / np.asarray(g.f_px),
+                "u_uv_n_d": g.uv_n, "u_px_n_d": np.add(g.px_n_int, g.px_n_frac),
+            }
+            for name, value in doubles.items():
+                if name in p:  # compiled out where no ray of the frame needs them
+                    p[name].write(np.asarray(value, dtype="f8").tobytes())
         set_frame_uniforms(p, g)
-        p["u_R_in"].value = g.R_inner_km
-        p["u_R_max"].value = g.R_max_km if g.R_max_km is not None else -1.0
-        p["u_w"].value = g.weights
-        p["u_use_stop"].value = int(use_stop)
-        p["u_shadow"].value = int(shadow)
-        p["u_coma_on"].value = int(coma_on and any(w != 0.0 for w in g.weights))
-        self.phase_tex.use(0)
+        values = {
+            "u_R_in": g.R_inner_km,
+            "u_R_max": g.R_max_km if g.R_max_km is not None else -1.0,
+            "u_w": g.weights,
+            "u_geom": 1,
+        }
+        for name, value in values.items():
+            if name in p:
+                p[name].value = value
         geom_tex.use(1)
-        nucleus_tex.use(2)
-        set_phase_uniforms(p, phase, 0)
-        p["u_geom"].value = 1
-        p["u_nuc"].value = 2
-        self.vao.render(moderngl.TRIANGLES, vertices=3)
+        if coma_on:
+            set_phase_uniforms(p, phase)
+        self._programs[key][1].render(moderngl.TRIANGLES, vertices=3)
 
     def release(self) -> None:
-        for obj in (self.vao, self.prog, self.phase_tex):
-            obj.release()
+        for prog, vao in self._programs.values():
+            vao.release()
+            prog.release()
+        self._programs.clear()

@@ -1,20 +1,26 @@
 """The GL renderer's frame API: scene in, float32 radiance image (and depth) out.
 
-Pipeline per frame: nucleus pass (mesh → nucleus radiance, hit geometry, depth) → coma
-pass (closed form per pixel, rays ended at the nucleus, plus the nucleus radiance) →
-star pass (additive PSF splats, hidden behind the nucleus) → readback to numpy.
+Pipeline per frame: nucleus pass (a mesh's Sun depth map; mesh → hit geometry and
+nucleus radiance in one RGBA32F target, cleared and drawn only inside the mesh's pixel
+box) → coma pass (closed form per pixel, rays ended at the nucleus, plus the nucleus
+radiance; the geometry is fetched only inside that box) → star pass (additive PSF
+splats, hidden behind the nucleus) → readback into preallocated numpy buffers.
 
 Assumptions and limitations: a sphere nucleus ends the coma rays at the exact inner
 sphere (as the float64 reference does with ``s_stop_km=None``) while its image is the
-rasterised icosphere; ellipsoids and meshes end the rays at the rasterised surface. A
+rasterised icosphere, snapped onto the exact sphere per fragment; ellipsoids end the rays
+at their exact surface, meshes at the rasterised facets. A
 nucleus smaller than ``UNRESOLVED_RADIUS_PX`` is drawn as a flux-equivalent splat (its
 disc-integrated irradiance, summed over the mesh's facets in float64) instead of a mesh.
-Jets are not rendered by this backend.
+Jets (up to ``MAX_JETS`` cones) are rendered by the coma pass when the ``jets`` effect is
+on, as in the float64 reference.
 """
 
 from __future__ import annotations
 
+import functools
 import math
+import time
 from dataclasses import dataclass
 
 import moderngl
@@ -25,14 +31,18 @@ from renderer.gl.coma_pass import ComaPass
 from renderer.gl.context import create_context
 from renderer.gl.nucleus_mesh import NucleusMesh, nucleus_mesh
 from renderer.gl.nucleus_pass import NucleusPass
+from renderer.gl.shadow_map import SunShadowMap
 from renderer.gl.star_pass import StarPass, StarSplats
 from renderer.gl.view import FrameGeometry, frame_geometry
 from renderer.radiometry import solar_irradiance_W_m2_nm
 from renderer.scene import Nucleus, Scene
 
-__all__ = ["GLFrame", "GLRenderer", "UNRESOLVED_RADIUS_PX", "disc_irradiance_W_m2_nm"]
+__all__ = [
+    "GLFrame", "GLRenderer", "SAGITTA_PX", "UNRESOLVED_RADIUS_PX", "disc_irradiance_W_m2_nm"
+]
 
 UNRESOLVED_RADIUS_PX = 0.5
+SAGITTA_PX = 0.05  # largest facet-to-surface gap of a sphere/ellipsoid mesh, in pixels
 F32 = NDArray[np.float32]
 
 
@@ -70,7 +80,7 @@ def disc_irradiance_W_m2_nm(scene: Scene, mesh: NucleusMesh) -> float:
     f = 10.0 ** (-0.4 * nuc.phase_coeff_mag_deg * alpha_deg)
     ls = 2.0 * np.where(lit, mu0 / np.where(lit, mu0 + mu, 1.0), 0.0)
     if nuc.shading == "lunar-lambert":
-        i_f = nuc.albedo * f * (nuc.lunar_lambert_L * ls + (1 - nuc.lunar_lambert_L) * mu0)
+        i_f = nuc.albedo * f * (nuc.lunar_lambert_L * ls + (1 - nuc.lunar_lambert_L) * 1.5 * mu0)
     else:
         i_f = nuc.albedo * f * ls
     rad = np.where(lit, i_f, 0.0) * solar_irradiance_W_m2_nm(scene.sun.r_h_au) / math.pi
@@ -78,24 +88,44 @@ def disc_irradiance_W_m2_nm(scene: Scene, mesh: NucleusMesh) -> float:
     return float(np.sum(rad * solid))
 
 
+@functools.lru_cache(maxsize=4)
+def _finest_mesh(nucleus: Nucleus, subdivisions: int) -> NucleusMesh:
+    return nucleus_mesh(nucleus, subdivisions)
+
+
+class _PassClock:
+    """Per-stage wall times for GLRenderer.render's ``pass_ms`` (no-op without it)."""
+
+    def __init__(self, ctx: moderngl.Context, out: dict[str, float] | None) -> None:
+        self.ctx, self.out = ctx, out
+        self.t = time.perf_counter()
+
+    def mark(self, name: str) -> None:
+        if self.out is None:
+            return
+        self.ctx.finish()
+        now = time.perf_counter()
+        self.out[name] = self.out.get(name, 0.0) + 1e3 * (now - self.t)
+        self.t = now
+
+
 class _Targets:
     """Render targets for one image size."""
 
     def __init__(self, ctx: moderngl.Context, w: int, h: int) -> None:
         self.size = (w, h)
-        self.nuc_rad = ctx.texture((w, h), 1, dtype="f4")
-        self.geom = ctx.texture((w, h), 4, dtype="f4")
-        for t in (self.nuc_rad, self.geom):
-            t.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        self.geom = ctx.texture((w, h), 4, dtype="f4")  # (x_hit, s_hit, hit, radiance)
+        self.geom.filter = (moderngl.NEAREST, moderngl.NEAREST)
         self.depth = ctx.depth_texture((w, h))
-        self.nuc_fbo = ctx.framebuffer([self.nuc_rad, self.geom], self.depth)
-        self.nuc_rad_fbo = ctx.framebuffer([self.nuc_rad])
+        self.nuc_fbo = ctx.framebuffer([self.geom], self.depth)
         self.out = ctx.texture((w, h), 1, dtype="f4")
         self.out_fbo = ctx.framebuffer([self.out])
+        # Readback straight into preallocated host memory: no per-frame allocation.
+        self.radiance = np.empty((h, w), np.float32)
+        self.geom_host = np.empty((h, w, 4), np.float32)
 
     def release(self) -> None:
-        fbos = (self.nuc_fbo, self.nuc_rad_fbo, self.out_fbo)
-        for obj in (*fbos, self.nuc_rad, self.geom, self.depth, self.out):
+        for obj in (self.nuc_fbo, self.out_fbo, self.geom, self.depth, self.out):
             obj.release()
 
 
@@ -107,14 +137,22 @@ class GLRenderer:
     >>> frame = r.render(scene, stars=stars)                         # doctest: +SKIP
     """
 
-    def __init__(self, ctx: moderngl.Context | None = None, subdivisions: int = 5) -> None:
+    def __init__(
+        self,
+        ctx: moderngl.Context | None = None,
+        subdivisions: int = 5,
+        self_shadowing: bool = True,
+    ) -> None:
         self._owns_ctx = ctx is None
         self.ctx = ctx if ctx is not None else create_context()
+        # A mesh's shadow on itself: one Sun depth map, kept (see _targets_for on Mesa).
+        self.shadows = SunShadowMap(self.ctx)
+        self.self_shadowing = self_shadowing  # may be switched between frames
         self.subdivisions = subdivisions
         self.coma = ComaPass(self.ctx)
         self.stars = StarPass(self.ctx)
         self._targets: dict[tuple[int, int], _Targets] = {}
-        self._nucleus: tuple[Nucleus, NucleusPass] | None = None
+        self._nucleus: dict[tuple[Nucleus, int], NucleusPass] = {}
 
     def _targets_for(self, w: int, h: int) -> _Targets:
         # Kept per size, not re-created: on Mesa, creating a framebuffer after releasing
@@ -123,65 +161,115 @@ class GLRenderer:
             self._targets[(w, h)] = _Targets(self.ctx, w, h)
         return self._targets[(w, h)]
 
-    def _nucleus_pass(self, nucleus: Nucleus) -> NucleusPass:
-        if self._nucleus is None or self._nucleus[0] != nucleus:
-            if self._nucleus is not None:
-                self._nucleus[1].release()
-            mesh = nucleus_mesh(nucleus, self.subdivisions)
-            self._nucleus = (nucleus, NucleusPass(self.ctx, mesh))
-        return self._nucleus[1]
+    def _level(self, nucleus: Nucleus, g: FrameGeometry) -> int:
+        """The coarsest icosphere level whose sagitta is under ``SAGITTA_PX`` in this frame.
+
+        A level-k icosphere's edges subtend θ_k ≈ 63.4°/2ᵏ, its facets lie within
+        R θ_k²/8 of the sphere (R the largest semi-axis, which bounds an ellipsoid's
+        too); rasterising 20 480 facets when a few hundred draw the same silhouette
+        costs llvmpipe milliseconds a frame.
+        """
+        if nucleus.shape == "mesh":
+            return self.subdivisions
+        r_km = float(nucleus.radius_km) if nucleus.shape == "sphere" else max(
+            nucleus.semi_axes_km
+        )
+        r_px = r_km / float(np.linalg.norm(g.n_C_km)) * max(g.f_px)
+        for k in range(1, self.subdivisions):
+            theta = math.radians(63.43494882) / 2**k
+            if r_px * theta * theta / 8.0 <= SAGITTA_PX:
+                return k
+        return self.subdivisions
+
+    def _nucleus_pass(self, nucleus: Nucleus, level: int) -> NucleusPass:
+        if any(key[0] != nucleus for key in self._nucleus):
+            for npass in self._nucleus.values():
+                npass.release()
+            self._nucleus.clear()
+        if (nucleus, level) not in self._nucleus:
+            mesh = nucleus_mesh(nucleus, level)
+            self._nucleus[(nucleus, level)] = NucleusPass(self.ctx, mesh, self.shadows)
+        return self._nucleus[(nucleus, level)]
 
     def _projected_radius_px(self, g: FrameGeometry, mesh: NucleusMesh) -> float:
         dist = float(np.linalg.norm(g.n_C_km))
         return mesh.bounding_radius_km / dist * max(g.f_px)
 
     def render(
-        self, scene: Scene, stars: StarSplats | None = None, read_geometry: bool = True
+        self,
+        scene: Scene,
+        stars: StarSplats | None = None,
+        read_geometry: bool = True,
+        pass_ms: dict[str, float] | None = None,
     ) -> GLFrame:
-        """Render ``scene`` (plus ``stars`` if given and the stars effect is on)."""
+        """Render ``scene`` (plus ``stars`` if given and the stars effect is on).
+
+        ``pass_ms``, if given, receives each stage's wall time [ms] (setup, nucleus, coma,
+        stars, readback), the GL queue drained after each (which costs a little overlap).
+        """
+        clock = _PassClock(self.ctx, pass_ms)
         g = frame_geometry(scene)
         w, h = g.width_px, g.height_px
         t = self._targets_for(w, h)
         ctx = self.ctx
         t.nuc_fbo.use()
         ctx.viewport = (0, 0, w, h)  # after use(): a framebuffer keeps its own viewport
-        t.nuc_fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        # The geometry target is valid inside `box` only (cleared there, drawn there); the
+        # coma and star passes read it nowhere else. Read back, it must be valid everywhere.
+        full = (0, 0, w, h)
+        box = full if read_geometry else (0, 0, 0, 0)
+        if read_geometry:
+            t.nuc_fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        clock.mark("setup")
         fx = scene.effects
         nucleus_on = fx.is_on("nucleus")
         splats = stars if (stars is not None and fx.is_on("stars")) else None
         nuc = scene.comet.nucleus
         use_stop = nuc.shape != "sphere"
         if nucleus_on or use_stop:
-            npass = self._nucleus_pass(nuc)
+            npass = self._nucleus_pass(nuc, self._level(nuc, g))
             resolved = self._projected_radius_px(g, npass.mesh) >= UNRESOLVED_RADIUS_PX
             if resolved or not nucleus_on:
-                npass.render(scene, g)
-                if not nucleus_on:  # its geometry still ends the rays; its light is off
-                    t.nuc_rad_fbo.clear(0.0, 0.0, 0.0, 0.0)
+                drawn = npass.upload(scene, g, self.self_shadowing)
+                if not read_geometry and drawn[2] > drawn[0]:
+                    box = drawn
+                    x0, y0, x1, y1 = box
+                    t.nuc_fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0,
+                                    viewport=(x0, y0, x1 - x0, y1 - y0))
+                # Off: its geometry still ends the rays; its light is off.
+                npass.render(scene, g, light=nucleus_on)
             else:
-                disc = disc_irradiance_W_m2_nm(scene, npass.mesh)
+                # The flux of the finest mesh, whatever level would have been drawn.
+                disc = disc_irradiance_W_m2_nm(scene, _finest_mesh(nuc, self.subdivisions))
                 px = g.px_n_int[0] + g.px_n_frac[0], g.px_n_int[1] + g.px_n_frac[1]
                 nucleus_splat = StarSplats.of([px[0]], [px[1]], [disc])
                 splats = nucleus_splat if splats is None else StarSplats.of(
                     np.r_[splats.x_px, px[0]], np.r_[splats.y_px, px[1]],
                     np.r_[splats.irradiance_W_m2_nm, disc],
                 )
+        clock.mark("nucleus")
         t.out_fbo.use()
         ctx.viewport = (0, 0, w, h)
         self.coma.render(
-            g, scene.comet.coma.phase, t.geom, t.nuc_rad, use_stop,
-            fx.is_on("shadow", False), fx.is_on("coma"),
+            g, scene.comet.coma.phase, t.geom, use_stop,
+            fx.is_on("shadow", False), fx.is_on("coma"), box,
         )
+        clock.mark("coma")
         if splats is not None:
             cam = scene.camera
             self.stars.render(
-                splats, (w, h), scene.stars.psf_sigma_px, cam.ifov_rad * cam.ifov_rad, t.geom
+                splats, (w, h), scene.stars.psf_sigma_px, cam.ifov_rad * cam.ifov_rad, t.geom,
+                box,
             )
-        radiance = np.frombuffer(t.out_fbo.read(components=1, dtype="f4"), "f4").reshape(h, w)
+        clock.mark("stars")
+        t.out_fbo.read_into(t.radiance, components=1, dtype="f4")
+        radiance = t.radiance.copy()
+        clock.mark("readback")
         if not read_geometry:
             empty = np.empty((0, 0), np.float32)
             return GLFrame(radiance, empty, empty, np.empty((0, 0), bool))
-        geom = np.frombuffer(t.geom.read(), "f4").reshape(h, w, 4)
+        t.geom.read_into(t.geom_host)
+        geom = t.geom_host
         mask = geom[..., 2] > 0.5
         depth = np.where(mask, geom[..., 1], np.float32(np.inf)).astype(np.float32)
         return GLFrame(radiance, depth, geom[..., 0].copy(), mask)
@@ -193,7 +281,9 @@ class GLRenderer:
         for t in self._targets.values():
             t.release()
         self._targets.clear()
-        if self._nucleus is not None:
-            self._nucleus[1].release()
+        for npass in self._nucleus.values():
+            npass.release()
+        self._nucleus.clear()
+        self.shadows.release()
         if self._owns_ctx:
             self.ctx.release()
