@@ -22,24 +22,47 @@ of the last processed measurement, processes a new one at its own time, and repo
 estimate predicted to the time asked for; a measurement older than the filter time is
 counted as stale and dropped (out-of-sequence updates would need retrodiction).
 
+Several cameras (:class:`FusedNavFilter`): each camera's LOS arrives after its own latency,
+so measurements reach the filter out of time order. The fused filter keeps a checkpoint
+(x, P) at t_now − horizon (the longest latency) and the measurements after it; each tick it
+commits, in time order, those older than the horizon (they can no longer be overtaken) and
+replays the rest from the checkpoint — a fixed-lag reprocessing that gives exactly the
+in-order EKF without retrodiction. Each measurement is gated on its own (its camera's
+σ); acceptances and rejections are counted per source when committed.
+
+Attitude (:class:`AttitudeEstimator`): the body attitude the LOS is referred to, propagated
+with the gyro between star-tracker solutions, dcm_BN(t+Δt) = exp(−[ω̃×]Δt) dcm_BN(t)
+(Markley & Crassidis 2014, eq. 3.99 for a constant rate over Δt); a solution exposed at t_m
+is carried to now with the gyro increments since t_m, and solutions of several trackers
+delivered together are averaged with weights 1/σ² (the quaternion average of Markley et al.
+2007, scipy ``Rotation.mean``).
+
 Assumptions and limitations: LOS-only measurements make range observable only through the
 prior velocity knowledge and the LOS rotation near closest approach (bearings-only
-tracking); gravity of the nucleus neglected (see gnc.trajectory).
+tracking); gravity of the nucleus neglected (see gnc.trajectory). The attitude estimator
+resets to each star-tracker solution (no gyro-bias estimation: a full MEKF would weigh the
+gyro against the trackers); a measurement arriving later than the horizon is stale.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.spatial.transform import Rotation
 from scipy.stats import chi2
 
 from gnc.frames import tangent_basis
 
 __all__ = [
+    "AttitudeEstimator",
+    "AttitudeMeasurement",
+    "FusedNavFilter",
     "LosMeasurement",
+    "SourceCounts",
     "NavEstimate",
     "NavFilter",
     "DEFAULT_GATE_CHI2",
@@ -168,6 +191,7 @@ class LosMeasurement:
     u_N: tuple[float, float, float]  # unit vector spacecraft → nucleus, N components
     sigma_rad: float  # [rad] 1σ per tangent axis
     valid: bool = True
+    source: str = ""  # the camera that measured it (per-source gating counts)
 
 
 @dataclass(frozen=True, slots=True)
@@ -242,3 +266,174 @@ class NavFilter:
         dt = (int(t_ns) - self._t_ns) / _NS_PER_S
         x, P = ekf_predict(self._x, self._P, dt, self.q_km2_s3) if dt != 0 else (self._x, self._P)
         return self._estimate(x, P, int(t_ns))
+
+
+@dataclass
+class SourceCounts:
+    """Gating counts of one measurement source."""
+
+    accepted: int = 0
+    rejected: int = 0
+    stale: int = 0
+
+
+@dataclass
+class FusedNavFilter:
+    """EKF over several LOS sources with their own latencies (fixed-lag reprocessing).
+
+    ``horizon_ns`` is the longest delivery latency (exposure mid-time → arrival) among the
+    sources: a measurement older than t_now − horizon is final. ``update(t_ns, measurements)``
+    takes whatever arrived this tick, from any source, in any order.
+    """
+
+    horizon_ns: int = 0
+    q_km2_s3: float = 1e-10
+    gate_chi2: float = DEFAULT_GATE_CHI2
+    counts: dict[str, SourceCounts] = field(init=False, default_factory=dict)
+    _t_ns: int = field(init=False, default=0)
+    _x: NDArray[np.float64] = field(init=False, repr=False)
+    _P: NDArray[np.float64] = field(init=False, repr=False)
+    _pending: list[LosMeasurement] = field(init=False, default_factory=list)
+    _nis: float = field(init=False, default=float("nan"))
+
+    def reset(self, t_ns: int, r_BN_N_km: ArrayLike, v_BN_N_km_s: ArrayLike,
+              P0: ArrayLike) -> NavEstimate:
+        if self.horizon_ns < 0:
+            raise ValueError(f"horizon_ns must be ≥ 0, got {self.horizon_ns}")
+        self._single = NavFilter(self.q_km2_s3, self.gate_chi2)
+        est = self._single.reset(t_ns, r_BN_N_km, v_BN_N_km_s, P0)
+        self._t_ns, self._x, self._P = int(t_ns), est.x, est.cov
+        self._pending = []
+        self.counts = {}
+        self._nis = float("nan")
+        return est
+
+    def _source(self, name: str) -> SourceCounts:
+        return self.counts.setdefault(name, SourceCounts())
+
+    def _step(self, x: NDArray, P: NDArray, t_ns: int, m: LosMeasurement
+              ) -> tuple[NDArray, NDArray, bool, float]:
+        x, P = ekf_predict(x, P, (m.t_ns - t_ns) / _NS_PER_S, self.q_km2_s3)
+        x, P, ok, nis = ekf_update_los(x, P, m.u_N, m.sigma_rad, self.gate_chi2)
+        return x, P, bool(ok), float(nis)
+
+    def update(self, t_ns: int, measurements: Sequence[LosMeasurement] = ()) -> NavEstimate:
+        t_ns = int(t_ns)
+        for m in measurements:
+            if not m.valid:
+                continue
+            if m.t_ns < self._t_ns:
+                self._source(m.source).stale += 1
+            else:
+                self._pending.append(m)
+        self._pending.sort(key=lambda m: (m.t_ns, m.source))
+        while self._pending and self._pending[0].t_ns <= t_ns - self.horizon_ns:
+            m = self._pending.pop(0)
+            self._x, self._P, ok, self._nis = self._step(self._x, self._P, self._t_ns, m)
+            self._t_ns = m.t_ns
+            c = self._source(m.source)
+            if ok:
+                c.accepted += 1
+            else:
+                c.rejected += 1
+        x, P, t = self._x, self._P, self._t_ns
+        for m in self._pending:
+            x, P, _, self._nis = self._step(x, P, t, m)
+            t = m.t_ns
+        dt = (t_ns - t) / _NS_PER_S
+        if dt != 0:
+            x, P = ekf_predict(x, P, dt, self.q_km2_s3)
+        totals = [sum(getattr(c, k) for c in self.counts.values())
+                  for k in ("accepted", "rejected", "stale")]
+        return NavEstimate(
+            t_ns,
+            tuple(float(c) for c in x[0:3]),
+            tuple(float(c) for c in x[3:6]),
+            tuple(tuple(float(c) for c in row) for row in P),
+            totals[0],
+            totals[1],
+            totals[2],
+            self._nis,
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class AttitudeMeasurement:
+    """A star tracker's body attitude (input message), from its camera solution q_CN and
+    its mounting: dcm_BN = dcm_CBᵀ dcm_CN."""
+
+    t_ns: int  # [ns] exposure mid-time
+    q_BN: tuple[float, float, float, float]
+    sigma_rad: float  # [rad] 1σ per axis
+    source: str = ""
+
+
+@dataclass
+class AttitudeEstimator:
+    """Module: ``reset(t_ns, q_BN)``, then per tick ``propagate(t_ns, ω̃_B)`` with the gyro's
+    mean rate over the tick and ``update(t_ns, solutions)`` with the star-tracker solutions
+    delivered by then; ``q_BN_at(t_ns)`` for a past tick (the exposure of a LOS)."""
+
+    history_s: float = 5.0  # how far back solutions and exposures may be referred
+    n_updates: dict[str, int] = field(init=False, default_factory=dict)
+    _t_ns: int = field(init=False, default=0)
+    _dcm_BN: NDArray[np.float64] = field(init=False, repr=False)
+    _gyro: dict[int, NDArray[np.float64]] = field(init=False, repr=False)  # t → G(t)
+    _G: NDArray[np.float64] = field(init=False, repr=False)
+    _est: dict[int, NDArray[np.float64]] = field(init=False, repr=False)  # t → dcm_BN(t)
+
+    def reset(self, t_ns: int, q_BN: ArrayLike) -> None:
+        self._t_ns = int(t_ns)
+        self._dcm_BN = Rotation.from_quat(np.asarray(q_BN, dtype=np.float64)).as_matrix()
+        self._G = np.eye(3)
+        self._gyro = {self._t_ns: self._G}
+        self._est = {self._t_ns: self._dcm_BN}
+        self.n_updates = {}
+
+    def propagate(self, t_ns: int, omega_B_rad_s: ArrayLike) -> None:
+        t_ns = int(t_ns)
+        dt = (t_ns - self._t_ns) / _NS_PER_S
+        if dt <= 0:
+            raise ValueError(f"propagate must advance in time: at {self._t_ns}, asked {t_ns}")
+        step = Rotation.from_rotvec(-dt * np.asarray(omega_B_rad_s, dtype=np.float64))
+        R = step.as_matrix()
+        self._G = R @ self._G
+        self._dcm_BN = R @ self._dcm_BN
+        self._t_ns = t_ns
+        self._gyro[t_ns] = self._G
+        self._est[t_ns] = self._dcm_BN
+        oldest = t_ns - round(self.history_s * _NS_PER_S)
+        for t in [t for t in self._gyro if t < oldest]:
+            del self._gyro[t]
+            del self._est[t]
+
+    def update(self, t_ns: int, solutions: Sequence[AttitudeMeasurement]) -> None:
+        """Reset to the (weighted mean of the) solutions carried to ``t_ns`` by the gyro."""
+        if int(t_ns) != self._t_ns:
+            raise ValueError(f"update at the propagated time {self._t_ns}, got {t_ns}")
+        carried, weights = [], []
+        for m in solutions:
+            G_m = self._gyro.get(int(m.t_ns))
+            if G_m is None:
+                continue  # exposed before the history kept (or between ticks)
+            dcm = self._G @ G_m.T @ Rotation.from_quat(m.q_BN).as_matrix()
+            carried.append(dcm)
+            weights.append(1.0 / max(m.sigma_rad, 1e-12) ** 2)
+            self.n_updates[m.source] = self.n_updates.get(m.source, 0) + 1
+        if not carried:
+            return
+        mean = Rotation.from_matrix(np.stack(carried)).mean(weights=np.asarray(weights))
+        self._dcm_BN = mean.as_matrix()
+        self._est[self._t_ns] = self._dcm_BN
+
+    def q_BN_at(self, t_ns: int | None = None) -> NDArray[np.float64]:
+        """The estimate at ``t_ns`` (a propagated tick; None: now), scalar-last quaternion.
+
+        For a past tick: the estimate then, corrected by any later reset (carried back
+        with the gyro)."""
+        if t_ns is None or int(t_ns) == self._t_ns:
+            return Rotation.from_matrix(self._dcm_BN).as_quat()
+        G_t = self._gyro.get(int(t_ns))
+        if G_t is None:
+            raise KeyError(f"no attitude kept for t = {t_ns} ns (kept: {self.history_s} s)")
+        return Rotation.from_matrix(G_t @ self._G.T @ self._dcm_BN).as_quat()

@@ -7,9 +7,21 @@ and the seed. Paths inside a scenario are relative to the scenario file. Scenari
 ``comet`` keys override the scene's comet, so campaigns can sweep ``comet.activity`` or
 ``comet.jets.strength`` without a scene per case.
 
-Assumptions and limitations: one camera per scenario (several cameras: the multi-camera
-issue); the trajectory is relative to the nucleus (its heliocentric motion enters only
-through ``sun`` and the aberration velocity ``v_sun_km_s``).
+Several cameras: ``cameras:`` lists them (:class:`CameraSpec`), each with a name, a role
+(``navcam`` and ``wide`` measure the nucleus line of sight, ``star_tracker`` the attitude),
+optics (the scene camera, its field of view changed, or full intrinsics), a mounting
+(``dcm_CB`` or a boresight in B and a roll), a rate, a display, a DPU with its link,
+latency, noise and onboard catalogue, an aperture on the shield (a dust grain that hits it
+disables the camera) and scripted failures. Without ``cameras:`` the scenario is the single
+NAVCAM of the top-level ``time.camera_rate_hz``, ``display``, ``camera`` and ``dpu`` keys;
+a camera that leaves one of these out inherits the top-level one.
+
+Star catalogues: ``stars:`` selects the rendered catalogue (Hipparcos by default, Gaia DR3,
+or a user CSV) and its magnitude limit; each DPU's ``dpu.onboard`` selects its own, which
+may differ (another catalogue, a stale epoch, a frame rotation) as on a spacecraft.
+
+Assumptions and limitations: the trajectory is relative to the nucleus (its heliocentric
+motion enters only through ``sun`` and the aberration velocity ``v_sun_km_s``).
 """
 
 from __future__ import annotations
@@ -22,10 +34,14 @@ from pydantic.dataclasses import dataclass
 
 from harness.campaigns.overrides import OverrideError, apply_overrides
 from renderer.config_yaml import ConfigError, LineMap, load_yaml_with_lines, validate_with_lines
-from renderer.scene import JetSource, Nucleus
+from renderer.scene import CameraIntrinsics, JetSource, Nucleus
 
 __all__ = [
+    "Aperture",
+    "CameraFailure",
     "CameraSettings",
+    "CameraSpec",
+    "CatalogueSettings",
     "CometOverrides",
     "DisplaySettings",
     "DpuSettings",
@@ -33,6 +49,7 @@ __all__ = [
     "GncSettings",
     "JetOverrides",
     "Kick",
+    "OnboardCatalogue",
     "RenderSettings",
     "Scenario",
     "TimeSettings",
@@ -105,16 +122,52 @@ class CameraSettings:
 
 
 @dataclass(frozen=True, slots=True, config=_CONFIG)
+class CatalogueSettings:
+    """A star catalogue: ``hipparcos``, ``gaia`` (Gaia DR3, G ≤ 10) or ``csv`` (``path``,
+    columns id, ra_deg, dec_deg, mag [, pm_ra_cosdec_mas_yr, pm_dec_mas_yr], at
+    ``epoch_jyear``), cut at ``mag_limit`` (None: the scene's star field limit). No
+    ``catalogue``: the scene's own (Hipparcos unless its star field names another)."""
+
+    catalogue: Literal["hipparcos", "gaia", "csv"] | None = None
+    path: str | None = None  # relative to the scenario file
+    epoch_jyear: float = 2000.0  # epoch of a CSV catalogue's positions
+    mag_limit: float | None = None
+
+    @model_validator(mode="after")
+    def _path(self) -> CatalogueSettings:
+        if self.catalogue == "csv" and self.path is None:
+            raise ValueError("catalogue 'csv' needs a path")
+        return self
+
+
+@dataclass(frozen=True, slots=True, config=_CONFIG)
+class OnboardCatalogue:
+    """The DPU's onboard catalogue, which may differ from the rendered one (a campaign
+    parameter): another catalogue or magnitude limit (None: ``dpu.onboard_mag_limit``),
+    positions propagated to ``propagate_to_jyear`` instead of the scene epoch (a stale
+    upload), or rotated by ``rotation_arcsec`` (a rotation vector: a frame error)."""
+
+    catalogue: Literal["hipparcos", "gaia", "csv"] = "hipparcos"
+    path: str | None = None
+    epoch_jyear: float = 2000.0
+    mag_limit: float | None = None
+    propagate_to_jyear: float | None = None
+    rotation_arcsec: Vec3 = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True, slots=True, config=_CONFIG)
 class DpuSettings:
     """The DPU and its link: ``inprocess`` (no link: fastest), ``serial`` (a pty pair to a
     ``comet-hil sim-dpu`` process) or ``can`` (python-can's serial interface over a pty)."""
 
     link: Literal["inprocess", "serial", "can"] = "serial"
     onboard_mag_limit: float = 7.5
+    onboard: OnboardCatalogue = OnboardCatalogue()
     latency_ms: float = Field(default=50.0, ge=0)
     centroid_sigma_px: float = Field(default=2.0, gt=0)  # CoB bias included
     response_timeout_s: float = Field(default=5.0, gt=0)
     initial_exposure_s: float = Field(default=0.01, gt=0)
+    star_centroid_sigma_px: float = Field(default=0.1, gt=0)  # weights star-tracker solutions
 
 
 @dataclass(frozen=True, slots=True, config=_CONFIG)
@@ -170,6 +223,60 @@ class CometOverrides:
 
 
 @dataclass(frozen=True, slots=True, config=_CONFIG)
+class Aperture:
+    """Where a camera's entrance aperture sits on the dust shield: a disc of ``radius_m``
+    around ``centre_B_m`` (body frame, from the centre of mass, on the shield geometry)."""
+
+    centre_B_m: Vec3
+    radius_m: float = Field(gt=0)
+
+
+@dataclass(frozen=True, slots=True, config=_CONFIG)
+class CameraFailure:
+    """A scripted failure from ``t_s`` (until ``until_s``, or for good): ``camera`` (no
+    exposure, the DPU re-acquires from scratch when it returns) or ``link`` (the frame is
+    shown and processed, its telemetry lost)."""
+
+    t_s: float
+    what: Literal["camera", "link"] = "camera"
+    until_s: float | None = None
+
+    @model_validator(mode="after")
+    def _order(self) -> CameraFailure:
+        if self.until_s is not None and self.until_s <= self.t_s:
+            raise ValueError(f"until_s must be after t_s; got {self.t_s} … {self.until_s}")
+        return self
+
+
+@dataclass(frozen=True, slots=True, config=_CONFIG)
+class CameraSpec:
+    """One camera on the spacecraft, in its own stimulator with its own display and DPU.
+
+    Optics: ``intrinsics`` (full), else the scene camera with its field of view set to
+    ``fov_deg`` (focal length changed), rendered at ``size_px`` (None: ``render.size_px``).
+    Mounting: ``dcm_CB`` (rows: the C axes in B), else ``boresight_B`` and ``roll_deg``
+    (C's x axis is B's x axis, or its y axis when the boresight is near x, made
+    perpendicular to the boresight and turned by the roll about it; +z_B with roll 0 is the
+    identity). ``rate_hz``, ``display``, ``camera`` and ``dpu`` default to the top-level keys.
+    """
+
+    name: str = Field(min_length=1, pattern=r"^[A-Za-z0-9_-]+$")
+    role: Literal["navcam", "wide", "star_tracker"] = "navcam"
+    intrinsics: CameraIntrinsics | None = None
+    fov_deg: float | None = Field(default=None, gt=0, lt=120)
+    size_px: int | None = Field(default=None, gt=7)
+    dcm_CB: tuple[Vec3, Vec3, Vec3] | None = None
+    boresight_B: Vec3 = (0.0, 0.0, 1.0)
+    roll_deg: float = 0.0
+    rate_hz: float | None = Field(default=None, gt=0, le=1000)
+    display: DisplaySettings | None = None
+    camera: CameraSettings | None = None
+    dpu: DpuSettings | None = None
+    aperture: Aperture | None = None
+    failures: tuple[CameraFailure, ...] = ()
+
+
+@dataclass(frozen=True, slots=True, config=_CONFIG)
 class Scenario:
     scene: str  # path of the scene file, relative to the scenario file
     name: str = "scenario"
@@ -184,6 +291,8 @@ class Scenario:
     gnc: GncSettings = GncSettings()
     dust: DustSettings = DustSettings()
     comet: CometOverrides = CometOverrides()
+    cameras: tuple[CameraSpec, ...] = ()  # empty: the single NAVCAM of the top-level keys
+    stars: CatalogueSettings = CatalogueSettings()  # the rendered catalogue
     v_sun_km_s: Vec3 = (0.0, 0.0, 0.0)  # nucleus velocity wrt the barycentre, for aberration
     effects_budget_dn: float = Field(default=0.1, gt=0)  # the effect planner's image budget
     effects_budget_px: float = Field(default=0.01, gt=0)  # … and centroid budget
@@ -193,6 +302,23 @@ class Scenario:
     @classmethod
     def _dir(cls, v: str) -> str:
         return str(v)
+
+    @model_validator(mode="after")
+    def _cameras(self) -> Scenario:
+        names = [c.name for c in self.cameras]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise ValueError(f"camera names must be unique; repeated: {dup}")
+        if self.cameras and not any(c.role != "star_tracker" for c in self.cameras):
+            raise ValueError(
+                "expected at least one navigation camera (role navcam or wide) to point with, "
+                f"got only star trackers: {names}"
+            )
+        return self
+
+    def camera_specs(self) -> tuple[CameraSpec, ...]:
+        """The cameras of the run: ``cameras``, or the one NAVCAM of the top-level keys."""
+        return self.cameras if self.cameras else (CameraSpec(name="navcam", role="navcam"),)
 
     def resolve(self, path: str) -> Path:
         p = Path(path)

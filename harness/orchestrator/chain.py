@@ -9,6 +9,10 @@ each frame is scaled to fill the panel, and the light is divided by the same gai
 the camera sees it — the bench's brightness control, which keeps the radiometry and
 leaves the display's quantisation.
 
+Several cameras: each has its own chain (display, calibration, dither seed); they may share
+one GL renderer (one context, one framebuffer per image size). The chain draws the stars of
+the catalogue it is given (the scenario's rendered catalogue), else the scene's own.
+
 Assumptions and limitations: the display has the camera's pixel grid and pixel scale (one
 display pixel per camera pixel through the collimator); the scene's distortion-free image
 is displayed and the simulated camera adds its own distortion.
@@ -30,6 +34,7 @@ from harness.display.model import DisplayModel
 from harness.display.virtual_sink import VirtualDisplaySink
 from harness.scenario import DisplaySettings
 from renderer.scene import CameraIntrinsics, Scene
+from renderer.stars import StarCatalogue
 
 __all__ = ["ChainOutput", "ImageChain", "display_for_camera"]
 
@@ -80,21 +85,38 @@ class ImageChain:
         settings: DisplaySettings,
         backend: str = "gl",
         seed: int | np.random.Generator = 0,
+        catalogue: StarCatalogue | None = None,
+        gl_renderer: object | None = None,
     ) -> None:
+        """``gl_renderer``: a shared ``renderer.gl.frame.GLRenderer`` (its owner releases it)."""
         self.camera = camera
+        self.catalogue = catalogue
         self.settings = settings
         self.backend = backend
         self.display = display_for_camera(settings, camera)
         self.driver = DisplayDriver(self.display, _nominal_calibration(self.display), seed=seed)
         self.sink = VirtualDisplaySink(self.display, camera)
         self._smearer = SimulatedCamera(CameraModel(intrinsics=camera), seed=0)
-        self._gl = None
+        self._gl = gl_renderer
+        self._owns_gl = gl_renderer is None
 
     def _render(self, scene: Scene) -> NDArray[np.float64]:
         if self.backend == "reference":
             from renderer.reference import render
 
-            return render(scene).radiance
+            if self.catalogue is None or not scene.effects.is_on("stars"):
+                return render(scene).radiance
+            from renderer.psf import render_stars
+
+            # the reference renderer draws the scene's own catalogue: draw ours instead
+            bare = dataclasses.replace(
+                scene, effects=dataclasses.replace(scene.effects, stars=False)
+            )
+            res = render(bare)
+            image = np.array(res.radiance, dtype=np.float64)
+            mask = None if res.nucleus is None else res.nucleus.mask
+            render_stars(scene, image, occlusion_mask=mask, catalogue=self.catalogue)
+            return image
         if self._gl is None:
             from renderer.gl.frame import GLRenderer
 
@@ -103,7 +125,7 @@ class ImageChain:
         from renderer.stars import project_stars
 
         stars = (
-            StarSplats.from_projected(project_stars(scene))
+            StarSplats.from_projected(project_stars(scene, catalogue=self.catalogue))
             if scene.effects.is_on("stars")
             else None
         )
@@ -152,7 +174,13 @@ class ImageChain:
             display_ms=1e3 * (t2 - t1),
         )
 
-    def close(self) -> None:
-        if self._gl is not None:
+    def use_renderer(self, gl_renderer: object) -> None:
+        """Render with a shared GL renderer from now on (its owner releases it)."""
+        if self._gl is not None and self._owns_gl:
             self._gl.release()
-            self._gl = None
+        self._gl, self._owns_gl = gl_renderer, False
+
+    def close(self) -> None:
+        if self._gl is not None and self._owns_gl:
+            self._gl.release()
+        self._gl = None

@@ -1,5 +1,5 @@
 """The closed loop (DESIGN.md §2): truth → render → display → camera + DPU → filter →
-guidance → control → dynamics with dust kicks, one camera frame per tick.
+guidance → control → dynamics with dust kicks, for one camera or several.
 
 The lifecycle is explicit, as in Basilisk: :meth:`Orchestrator.configure` builds every
 component and makes every connection in one place, :meth:`Orchestrator.run` initialises
@@ -21,10 +21,24 @@ scenario's: they run inside the DPU's process.
   display and DPU latencies are logged per frame and a frame that misses its deadline is
   counted, not hidden.
 
-Assumptions and limitations: the attitude estimate the filter refers the centroid to is the
-DPU's own star solution when valid, else the truth with the star tracker's noise (no gyro
-fusion filter); the smear drawn into a frame uses the exposure of the previous frame's
-telemetry (the DPU decides the next exposure after processing).
+Several cameras (harness.orchestrator.cameras): each camera has its own image chain,
+display, DPU session (in-process, or its own sim-DPU process on its own pty/CAN link),
+latency line and telemetry table ``cameras/<name>.csv`` keyed by its own frame ids. The
+loop ticks at the greatest common divisor of the camera periods; a camera exposes on the
+ticks that fall on its period. The navigation cameras (``navcam``, ``wide``) feed the fused
+filter (gnc.filter.FusedNavFilter, horizon = the longest latency); the star trackers feed
+the attitude estimator (gnc.filter.AttitudeEstimator, propagated with a gyro), which is the
+attitude a LOS is referred to when its own DPU has no star solution. Guidance points the
+boresight of the first healthy navigation camera (NAVCAMs before wide-angle ones) at the
+nucleus; when it fails the next one takes over. Failures (scripted, or a sampled dust grain
+inside a camera's aperture) and the reacquisitions after them go to ``events.jsonl``.
+``telemetry.csv`` keeps one row per tick with the first camera's frame columns (NaN on ticks
+where it does not expose).
+
+Assumptions and limitations: without star trackers, the attitude a LOS is referred to is the
+DPU's own star solution when valid, else the truth with the star tracker's noise (as for one
+camera); the smear drawn into a frame uses the exposure of the previous frame's telemetry
+(the DPU decides the next exposure after processing).
 """
 
 from __future__ import annotations
@@ -53,7 +67,6 @@ from gnc import (
     IntegratorSettings,
     MPCController,
     NavEstimate,
-    NavFilter,
     PDController,
     PointingGuidance,
     PointingModeManager,
@@ -63,11 +76,19 @@ from gnc import (
     scripted_kick,
 )
 from gnc.control import tracking_error
-from gnc.filter import LosMeasurement
+from gnc.filter import AttitudeEstimator, AttitudeMeasurement, FusedNavFilter, LosMeasurement
 from gnc.frames import quat_from_dcm
 from gnc.guidance import pointing_reference
-from gnc.sensors import LatencyLine
+from gnc.sensors import Gyro, GyroParams, LatencyLine
 from harness.effects import ErrorBudget, plan_effects
+from harness.orchestrator.cameras import (
+    ResolvedCamera,
+    aperture_hit,
+    base_tick_ns,
+    failure_at,
+    onboard_catalogue_arrays,
+    resolve_cameras,
+)
 from harness.orchestrator.chain import ImageChain
 from harness.orchestrator.dpu_session import InProcessDpu, LinkedDpu, open_dpu_session
 from harness.orchestrator.dust_swarm import DustInLoop
@@ -76,10 +97,11 @@ from harness.scenario import Scenario
 from harness.trajectory_csv import read_trajectory_csv
 from renderer.coma_model import default_bins
 from renderer.nucleus import equivalent_radius_km
-from renderer.scene import CameraPose, Scene
+from renderer.scene import CameraIntrinsics, CameraPose, Scene
 from renderer.scene_yaml import load_scene
+from renderer.stars import StarCatalogue, load_catalogue
 
-__all__ = ["AGILE", "Orchestrator", "RunSummary", "scene_for_scenario"]
+__all__ = ["AGILE", "Orchestrator", "RunSummary", "rendered_catalogue", "scene_for_scenario"]
 
 _NS = 1_000_000_000
 # The default wheels (0.2 N m, 15 N m s) cannot hold a body-fixed camera on the nucleus at
@@ -100,6 +122,7 @@ class RunSummary:
     packets_lost: int
     stale_responses: int
     deadline_misses: int
+    events: tuple[dict[str, Any], ...] = ()
 
 
 def scene_for_scenario(sc: Scenario) -> Scene:
@@ -128,7 +151,20 @@ def scene_for_scenario(sc: Scenario) -> Scene:
     if jets.strength > 0 and effects.jets is False:
         effects = dataclasses.replace(effects, jets=True)  # a swept jet strength means jets on
     comet = dataclasses.replace(comet, coma=coma, jets=jets)
-    return dataclasses.replace(scene, camera=cam, comet=comet, effects=effects)
+    stars = scene.stars
+    if sc.stars.mag_limit is not None:
+        stars = dataclasses.replace(stars, mag_limit=sc.stars.mag_limit)
+    return dataclasses.replace(scene, camera=cam, comet=comet, effects=effects, stars=stars)
+
+
+def rendered_catalogue(sc: Scenario) -> StarCatalogue | None:
+    """The catalogue the scenario renders (None: the scene's own)."""
+    s = sc.stars
+    if s.catalogue is None:
+        return None
+    return load_catalogue(
+        s.catalogue, None if s.path is None else sc.resolve(s.path), None, s.epoch_jyear
+    )
 
 
 class _Trajectory:
@@ -166,6 +202,56 @@ class _Pending:
     exposed: dict[int, int] = field(default_factory=dict)
 
 
+@dataclass
+class _Unit:
+    """One camera's live state in the loop."""
+
+    cam: ResolvedCamera
+    chain: ImageChain
+    model: CameraModel
+    config: PipelineConfig
+    scene: Scene  # the base scene with this camera's intrinsics
+    latency: LatencyLine[Any]
+    config_path: Path
+    log_dir: Path
+    exposure_s: float = 0.01
+    frame: int = 0
+    dpu: InProcessDpu | LinkedDpu | None = None
+    writer: RowWriter | None = None
+    pending: _Pending = field(default_factory=_Pending)
+    hit_ns: int | None = None
+    was_down: bool = False
+    await_reacquisition: bool = False
+    no_report: int = 0
+    frames_shown: int = 0
+
+    @property
+    def name(self) -> str:
+        return self.cam.name
+
+    def down(self, t_ns: int) -> str | None:
+        """``camera`` or ``link`` while failed (scripted or hit by a grain), else None."""
+        what = failure_at(self.cam.failures, t_ns / _NS)
+        if self.hit_ns is not None and t_ns >= self.hit_ns:
+            return "camera"
+        return what
+
+
+@dataclass
+class _Shot:
+    """One camera frame of one tick."""
+
+    row: dict[str, Any]
+    out: Any | None  # ChainOutput (None: camera down)
+    tm: Telemetry | None
+    cob: tuple[float, float, float, float]
+    x_true: float
+    y_true: float
+    render_ms: float = 0.0
+    display_ms: float = 0.0
+    dpu_ms: float = 0.0
+
+
 class Orchestrator:
     """One closed-loop run of a scenario into ``out_dir``."""
 
@@ -181,22 +267,24 @@ class Orchestrator:
         sc = self.sc
         self.out_dir.mkdir(parents=True, exist_ok=True)
         (self.out_dir / "rois").mkdir(exist_ok=True)
-        seeds = np.random.SeedSequence(sc.seed).spawn(6)
+        self.multi = bool(sc.cameras)
+        self.base_scene = scene_for_scenario(sc)
+        self.cams = resolve_cameras(sc, self.base_scene.camera)
+        seeds = np.random.SeedSequence(sc.seed).spawn(8 + 2 * len(self.cams))
         self.rng_attitude = np.random.default_rng(seeds[0])
         self.rng_dust = np.random.default_rng(seeds[1])
         self.rng_nav = np.random.default_rng(seeds[2])
-        self.base_scene = scene_for_scenario(sc)
-        self.camera = self.base_scene.camera
-        self.dcm_CB = np.eye(3)
+        self.catalogue = rendered_catalogue(sc)
+        self.camera = self.cams[0].intrinsics
+        self.dcm_CB = self.cams[0].dcm_CB
         self.traj = _Trajectory(sc, self.base_scene.sun.s_hat_N)
-        self.dt_ns = round(_NS / sc.time.camera_rate_hz)
+        self.dt_ns = base_tick_ns([c.period_ns for c in self.cams])
         self.t0_ns = round(sc.time.t_start_s * _NS)
         self.n_ticks = int((round(sc.time.t_end_s * _NS) - self.t0_ns) // self.dt_ns)
         if self.n_ticks < 1:
             raise ValueError(
                 f"time.t_end_s must be at least one frame after t_start_s; got {sc.time}"
             )
-        self.chain = ImageChain(self.camera, sc.display, sc.render.backend, seed=seeds[3])
         self.params = AGILE if sc.gnc.spacecraft == "agile" else SpacecraftParams()
         self.dyn = AttitudeDynamics(
             self.params,
@@ -204,8 +292,10 @@ class Orchestrator:
             if sc.gnc.integrator == "rk"
             else IntegratorSettings("cvodes", rtol=1e-8, atol=1e-10),
         )
-        self.nav = NavFilter()
-        self.guidance = PointingGuidance(self.dcm_CB)
+        horizon = max(round(c.dpu.latency_ms * 1e6) for c in self.cams if c.navigates)
+        self.nav = FusedNavFilter(horizon_ns=horizon)
+        self.guide = self._guide_index(self.t0_ns, None, [])
+        self.guidance = PointingGuidance(self.cams[self.guide].dcm_CB)
         dt_s = self.dt_ns / _NS
         self.ctrl = (
             PDController(self.params)
@@ -213,7 +303,6 @@ class Orchestrator:
             else MPCController(self.params, dt_s=dt_s)
         )
         self.modes = PointingModeManager()
-        self.latency = LatencyLine[LosMeasurement](round(sc.dpu.latency_ms * 1e6))
         self.kicks = tuple(self._kick(k) for k in sc.dust.kicks)
         self.dust: DustInLoop | None = None
         coma = self.base_scene.comet.coma
@@ -238,9 +327,36 @@ class Orchestrator:
                 self.base_scene.sun.s_hat_N,
                 self.rng_dust,
             )
-        self.pipeline_config = self._pipeline_config(seeds[4])
-        self.camera_model = CameraModel(intrinsics=self.camera, **dataclasses.asdict(sc.camera))
+        self.has_star_trackers = any(c.role == "star_tracker" for c in self.cams)
+        self.att = AttitudeEstimator() if self.has_star_trackers else None
+        self.gyro = Gyro(GyroParams(), np.random.default_rng(seeds[5]))
+        self.units: list[_Unit] = []
+        for j, cam in enumerate(self.cams):
+            chain_seed, pipe_seed = (seeds[3], seeds[4]) if j == 0 else seeds[6 + 2 * j : 8 + 2 * j]
+            suffix = "" if not self.multi else f"_{cam.name}"
+            npz = self.out_dir / f"onboard_catalogue{suffix}.npz"
+            log_dir = self.out_dir if not self.multi else self.out_dir / f"dpu_{cam.name}"
+            self.units.append(
+                _Unit(
+                    cam=cam,
+                    chain=ImageChain(
+                        cam.intrinsics, cam.display, sc.render.backend, chain_seed, self.catalogue
+                    ),
+                    model=CameraModel(intrinsics=cam.intrinsics, **dataclasses.asdict(cam.camera)),
+                    config=self._pipeline_config(cam, pipe_seed, npz),
+                    scene=dataclasses.replace(self.base_scene, camera=cam.intrinsics),
+                    latency=LatencyLine(round(cam.dpu.latency_ms * 1e6)),
+                    config_path=self.out_dir / f"pipeline{suffix}.json",
+                    log_dir=log_dir,
+                    exposure_s=cam.dpu.initial_exposure_s,
+                )
+            )
+        self.chain = self.units[0].chain
+        self.camera_model = self.units[0].model
+        self.pipeline_config = self.units[0].config
+        self.latency = self.units[0].latency
         self.budget = ErrorBudget(dn=sc.effects_budget_dn, px=sc.effects_budget_px)
+        self.events: list[dict[str, Any]] = []
         (self.out_dir / "scenario.json").write_text(
             json.dumps(_jsonable(dataclasses.asdict(sc)), indent=2)
         )
@@ -254,44 +370,55 @@ class Orchestrator:
             t_ns, np.radians(np.asarray(k.delta_omega_deg_s, dtype=np.float64)), self.params
         )
 
-    def _pipeline_config(self, seed: np.random.SeedSequence) -> PipelineConfig:
-        from renderer.stars import hipparcos, space_motion_directions_N
-
-        sc, scene = self.sc, self.base_scene
-        cat = hipparcos().brighter_than(sc.dpu.onboard_mag_limit)
-        u_N = space_motion_directions_N(cat, scene.stars.epoch_jyear)
-        npz = self.out_dir / "onboard_catalogue.npz"
-        np.savez(npz, u_N=u_N, ids=cat.hip_id.astype(np.int64), mags=cat.vmag)
-        cam = self.camera
+    def _pipeline_config(
+        self, cam: ResolvedCamera, seed: np.random.SeedSequence, npz: Path
+    ) -> PipelineConfig:
+        sc = self.sc
+        u_N, ids, mags = onboard_catalogue_arrays(
+            cam.dpu.onboard,
+            cam.dpu.onboard_mag_limit,
+            self.base_scene.stars.epoch_jyear,
+            sc.resolve,
+        )
+        np.savez(npz, u_N=u_N, ids=ids, mags=mags)
+        c = cam.intrinsics
         intr = {
-            "width_px": cam.width_px,
-            "height_px": cam.height_px,
-            "focal_length_mm": cam.focal_length_mm,
-            "pixel_pitch_um": cam.pixel_pitch_um,
-            "f_number": cam.f_number,
-            "distortion": list(cam.distortion),
-            "adc_bits": cam.adc_bits,
+            "width_px": c.width_px,
+            "height_px": c.height_px,
+            "focal_length_mm": c.focal_length_mm,
+            "pixel_pitch_um": c.pixel_pitch_um,
+            "f_number": c.f_number,
+            "distortion": list(c.distortion),
+            "adc_bits": c.adc_bits,
         }
-        camera = {k: v for k, v in dataclasses.asdict(sc.camera).items()}
+        if c.cx_px is not None or c.cy_px is not None:
+            intr["cx_px"], intr["cy_px"] = c.principal_point_px
+        camera = dict(dataclasses.asdict(cam.camera))
         dpu = {
-            "gain_e_per_dn": sc.camera.gain_e_per_dn,
-            "psf_sigma_px": max(sc.camera.psf_sigma_px, 0.5),
-            "initial_exposure_s": sc.dpu.initial_exposure_s,
+            "gain_e_per_dn": cam.camera.gain_e_per_dn,
+            "psf_sigma_px": max(cam.camera.psf_sigma_px, 0.5),
+            "initial_exposure_s": cam.dpu.initial_exposure_s,
         }
         return PipelineConfig(str(npz), intr, camera, dpu, seed=int(seed.generate_state(1)[0]))
 
     # ------------------------------------------------------------------ helpers
     def _scene_at(
-        self, t_ns: int, r: NDArray[np.float64], v: NDArray[np.float64], q_BN: Any
+        self,
+        t_ns: int,
+        r: NDArray[np.float64],
+        v: NDArray[np.float64],
+        q_BN: Any,
+        unit: _Unit | None = None,
     ) -> Scene:
-        dcm_CN = self.dcm_CB @ Rotation.from_quat(q_BN).as_matrix()
+        u = self.units[0] if unit is None else unit
+        dcm_CN = u.cam.dcm_CB @ Rotation.from_quat(q_BN).as_matrix()
         v_obs = v + np.asarray(self.sc.v_sun_km_s)
         pose = CameraPose(
             r_CN_N_km=tuple(float(c) for c in r),
             q_CN=tuple(float(c) for c in Rotation.from_matrix(dcm_CN).as_quat(canonical=True)),
             v_CN_N_km_s=tuple(float(c) for c in v_obs),
         )
-        scene = dataclasses.replace(self.base_scene, pose=pose)
+        scene = dataclasses.replace(u.scene, pose=pose)
         period_h = self.sc.comet.rotation_period_h
         if period_h is not None:
             theta = 2 * math.pi * (t_ns / _NS) / (period_h * 3600.0)
@@ -309,20 +436,46 @@ class Orchestrator:
             )
         return scene
 
-    def _pixel(self, u_C: NDArray[np.float64]) -> tuple[float, float]:
-        K = self.camera.K
+    @staticmethod
+    def _pixel_of(cam: CameraIntrinsics, u_C: NDArray[np.float64]) -> tuple[float, float]:
+        if u_C[2] <= 1e-9:
+            return math.nan, math.nan
+        K = cam.K
         return float(K[0, 0] * u_C[0] / u_C[2] + K[0, 2]), float(
             K[1, 1] * u_C[1] / u_C[2] + K[1, 2]
         )
 
-    def _angles(self, x: float, y: float) -> tuple[float, float]:
-        K = self.camera.K
+    @staticmethod
+    def _angles_of(cam: CameraIntrinsics, x: float, y: float) -> tuple[float, float]:
+        K = cam.K
         return math.atan((x - K[0, 2]) / K[0, 0]), math.atan((y - K[1, 2]) / K[1, 1])
+
+    def _pixel(self, u_C: NDArray[np.float64]) -> tuple[float, float]:
+        return self._pixel_of(self.camera, u_C)
+
+    def _angles(self, x: float, y: float) -> tuple[float, float]:
+        return self._angles_of(self.camera, x, y)
 
     def _q_est_BN(self, q_BN: Any) -> NDArray[np.float64]:
         sigma = self.sc.gnc.attitude_knowledge_sigma_rad
         noise = Rotation.from_rotvec(sigma * self.rng_attitude.normal(size=3))
         return (noise * Rotation.from_quat(q_BN)).as_quat()
+
+    def _guide_index(self, t_ns: int, current: int | None, units: list[_Unit]) -> int:
+        """The first healthy navigation camera, NAVCAMs before wide-angle ones."""
+        order = [i for i, c in enumerate(self.cams) if c.role == "navcam"] + [
+            i for i, c in enumerate(self.cams) if c.role == "wide"
+        ]
+        for i in order:
+            if not units or units[i].down(t_ns) is None:
+                return i
+        return order[0] if current is None else current
+
+    def _event(self, t_ns: int, event: str, camera: str, **detail: Any) -> None:
+        rec = {"t_s": t_ns / _NS, "event": event, "camera": camera, **detail}
+        self.events.append(rec)
+        with open(self.out_dir / "events.jsonl", "a") as fh:
+            fh.write(json.dumps(rec) + "\n")
 
     # ------------------------------------------------------------------ run
     def run(self) -> RunSummary:
@@ -331,42 +484,61 @@ class Orchestrator:
         sc = self.sc
         out = self.out_dir
         _write_status(out, "running", 0)
+        (out / "events.jsonl").write_text("")
         t_wall0 = time.perf_counter()
         writer = RowWriter(out / "telemetry.csv")
         timing = RowWriter(out / "timing.csv")
-        dpu: InProcessDpu | LinkedDpu | None = None
         frames = 0
         error: str | None = None
         deadline_misses = 0
+        gl = None
+        if self.multi:
+            (out / "cameras").mkdir(exist_ok=True)
         try:
             mode = "free" if sc.mode == "sil-free" else "lockstep"
-            if mode == "free" and sc.dpu.link == "inprocess":
-                raise ValueError("mode sil-free needs a DPU on a link (dpu.link: serial or can)")
-            dpu = open_dpu_session(
-                sc.dpu.link,
-                self.pipeline_config,
-                out / "pipeline.json",
-                (self.camera.height_px, self.camera.width_px),
-                sc.dpu.response_timeout_s,
-                mode=mode,
-                rate_hz=sc.time.camera_rate_hz,
-                log_dir=out,
-            )
-            frames, deadline_misses = self._ticks(dpu, writer, timing, t_wall0)
+            if sc.render.backend == "gl" and len(self.units) > 1:
+                from renderer.gl.frame import GLRenderer
+
+                gl = GLRenderer()
+                for u in self.units:
+                    u.chain.use_renderer(gl)
+            for u in self.units:
+                if mode == "free" and u.cam.dpu.link == "inprocess":
+                    raise ValueError(
+                        "mode sil-free needs a DPU on a link (dpu.link: serial or can)"
+                    )
+                u.log_dir.mkdir(exist_ok=True)
+                u.writer = RowWriter(out / "cameras" / f"{u.name}.csv") if self.multi else None
+                u.dpu = open_dpu_session(
+                    u.cam.dpu.link,
+                    u.config,
+                    u.config_path,
+                    (u.cam.intrinsics.height_px, u.cam.intrinsics.width_px),
+                    u.cam.dpu.response_timeout_s,
+                    mode=mode,
+                    rate_hz=u.cam.rate_hz,
+                    log_dir=u.log_dir,
+                )
+            frames, deadline_misses = self._ticks(writer, timing, t_wall0)
         except (DpuLostError, OSError, ValueError, RuntimeError) as err:
             error = f"{type(err).__name__}: {err}"
         finally:
             writer.close()
             timing.close()
-            if dpu is not None:
-                packets_lost = _packets_lost(dpu)
-                stale = dpu.stale_responses
-                dpu.close()
-            else:
-                packets_lost, stale = 0, 0
-            self.chain.close()
+            packets_lost, stale = 0, 0
+            for u in self.units:
+                if u.writer is not None:
+                    u.writer.close()
+                if u.dpu is not None:
+                    packets_lost += _packets_lost(u.dpu)
+                    stale += u.dpu.stale_responses
+                    u.dpu.close()
+                u.chain.close()
+            if gl is not None:
+                gl.release()
         complete = error is None and frames == self.n_ticks
         wall = time.perf_counter() - t_wall0
+        self._write_cameras_summary()
         _write_status(
             out,
             "complete" if complete else "incomplete",
@@ -379,16 +551,258 @@ class Orchestrator:
                 "wall_s": wall,
             },
         )
-        return RunSummary(out, frames, complete, error, wall, packets_lost, stale, deadline_misses)
+        return RunSummary(
+            out,
+            frames,
+            complete,
+            error,
+            wall,
+            packets_lost,
+            stale,
+            deadline_misses,
+            tuple(self.events),
+        )
 
-    def _ticks(
-        self, dpu: InProcessDpu | LinkedDpu, writer: RowWriter, timing: RowWriter, t_wall0: float
-    ) -> tuple[int, int]:
+    def _write_cameras_summary(self) -> None:
+        counts = self.nav.counts
+        data = {
+            "tick_s": self.dt_ns / _NS,
+            "guide_camera": self.cams[self.guide].name,
+            "cameras": [
+                {
+                    "name": u.name,
+                    "role": u.cam.role,
+                    "rate_hz": u.cam.rate_hz,
+                    "fov_deg": math.degrees(u.cam.intrinsics.fov_x_rad),
+                    "size_px": u.cam.intrinsics.width_px,
+                    "dcm_CB": u.cam.dcm_CB.tolist(),
+                    "link": u.cam.dpu.link,
+                    "latency_ms": u.cam.dpu.latency_ms,
+                    "frames": u.frame,
+                    "frames_shown": u.frames_shown,
+                    "no_report": u.no_report,
+                    "accepted": counts[u.name].accepted if u.name in counts else 0,
+                    "rejected": counts[u.name].rejected if u.name in counts else 0,
+                    "stale": counts[u.name].stale if u.name in counts else 0,
+                    "attitude_updates": 0 if self.att is None else self.att.n_updates.get(
+                        u.name, 0
+                    ),
+                }
+                for u in self.units
+            ],
+        }
+        (self.out_dir / "cameras.json").write_text(json.dumps(data, indent=2))
+
+    def _expose(
+        self,
+        u: _Unit,
+        k: int,
+        t_ns: int,
+        r: NDArray[np.float64],
+        v: NDArray[np.float64],
+        state: Any,
+        effects_log: Any,
+    ) -> _Shot:
+        """One frame of one camera: failure state, render, display, DPU, measurement."""
+        sc = self.sc
+        cam = u.cam
+        fid = u.frame
+        u.frame += 1
+        down = u.down(t_ns)
+        if down and not u.was_down:
+            why = "dust_hit" if (u.hit_ns is not None and t_ns >= u.hit_ns) else "scripted"
+            self._event(t_ns, "failed", u.name, what=down, cause=why, frame_id=fid)
+        elif not down and u.was_down:
+            self._event(t_ns, "recovered", u.name, frame_id=fid)
+            u.await_reacquisition = True
+            if isinstance(u.dpu, InProcessDpu):
+                u.dpu.pipeline.reset()  # back from a power cycle: lost-in-space again
+        u.was_down = down is not None
+        dcm_BN = Rotation.from_quat(state.q_BN).as_matrix()
+        dcm_CN = cam.dcm_CB @ dcm_BN
+        u_C_true = dcm_CN @ (-r / np.linalg.norm(r))
+        x_true, y_true = self._pixel_of(cam.intrinsics, u_C_true)
+        w, h = cam.intrinsics.width_px, cam.intrinsics.height_px
+        in_fov = bool(
+            np.isfinite(x_true) and -0.5 <= x_true <= w - 0.5 and -0.5 <= y_true <= h - 0.5
+        )
+        nan = math.nan
+        cob = (nan, nan, nan, nan)
+        shot = _Shot({}, None, None, cob, x_true, y_true)
+        los_err = nan
+        att_err = nan
+        bright = (nan, nan)
+        if down != "camera":
+            scene = self._scene_at(t_ns, r, v, state.q_BN, u)
+            omega_C = cam.dcm_CB @ np.asarray(state.omega_BN_B)
+            plan = plan_effects(
+                scene,
+                u.model,
+                u.exposure_s,
+                self.budget,
+                omega_CN_C_rad_s=tuple(float(c) for c in omega_C),
+                display=u.chain.display,
+                frame_interval_s=cam.period_ns / _NS,
+                dust=None if self.dust is None else self.dust.params,
+                spacecraft=self.params,
+            )
+            scene = plan.apply(scene)
+            out = u.chain.frame(
+                scene,
+                omega_C,
+                u.exposure_s,
+                smear=plan.is_on("smear"),
+                quantise=plan.is_on("display_quantisation"),
+            )
+            u.frames_shown += 1
+            shot.out, shot.render_ms, shot.display_ms = out, out.render_ms, out.display_ms
+            rec = {"frame_id": fid, "camera": u.name, "tick": k, **plan.to_record()}
+            effects_log.write(json.dumps(rec) + "\n")
+            effects_log.flush()
+            by, bx = np.unravel_index(int(np.argmax(out.radiance)), out.radiance.shape)
+            bright = (float(bx), float(by))
+            truth = {"x_true_px": x_true, "y_true_px": y_true, "q_BN": state.q_BN}
+            t_d0 = time.perf_counter()
+            assert u.dpu is not None
+            tm: Telemetry | None
+            if sc.mode == "sil-free":
+                assert isinstance(u.dpu, LinkedDpu)
+                u.dpu.show(fid, out.shown, t_ns)
+                u.pending.truth[fid] = truth
+                arrived = u.dpu.poll(0.0)
+                tm = arrived[-1] if arrived else None
+                for a in arrived:
+                    u.pending.exposed[a.frame_id] = u.pending.exposed.get(a.frame_id, 0) + 1
+            else:
+                tm = u.dpu.exchange(fid, out.shown, t_ns)
+            shot.dpu_ms = 1e3 * (time.perf_counter() - t_d0)
+            if down == "link":
+                tm = None  # processed, but the telemetry never reaches the harness
+            seen = truth if (tm is None or sc.mode != "sil-free") else u.pending.truth.get(
+                tm.frame_id, truth
+            )
+            shot.tm = tm
+            if tm is None:
+                u.no_report += 1
+            else:
+                u.exposure_s = tm.exposure_time_us * 1e-6
+                t_meas = tm.t_mid_ns if sc.mode != "sil-free" else (
+                    self.t0_ns + tm.frame_id * cam.period_ns
+                )
+                if tm.q_valid:
+                    dcm_CN_true = cam.dcm_CB @ Rotation.from_quat(seen["q_BN"]).as_matrix()
+                    dq = Rotation.from_matrix(dcm_CN_true) * Rotation.from_quat(tm.q_CN).inv()
+                    att_err = float(dq.magnitude())
+                if cam.role == "star_tracker":
+                    if tm.q_valid:
+                        dcm_BN_m = cam.dcm_CB.T @ Rotation.from_quat(tm.q_CN).as_matrix()
+                        sigma = (
+                            cam.dpu.star_centroid_sigma_px
+                            * cam.intrinsics.ifov_rad
+                            / math.sqrt(max(len(tm.stars), 1))
+                        )
+                        u.latency.push(
+                            t_meas,
+                            AttitudeMeasurement(
+                                t_meas,
+                                tuple(float(c) for c in Rotation.from_matrix(dcm_BN_m).as_quat()),
+                                sigma,
+                                u.name,
+                            ),
+                        )
+                elif tm.nsos:
+                    nso = tm.nsos[0]
+                    if tm.q_valid:
+                        q_CN_meas = np.asarray(tm.q_CN)
+                    else:
+                        q_BN_est = self._attitude_at(t_meas, seen["q_BN"])
+                        dcm_est = cam.dcm_CB @ Rotation.from_quat(q_BN_est).as_matrix()
+                        q_CN_meas = Rotation.from_matrix(dcm_est).as_quat()
+                    meas = los_measurement_from_centroid(
+                        t_meas,
+                        nso.x_px,
+                        nso.y_px,
+                        cam.intrinsics.K,
+                        q_CN_meas,
+                        cam.dpu.centroid_sigma_px,
+                    )
+                    meas = dataclasses.replace(meas, source=u.name)
+                    u.latency.push(t_meas, meas)
+                    cob = (nso.x_px, nso.y_px, nso.flux_dn, nso.snr)
+                    u_true_N = -r / np.linalg.norm(r)
+                    los_err = float(
+                        math.acos(float(np.clip(np.dot(meas.u_N, u_true_N), -1.0, 1.0)))
+                    )
+                else:
+                    u.latency.push(
+                        t_meas, LosMeasurement(t_meas, (0.0, 0.0, 1.0), 1.0, False, u.name)
+                    )
+            seen_x, seen_y = seen["x_true_px"], seen["y_true_px"]
+        else:
+            u.no_report += 1
+            seen_x, seen_y = x_true, y_true
+        shot.cob = cob
+        alpha_c, beta_c = nan, nan
+        if not math.isnan(cob[0]):
+            a_m, b_m = self._angles_of(cam.intrinsics, cob[0], cob[1])
+            a_t, b_t = self._angles_of(cam.intrinsics, seen_x, seen_y)
+            alpha_c, beta_c = a_m - a_t, b_m - b_t
+        a_b, b_b = self._angles_of(cam.intrinsics, *bright)
+        a_t0, b_t0 = self._angles_of(cam.intrinsics, x_true, y_true)
+        tm = shot.tm
+        out = shot.out
+        shot.row = {
+            "frame_id": fid,
+            "tick": k,
+            "t_s": t_ns / _NS,
+            "role": cam.role,
+            "failed": down or "",
+            "range_km": float(np.linalg.norm(r)),
+            "boresight_error_rad": math.acos(float(np.clip(u_C_true[2], -1.0, 1.0))),
+            "in_fov": in_fov,
+            "x_true_px": x_true,
+            "y_true_px": y_true,
+            "telemetry": tm is not None,
+            "tm_frame_id": -1 if tm is None else tm.frame_id,
+            "lock_state": "" if tm is None else tm.lock_state.name,
+            "q_dpu_valid": bool(tm is not None and tm.q_valid),
+            "n_stars": 0 if tm is None else len(tm.stars),
+            "exposure_s": u.exposure_s,
+            "display_gain": nan if out is None else out.display_gain,
+            "display_clipped_fraction": nan if out is None else out.clipped_fraction,
+            "cob_x_px": cob[0],
+            "cob_y_px": cob[1],
+            "cob_flux_dn": cob[2],
+            "cob_snr": cob[3],
+            "cob_alpha_rad": alpha_c,
+            "cob_beta_rad": beta_c,
+            "bright_x_px": bright[0],
+            "bright_y_px": bright[1],
+            "bright_alpha_rad": a_b - a_t0,
+            "bright_beta_rad": b_b - b_t0,
+            "los_err_rad": los_err,
+            "dpu_att_err_rad": att_err,
+        }
+        return shot
+
+    def _attitude_at(self, t_ns: int, q_BN_true: Any) -> NDArray[np.float64]:
+        """The body attitude a LOS without its own star solution is referred to."""
+        if self.att is None:
+            return self._q_est_BN(q_BN_true)
+        try:
+            return self.att.q_BN_at(t_ns)
+        except KeyError:
+            return self.att.q_BN_at(None)
+
+    def _ticks(self, writer: RowWriter, timing: RowWriter, t_wall0: float) -> tuple[int, int]:
         sc = self.sc
         dt_ns, t0 = self.dt_ns, self.t0_ns
         dt_s = dt_ns / _NS
+        units = self.units
         r0, v0 = self.traj.state(t0)
-        dcm_RN, w_RN_N, _ = pointing_reference(r0, v0, self.dcm_CB)
+        self.guide = self._guide_index(t0, None, units)
+        self.guidance.dcm_CB = self.cams[self.guide].dcm_CB
+        dcm_RN, w_RN_N, _ = pointing_reference(r0, v0, self.guidance.dcm_CB)
         state = self.dyn.reset(t0, quat_from_dcm(dcm_RN), dcm_RN @ w_RN_N)
         if sc.gnc.perfect_navigation:
             P0 = np.diag([1e-12] * 6)
@@ -401,14 +815,18 @@ class Orchestrator:
         status = self.modes.update(t0, True)
         if self.dust is not None:
             self.dust.reset(t0, r0, v0, state.q_BN)
-        exposure_s = sc.dpu.initial_exposure_s
+        if self.att is not None:
+            self.att.reset(t0, self._q_est_BN(state.q_BN))
+            self.gyro.reset(t0)
         err_prev = 0.0
         realtime = sc.mode in ("hil-realtime", "sil-free")
         misses = 0
-        pending = _Pending()
         bar = _progress(self.n_ticks) if self.progress else None
         effects_log = open(self.out_dir / "effects.jsonl", "w")  # noqa: SIM115 - for the run
+        awaiting: list[tuple[str, int]] = []  # (failed camera, failure time): who navigates on
         est: NavEstimate
+        nan = math.nan
+        u0 = units[0]
         for k in range(self.n_ticks):
             t_ns = t0 + k * dt_ns
             if realtime:
@@ -417,93 +835,29 @@ class Orchestrator:
                     time.sleep(wait)
             tick_wall0 = time.perf_counter()
             r, v = self.traj.state(t_ns)
-            scene = self._scene_at(t_ns, r, v, state.q_BN)
-            dcm_CN = scene.pose.dcm_CN
-            omega_C = self.dcm_CB @ np.asarray(state.omega_BN_B)
-            plan = plan_effects(
-                scene,
-                self.camera_model,
-                exposure_s,
-                self.budget,
-                omega_CN_C_rad_s=tuple(float(c) for c in omega_C),
-                display=self.chain.display,
-                frame_interval_s=dt_s,
-                dust=None if self.dust is None else self.dust.params,
-                spacecraft=self.params,
-            )
-            scene = plan.apply(scene)
-            out = self.chain.frame(
-                scene,
-                omega_C,
-                exposure_s,
-                smear=plan.is_on("smear"),
-                quantise=plan.is_on("display_quantisation"),
-            )
-            effects_log.write(json.dumps({"frame_id": k, **plan.to_record()}) + "\n")
-            effects_log.flush()
-            u_C_true = dcm_CN @ (-r / np.linalg.norm(r))
-            x_true, y_true = self._pixel(u_C_true)
-            by, bx = np.unravel_index(int(np.argmax(out.radiance)), out.radiance.shape)
-            truth = {
-                "x_true_px": x_true,
-                "y_true_px": y_true,
-                "q_BN": state.q_BN,
-                "bright_x_px": float(bx),
-                "bright_y_px": float(by),
-            }
-            t_d0 = time.perf_counter()
-            tm: Telemetry | None
-            if sc.mode == "sil-free":
-                assert isinstance(dpu, LinkedDpu)
-                dpu.show(k, out.shown, t_ns)
-                pending.truth[k] = truth
-                arrived = dpu.poll(0.0)
-                tm = arrived[-1] if arrived else None
-                for a in arrived:
-                    pending.exposed[a.frame_id] = pending.exposed.get(a.frame_id, 0) + 1
-            else:
-                tm = dpu.exchange(k, out.shown, t_ns)
-            dpu_ms = 1e3 * (time.perf_counter() - t_d0)
+            n_events = len(self.events)
+            shots: dict[str, _Shot] = {}
+            for u in units:
+                if (t_ns - t0) % u.cam.period_ns == 0:
+                    shot = self._expose(u, k, t_ns, r, v, state, effects_log)
+                    shots[u.name] = shot
+                    if u.writer is not None:
+                        u.writer.write(shot.row)
+            for e in self.events[n_events:]:
+                if e["event"] == "failed":
+                    awaiting.append((e["camera"], t_ns))
             t_g0 = time.perf_counter()
-            seen = (
-                truth
-                if (tm is None or sc.mode != "sil-free")
-                else pending.truth.get(tm.frame_id, truth)
-            )
-            meas_valid: bool | None = None
-            cob = (math.nan, math.nan, math.nan, math.nan)
-            if tm is not None:
-                exposure_s = tm.exposure_time_us * 1e-6
-                t_meas = tm.t_mid_ns if sc.mode != "sil-free" else t0 + tm.frame_id * dt_ns
-                if tm.nsos:
-                    nso = tm.nsos[0]
-                    q_BN_seen = seen["q_BN"]
-                    if tm.q_valid:
-                        q_CN_meas = np.asarray(tm.q_CN)
-                    else:
-                        dcm_est = (
-                            self.dcm_CB @ Rotation.from_quat(self._q_est_BN(q_BN_seen)).as_matrix()
-                        )
-                        q_CN_meas = Rotation.from_matrix(dcm_est).as_quat()
-                    self.latency.push(
-                        t_meas,
-                        los_measurement_from_centroid(
-                            t_meas,
-                            nso.x_px,
-                            nso.y_px,
-                            self.camera.K,
-                            q_CN_meas,
-                            sc.dpu.centroid_sigma_px,
-                        ),
-                    )
-                    cob = (nso.x_px, nso.y_px, nso.flux_dn, nso.snr)
-                else:
-                    self.latency.push(t_meas, LosMeasurement(t_meas, (0.0, 0.0, 1.0), 1.0, False))
-            ready = self.latency.pop_ready(t_ns)
-            meas = ready[-1] if ready else None
-            if meas is not None:
-                meas_valid = meas.valid
-            est = self.nav.update(t_ns, meas if (meas is not None and meas.valid) else None)
+            ready_los: list[LosMeasurement] = []
+            ready_att: list[AttitudeMeasurement] = []
+            for u in units:
+                for m in u.latency.pop_ready(t_ns):
+                    (ready_att if isinstance(m, AttitudeMeasurement) else ready_los).append(m)
+            if self.att is not None:
+                self.att.update(t_ns, ready_att)
+            valid_los = [m for m in ready_los if m.valid]
+            meas_valid: bool | None = None if not ready_los else bool(valid_los)
+            self._note_reacquisitions(t_ns, valid_los, awaiting)
+            est = self.nav.update(t_ns, ready_los)
             if sc.gnc.perfect_navigation:
                 est = NavEstimate(
                     t_ns,
@@ -515,6 +869,13 @@ class Orchestrator:
                     0,
                     0.0,
                 )
+            guide = self._guide_index(t_ns, self.guide, units)
+            if guide != self.guide:
+                self._event(
+                    t_ns, "guide_switch", self.cams[guide].name, previous=self.cams[self.guide].name
+                )
+                self.guide = guide
+                self.guidance.dcm_CB = self.cams[guide].dcm_CB
             status = self.modes.update(t_ns, meas_valid, err_prev)
             ref = self.guidance.update(t_ns, est, t_ns + dt_ns, status.offset_C_rad)
             phi, _, _ = tracking_error(state, ref)
@@ -532,21 +893,38 @@ class Orchestrator:
                 for imp in new:
                     impulses.append(imp.as_impulse())
                     dL += np.asarray(imp.dL_B_N_m_s)
+                    self._check_aperture_hits(imp)
                 if swarm is not None:
                     impulses.append(swarm)
                     swarm_dL = np.asarray(swarm.dL_B_N_m_s)
             row_state = state
+            att_err = nan
+            if self.att is not None:
+                dq = Rotation.from_quat(self.att.q_BN_at(None)) * Rotation.from_quat(
+                    row_state.q_BN
+                ).inv()
+                att_err = float(dq.magnitude())
             state = self.dyn.update(t_ns + dt_ns, cmd, impulses=impulses)
+            if self.att is not None:
+                w_mean = 0.5 * (np.asarray(row_state.omega_BN_B) + np.asarray(state.omega_BN_B))
+                g = self.gyro.update(t_ns + dt_ns, w_mean)
+                self.att.propagate(t_ns + dt_ns, g.omega_B_rad_s)
             gnc_ms = 1e3 * (time.perf_counter() - t_g0)
-            alpha_c, beta_c = (math.nan, math.nan)
-            if not math.isnan(cob[0]):
-                a_m, b_m = self._angles(cob[0], cob[1])
-                a_t, b_t = self._angles(seen["x_true_px"], seen["y_true_px"])
-                alpha_c, beta_c = a_m - a_t, b_m - b_t
-            a_b, b_b = self._angles(truth["bright_x_px"], truth["bright_y_px"])
-            a_t0, b_t0 = self._angles(x_true, y_true)
+            dcm_BN = Rotation.from_quat(row_state.q_BN).as_matrix()
+            u_N_true = -r / np.linalg.norm(r)
+            u_C_prim = u0.cam.dcm_CB @ dcm_BN @ u_N_true
+            u_C_guide = self.cams[self.guide].dcm_CB @ dcm_BN @ u_N_true
+            x_true, y_true = self._pixel_of(u0.cam.intrinsics, u_C_prim)
+            s0 = shots.get(u0.name)
+            tm = None if s0 is None else s0.tm
+            out = None if s0 is None else s0.out
+            p = s0.row if s0 is not None else {}
             P = est.cov
-            r_err = np.asarray(est.r_BN_N_km) - r
+            r_est = np.asarray(est.r_BN_N_km)
+            r_err = r_est - r
+            los_err = math.acos(
+                float(np.clip(np.dot(-r_est / np.linalg.norm(r_est), u_N_true), -1.0, 1.0))
+            )
             row = {
                 "frame_id": k,
                 "t_s": t_ns / _NS,
@@ -564,7 +942,7 @@ class Orchestrator:
                 "h_x_Nms": row_state.h_B[0],
                 "h_y_Nms": row_state.h_B[1],
                 "h_z_Nms": row_state.h_B[2],
-                "boresight_error_rad": math.acos(float(np.clip(u_C_true[2], -1.0, 1.0))),
+                "boresight_error_rad": math.acos(float(np.clip(u_C_guide[2], -1.0, 1.0))),
                 "x_true_px": x_true,
                 "y_true_px": y_true,
                 "telemetry": tm is not None,
@@ -572,20 +950,20 @@ class Orchestrator:
                 "lock_state": "" if tm is None else tm.lock_state.name,
                 "q_dpu_valid": bool(tm is not None and tm.q_valid),
                 "n_stars": 0 if tm is None else len(tm.stars),
-                "exposure_s": exposure_s,
-                "display_gain": out.display_gain,
-                "display_clipped_fraction": out.clipped_fraction,
-                "cob_x_px": cob[0],
-                "cob_y_px": cob[1],
-                "cob_flux_dn": cob[2],
-                "cob_snr": cob[3],
-                "cob_alpha_rad": alpha_c,
-                "cob_beta_rad": beta_c,
-                "bright_x_px": truth["bright_x_px"],
-                "bright_y_px": truth["bright_y_px"],
-                "bright_alpha_rad": a_b - a_t0,
-                "bright_beta_rad": b_b - b_t0,
-                "meas_delivered": meas is not None,
+                "exposure_s": u0.exposure_s,
+                "display_gain": nan if out is None else out.display_gain,
+                "display_clipped_fraction": nan if out is None else out.clipped_fraction,
+                "cob_x_px": p.get("cob_x_px", nan),
+                "cob_y_px": p.get("cob_y_px", nan),
+                "cob_flux_dn": p.get("cob_flux_dn", nan),
+                "cob_snr": p.get("cob_snr", nan),
+                "cob_alpha_rad": p.get("cob_alpha_rad", nan),
+                "cob_beta_rad": p.get("cob_beta_rad", nan),
+                "bright_x_px": p.get("bright_x_px", nan),
+                "bright_y_px": p.get("bright_y_px", nan),
+                "bright_alpha_rad": p.get("bright_alpha_rad", nan),
+                "bright_beta_rad": p.get("bright_beta_rad", nan),
+                "meas_delivered": bool(ready_los),
                 "meas_valid": bool(meas_valid),
                 "nav_err_km": float(np.linalg.norm(r_err)),
                 "nav_err_x_km": float(r_err[0]),
@@ -604,6 +982,14 @@ class Orchestrator:
                 "dL_y_Nms": float(dL[1]),
                 "dL_z_Nms": float(dL[2]),
                 "swarm_dL_Nms": float(np.linalg.norm(swarm_dL)),
+                "cam_fired": s0 is not None,
+                "cam_frame_id": -1 if s0 is None else int(s0.row["frame_id"]),
+                "guide_camera": self.cams[self.guide].name,
+                "n_los_delivered": len(ready_los),
+                "n_los_valid": len(valid_los),
+                "n_cameras_up": sum(1 for u in units if u.down(t_ns) is None),
+                "los_err_rad": los_err,
+                "att_err_rad": att_err,
             }
             writer.write(row)
             tick_ms = 1e3 * (time.perf_counter() - tick_wall0)
@@ -612,39 +998,76 @@ class Orchestrator:
             timing.write(
                 {
                     "frame_id": k,
-                    "render_ms": out.render_ms,
-                    "display_ms": out.display_ms,
-                    "dpu_ms": dpu_ms,
+                    "render_ms": sum(s.render_ms for s in shots.values()),
+                    "display_ms": sum(s.display_ms for s in shots.values()),
+                    "dpu_ms": sum(s.dpu_ms for s in shots.values()),
                     "gnc_ms": gnc_ms,
                     "tick_ms": tick_ms,
                     "deadline_missed": missed,
+                    "camera_frames": len(shots),
                 }
             )
-            if k % _ROI_EVERY == 0:
-                self._save_roi(k, out.shown, x_true, y_true, cob)
+            if s0 is not None and s0.out is not None and s0.row["frame_id"] % _ROI_EVERY == 0:
+                self._save_roi(s0.row["frame_id"], s0.out.shown, s0.x_true, s0.y_true, s0.cob)
             if bar is not None:
                 bar.update(1)
         if bar is not None:
             bar.close()
         effects_log.close()
         if sc.mode == "sil-free":
-            (self.out_dir / "free_running.json").write_text(
-                json.dumps(
-                    {
-                        "frames_shown": self.n_ticks,
-                        "frames_exposed": len(pending.exposed),
-                        "frames_dropped": self.n_ticks - len(pending.exposed),
-                        "frames_repeated": sum(1 for c in pending.exposed.values() if c > 1),
-                    },
-                    indent=2,
-                )
-            )
+            free = {
+                u.name: {
+                    "frames_shown": u.frames_shown,
+                    "frames_exposed": len(u.pending.exposed),
+                    "frames_dropped": u.frames_shown - len(u.pending.exposed),
+                    "frames_repeated": sum(1 for c in u.pending.exposed.values() if c > 1),
+                }
+                for u in units
+            }
+            data = free[u0.name] if not self.multi else free
+            (self.out_dir / "free_running.json").write_text(json.dumps(data, indent=2))
         return self.n_ticks, misses
+
+    def _check_aperture_hits(self, imp: Any) -> None:
+        for u in self.units:
+            if u.hit_ns is None and aperture_hit(imp.point_B_m, u.cam.aperture):
+                u.hit_ns = int(imp.t_ns)
+                self._event(
+                    int(imp.t_ns),
+                    "dust_hit",
+                    u.name,
+                    mass_kg=imp.mass_kg,
+                    point_B_m=list(imp.point_B_m),
+                )
+
+    def _note_reacquisitions(
+        self, t_ns: int, valid: list[LosMeasurement], awaiting: list[tuple[str, int]]
+    ) -> None:
+        """Events: navigation carried on by another camera after a failure; a recovered
+        camera's first valid LOS."""
+        for m in valid:
+            for item in list(awaiting):
+                failed, t_fail = item
+                if m.source != failed and m.t_ns >= t_fail:
+                    self._event(
+                        t_ns,
+                        "navigation_on",
+                        m.source,
+                        after_failure_of=failed,
+                        delay_s=(t_ns - t_fail) / _NS,
+                    )
+                    awaiting.remove(item)
+            for u in self.units:
+                if u.await_reacquisition and m.source == u.name:
+                    u.await_reacquisition = False
+                    self._event(t_ns, "reacquired", u.name)
 
     def _save_roi(
         self, k: int, shown: NDArray[np.float32], x: float, y: float, cob: tuple[float, ...]
     ) -> None:
         h, w = shown.shape
+        if not (math.isfinite(x) and math.isfinite(y)):
+            return
         cx, cy = int(round(x)), int(round(y))
         r = _ROI_HALF_PX
         crop = np.zeros((2 * r, 2 * r), np.float32)
