@@ -35,7 +35,8 @@ with the gyro between star-tracker solutions, dcm_BN(t+Δt) = exp(−[ω̃×]Δt
 (Markley & Crassidis 2014, eq. 3.99 for a constant rate over Δt); a solution exposed at t_m
 is carried to now with the gyro increments since t_m, and solutions of several trackers
 delivered together are averaged with weights 1/σ² (the quaternion average of Markley et al.
-2007, scipy ``Rotation.mean``).
+2007, scipy ``Rotation.mean``). A solution further than ``gate_rad`` from the propagated
+estimate (a misidentified field) is rejected and counted.
 
 Assumptions and limitations: LOS-only measurements make range observable only through the
 prior velocity knowledge and the LOS rotation near closest approach (bearings-only
@@ -375,20 +376,21 @@ class AttitudeEstimator:
     delivered by then; ``q_BN_at(t_ns)`` for a past tick (the exposure of a LOS)."""
 
     history_s: float = 5.0  # how far back solutions and exposures may be referred
+    gate_rad: float = 2e-3  # a solution further than this from the estimate is rejected
     n_updates: dict[str, int] = field(init=False, default_factory=dict)
+    n_rejected: dict[str, int] = field(init=False, default_factory=dict)
     _t_ns: int = field(init=False, default=0)
     _dcm_BN: NDArray[np.float64] = field(init=False, repr=False)
     _gyro: dict[int, NDArray[np.float64]] = field(init=False, repr=False)  # t → G(t)
     _G: NDArray[np.float64] = field(init=False, repr=False)
-    _est: dict[int, NDArray[np.float64]] = field(init=False, repr=False)  # t → dcm_BN(t)
 
     def reset(self, t_ns: int, q_BN: ArrayLike) -> None:
         self._t_ns = int(t_ns)
         self._dcm_BN = Rotation.from_quat(np.asarray(q_BN, dtype=np.float64)).as_matrix()
         self._G = np.eye(3)
         self._gyro = {self._t_ns: self._G}
-        self._est = {self._t_ns: self._dcm_BN}
         self.n_updates = {}
+        self.n_rejected = {}
 
     def propagate(self, t_ns: int, omega_B_rad_s: ArrayLike) -> None:
         t_ns = int(t_ns)
@@ -401,11 +403,9 @@ class AttitudeEstimator:
         self._dcm_BN = R @ self._dcm_BN
         self._t_ns = t_ns
         self._gyro[t_ns] = self._G
-        self._est[t_ns] = self._dcm_BN
         oldest = t_ns - round(self.history_s * _NS_PER_S)
         for t in [t for t in self._gyro if t < oldest]:
             del self._gyro[t]
-            del self._est[t]
 
     def update(self, t_ns: int, solutions: Sequence[AttitudeMeasurement]) -> None:
         """Reset to the (weighted mean of the) solutions carried to ``t_ns`` by the gyro."""
@@ -417,6 +417,10 @@ class AttitudeEstimator:
             if G_m is None:
                 continue  # exposed before the history kept (or between ticks)
             dcm = self._G @ G_m.T @ Rotation.from_quat(m.q_BN).as_matrix()
+            if Rotation.from_matrix(dcm @ self._dcm_BN.T).magnitude() > self.gate_rad:
+                # a misidentified star field: degrees off, not arcseconds
+                self.n_rejected[m.source] = self.n_rejected.get(m.source, 0) + 1
+                continue
             carried.append(dcm)
             weights.append(1.0 / max(m.sigma_rad, 1e-12) ** 2)
             self.n_updates[m.source] = self.n_updates.get(m.source, 0) + 1
@@ -424,7 +428,6 @@ class AttitudeEstimator:
             return
         mean = Rotation.from_matrix(np.stack(carried)).mean(weights=np.asarray(weights))
         self._dcm_BN = mean.as_matrix()
-        self._est[self._t_ns] = self._dcm_BN
 
     def q_BN_at(self, t_ns: int | None = None) -> NDArray[np.float64]:
         """The estimate at ``t_ns`` (a propagated tick; None: now), scalar-last quaternion.

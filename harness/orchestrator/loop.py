@@ -110,6 +110,7 @@ _NS = 1_000_000_000
 AGILE = SpacecraftParams(wheel_torque_limit_N_m=2.0, wheel_momentum_limit_N_m_s=40.0)
 _ROI_HALF_PX = 24
 _ROI_EVERY = 10
+_LIS_EPS_PX = 0.2
 
 
 @dataclass(frozen=True, slots=True)
@@ -398,7 +399,11 @@ class Orchestrator:
             "gain_e_per_dn": cam.camera.gain_e_per_dn,
             "psf_sigma_px": max(cam.camera.psf_sigma_px, 0.5),
             "initial_exposure_s": cam.dpu.initial_exposure_s,
+            # the pair-angle tolerance of lost-in-space voting must cover the centroid error
+            # of the camera's pixels (6″ suits 35″ NAVCAM pixels, not a 211″ star tracker's)
         }
+        if cam.role == "star_tracker":
+            dpu["lis_eps_rad"] = max(3e-5, _LIS_EPS_PX * c.ifov_rad)
         return PipelineConfig(str(npz), intr, camera, dpu, seed=int(seed.generate_state(1)[0]))
 
     # ------------------------------------------------------------------ helpers
@@ -587,6 +592,9 @@ class Orchestrator:
                     "attitude_updates": 0 if self.att is None else self.att.n_updates.get(
                         u.name, 0
                     ),
+                    "attitude_rejected": 0 if self.att is None else self.att.n_rejected.get(
+                        u.name, 0
+                    ),
                 }
                 for u in self.units
             ],
@@ -712,9 +720,11 @@ class Orchestrator:
                         )
                 elif tm.nsos:
                     nso = tm.nsos[0]
-                    if tm.q_valid:
+                    if tm.q_valid and self.att is None:
                         q_CN_meas = np.asarray(tm.q_CN)
                     else:
+                        # with star trackers the LOS is referred to their fused attitude: a
+                        # navigation camera's own star solution in the coma is the weaker one
                         q_BN_est = self._attitude_at(t_meas, seen["q_BN"])
                         dcm_est = cam.dcm_CB @ Rotation.from_quat(q_BN_est).as_matrix()
                         q_CN_meas = Rotation.from_matrix(dcm_est).as_quat()
