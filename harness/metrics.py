@@ -10,6 +10,13 @@
   ``hold_s`` of tracking with the boresight within ``reacquired_below_rad`` of the nucleus;
 - navigation error at the end and its worst 3σ consistency.
 
+Several cameras: the camera statistics above are of the first camera's frames (the rows of
+``telemetry.csv`` where it exposed); :func:`camera_metrics` gives each camera's own from its
+table (``cameras/<name>.csv``): CoB error, the error of the LOS it delivered to the filter,
+its DPU's attitude error, lock fractions; the fused estimate's LOS error (the filter's
+nucleus direction against the truth) and the attitude estimate's error come from the loop
+table.
+
 Assumptions and limitations: frames without a CoB are left out of the CoB statistics (they
 count against the lock fraction); the Welch PSD treats the valid frames as evenly spaced,
 which holds while the lock is kept.
@@ -25,7 +32,14 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.signal import welch
 
-__all__ = ["RunMetrics", "compute_metrics", "reacquisition_times", "table_arrays", "welch_psd"]
+__all__ = [
+    "RunMetrics",
+    "camera_metrics",
+    "compute_metrics",
+    "reacquisition_times",
+    "table_arrays",
+    "welch_psd",
+]
 
 F64 = NDArray[np.float64]
 _URAD = 1e6
@@ -90,6 +104,12 @@ def compute_metrics(
     t = tel["t_s"]
     if t.size == 0:
         return RunMetrics({"frames": 0.0})
+    loop = tel
+    if "cam_fired" in tel:
+        fired = tel["cam_fired"] > 0.5
+        tel = {k: v[fired] for k, v in tel.items()}
+        if tel["t_s"].size == 0:
+            return RunMetrics({"frames": 0.0})
     a, b = tel["cob_alpha_rad"], tel["cob_beta_rad"]
     valid = np.isfinite(a) & np.isfinite(b)
     err = np.hypot(a, b)
@@ -107,27 +127,58 @@ def compute_metrics(
         "cob_error_alpha_std_urad": float(np.std(a[valid])) * _URAD if valid.any() else math.nan,
         "cob_error_beta_std_urad": float(np.std(b[valid])) * _URAD if valid.any() else math.nan,
         "bright_error_rms_urad": _rms(np.hypot(ab, bb)) * _URAD,
-        "boresight_error_max_deg": math.degrees(float(np.max(tel["boresight_error_rad"]))),
-        "boresight_error_close_deg": math.degrees(float(np.max(tel["boresight_error_rad"][close]))),
+        "boresight_error_max_deg": math.degrees(float(np.max(loop["boresight_error_rad"]))),
+        "boresight_error_close_deg": math.degrees(
+            float(np.max(loop["boresight_error_rad"][loop["range_km"] < 2.0 * float(np.min(rng))]))
+        ),
         "shutter_exposure_close_ms": float(np.median(tel["exposure_s"][close])) * 1e3,
         "lock_fraction": float(np.mean(np.isin(tel["lock_state"], ["NSO_LOCKED", "FULL_LOCK"]))),
         "star_lock_fraction": float(np.mean(tel["q_dpu_valid"] > 0.5)),
-        "nav_err_final_km": float(tel["nav_err_km"][-1]),
-        "nav_rejected": float(tel["nav_rejected"][-1]),
-        "impacts": float(np.sum(tel["impacts"])),
+        "nav_err_final_km": float(loop["nav_err_km"][-1]),
+        "nav_rejected": float(loop["nav_rejected"][-1]),
+        "impacts": float(np.sum(loop["impacts"])),
         "packets_lost": float(packets_lost),
     }
-    sig = np.stack([tel[f"nav_sigma_{c}_km"] for c in "xyz"], 1)
-    e = np.stack([tel[f"nav_err_{c}_km"] for c in "xyz"], 1)
+    if "los_err_rad" in loop:
+        v["fused_los_error_rms_urad"] = _rms(loop["los_err_rad"]) * _URAD
+    if "att_err_rad" in loop and np.isfinite(loop["att_err_rad"]).any():
+        att = loop["att_err_rad"][np.isfinite(loop["att_err_rad"])]
+        v["attitude_error_rms_arcsec"] = math.degrees(_rms(att)) * 3600.0
+    sig = np.stack([loop[f"nav_sigma_{c}_km"] for c in "xyz"], 1)
+    e = np.stack([loop[f"nav_err_{c}_km"] for c in "xyz"], 1)
     v["nav_err_over_sigma_max"] = float(np.max(np.abs(e) / sig))
     f, pa, pb = welch_psd(tel, camera_rate_hz)
     v["cob_error_psd_peak_urad2_hz"] = float(np.max((pa + pb)[1:])) if f.size > 1 else math.nan
     if kick_times_s:
-        times = reacquisition_times(t, tel["boresight_error_rad"], tel["mode"], kick_times_s)
+        times = reacquisition_times(t, loop["boresight_error_rad"], loop["mode"], kick_times_s)
         ok = [x for x in times if math.isfinite(x)]
         v["reacquired"] = float(len(ok) == len(times))
         v["reacquisition_time_s"] = max(ok) if len(ok) == len(times) else math.nan
     return RunMetrics(v)
+
+
+def camera_metrics(cam: dict[str, NDArray], name: str) -> dict[str, float]:
+    """One camera's statistics from its table, keyed ``<name>.<metric>``."""
+    n = cam["t_s"].size
+    if n == 0:
+        return {f"{name}.frames": 0.0}
+    up = np.array([str(x) == "" for x in cam["failed"]]) if "failed" in cam else np.ones(n, bool)
+    a, b = cam["cob_alpha_rad"], cam["cob_beta_rad"]
+    valid = np.isfinite(a) & np.isfinite(b)
+    los = cam["los_err_rad"][np.isfinite(cam["los_err_rad"])]
+    att = cam["dpu_att_err_rad"][np.isfinite(cam["dpu_att_err_rad"])]
+    lock = np.isin(cam["lock_state"], ["NSO_LOCKED", "FULL_LOCK"])
+    v = {
+        "frames": float(n),
+        "frames_up": float(np.sum(up)),
+        "cob_valid_fraction": float(np.mean(valid[up])) if up.any() else 0.0,
+        "cob_error_rms_urad": _rms(np.hypot(a, b)[valid]) * _URAD,
+        "los_error_rms_urad": _rms(los) * _URAD,
+        "dpu_attitude_error_rms_arcsec": math.degrees(_rms(att)) * 3600.0,
+        "nso_lock_fraction": float(np.mean(lock[up])) if up.any() else 0.0,
+        "star_lock_fraction": float(np.mean(cam["q_dpu_valid"][up] > 0.5)) if up.any() else 0.0,
+    }
+    return {f"{name}.{k}": x for k, x in v.items()}
 
 
 def welch_psd(tel: dict[str, NDArray], camera_rate_hz: float) -> tuple[F64, F64, F64]:

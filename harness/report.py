@@ -6,6 +6,12 @@ response, the ROI strip stitched along the fly-by with the centroid marked and s
 flux (its Figure 11), the pointing error with modes, kicks and impacts, and the navigation
 errors with their 3σ bounds. A run whose ``status.json`` is not ``complete`` (killed,
 crashed, or still running) gets a report of what it has, marked INCOMPLETE at the top.
+
+A run with several cameras adds a table per camera (role, rate, field, frames, CoB and LOS
+errors, DPU attitude error, gating counts), the events — each camera failure (scripted or a
+dust hit on its aperture), the pointing hand-over, the camera that carried navigation on and
+each reacquisition — marked in red in a table and on a figure of every camera's LOS error
+beside the fused estimate's.
 """
 
 from __future__ import annotations
@@ -18,7 +24,13 @@ from typing import Any
 
 import numpy as np
 
-from harness.metrics import RunMetrics, compute_metrics, table_arrays, welch_psd
+from harness.metrics import (
+    RunMetrics,
+    camera_metrics,
+    compute_metrics,
+    table_arrays,
+    welch_psd,
+)
 from harness.orchestrator.telemetry import read_rows
 
 __all__ = ["write_report"]
@@ -192,6 +204,87 @@ def _fig_roi_strip(run: Path, path: Path, max_tiles: int = 24) -> bool:
     return True
 
 
+def _read_events(run: Path) -> list[dict[str, Any]]:
+    path = run / "events.jsonl"
+    if not path.exists():
+        return []
+    out = []
+    for line in path.read_text().splitlines():
+        try:
+            out.append(json.loads(line))
+        except json.JSONDecodeError:
+            break  # the line being written when the run died
+    return out
+
+
+def _fig_cameras(
+    tel: dict[str, Any], cams: dict[str, dict[str, Any]], events: list[dict[str, Any]], path: Path
+) -> None:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(9, 4))
+    for i, (name, c) in enumerate(cams.items()):
+        los = c["los_err_rad"]
+        if np.isfinite(los).any():
+            ax.semilogy(c["t_s"], np.maximum(los, 1e-9) * 1e6, ".", ms=3, color=f"C{i}",
+                        label=f"{name} LOS measurement")
+    ax.semilogy(tel["t_s"], np.maximum(tel["los_err_rad"], 1e-9) * 1e6, color="k", lw=1.2,
+                label="fused estimate")
+    for e in events:
+        if e["event"] in ("failed", "dust_hit"):
+            ax.axvline(e["t_s"], color="red", lw=1.0)
+            ax.text(e["t_s"], ax.get_ylim()[1], f" {e['camera']} failed", color="red",
+                    fontsize=7, va="top", rotation=90)
+        elif e["event"] in ("reacquired", "navigation_on", "guide_switch"):
+            ax.axvline(e["t_s"], color="green", lw=0.8, ls="--")
+            ax.text(e["t_s"], ax.get_ylim()[0], f" {e['event']}: {e['camera']}", color="green",
+                    fontsize=7, va="bottom", rotation=90)
+    ax.set_xlabel("time from closest approach [s]")
+    ax.set_ylabel("LOS error [µrad]")
+    ax.set_title("Each camera's nucleus LOS and the fused estimate against the truth")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def _cameras_html(info: dict[str, Any], values: dict[str, float],
+                  events: list[dict[str, Any]]) -> str:
+    keys = ("frames", "frames_up", "cob_valid_fraction", "cob_error_rms_urad",
+            "los_error_rms_urad", "dpu_attitude_error_rms_arcsec", "star_lock_fraction")
+    head = "".join(f"<th>{html.escape(k)}</th>" for k in
+                   ("camera", "role", "rate [Hz]", "FOV [°]", "px", "accepted", "rejected",
+                    "no report", *keys))
+    rows = []
+    for c in info.get("cameras", []):
+        n = c["name"]
+        cells = [html.escape(n), html.escape(c["role"]), f"{c['rate_hz']:g}",
+                 f"{c['fov_deg']:.3g}", str(c["size_px"]), str(c["accepted"]),
+                 str(c["rejected"]), str(c["no_report"])]
+        cells += [f"{values.get(f'{n}.{k}', math.nan):.4g}" for k in keys]
+        rows.append("<tr>" + "".join(f"<td>{x}</td>" for x in cells) + "</tr>")
+    ev_rows = "".join(
+        f"<tr style='color:{'#c00' if e['event'] in ('failed', 'dust_hit') else '#060'}'>"
+        f"<td>{e['t_s']:.3f}</td><td>{html.escape(e['event'])}</td>"
+        f"<td>{html.escape(e['camera'])}</td><td>"
+        + html.escape(", ".join(f"{k}={v}" for k, v in e.items()
+                                if k not in ("t_s", "event", "camera")))
+        + "</td></tr>"
+        for e in events
+    )
+    return (
+        "<h2>Cameras</h2><table border='1' cellpadding='3' style='border-collapse:collapse'>"
+        f"<tr>{head}</tr>{''.join(rows)}</table>"
+        f"<p>Fused LOS error (rms): {values.get('fused_los_error_rms_urad', math.nan):.4g} µrad; "
+        f"attitude estimate error (rms): {values.get('attitude_error_rms_arcsec', math.nan):.4g}"
+        f"″; pointing camera at the end: {html.escape(str(info.get('guide_camera')))}.</p>"
+        "<h2>Events: failures and reacquisitions</h2>"
+        + ("<table border='1' cellpadding='3' style='border-collapse:collapse'>"
+           "<tr><th>t [s]</th><th>event</th><th>camera</th><th>detail</th></tr>"
+           f"{ev_rows}</table>" if events else "<p>No camera failed.</p>")
+    )
+
+
 def write_report(run: Path) -> Path:
     """(Re)write ``run/report.html`` and its figures from what the run folder holds."""
     run = Path(run)
@@ -225,6 +318,22 @@ def write_report(run: Path) -> Path:
         figs.append(("fig_pointing.png", "Pointing and reacquisition"))
         _fig_nav(tel, run / "fig_nav.png")
         figs.append(("fig_nav.png", "Navigation errors with 3σ bounds"))
+    events = _read_events(run)
+    cameras_html = ""
+    if (run / "cameras.json").exists() and (run / "cameras").is_dir() and tel:
+        info = json.loads((run / "cameras.json").read_text())
+        cams = {}
+        for c in info.get("cameras", []):
+            path = run / "cameras" / f"{c['name']}.csv"
+            if path.exists():
+                cols_c = read_rows(path)
+                if cols_c:
+                    cams[c["name"]] = table_arrays(cols_c)
+                    metrics.values.update(camera_metrics(cams[c["name"]], c["name"]))
+        if cams and "los_err_rad" in tel:
+            _fig_cameras(tel, cams, events, run / "fig_cameras.png")
+            figs.insert(0, ("fig_cameras.png", "Cameras and the fused estimate"))
+        cameras_html = _cameras_html(info, metrics.values, events)
     (run / "metrics.json").write_text(json.dumps(metrics.values, indent=2))
     complete = status.get("state") == "complete"
     banner = (
@@ -255,6 +364,7 @@ def write_report(run: Path) -> Path:
         f"{scenario.get('render', {}).get('size_px')} px, {status.get('frames', 0)} frames, "
         f"packets lost {status.get('packets_lost', 0)}, "
         f"deadline misses {status.get('deadline_misses', 0)}.</p>"
+        f"{cameras_html}"
         "<h2>Metrics</h2><table border='1' cellpadding='3' style='border-collapse:collapse'>"
         f"{rows}</table>"
         f"{fig_html}</body></html>"

@@ -46,7 +46,7 @@ cameras:
     fov_deg: 30.0
     size_px: 256
     rate_hz: 10.0
-    dpu: {link: serial, latency_ms: 80.0, centroid_sigma_px: 1.5}
+    dpu: {link: serial, latency_ms: 80.0, centroid_sigma_px: 1.5, onboard_mag_limit: 5.0}
     aperture: {centre_B_m: [-1.0, -0.3, 0.2], radius_m: 0.03}
   - name: startracker
     role: star_tracker
