@@ -47,6 +47,7 @@ import dataclasses
 import json
 import math
 import time
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -271,7 +272,7 @@ class Orchestrator:
         self.multi = bool(sc.cameras)
         self.base_scene = scene_for_scenario(sc)
         self.cams = resolve_cameras(sc, self.base_scene.camera)
-        seeds = np.random.SeedSequence(sc.seed).spawn(8 + 2 * len(self.cams))
+        seeds = np.random.SeedSequence(sc.seed).spawn(6)
         self.rng_attitude = np.random.default_rng(seeds[0])
         self.rng_dust = np.random.default_rng(seeds[1])
         self.rng_nav = np.random.default_rng(seeds[2])
@@ -332,8 +333,13 @@ class Orchestrator:
         self.att = AttitudeEstimator() if self.has_star_trackers else None
         self.gyro = Gyro(GyroParams(), np.random.default_rng(seeds[5]))
         self.units: list[_Unit] = []
-        for j, cam in enumerate(self.cams):
-            chain_seed, pipe_seed = (seeds[3], seeds[4]) if j == 0 else seeds[6 + 2 * j : 8 + 2 * j]
+        for cam in self.cams:
+            if self.multi:
+                # seeded by name: a camera's noise does not change when another is added
+                own = np.random.SeedSequence([sc.seed, zlib.crc32(cam.name.encode())]).spawn(2)
+                chain_seed, pipe_seed = own[0], own[1]
+            else:
+                chain_seed, pipe_seed = seeds[3], seeds[4]
             suffix = "" if not self.multi else f"_{cam.name}"
             npz = self.out_dir / f"onboard_catalogue{suffix}.npz"
             log_dir = self.out_dir if not self.multi else self.out_dir / f"dpu_{cam.name}"

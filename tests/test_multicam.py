@@ -1,0 +1,134 @@
+"""Validates several cameras in one closed loop (harness.orchestrator.loop with
+harness.orchestrator.cameras): a 3-camera 70 km/s fly-by in SIL lock-step, each camera's
+telemetry tied to its own frame ids, and the NAVCAM lost at closest approach − 30 s.
+
+References: the loop's schedule contract (a camera of period T exposes at t0 + n·T exactly,
+its DPU answers with the frame id it was shown, effects.jsonl has one record per camera
+frame), the true nucleus direction (pointing errors), and the scripted failure (its time,
+the hand-over of the pointing to the wide-angle camera and the report's marks).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from harness.metrics import table_arrays
+from harness.orchestrator.loop import Orchestrator
+from harness.orchestrator.telemetry import read_rows
+from harness.report import write_report
+from harness.scenario import scenario_from_dict
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENE = ROOT / "campaigns" / "scenes" / "close.yaml"
+_NS = 1_000_000_000
+
+NAV = {"name": "navcam", "role": "navcam", "dpu": {"link": "inprocess", "latency_ms": 50.0}}
+WAC = {
+    "name": "wac",
+    "role": "wide",
+    "fov_deg": 30.0,
+    "dpu": {"link": "inprocess", "latency_ms": 80.0, "centroid_sigma_px": 1.5,
+            "onboard_mag_limit": 5.0},
+}
+ST = {
+    "name": "startracker",
+    "role": "star_tracker",
+    "intrinsics": {"focal_length_mm": 50.0, "f_number": 1.2},
+    "size_px": 256,
+    "rate_hz": 4.0,
+    "boresight_B": [0.0, 0.866, -0.5],
+    "camera": {"gain_e_per_dn": 2.0},
+    "dpu": {"link": "inprocess", "latency_ms": 100.0, "onboard_mag_limit": 6.5},
+}
+
+
+def _run(out: Path, cameras: list[dict], t0: float, t1: float, seed: int = 1) -> Orchestrator:
+    data = {
+        "scene": str(SCENE),
+        "seed": seed,
+        "trajectory": {"v_rel_km_s": 70.0, "miss_km": 1000.0},
+        "time": {"t_start_s": t0, "t_end_s": t1},
+        "render": {"backend": "gl", "size_px": 128},
+        "gnc": {"nav_sigma_r_km": 2.0},
+        "cameras": cameras,
+    }
+    orch = Orchestrator(scenario_from_dict(data, str(out / "scenario.yaml")), out)
+    summary = orch.run()
+    assert summary.complete, summary.error
+    return orch
+
+
+def test_three_cameras_complete_with_telemetry_tied_to_frame_ids(tmp_path: Path) -> None:
+    """Validation Test Description: a NAVCAM (10 Hz), a wide-angle camera (30°, 10 Hz) and a
+    star tracker (4 Hz, 30° off the orbit normal) fly 2 s of the 70 km/s fly-by in SIL
+    lock-step on a 20 Hz loop (gcd of 100 and 250 ms): every camera has exactly its number
+    of frames, frame n at t0 + n·T exactly (integer ns), its DPU's telemetry carries frame
+    id n, effects.jsonl has one record per camera frame with the same ids, the loop table
+    names the frame of the first camera on the ticks it exposed, both navigation cameras'
+    LOS reach the filter, the star tracker's solutions reach the attitude estimate, and the
+    boresight stays on the nucleus (< 0.1°)."""
+    orch = _run(tmp_path, [NAV, WAC, ST], -31.0, -29.0)
+    assert orch.dt_ns == 50_000_000 and orch.n_ticks == 40
+    t0_ns = orch.t0_ns
+    periods = {"navcam": 100_000_000, "wac": 100_000_000, "startracker": 250_000_000}
+    effects = [json.loads(x) for x in (tmp_path / "effects.jsonl").read_text().splitlines()]
+    for name, period in periods.items():
+        cam = table_arrays(read_rows(tmp_path / "cameras" / f"{name}.csv"))
+        n = 40 * 50_000_000 // period
+        np.testing.assert_array_equal(cam["frame_id"], np.arange(n))
+        np.testing.assert_array_equal(cam["tm_frame_id"], cam["frame_id"])
+        t_ns = np.rint(cam["t_s"] * _NS).astype(np.int64)
+        np.testing.assert_array_equal(t_ns, t0_ns + np.arange(n) * period)
+        ids = [e["frame_id"] for e in effects if e["camera"] == name]
+        assert ids == list(range(n))
+    tel = table_arrays(read_rows(tmp_path / "telemetry.csv"))
+    fired = tel["cam_fired"] > 0.5
+    np.testing.assert_array_equal(np.flatnonzero(fired), np.arange(0, 40, 2))
+    np.testing.assert_array_equal(tel["cam_frame_id"][fired], np.arange(20))
+    info = json.loads((tmp_path / "cameras.json").read_text())
+    by = {c["name"]: c for c in info["cameras"]}
+    assert by["navcam"]["accepted"] > 10 and by["wac"]["accepted"] > 10
+    assert by["startracker"]["attitude_updates"] >= 3
+    assert np.degrees(tel["boresight_error_rad"].max()) < 0.1
+
+
+@pytest.mark.slow
+def test_navcam_lost_at_ca_minus_30s_pointing_goes_on_with_the_wide_angle_camera(
+    tmp_path: Path,
+) -> None:
+    """Validation Test Description: the NAVCAM fails at closest approach − 30 s and comes
+    back at − 26.5 s; the wide-angle camera is co-aligned with it. After the failure
+    the NAVCAM delivers nothing (its rows are marked failed, no telemetry), the pointing
+    passes to the wide-angle camera (guide_switch event), whose LOS carries the navigation
+    (navigation_on event) and whose boresight stays on the true nucleus within 0.1° (the
+    wide-angle camera's LOS alone keeps the loop pointing); after the return the NAVCAM is reacquired and takes
+    the pointing back. The report marks the failure and the reacquisition."""
+    wac = WAC
+    nav = {**NAV, "failures": [{"t_s": -30.0, "until_s": -26.5}]}
+    orch = _run(tmp_path, [nav, wac], -31.0, -25.5)
+    events = orch.events
+    kinds = [(e["event"], e["camera"]) for e in events]
+    assert ("failed", "navcam") in kinds
+    assert ("guide_switch", "wac") in kinds
+    assert ("navigation_on", "wac") in kinds
+    assert ("recovered", "navcam") in kinds and ("reacquired", "navcam") in kinds
+    assert ("guide_switch", "navcam") in kinds
+    fail = next(e for e in events if e["event"] == "failed")
+    assert fail["t_s"] == pytest.approx(-30.0, abs=1e-9)
+    cam = table_arrays(read_rows(tmp_path / "cameras" / "navcam.csv"))
+    down = (cam["t_s"] >= -30.0) & (cam["t_s"] < -26.5)
+    assert np.all(cam["failed"][down] == "camera") and np.all(cam["telemetry"][down] == 0)
+    tel = table_arrays(read_rows(tmp_path / "telemetry.csv"))
+    on_wac = (tel["t_s"] >= -30.0) & (tel["t_s"] < -26.5)
+    assert np.all(tel["guide_camera"][on_wac] == "wac")
+    assert np.degrees(tel["boresight_error_rad"][on_wac].max()) < 0.1
+    wac_tab = table_arrays(read_rows(tmp_path / "cameras" / "wac.csv"))
+    assert np.all(np.isfinite(wac_tab["los_err_rad"][wac_tab["t_s"] >= -30.0]))
+    html = write_report(tmp_path).read_text()
+    assert "Events: failures and reacquisitions" in html
+    assert "failed" in html and "reacquired" in html and "fig_cameras.png" in html
+    assert (tmp_path / "fig_cameras.png").stat().st_size > 1000
