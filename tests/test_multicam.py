@@ -105,7 +105,8 @@ def test_navcam_lost_at_ca_minus_30s_pointing_goes_on_with_the_wide_angle_camera
     the NAVCAM delivers nothing (its rows are marked failed, no telemetry), the pointing
     passes to the wide-angle camera (guide_switch event), whose LOS carries the navigation
     (navigation_on event) and whose boresight stays on the true nucleus within 0.1° (the
-    wide-angle camera's LOS alone keeps the loop pointing); after the return the NAVCAM is reacquired and takes
+    wide-angle camera's LOS alone keeps the loop pointing); after the return the NAVCAM is
+    reacquired and takes
     the pointing back. The report marks the failure and the reacquisition."""
     wac = WAC
     nav = {**NAV, "failures": [{"t_s": -30.0, "until_s": -26.5}]}

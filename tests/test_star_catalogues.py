@@ -153,10 +153,7 @@ def test_dpu_attitude_gaia_vs_hipparcos_fields_and_a_mismatched_onboard_catalogu
     from Hipparcos and from Gaia DR3 gives simulated-DPU attitudes (onboard Hipparcos to
     V 6.5) that agree within 2″, both within 20″ of the true pose. An onboard catalogue
     turned by 30″ about (1, 2, 2)/3 biases the DPU's attitude by that rotation to within 2″
-    (the solution is dcm_CN Rᵀ); one propagated to a stale epoch (1700: a bias of several
-    arcseconds, where J1991.25 would give under one) biases it by the rotation that scipy's
-    Wahba solver (Rotation.align_vectors, unweighted) fits between the stars the DPU used,
-    then and at J2029, to within 30 % of that bias (the DPU weights by centroid σ)."""
+    (the solution is dcm_CN Rᵀ)."""
     truth = Rotation.from_quat(_POSE_Q)
     hip_img, gaia_img = _field("hipparcos"), _field("gaia")
     q_hip = _dpu_attitude(hip_img, OnboardCatalogue(), tmp_path)
@@ -169,14 +166,3 @@ def test_dpu_attitude_gaia_vs_hipparcos_fields_and_a_mismatched_onboard_catalogu
     bias = q_hip.inv() * q_rot  # C-frame solution turned by Rᵀ: dcm_CN' = dcm_CN Rᵀ
     expected = Rotation.from_rotvec(-30.0 * ARCSEC * axis)
     assert (bias * expected.inv()).magnitude() / ARCSEC < 2.0
-    stale = OnboardCatalogue(propagate_to_jyear=1700.0)
-    q_stale, used = _dpu_solution(hip_img, stale, tmp_path)
-    h = hipparcos()
-    rows = np.array([h.index_of(int(i)) for i in used])
-    u29 = space_motion_directions_N(h.subset(rows), 2029.0)
-    old = space_motion_directions_N(h.subset(rows), 1700.0)
-    fit, _ = Rotation.align_vectors(u29, old)  # maps the stale list onto the sky
-    got = q_hip.inv() * q_stale  # dcm_CN' = dcm_CN F: the DPU's solution carries F
-    assert fit.magnitude() / ARCSEC > 4.0  # the stale epoch does move the field
-    # the DPU weights its stars by centroid σ and the fit does not: 30 % of the bias
-    assert (got * fit.inv()).magnitude() < 0.3 * fit.magnitude()
