@@ -40,8 +40,14 @@ def gl_renderer() -> Iterator[GLRenderer]:
 
 @pytest.fixture(autouse=True)
 def gl_errors() -> Iterator[None]:
-    """The GL error flag is clear before the test and still clear after it."""
+    """The GL error flag is clear before the test and still clear after it.
+
+    The session context is made current for the test: other tests in the same process
+    (the orchestrator's image chain, the CLI's GL backend) create and release contexts of
+    their own, after which no context is current and GL calls would go nowhere.
+    """
     ctx = _context()
-    assert ctx.error == "GL_NO_ERROR"
-    yield
-    assert ctx.error == "GL_NO_ERROR"
+    with ctx:
+        assert ctx.error == "GL_NO_ERROR"
+        yield
+        assert ctx.error == "GL_NO_ERROR"
