@@ -12,8 +12,11 @@ Jets (:mod:`renderer.jets`) add strength · W0 · I0 over each segment's parts i
 cone; the cone geometry is float64 in the shader (see the shader's comment), the rest
 float32.
 
-One program per frame case (outer radius or not, surface stop or not, shadow, jet count),
-compiled on first use: llvmpipe executes both sides of any branch its SIMD lanes disagree
+The dust tail (``effects.tail``, :mod:`renderer.gl.tail_layer`) is added to the coma's
+column in the ``TAIL`` variant, the sum clamped at ≥ 0 as in the float64 reference.
+
+One program per frame case (outer radius or not, surface stop or not, shadow, jet count,
+tail), compiled on first use: llvmpipe executes both sides of any branch its SIMD lanes disagree
 on, and skips a block no lane takes, so each case's shader carries only its own code and
 keeps its branches coherent across the frame.
 
@@ -30,6 +33,7 @@ import moderngl
 import numpy as np
 
 from renderer.gl.glsl import COLUMN, COMMON, PHASE, RAY
+from renderer.gl.tail_layer import TAIL_GLSL, TailLayer
 from renderer.gl.view import FrameGeometry
 from renderer.phase import halley_marcus_table
 from renderer.scene import PhaseFunctionSpec
@@ -270,7 +274,15 @@ void main() {
     vec4 geom = texelFetch(u_geom, ivec2(gl_FragCoord.xy), 0);
 #endif
 #ifdef COMA_OFF
+#ifdef TAIL
+    vec2 px_t = pixel_coords();
+    vec3 w_t = ray_uv1(px_t);
+    float tail = phase_along(w_t * inversesqrt(dot(w_t, w_t)), u_s) * u_tail_scale
+                 * tail_column(px_t);
+    frag = vec4(max(tail, 0.0) + geom.w, 0.0, 0.0, 0.0);
+#else
     frag = vec4(geom.w, 0.0, 0.0, 0.0);
+#endif
 #else
     vec3 d, q, c; float t0, b, inv_b, g, dl;
     ray_geometry(pixel_coords(), d, t0, b, inv_b, g, dl, q, c);
@@ -310,7 +322,13 @@ void main() {
 #ifdef JETS
     column += u_jet_w * g_jet_i0;
 #endif
+#ifdef TAIL
+    // Coma + tail clamped at >= 0 (the tail is signed), before the nucleus's light.
+    column += u_tail_scale * tail_column(pixel_coords());
+    float rad = max(phase_along(d, u_s) * column, 0.0);
+#else
     float rad = phase_along(d, u_s) * column;
+#endif
     frag = vec4(rad + geom.w, 0.0, 0.0, 0.0);
 #endif
 }
@@ -324,22 +342,26 @@ def coma_fragment_shader(
     coma_on: bool = True,
     n_jets: int = 0,
     geom: bool = True,
+    tail: bool = False,
 ) -> str:
     """The coma pass's fragment shader specialised to one frame's case.
 
     Specialised by ``#define`` rather than by uniforms: llvmpipe runs every side of a
     branch that any lane of a SIMD group takes, and the untaken cases (outer radius,
-    surface stop, shadow, jets) cost nearly as much as the taken one.
+    surface stop, shadow, jets, tail) cost nearly as much as the taken one; without the
+    tail the shader is the tail-free one, token for token.
     """
     if not 0 <= n_jets <= MAX_JETS:
         raise ValueError(f"the GL coma pass renders 0 to {MAX_JETS} jets, got {n_jets}")
     flags = {"BOUNDED": bounded, "USE_STOP": use_stop, "SHADOW": shadow, "COMA_OFF": not coma_on,
-             "JETS": n_jets > 0, "NO_GEOM": not geom}
+             "JETS": n_jets > 0, "NO_GEOM": not geom, "TAIL": tail}
     defines = "".join(f"#define {k}\n" for k, on in flags.items() if on)
     if n_jets:
         defines += f"#define N_JETS {n_jets}\n"
     main = COMA_MAIN.replace("CONE_GLSL\n", CONE_GLSL)
-    return "#version 430\n" + defines + COMMON + COLUMN + PHASE + RAY + RAY_GEOMETRY + main
+    tail_src = TAIL_GLSL if tail else ""
+    return ("#version 430\n" + defines + COMMON + COLUMN + PHASE + RAY + RAY_GEOMETRY + tail_src
+            + main)
 
 
 def set_frame_uniforms(prog: moderngl.Program, g: FrameGeometry) -> None:
@@ -390,8 +412,9 @@ class ComaPass:
         self.ctx = ctx
         self._programs: dict[tuple, tuple[moderngl.Program, moderngl.VertexArray]] = {}
 
-    def program(self, key: tuple[bool, bool, bool, bool, int, bool]) -> moderngl.Program:
-        """The variant for (bounded, use_stop, shadow, coma_on, n_jets, geom), built once."""
+    def program(self, key: tuple) -> moderngl.Program:
+        """The variant for (bounded, use_stop, shadow, coma_on, n_jets, geom[, tail]), built
+        once."""
         if key not in self._programs:
             prog = self.ctx.program(
                 vertex_shader=FULLSCREEN_VS, fragment_shader=coma_fragment_shader(*key)
@@ -408,31 +431,39 @@ class ComaPass:
         shadow: bool,
         coma_on: bool,
         box: tuple[int, int, int, int] | None = None,
+        tail: TailLayer | None = None,
     ) -> None:
         """Draw into the currently bound framebuffer (size ``g.width_px × g.height_px``).
 
         ``box`` (x0, y0, x1, y1): where ``geom_tex`` holds this frame's nucleus pass
-        (None: everywhere); elsewhere no surface and no nucleus light.
+        (None: everywhere); elsewhere no surface and no nucleus light. ``tail``: a
+        prepared :class:`~renderer.gl.tail_layer.TailLayer` to add (the ``TAIL`` variant).
         """
         coma_on = coma_on and any(w != 0.0 for w in g.weights)
         n_jets = g.jet_axes_C.shape[0] if coma_on else 0
         case = (g.R_max_km is not None, use_stop, shadow, coma_on, n_jets)
         w, h = g.width_px, g.height_px
         x0, y0, x1, y1 = box if box is not None else (0, 0, w, h)
+        on = tail is not None
         if (x0, y0, x1, y1) == (0, 0, w, h):
-            self._draw((*case, True), g, phase, geom_tex)
+            self._draw((*case, True, on), g, phase, geom_tex, tail)
             return
         # Outside the box there is no surface: a variant without the geometry fetch (an
         # RGBA32F fetch is a third of the pass on llvmpipe) covers the frame, then the
         # fetching one redraws the box.
-        self._draw((*case, False), g, phase, geom_tex)
+        self._draw((*case, False, on), g, phase, geom_tex, tail)
         if x1 > x0 and y1 > y0:
             self.ctx.scissor = (x0, y0, x1 - x0, y1 - y0)
-            self._draw((*case, True), g, phase, geom_tex)
+            self._draw((*case, True, on), g, phase, geom_tex, tail)
             self.ctx.scissor = None
 
     def _draw(
-        self, key: tuple, g: FrameGeometry, phase: PhaseFunctionSpec, geom_tex: moderngl.Texture
+        self,
+        key: tuple,
+        g: FrameGeometry,
+        phase: PhaseFunctionSpec,
+        geom_tex: moderngl.Texture,
+        tail: TailLayer | None = None,
     ) -> None:
         p = self.program(key)
         n_jets, coma_on = key[4], key[3]
@@ -462,7 +493,9 @@ class ComaPass:
             if name in p:
                 p[name].value = value
         geom_tex.use(1)
-        if coma_on:
+        if tail is not None:
+            tail.bind(p)
+        if coma_on or tail is not None:
             set_phase_uniforms(p, phase)
         self._programs[key][1].render(moderngl.TRIANGLES, vertices=3)
 

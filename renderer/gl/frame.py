@@ -3,8 +3,10 @@
 Pipeline per frame: nucleus pass (a mesh's Sun depth map; mesh → hit geometry and
 nucleus radiance in one RGBA32F target, cleared and drawn only inside the mesh's pixel
 box) → coma pass (closed form per pixel, rays ended at the nucleus, plus the nucleus
-radiance; the geometry is fetched only inside that box) → star pass (additive PSF
-splats, hidden behind the nucleus) → readback into preallocated numpy buffers.
+radiance; the geometry is fetched only inside that box; with the dust tail map added
+and clamped at ≥ 0) → star pass (additive PSF splats, hidden behind the nucleus) → grain
+pass (the resolved grains' streak samples as the same splats, unoccluded) → readback
+into preallocated numpy buffers.
 
 Assumptions and limitations: a sphere nucleus ends the coma rays at the exact inner
 sphere (as the float64 reference does with ``s_stop_km=None``) while its image is the
@@ -13,7 +15,9 @@ at their exact surface, meshes at the rasterised facets. A
 nucleus smaller than ``UNRESOLVED_RADIUS_PX`` is drawn as a flux-equivalent splat (its
 disc-integrated irradiance, summed over the mesh's facets in float64) instead of a mesh.
 Jets (up to ``MAX_JETS`` cones) are rendered by the coma pass when the ``jets`` effect is
-on, as in the float64 reference.
+on, as in the float64 reference. The tail and grain layers are drawn from what the caller
+computed with :mod:`renderer.tail` (its :class:`~renderer.tail.TailCache` lives with the
+caller) and :mod:`renderer.grains`, when the ``tail`` / ``grains`` effects are on.
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ import functools
 import math
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import moderngl
 import numpy as np
@@ -33,9 +38,14 @@ from renderer.gl.nucleus_mesh import NucleusMesh, nucleus_mesh
 from renderer.gl.nucleus_pass import NucleusPass
 from renderer.gl.shadow_map import SunShadowMap
 from renderer.gl.star_pass import StarPass, StarSplats
+from renderer.gl.tail_layer import TailLayer
 from renderer.gl.view import FrameGeometry, frame_geometry
 from renderer.radiometry import solar_irradiance_W_m2_nm
 from renderer.scene import Nucleus, Scene
+
+if TYPE_CHECKING:  # typing only: renderer.tail imports astropy
+    from renderer.grains import GrainStreaks
+    from renderer.tail import TailMap
 
 __all__ = [
     "GLFrame", "GLRenderer", "SAGITTA_PX", "UNRESOLVED_RADIUS_PX", "disc_irradiance_W_m2_nm"
@@ -50,7 +60,7 @@ F32 = NDArray[np.float32]
 class GLFrame:
     """One rendered frame. Row y of each array is image row y (OpenCV convention)."""
 
-    radiance: F32  # (h, w) [W m⁻² sr⁻¹ nm⁻¹]: coma + nucleus + stars
+    radiance: F32  # (h, w) [W m⁻² sr⁻¹ nm⁻¹]: coma (+ tail) + nucleus + stars (+ grains)
     depth_km: F32  # (h, w) distance camera → nucleus surface [km], inf where none
     x_hit_km: F32  # (h, w) surface hit in the ray's closest-approach coordinate [km]
     nucleus_mask: NDArray[np.bool_]  # (h, w) the nucleus covers the pixel centre
@@ -151,6 +161,8 @@ class GLRenderer:
         self.subdivisions = subdivisions
         self.coma = ComaPass(self.ctx)
         self.stars = StarPass(self.ctx)
+        self.tail = TailLayer(self.ctx)
+        self._grains: StarPass | None = None  # own buffer: built on the first grains frame
         self._targets: dict[tuple[int, int], _Targets] = {}
         self._nucleus: dict[tuple[Nucleus, int], NucleusPass] = {}
 
@@ -201,11 +213,20 @@ class GLRenderer:
         stars: StarSplats | None = None,
         read_geometry: bool = True,
         pass_ms: dict[str, float] | None = None,
+        tail_map: TailMap | None = None,
+        grains: GrainStreaks | None = None,
     ) -> GLFrame:
         """Render ``scene`` (plus ``stars`` if given and the stars effect is on).
 
+        ``tail_map`` (from :func:`renderer.tail.tail_map` or a
+        :class:`~renderer.tail.TailCache`): drawn when ``effects.tail`` is on, uploaded only
+        when it is a different map from the last frame's. ``grains`` (from
+        :func:`renderer.grains.grain_streaks`): drawn when ``effects.grains`` is on. Both
+        are skipped, as in the reference, for a coma without bins.
+
         ``pass_ms``, if given, receives each stage's wall time [ms] (setup, nucleus, coma,
-        stars, readback), the GL queue drained after each (which costs a little overlap).
+        stars, grains when drawn, readback), the GL queue drained after each (which costs a
+        little overlap).
         """
         clock = _PassClock(self.ctx, pass_ms)
         g = frame_geometry(scene)
@@ -248,11 +269,15 @@ class GLRenderer:
                     np.r_[splats.irradiance_W_m2_nm, disc],
                 )
         clock.mark("nucleus")
+        has_bins = bool(scene.comet.coma.bins)
+        tail = None
+        if tail_map is not None and fx.is_on("tail", False) and has_bins:
+            tail = self.tail.prepare(scene, tail_map)
         t.out_fbo.use()
         ctx.viewport = (0, 0, w, h)
         self.coma.render(
             g, scene.comet.coma.phase, t.geom, use_stop,
-            fx.is_on("shadow", False), fx.is_on("coma"), box,
+            fx.is_on("shadow", False), fx.is_on("coma"), box, tail=tail,
         )
         clock.mark("coma")
         if splats is not None:
@@ -262,6 +287,20 @@ class GLRenderer:
                 box,
             )
         clock.mark("stars")
+        if (grains is not None and fx.is_on("grains", False) and has_bins
+                and grains.sample_x_px.size):
+            if self._grains is None:
+                self._grains = StarPass(ctx)
+            cam = scene.camera
+            samples = StarSplats.of(
+                grains.sample_x_px, grains.sample_y_px, grains.sample_irradiance_W_m2_nm
+            )
+            # radiance = sample irradiance / ifov², as renderer.grains.render_grains
+            self._grains.render(
+                samples, (w, h), scene.stars.psf_sigma_px, cam.ifov_rad * cam.ifov_rad,
+                t.geom, box, occlude=False,
+            )
+            clock.mark("grains")
         t.out_fbo.read_into(t.radiance, components=1, dtype="f4")
         radiance = t.radiance.copy()
         clock.mark("readback")
@@ -278,6 +317,10 @@ class GLRenderer:
         """Free the GL objects (the context too, if this renderer created it)."""
         self.coma.release()
         self.stars.release()
+        self.tail.release()
+        if self._grains is not None:
+            self._grains.release()
+            self._grains = None
         for t in self._targets.values():
             t.release()
         self._targets.clear()

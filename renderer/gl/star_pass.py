@@ -8,7 +8,9 @@ divided by the pixel's solid angle to give radiance:
     L_pix = E / Ω_pix · M((x − ½ − x₀)/σ, (x + ½ − x₀)/σ) · M((y − ½ − y₀)/σ, (y + ½ − y₀)/σ)
 
 A star whose centre pixel the nucleus covers is hidden entirely (the point source is
-behind the nucleus; the PSF is the optics' blur, which acts after occlusion).
+behind the nucleus; the PSF is the optics' blur, which acts after occlusion). Resolved
+grains' streak samples (:mod:`renderer.grains`) go through the same pass unoccluded: they
+lie between the camera and the nucleus.
 
 Assumptions and limitations: Ω_pix = ifov_x · ifov_y at the boresight for every pixel
 (the cos³ fall-off of a pinhole's pixel solid angle is < 3e-3 over a 5° field and is the
@@ -137,8 +139,13 @@ class StarPass:
         pixel_solid_angle_sr: float,
         geom_tex: moderngl.Texture,
         box: tuple[int, int, int, int] | None = None,
+        occlude: bool = True,
     ) -> None:
-        """Splat ``stars``; ``box`` is where ``geom_tex`` is valid (None: everywhere)."""
+        """Splat ``stars``; ``box`` is where ``geom_tex`` is valid (None: everywhere).
+
+        ``occlude`` False: nothing is hidden behind the nucleus (sources in front of it,
+        such as grains near the camera).
+        """
         n = len(stars)
         if n == 0:
             return
@@ -153,7 +160,8 @@ class StarPass:
         p["u_inv_omega"].value = 1.0 / pixel_solid_angle_sr
         geom_tex.use(1)
         p["u_geom"].value = 1
-        p["u_box"].value = box if box is not None else (0, 0, size[0], size[1])
+        full = box if box is not None else (0, 0, size[0], size[1])
+        p["u_box"].value = full if occlude else (0, 0, 0, 0)  # an empty box hides nothing
         self.ctx.enable(moderngl.BLEND)
         self.ctx.blend_func = moderngl.ONE, moderngl.ONE
         self.ctx.blend_equation = moderngl.FUNC_ADD
