@@ -97,32 +97,42 @@ class ImageChain:
         self._gl = None
 
     def _render(self, scene: Scene, exposure_s: float) -> NDArray[np.float64]:
+        from renderer.grains import GrainConfig
+
+        # One tail cache for the run (the map is refreshed only when the geometry has moved
+        # beyond its budget); grains drawn down to the camera's read noise, the effect
+        # planner's threshold. Both backends get the same layers from the same inputs.
+        grain_config = GrainConfig(
+            exposure_s=exposure_s,
+            noise_radiance=read_noise_radiance(self._camera_model, exposure_s),
+            seed=self._frames,
+        )
         if self.backend == "reference":
-            from renderer.grains import GrainConfig
             from renderer.reference import render
 
-            # One tail cache for the run (the map is refreshed only when the geometry has
-            # moved beyond its budget); grains drawn down to the camera's read noise, the
-            # effect planner's threshold.
-            grains = GrainConfig(
-                exposure_s=exposure_s,
-                noise_radiance=read_noise_radiance(self._camera_model, exposure_s),
-                seed=self._frames,
-            )
-            return render(scene, tail_cache=self._tail_cache, grain_config=grains).radiance
+            return render(
+                scene, tail_cache=self._tail_cache, grain_config=grain_config
+            ).radiance
         if self._gl is None:
             from renderer.gl.frame import GLRenderer
 
             self._gl = GLRenderer()
         from renderer.gl.star_pass import StarSplats
+        from renderer.grains import grain_streaks, sample_grains
         from renderer.stars import project_stars
 
-        stars = (
-            StarSplats.from_projected(project_stars(scene))
-            if scene.effects.is_on("stars")
-            else None
+        fx = scene.effects
+        stars = StarSplats.from_projected(project_stars(scene)) if fx.is_on("stars") else None
+        has_bins = bool(scene.comet.coma.bins)
+        tail_map = self._tail_cache.get(scene) if fx.is_on("tail", False) and has_bins else None
+        grains = None
+        if fx.is_on("grains", False) and has_bins:
+            # seeded as renderer.reference.render seeds them: the same grains on both backends
+            sample = sample_grains(scene, grain_config, np.random.default_rng(grain_config.seed))
+            grains = grain_streaks(scene, sample, grain_config)
+        frame = self._gl.render(
+            scene, stars=stars, read_geometry=False, tail_map=tail_map, grains=grains
         )
-        frame = self._gl.render(scene, stars=stars, read_geometry=False)
         return np.clip(frame.radiance.astype(np.float64), 0.0, None)
 
     def frame(

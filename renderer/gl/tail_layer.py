@@ -1,4 +1,4 @@
-"""The dust tail in GL: the Finson–Probstein sky-plane map as an R32F texture, sampled per
+"""The dust tail in GL: the Finson–Probstein sky-plane map as a float32 texture, sampled per
 fragment by the coma pass (its ``TAIL`` variant) and added to the coma before the clamp.
 
 Per fragment, as :meth:`renderer.tail.TailMap.sample` does in float64: the pixel (u, v)
@@ -7,26 +7,30 @@ map's 3×3 homography, g = H (u, v, 1)ᵀ; the layer is zero where g_z ≤ 0 (th
 the plane), outside the grid's node range [0, n − 1] (scipy's ``map_coordinates`` with
 ``mode="constant"``, which the reference uses, interpolates nothing beyond the outer
 nodes) and inside the join radius ρ_J; elsewhere it is the bilinear interpolation of the
-four surrounding texels, and the radiance E☉(r_h)/π · Φ(α) · column with the coma shader's
+four surrounding nodes, and the radiance E☉(r_h)/π · Φ(α) · column with the coma shader's
 own Φ(α). Coma and tail are summed and clamped at ≥ 0 (the tail is signed: radiation
 pressure removes dust sunward of the apex), as in :func:`renderer.reference.render`.
 
-Why the bilinear is written out (four ``texelFetch``) instead of the sampler's LINEAR
-filter: texture units interpolate with fixed-point weights (8 fractional bits on common
-GPUs; the D3D/GL minimum), i.e. a position error of up to 2⁻⁹ of a cell, 50× the float32
-error and more than the 1e-4 budget where the map has structure.
+Why the bilinear is written out (one ``texelFetch`` of the cell's four corners, stored as
+one RGBA32F texel, :func:`cell_corners`) instead of the sampler's LINEAR filter: texture
+units interpolate with fixed-point weights (8 fractional bits on common GPUs, the D3D
+minimum), a position error of up to 2⁻⁹ of a cell.
 
-Conditioning: the homography is re-based on the CPU (float64) to the principal point and
-to an integer grid node near the map's centre, and scaled so that g_z ≈ 1 on the
-boresight, so that float32 terms stay ≲ n/2 cells and the fragment's grid position is
-good to a few ulp of n/2 (≈ 2e-5 cells for n = 256). The fractional position is taken
-against that integer base, so it loses nothing to the grid's absolute index.
+Why float64 from the pixel to the interpolated value (GLSL 4 doubles; the texels stay the
+map's own float32 values): in float32 the fragment's grid position is good to a few ulp
+of n/2, ≈ 2e-5 cells for n = 256, even with the homography re-based and scaled as below.
+The map has shell rims with relative gradients ~1 per cell, where that is ~1e-4 relative
+error (measured p99.9: 1.7e-4), and the layer is signed, so near its zero crossings the
+bilinear sum cancels and float32 gives percent-level relative errors (measured: 7e-3).
+In float64 the layer is the reference's to ~1e-6 (the float32 phase function and final
+rounding). Doubles cost llvmpipe ≈ 14 ms a 1024² frame (a GPU with fp64 units, little).
+The homography is still re-based on the CPU to the principal point and to an integer grid
+node near the map's centre, and scaled so that g_z ≈ 1 on the boresight.
 
 Assumptions and limitations: the map is uploaded only when the caller hands over a
 different :class:`~renderer.tail.TailMap` object (a :class:`~renderer.tail.TailCache`
-returns the same object until it refreshes); float32 throughout (the texels are float32
-already); a fragment on the join circle itself may fall on either side of it in float32
-(a position change of ~1e-5 cells), where the layer is discontinuous by construction.
+returns the same object until it refreshes); the GL must run fp64 (core since 4.0); the
+phase factor and the sum with the coma are float32, as in the coma pass.
 """
 
 from __future__ import annotations
@@ -55,13 +59,13 @@ TAIL_GLSL = """
 uniform sampler2D u_tail;     // cell (j1, j2)'s corners c00, c10, c01, c11, RGBA32F
 uniform dvec2 u_tail_c;       // principal point [px]
 uniform dvec3 u_tail_h[3];    // rows of the re-based homography (see renderer.gl.tail_layer)
-uniform ivec2 u_tail_k;       // integer grid node the homography is based on; n - 2
+uniform ivec2 u_tail_k;       // integer grid node the homography is based on; last cell n - 2
 uniform dvec2 u_tail_range;   // node range [-k, n - 1 - k] in the based coordinates
 uniform double u_tail_shift;  // (k + 1/2 - n/2): based coordinate -> offset from the centre
 uniform double u_tail_join2;  // (rho_J / cell)^2
 uniform float u_tail_scale;   // E_sun(r_h) / pi
 // The map's column at pixel px (OpenCV pixel coordinates), zero off the plane, off the
-// node range and inside the join radius; bilinear over four texel fetches. Float64 from
+// node range and inside the join radius; bilinear over the cell's corners. Float64 from
 // the pixel to the interpolated value (see the module docstring for why); the texels are
 // the map's own float32 values.
 float tail_column(vec2 px) {
@@ -86,7 +90,7 @@ float tail_column(vec2 px) {
 
 @dataclass(frozen=True, slots=True)
 class TailUniforms:
-    """The per-frame uniforms of the tail variant (float64 here, float32 once uploaded).
+    """The per-frame uniforms of the tail variant (float64, uploaded as doubles).
 
     ``h_rows`` maps (u − c_x, v − c_y, 1) to (j1 − k, j2 − k, 1)·w with w > 0 where the ray
     meets the map's plane; ``k`` the integer base node; ``n`` the grid size.
