@@ -40,6 +40,7 @@ from renderer.gl.shadow_map import SunShadowMap
 from renderer.gl.star_pass import StarPass, StarSplats
 from renderer.gl.tail_layer import TailLayer
 from renderer.gl.view import FrameGeometry, frame_geometry
+from renderer.psf import default_radius_px
 from renderer.radiometry import solar_irradiance_W_m2_nm
 from renderer.scene import Nucleus, Scene
 
@@ -295,10 +296,13 @@ class GLRenderer:
             samples = StarSplats.of(
                 grains.sample_x_px, grains.sample_y_px, grains.sample_irradiance_W_m2_nm
             )
-            # radiance = sample irradiance / ifov², as renderer.grains.render_grains
+            # radiance = sample irradiance / ifov², on renderer.grains.render_grains's window:
+            # at the stars' 4.5σ a diagonal streak's fringe pixels would lose ~1e-3 of
+            # themselves (its samples beyond the axis-aligned square are cut)
+            sigma = scene.stars.psf_sigma_px
             self._grains.render(
-                samples, (w, h), scene.stars.psf_sigma_px, cam.ifov_rad * cam.ifov_rad,
-                t.geom, box, occlude=False,
+                samples, (w, h), sigma, cam.ifov_rad * cam.ifov_rad, t.geom, box,
+                occlude=False, half_width_px=default_radius_px(sigma) + 0.5,
             )
             clock.mark("grains")
         t.out_fbo.read_into(t.radiance, components=1, dtype="f4")

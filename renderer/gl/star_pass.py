@@ -1,6 +1,8 @@
 """The star pass: instanced, pixel-integrated Gaussian PSF splats, added to the frame.
 
-Each star is one instance: a quad over the pixels within ~4.5σ of its sub-pixel position.
+Each star is one instance: a quad over the pixels within ~4.5σ of its sub-pixel position,
+given as its nearest pixel and the offset from it (float32 keeps the offset's precision,
+not that of a position near 1000 px).
 A pixel receives the star's irradiance E times the Gaussian's mass over the pixel's
 square, a product of two 1-D normal masses (erfc differences, :mod:`renderer.gl.glsl`),
 divided by the pixel's solid angle to give radiance:
@@ -34,20 +36,23 @@ FOOTPRINT_SIGMA = 4.5
 STAR_VS = """
 #version 430
 in vec2 in_corner;           // (-1,-1) .. (1,1)
-in vec3 in_star;             // x_px, y_px, irradiance [W m^-2 nm^-1]
+in vec2 in_cell;             // the source's nearest pixel, floor(x + 1/2), integers
+in vec3 in_star;             // x - cell, y - cell [px], irradiance [W m^-2 nm^-1]
 uniform vec2 u_size;
 uniform float u_half_px;     // footprint half-width [px]
 uniform sampler2D u_geom;    // nucleus pass: (x_hit, s_hit, hit, radiance)
 uniform ivec4 u_box;         // where u_geom holds this frame's nucleus pass
 flat out vec3 v_star;
+flat out vec2 v_cell;
 void main() {
     v_star = in_star;
-    ivec2 c = clamp(ivec2(floor(in_star.xy + 0.5)), ivec2(0), ivec2(u_size) - 1);
-    bool inside = all(greaterThanEqual(in_star.xy, vec2(-0.5)))
-                  && all(lessThan(in_star.xy, u_size - 0.5));
+    v_cell = in_cell;
+    vec2 xy = in_cell + in_star.xy;
+    ivec2 c = clamp(ivec2(in_cell), ivec2(0), ivec2(u_size) - 1);
+    bool inside = all(greaterThanEqual(xy, vec2(-0.5))) && all(lessThan(xy, u_size - 0.5));
     inside = inside && all(greaterThanEqual(c, u_box.xy)) && all(lessThan(c, u_box.zw));
     bool hidden = inside && texelFetch(u_geom, c, 0).z > 0.5;
-    vec2 px = in_star.xy + in_corner * u_half_px;
+    vec2 px = xy + in_corner * u_half_px;
     vec2 ndc = (px + 0.5) / u_size * 2.0 - 1.0;
     gl_Position = hidden ? vec4(2.0, 2.0, 2.0, 1.0) : vec4(ndc, 0.0, 1.0);
 }
@@ -61,11 +66,14 @@ STAR_FS = (
 uniform float u_sigma_px;
 uniform float u_inv_omega;   // 1 / pixel solid angle [1/sr]
 flat in vec3 v_star;
+flat in vec2 v_cell;
 out vec4 frag;
 void main() {
-    vec2 px = gl_FragCoord.xy - 0.5;
-    vec2 lo = (px - 0.5 - v_star.xy) / u_sigma_px;
-    vec2 hi = (px + 0.5 - v_star.xy) / u_sigma_px;
+    // (pixel - cell) is an exact small integer, so the offset keeps the sub-pixel position's
+    // full float32 precision (x itself, near 1000 px, would be good to only 3e-5 px).
+    vec2 off = (gl_FragCoord.xy - 0.5 - v_cell) - v_star.xy;
+    vec2 lo = (off - 0.5) / u_sigma_px;
+    vec2 hi = (off + 0.5) / u_sigma_px;
     float m = normal_mass(lo.x, hi.x) * normal_mass(lo.y, hi.y);
     frag = vec4(v_star.z * m * u_inv_omega, 0.0, 0.0, 0.0);
 }
@@ -125,10 +133,11 @@ class StarPass:
             self.vao.release()
             self.star_vbo.release()
         self.capacity = capacity
-        self.star_vbo = self.ctx.buffer(reserve=capacity * 12)
+        self.star_vbo = self.ctx.buffer(reserve=capacity * 20)
         self.vao = self.ctx.vertex_array(
             self.prog,
-            [(self.corner_vbo, "2f", "in_corner"), (self.star_vbo, "3f/i", "in_star")],
+            [(self.corner_vbo, "2f", "in_corner"),
+             (self.star_vbo, "2f 3f/i", "in_cell", "in_star")],
         )
 
     def render(
@@ -140,22 +149,29 @@ class StarPass:
         geom_tex: moderngl.Texture,
         box: tuple[int, int, int, int] | None = None,
         occlude: bool = True,
+        half_width_px: float | None = None,
     ) -> None:
         """Splat ``stars``; ``box`` is where ``geom_tex`` is valid (None: everywhere).
 
         ``occlude`` False: nothing is hidden behind the nucleus (sources in front of it,
-        such as grains near the camera).
+        such as grains near the camera). ``half_width_px``: the footprint's half-width
+        (default ⌈4.5σ⌉ + ½); r + ½ draws exactly the pixels within r of the source's
+        nearest pixel, the window of :func:`renderer.psf.splat_gaussian`.
         """
         n = len(stars)
         if n == 0:
             return
         if n > self.capacity:
             self._alloc(max(n, 2 * self.capacity))
-        data = np.stack([stars.x_px, stars.y_px, stars.irradiance_W_m2_nm], axis=1)
+        cx, cy = np.floor(stars.x_px + 0.5), np.floor(stars.y_px + 0.5)
+        data = np.stack(
+            [cx, cy, stars.x_px - cx, stars.y_px - cy, stars.irradiance_W_m2_nm], axis=1
+        )
         self.star_vbo.write(data.astype("f4").tobytes())
         p = self.prog
         p["u_size"].value = size
-        p["u_half_px"].value = float(np.ceil(FOOTPRINT_SIGMA * sigma_px) + 0.5)
+        half = np.ceil(FOOTPRINT_SIGMA * sigma_px) + 0.5 if half_width_px is None else half_width_px
+        p["u_half_px"].value = float(half)
         p["u_sigma_px"].value = sigma_px
         p["u_inv_omega"].value = 1.0 / pixel_solid_angle_sr
         geom_tex.use(1)
