@@ -49,7 +49,9 @@ def render_with_backend(scene: Scene, backend: Backend, n_planes: int = 64) -> N
     if backend == "planes":
         from renderer.planes import PlanesRenderer
 
-        planes = PlanesRenderer(_gl_renderer().ctx)
-        planes.bake(scene, n_planes)
-        return planes.render(scene).astype(np.float64)
+        ctx = _gl_renderer().ctx
+        with ctx:  # the planes' GL objects live in the GL renderer's context
+            planes = PlanesRenderer(ctx)
+            planes.bake(scene, n_planes)
+            return planes.render(scene).astype(np.float64)
     raise ValueError(f"unknown backend {backend!r}: expected 'reference', 'gl' or 'planes'")

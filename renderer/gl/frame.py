@@ -156,13 +156,16 @@ class GLRenderer:
     ) -> None:
         self._owns_ctx = ctx is None
         self.ctx = ctx if ctx is not None else create_context()
-        # A mesh's shadow on itself: one Sun depth map, kept (see _targets_for on Mesa).
-        self.shadows = SunShadowMap(self.ctx)
         self.self_shadowing = self_shadowing  # may be switched between frames
         self.subdivisions = subdivisions
-        self.coma = ComaPass(self.ctx)
-        self.stars = StarPass(self.ctx)
-        self.tail = TailLayer(self.ctx)
+        # Every GL call runs with this renderer's context current: a process may hold several
+        # contexts (one per renderer), and after one is released none is current.
+        with self.ctx:
+            # A mesh's shadow on itself: one Sun depth map, kept (see _targets_for on Mesa).
+            self.shadows = SunShadowMap(self.ctx)
+            self.coma = ComaPass(self.ctx)
+            self.stars = StarPass(self.ctx)
+            self.tail = TailLayer(self.ctx)
         self._grains: StarPass | None = None  # own buffer: built on the first grains frame
         self._targets: dict[tuple[int, int], _Targets] = {}
         self._nucleus: dict[tuple[Nucleus, int], NucleusPass] = {}
@@ -209,6 +212,19 @@ class GLRenderer:
         return mesh.bounding_radius_km / dist * max(g.f_px)
 
     def render(
+        self,
+        scene: Scene,
+        stars: StarSplats | None = None,
+        read_geometry: bool = True,
+        pass_ms: dict[str, float] | None = None,
+        tail_map: TailMap | None = None,
+        grains: GrainStreaks | None = None,
+    ) -> GLFrame:
+        """Render ``scene`` with this renderer's context current (see :meth:`_render`)."""
+        with self.ctx:
+            return self._render(scene, stars, read_geometry, pass_ms, tail_map, grains)
+
+    def _render(
         self,
         scene: Scene,
         stars: StarSplats | None = None,
@@ -319,6 +335,12 @@ class GLRenderer:
 
     def release(self) -> None:
         """Free the GL objects (the context too, if this renderer created it)."""
+        with self.ctx:
+            self._release_objects()
+        if self._owns_ctx:
+            self.ctx.release()
+
+    def _release_objects(self) -> None:
         self.coma.release()
         self.stars.release()
         self.tail.release()
@@ -332,5 +354,3 @@ class GLRenderer:
             npass.release()
         self._nucleus.clear()
         self.shadows.release()
-        if self._owns_ctx:
-            self.ctx.release()
