@@ -30,6 +30,23 @@ replays the rest from the checkpoint — a fixed-lag reprocessing that gives exa
 in-order EKF without retrodiction. Each measurement is gated on its own (its camera's
 σ); acceptances and rejections are counted per source when committed.
 
+Weighting the cameras. A LOS error has two parts. (1) The camera's own: centroid noise and
+the centre-of-brightness bias of an extended, phase-lit nucleus and coma, both in pixels,
+so in angle they scale with the pixel scale: ``sigma_rad`` = σ_px · IFOV (a 30° wide-angle
+camera with 6× coarser pixels than the NAVCAM gets 1/36 of its weight at the same σ_px).
+(2) The attitude the centroid is referred to (the star trackers' solution): one error
+δθ shared by every camera that exposes at the same instant, ``common_sigma_rad``. Adding it
+to each camera's σ in quadrature would be wrong twice: it equalises the weights (the
+precise camera loses its advantage) and it counts the same attitude error as independent
+evidence from each camera, so the fused estimate ends up *worse* than the best camera's.
+The filter therefore processes the LOS of several cameras exposed at the same time as
+one stacked measurement with the correlated noise of a common small rotation,
+R_ij = σ_i² δ_ij I + σ_c² A_i A_jᵀ, A_i = E_i [û_i×] (E_i the tangent basis; A_i A_iᵀ = I),
+the standard treatment of correlated measurement errors (Bar-Shalom et al. 2001, §8.3;
+Crassidis & Junkins 2012, §2.5 on a common bias). The fused LOS then equals the best
+camera's LOS plus a correctly weighted share of the others', and its covariance counts the
+attitude error once per instant.
+
 Attitude (:class:`AttitudeEstimator`): the body attitude the LOS is referred to, propagated
 with the gyro between star-tracker solutions, dcm_BN(t+Δt) = exp(−[ω̃×]Δt) dcm_BN(t)
 (Markley & Crassidis 2014, eq. 3.99 for a constant rate over Δt); a solution exposed at t_m
@@ -43,6 +60,11 @@ prior velocity knowledge and the LOS rotation near closest approach (bearings-on
 tracking); gravity of the nucleus neglected (see gnc.trajectory). The attitude estimator
 resets to each star-tracker solution (no gyro-bias estimation: a full MEKF would weigh the
 gyro against the trackers); a measurement arriving later than the horizon is stale.
+The common attitude error and the CoB bias are correlated in time too (the attitude until
+the next star-tracker solution, the bias over many frames); the filter treats them as
+white from one exposure time to the next, so its covariance is optimistic by up to the
+square root of the number of frames they persist (a Schmidt-Kalman consider state would
+carry them; bearing biases are poorly observable on a straight fly-by).
 """
 
 from __future__ import annotations
@@ -71,6 +93,7 @@ __all__ = [
     "cv_process_noise",
     "ekf_predict",
     "ekf_update_los",
+    "ekf_update_los_joint",
     "los_jacobian",
     "nees",
 ]
@@ -178,6 +201,50 @@ def ekf_update_los(
     return x_out, P_out, accepted, nis
 
 
+def ekf_update_los_joint(
+    x: ArrayLike, P: ArrayLike, u_meas_N: ArrayLike, sigma_rad: ArrayLike,
+    common_sigma_rad: float, iterations: int = 3,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """One iterated-EKF update (Joseph form) with n simultaneous LOS (n, 3) whose errors
+    share a common attitude error of 1σ ``common_sigma_rad`` per axis:
+    R = blockdiag(σ_i² I) + σ_c² [A_i A_jᵀ], A_i = E_i [û_i×] (no gating: gate each first)."""
+    x_prior = np.asarray(x, dtype=np.float64)
+    P = np.asarray(P, dtype=np.float64)
+    u = np.asarray(u_meas_N, dtype=np.float64).reshape(-1, 3)
+    u = u / np.linalg.norm(u, axis=-1, keepdims=True)
+    n = u.shape[0]
+    E = tangent_basis(u)  # (n, 2, 3)
+    # a small rotation δθ moves û by δθ × û = −[û×] δθ; the sign cancels in A_i A_jᵀ
+    A = np.einsum("nij,njk->nik", E, _skew(u)).reshape(2 * n, 3)
+    sig = np.broadcast_to(np.asarray(sigma_rad, dtype=np.float64), (n,))
+    R = np.diag(np.repeat(sig**2, 2)) + common_sigma_rad**2 * (A @ A.T)
+    xi = x_prior
+    K = H = np.zeros((0, 6))
+    for _ in range(max(1, iterations)):
+        h, Hs = los_jacobian(np.broadcast_to(xi, (n, 6)), E)
+        h, H = h.reshape(2 * n), Hs.reshape(2 * n, 6)
+        y = -h - H @ (x_prior - xi)
+        PHt = P @ H.T
+        S = _sym(H @ PHt + R)
+        K = np.linalg.solve(S, PHt.T).T
+        xi = x_prior + K @ y
+    ImKH = np.eye(6) - K @ H
+    return xi, _sym(ImKH @ P @ ImKH.T + K @ R @ K.T)
+
+
+def _skew(u: NDArray[np.float64]) -> NDArray[np.float64]:
+    """[u×] (n, 3, 3) for u (n, 3)."""
+    z = np.zeros(u.shape[0])
+    return np.stack(
+        [
+            np.stack([z, -u[:, 2], u[:, 1]], -1),
+            np.stack([u[:, 2], z, -u[:, 0]], -1),
+            np.stack([-u[:, 1], u[:, 0], z], -1),
+        ],
+        axis=1,
+    )
+
+
 def nees(x_est: ArrayLike, P: ArrayLike, x_true: ArrayLike) -> NDArray[np.float64]:
     """Normalised estimation error squared eᵀP⁻¹e (Bar-Shalom et al. §5.4.2)."""
     e = np.asarray(x_est, dtype=np.float64) - np.asarray(x_true, dtype=np.float64)
@@ -193,6 +260,7 @@ class LosMeasurement:
     sigma_rad: float  # [rad] 1σ per tangent axis
     valid: bool = True
     source: str = ""  # the camera that measured it (per-source gating counts)
+    common_sigma_rad: float = 0.0  # [rad] 1σ of the attitude it is referred to (shared)
 
 
 @dataclass(frozen=True, slots=True)
@@ -312,11 +380,42 @@ class FusedNavFilter:
     def _source(self, name: str) -> SourceCounts:
         return self.counts.setdefault(name, SourceCounts())
 
-    def _step(self, x: NDArray, P: NDArray, t_ns: int, m: LosMeasurement
-              ) -> tuple[NDArray, NDArray, bool, float]:
-        x, P = ekf_predict(x, P, (m.t_ns - t_ns) / _NS_PER_S, self.q_km2_s3)
-        x, P, ok, nis = ekf_update_los(x, P, m.u_N, m.sigma_rad, self.gate_chi2)
-        return x, P, bool(ok), float(nis)
+    def _step(self, x: NDArray, P: NDArray, t_ns: int, group: list[LosMeasurement]
+              ) -> tuple[NDArray, NDArray, list[bool], float]:
+        """Predict to the group's exposure time; gate each LOS on its own; update with the
+        accepted ones together when they share an attitude error, else one by one."""
+        x, P = ekf_predict(x, P, (group[0].t_ns - t_ns) / _NS_PER_S, self.q_km2_s3)
+        sig_c = max(m.common_sigma_rad for m in group)
+        oks, nis = [], float("nan")
+        if len(group) == 1 or sig_c == 0.0:
+            for m in group:
+                s = float(np.hypot(m.sigma_rad, m.common_sigma_rad))
+                x, P, ok, nis_m = ekf_update_los(x, P, m.u_N, s, self.gate_chi2)
+                oks.append(bool(ok))
+                nis = float(nis_m)
+            return x, P, oks, nis
+        for m in group:
+            s = float(np.hypot(m.sigma_rad, sig_c))
+            _, _, ok, nis_m = ekf_update_los(x, P, m.u_N, s, self.gate_chi2, iterations=1)
+            oks.append(bool(ok))
+            nis = float(nis_m)
+        keep = [m for m, ok in zip(group, oks, strict=True) if ok]
+        if keep:
+            x, P = ekf_update_los_joint(
+                x, P, [m.u_N for m in keep], [m.sigma_rad for m in keep], sig_c
+            )
+        return x, P, oks, nis
+
+    @staticmethod
+    def _groups(ms: list[LosMeasurement]) -> list[list[LosMeasurement]]:
+        """Runs of measurements with the same exposure time (``ms`` sorted by time)."""
+        out: list[list[LosMeasurement]] = []
+        for m in ms:
+            if out and out[-1][0].t_ns == m.t_ns:
+                out[-1].append(m)
+            else:
+                out.append([m])
+        return out
 
     def update(self, t_ns: int, measurements: Sequence[LosMeasurement] = ()) -> NavEstimate:
         t_ns = int(t_ns)
@@ -328,19 +427,21 @@ class FusedNavFilter:
             else:
                 self._pending.append(m)
         self._pending.sort(key=lambda m: (m.t_ns, m.source))
-        while self._pending and self._pending[0].t_ns <= t_ns - self.horizon_ns:
-            m = self._pending.pop(0)
-            self._x, self._P, ok, self._nis = self._step(self._x, self._P, self._t_ns, m)
-            self._t_ns = m.t_ns
-            c = self._source(m.source)
-            if ok:
-                c.accepted += 1
-            else:
-                c.rejected += 1
+        n_final = sum(1 for m in self._pending if m.t_ns <= t_ns - self.horizon_ns)
+        final, self._pending = self._pending[:n_final], self._pending[n_final:]
+        for group in self._groups(final):
+            self._x, self._P, oks, self._nis = self._step(self._x, self._P, self._t_ns, group)
+            self._t_ns = group[0].t_ns
+            for m, ok in zip(group, oks, strict=True):
+                c = self._source(m.source)
+                if ok:
+                    c.accepted += 1
+                else:
+                    c.rejected += 1
         x, P, t = self._x, self._P, self._t_ns
-        for m in self._pending:
-            x, P, _, self._nis = self._step(x, P, t, m)
-            t = m.t_ns
+        for group in self._groups(self._pending):
+            x, P, _, self._nis = self._step(x, P, t, group)
+            t = group[0].t_ns
         dt = (t_ns - t) / _NS_PER_S
         if dt != 0:
             x, P = ekf_predict(x, P, dt, self.q_km2_s3)
@@ -379,13 +480,15 @@ class AttitudeEstimator:
     gate_rad: float = 2e-3  # a solution further than this from the estimate is rejected
     n_updates: dict[str, int] = field(init=False, default_factory=dict)
     n_rejected: dict[str, int] = field(init=False, default_factory=dict)
+    sigma_rad: float = field(init=False, default=0.0)  # 1σ per axis of the last reset
     _t_ns: int = field(init=False, default=0)
     _dcm_BN: NDArray[np.float64] = field(init=False, repr=False)
     _gyro: dict[int, NDArray[np.float64]] = field(init=False, repr=False)  # t → G(t)
     _G: NDArray[np.float64] = field(init=False, repr=False)
 
-    def reset(self, t_ns: int, q_BN: ArrayLike) -> None:
+    def reset(self, t_ns: int, q_BN: ArrayLike, sigma_rad: float = 0.0) -> None:
         self._t_ns = int(t_ns)
+        self.sigma_rad = float(sigma_rad)
         self._dcm_BN = Rotation.from_quat(np.asarray(q_BN, dtype=np.float64)).as_matrix()
         self._G = np.eye(3)
         self._gyro = {self._t_ns: self._G}
@@ -428,6 +531,7 @@ class AttitudeEstimator:
             return
         mean = Rotation.from_matrix(np.stack(carried)).mean(weights=np.asarray(weights))
         self._dcm_BN = mean.as_matrix()
+        self.sigma_rad = float(1.0 / np.sqrt(np.sum(weights)))
 
     def q_BN_at(self, t_ns: int | None = None) -> NDArray[np.float64]:
         """The estimate at ``t_ns`` (a propagated tick; None: now), scalar-last quaternion.

@@ -145,7 +145,10 @@ class OnboardCatalogue:
     """The DPU's onboard catalogue, which may differ from the rendered one (a campaign
     parameter): another catalogue or magnitude limit (None: ``dpu.onboard_mag_limit``),
     positions propagated to ``propagate_to_jyear`` instead of the scene epoch (a stale
-    upload), or rotated by ``rotation_arcsec`` (a rotation vector: a frame error)."""
+    upload), or rotated by ``rotation_arcsec`` (a rotation vector: a frame error).
+    ``aberration``: the DPU corrects stellar aberration with the velocity the on-board
+    computer gives it, as a real star tracker does (False leaves up to v/c = 48″ at 70 km/s
+    in its attitude)."""
 
     catalogue: Literal["hipparcos", "gaia", "csv"] = "hipparcos"
     path: str | None = None
@@ -153,6 +156,7 @@ class OnboardCatalogue:
     mag_limit: float | None = None
     propagate_to_jyear: float | None = None
     rotation_arcsec: Vec3 = (0.0, 0.0, 0.0)
+    aberration: bool = True
 
 
 @dataclass(frozen=True, slots=True, config=_CONFIG)

@@ -14,7 +14,8 @@ failures — the pure part of running several cameras in one loop.
   a shield panel) lies within the aperture disc, |p − c| ≤ r.
 - Onboard catalogue: the DPU's own star list (a campaign parameter): the named catalogue
   at its magnitude limit, propagated to the scene epoch (or a stale one), optionally turned
-  by a frame rotation u' = R u.
+  by a frame rotation u' = R u, and aberrated with the observer's velocity (the OBC's
+  velocity upload: the DPU's star solution is then free of the v/c shift).
 
 Assumptions and limitations: the aperture is a disc in the shield plane (the test is a
 sphere test, exact for points on that plane); only individually sampled grains can hit an
@@ -45,7 +46,7 @@ from harness.scenario import (
     Scenario,
 )
 from renderer.scene import CameraIntrinsics
-from renderer.stars import load_catalogue, space_motion_directions_N
+from renderer.stars import aberrate, load_catalogue, space_motion_directions_N
 
 __all__ = [
     "ResolvedCamera",
@@ -55,6 +56,7 @@ __all__ = [
     "mounting_dcm_CB",
     "onboard_catalogue_arrays",
     "resolve_cameras",
+    "star_tracker_sigma_rad",
     "with_fov",
 ]
 
@@ -151,6 +153,22 @@ def failure_at(failures: tuple[CameraFailure, ...], t_s: float) -> str | None:
     return "link" if active else None
 
 
+def star_tracker_sigma_rad(
+    centroid_sigma_px: float, width_px: int, fov_rad: float, n_stars: int
+) -> float:
+    """A star tracker's attitude 1σ, its worst axis (roll about the boresight), from Liebe
+    (2002, "Accuracy performance of star trackers — a tutorial", IEEE TAES 38(2), eqs. 2–3):
+    cross-boresight σ_cb = FOV·σ_px / (N_px √N★), roll σ_roll = σ_px / (0.3825 N_px √N★).
+
+    The roll error is 1/(0.3825·FOV) ≈ 7.5 times the cross-boresight one for a 20° field;
+    for a navigation camera mounted across the tracker's boresight it is the roll that
+    rotates the LOS, so the isotropic σ used to weigh the fused LOS is the larger one."""
+    root_n = math.sqrt(max(n_stars, 1))
+    cross = fov_rad * centroid_sigma_px / (width_px * root_n)
+    roll = centroid_sigma_px / (0.3825 * width_px * root_n)
+    return max(cross, roll)
+
+
 def resolve_cameras(sc: Scenario, scene_camera: CameraIntrinsics) -> tuple[ResolvedCamera, ...]:
     """The scenario's cameras (or its one NAVCAM) with defaults from the top-level keys."""
     out = []
@@ -190,8 +208,10 @@ def onboard_catalogue_arrays(
     default_mag_limit: float,
     scene_epoch_jyear: float,
     resolve: Callable[[str], Path] = Path,
+    v_obs_km_s: ArrayLike = (0.0, 0.0, 0.0),
 ) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float64]]:
-    """(u_N (M, 3), ids, V mags) of a DPU's onboard catalogue."""
+    """(u_N (M, 3), ids, V mags) of a DPU's onboard catalogue; aberrated with
+    ``v_obs_km_s`` (barycentric, N components) unless ``onboard.aberration`` is False."""
     path = None if onboard.path is None else resolve(onboard.path)
     mag = onboard.mag_limit if onboard.mag_limit is not None else default_mag_limit
     cat = load_catalogue(onboard.catalogue, path, mag, onboard.epoch_jyear)
@@ -202,4 +222,6 @@ def onboard_catalogue_arrays(
     rot = np.asarray(onboard.rotation_arcsec, dtype=np.float64) * _ARCSEC
     if np.any(rot != 0):
         u_N = u_N @ Rotation.from_rotvec(rot).as_matrix().T
+    if onboard.aberration:
+        u_N = aberrate(u_N, v_obs_km_s)
     return u_N, cat.hip_id.astype(np.int64), cat.vmag

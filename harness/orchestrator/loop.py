@@ -89,6 +89,7 @@ from harness.orchestrator.cameras import (
     failure_at,
     onboard_catalogue_arrays,
     resolve_cameras,
+    star_tracker_sigma_rad,
 )
 from harness.orchestrator.chain import ImageChain
 from harness.orchestrator.dpu_session import InProcessDpu, LinkedDpu, open_dpu_session
@@ -392,6 +393,8 @@ class Orchestrator:
             cam.dpu.onboard_mag_limit,
             self.base_scene.stars.epoch_jyear,
             sc.resolve,
+            # the OBC's velocity at the start (a fly-by's is constant to ≪ 1″ of aberration)
+            self.traj.state(self.t0_ns)[1] + np.asarray(sc.v_sun_km_s),
         )
         np.savez(npz, u_N=u_N, ids=ids, mags=mags)
         c = cam.intrinsics
@@ -721,10 +724,11 @@ class Orchestrator:
                 if cam.role == "star_tracker":
                     if tm.q_valid:
                         dcm_BN_m = cam.dcm_CB.T @ Rotation.from_quat(tm.q_CN).as_matrix()
-                        sigma = (
-                            cam.dpu.star_centroid_sigma_px
-                            * cam.intrinsics.ifov_rad
-                            / math.sqrt(max(len(tm.stars), 1))
+                        sigma = star_tracker_sigma_rad(
+                            cam.dpu.star_centroid_sigma_px,
+                            cam.intrinsics.width_px,
+                            cam.intrinsics.fov_x_rad,
+                            len(tm.stars),
                         )
                         u.latency.push(
                             t_meas,
@@ -753,7 +757,12 @@ class Orchestrator:
                         q_CN_meas,
                         cam.dpu.centroid_sigma_px,
                     )
-                    meas = dataclasses.replace(meas, source=u.name)
+                    meas = dataclasses.replace(
+                        meas,
+                        source=u.name,
+                        # the star trackers' attitude error is shared by every camera
+                        common_sigma_rad=0.0 if self.att is None else self.att.sigma_rad,
+                    )
                     u.latency.push(t_meas, meas)
                     cob = (nso.x_px, nso.y_px, nso.flux_dn, nso.snr)
                     u_true_N = -r / np.linalg.norm(r)
@@ -843,7 +852,9 @@ class Orchestrator:
         if self.dust is not None:
             self.dust.reset(t0, r0, v0, state.q_BN)
         if self.att is not None:
-            self.att.reset(t0, self._q_est_BN(state.q_BN))
+            self.att.reset(
+                t0, self._q_est_BN(state.q_BN), sc.gnc.attitude_knowledge_sigma_rad
+            )
             self.gyro.reset(t0)
         err_prev = 0.0
         realtime = sc.mode in ("hil-realtime", "sil-free")
