@@ -189,11 +189,14 @@ class GncSettings:
 @dataclass(frozen=True, slots=True, config=_CONFIG)
 class Kick:
     """A scripted dust kick at ``t_s``: a step in body rate ``delta_omega_deg_s`` or an
-    angular impulse ``dL_Nms`` (body frame), exactly one of them."""
+    angular impulse ``dL_Nms`` (body frame), exactly one of them. ``point_B_m``: where the
+    grain struck (body frame, m); a camera whose aperture disc holds it is lost."""
 
     t_s: float
     delta_omega_deg_s: Vec3 | None = None
     dL_Nms: Vec3 | None = None
+    point_B_m: Vec3 | None = None
+    mass_kg: float | None = None
 
     @model_validator(mode="after")
     def _one_of(self) -> Kick:

@@ -133,3 +133,50 @@ def test_navcam_lost_at_ca_minus_30s_pointing_goes_on_with_the_wide_angle_camera
     assert "Events: failures and reacquisitions" in html
     assert "failed" in html and "reacquired" in html and "fig_cameras.png" in html
     assert (tmp_path / "fig_cameras.png").stat().st_size > 1000
+
+
+@pytest.mark.slow
+def test_dust_grain_in_the_navcam_aperture_over_serial_links(tmp_path: Path) -> None:
+    """Validation Test Description: the NAVCAM and the co-aligned wide-angle camera run
+    with their simulated DPUs over their own pty serial links; a grain (a scripted impact of
+    1e-5 N m s) strikes the shield at CA − 30 s 2 cm from the centre of the NAVCAM's 4 cm
+    aperture disc (gnc.dust impact point, |p − c| ≤ r) and 20 cm from the wide-angle
+    camera's. The NAVCAM is lost from that tick on (dust_hit and failed events, cause
+    dust_hit; no telemetry after it), the pointing passes to the wide-angle camera, whose LOS
+    carries the navigation and keeps its boresight on the true nucleus within 0.1°; the
+    wide-angle camera is not hit; no packet is lost on either link; the report marks the hit."""
+    nav = {**NAV, "dpu": {**NAV["dpu"], "link": "serial"},
+           "aperture": {"centre_B_m": [-1.0, 0.3, 0.2], "radius_m": 0.04}}
+    wac = {**WAC, "dpu": {**WAC["dpu"], "link": "serial"},
+           "aperture": {"centre_B_m": [-1.0, 0.1, 0.2], "radius_m": 0.03}}
+    data = {
+        "scene": str(SCENE),
+        "seed": 4,
+        "trajectory": {"v_rel_km_s": 70.0, "miss_km": 1000.0},
+        "time": {"t_start_s": -31.0, "t_end_s": -28.5},
+        "render": {"backend": "gl", "size_px": 128},
+        "gnc": {"nav_sigma_r_km": 2.0},
+        "dust": {"kicks": [{"t_s": -30.0, "dL_Nms": [0.0, 1e-5, 0.0],
+                            "point_B_m": [-1.0, 0.3, 0.22], "mass_kg": 1e-6}]},
+        "cameras": [nav, wac],
+    }
+    orch = Orchestrator(scenario_from_dict(data, str(tmp_path / "scenario.yaml")), tmp_path)
+    summary = orch.run()
+    assert summary.complete, summary.error
+    assert summary.packets_lost == 0 and summary.stale_responses == 0
+    kinds = [(e["event"], e["camera"]) for e in orch.events]
+    assert ("dust_hit", "navcam") in kinds and ("dust_hit", "wac") not in kinds
+    fail = next(e for e in orch.events if e["event"] == "failed")
+    assert fail["camera"] == "navcam" and fail["cause"] == "dust_hit"
+    assert ("guide_switch", "wac") in kinds and ("navigation_on", "wac") in kinds
+    cam = table_arrays(read_rows(tmp_path / "cameras" / "navcam.csv"))
+    after = cam["t_s"] >= -30.0 - 1e-9  # the frame exposed at the instant of the hit is lost
+    assert after.sum() >= 10
+    assert np.all(cam["failed"][after] == "camera") and np.all(cam["telemetry"][after] == 0)
+    assert np.all(cam["telemetry"][~after] == 1)
+    tel = table_arrays(read_rows(tmp_path / "telemetry.csv"))
+    on_wac = tel["t_s"] > -29.9
+    assert np.all(tel["guide_camera"][on_wac] == "wac")
+    assert np.degrees(tel["boresight_error_rad"][on_wac].max()) < 0.1
+    html = write_report(tmp_path).read_text()
+    assert "dust_hit" in html and "fig_cameras.png" in html

@@ -924,6 +924,9 @@ class Orchestrator:
             n_impacts, dL = 0, np.zeros(3)
             for kk in impulses:
                 dL += np.asarray(kk.dL_B_N_m_s)
+            for spec, kk in zip(sc.dust.kicks, self.kicks, strict=True):
+                if spec.point_B_m is not None and t_ns < kk.t_ns <= t_ns + dt_ns:
+                    self._check_aperture_hits(kk.t_ns, spec.point_B_m, spec.mass_kg)
             swarm_dL = np.zeros(3)
             if self.dust is not None:
                 new, swarm = self.dust.update(t_ns + dt_ns, r1, v1, state.q_BN)
@@ -931,7 +934,7 @@ class Orchestrator:
                 for imp in new:
                     impulses.append(imp.as_impulse())
                     dL += np.asarray(imp.dL_B_N_m_s)
-                    self._check_aperture_hits(imp)
+                    self._check_aperture_hits(int(imp.t_ns), imp.point_B_m, imp.mass_kg)
                 if swarm is not None:
                     impulses.append(swarm)
                     swarm_dL = np.asarray(swarm.dL_B_N_m_s)
@@ -1067,16 +1070,16 @@ class Orchestrator:
             (self.out_dir / "free_running.json").write_text(json.dumps(data, indent=2))
         return self.n_ticks, misses
 
-    def _check_aperture_hits(self, imp: Any) -> None:
+    def _check_aperture_hits(self, t_ns: int, point_B_m: Any, mass_kg: float | None) -> None:
         for u in self.units:
-            if u.hit_ns is None and aperture_hit(imp.point_B_m, u.cam.aperture):
-                u.hit_ns = int(imp.t_ns)
+            if u.hit_ns is None and aperture_hit(point_B_m, u.cam.aperture):
+                u.hit_ns = int(t_ns)
                 self._event(
-                    int(imp.t_ns),
+                    int(t_ns),
                     "dust_hit",
                     u.name,
-                    mass_kg=imp.mass_kg,
-                    point_B_m=list(imp.point_B_m),
+                    mass_kg=mass_kg,
+                    point_B_m=[float(c) for c in point_B_m],
                 )
 
     def _note_reacquisitions(
