@@ -6,6 +6,12 @@ control, sampled dust) for a window around closest approach at 1024² (and 512²
 DPU in-process — where the camera and DPU stages are timed separately — and over the pty
 serial link, whose extra cost is the link stage. Prints a table and writes
 benchmarks/results/closed_loop.json (loop_fps_1024, loop_fps_512, per-stage ms).
+
+Several cameras (campaigns/scenarios/flyby_3cam.yaml, DPUs in-process): the NAVCAM alone,
+NAVCAM + wide-angle camera, and all three with the star tracker, every camera at 512² so
+the cost per camera compares: ``loop_fps_3cam`` is NAVCAM frames per wall second with all
+three, ``multicam_scaling`` the ms per NAVCAM frame for 1, 2 and 3 cameras.
+``--multicam-only`` runs just these and updates the JSON's multi-camera keys.
 Wall-clock on this shared 2-core machine: compare ratios within one run.
 """
 
@@ -26,6 +32,8 @@ from harness.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = ROOT / "campaigns" / "scenarios" / "flyby.yaml"
+SCENARIO_3CAM = ROOT / "campaigns" / "scenarios" / "flyby_3cam.yaml"
+MULTICAM_SIZE = 512
 
 
 class _TimedInProcess(InProcessDpu):
@@ -96,12 +104,79 @@ def _run(size: int, link: str, frames: int, out: Path) -> dict[str, float]:
     return row
 
 
+def _run_cameras(n_cameras: int, frames: int, out: Path) -> dict[str, float]:
+    """The first ``n_cameras`` of the 3-camera scenario, all at 512², DPUs in-process."""
+    import yaml
+
+    data = yaml.safe_load(SCENARIO_3CAM.read_text())
+    cams = [
+        {**c, "size_px": MULTICAM_SIZE, "dpu": {**c.get("dpu", {}), "link": "inprocess"}}
+        for c in data["cameras"][:n_cameras]
+    ]
+    sc = load_scenario(
+        SCENARIO_3CAM,
+        {
+            "cameras": cams,
+            "render.size_px": MULTICAM_SIZE,
+            "dpu.link": "inprocess",
+            "time.t_start_s": -frames / 20.0,
+            "time.t_end_s": frames / 20.0,
+        },
+    )
+    t0 = time.perf_counter()
+    summary = Orchestrator(sc, out).run()
+    wall = time.perf_counter() - t0
+    if not summary.complete:
+        raise RuntimeError(f"benchmark run failed: {summary.error}")
+    t = table_arrays(read_rows(out / "timing.csv"))
+    tel = table_arrays(read_rows(out / "telemetry.csv"))
+    skip = 6  # warm-up ticks: GL context, shader compile, mesh upload per camera
+    nav_frames = float(tel["cam_fired"][skip:].sum())
+    loop_s = float(sum(t["tick_ms"][skip:]) / 1e3)
+    return {
+        "cameras": n_cameras,
+        "fps": nav_frames / loop_s,
+        "ms_per_navcam_frame": 1e3 * loop_s / nav_frames,
+        "camera_frames_per_s": float(t["camera_frames"][skip:].sum()) / loop_s,
+        "render_ms_per_tick": float(statistics.mean(t["render_ms"][skip:])),
+        "dpu_ms_per_tick": float(statistics.mean(t["dpu_ms"][skip:])),
+        "gnc_ms_per_tick": float(statistics.mean(t["gnc_ms"][skip:])),
+        "wall_s": wall,
+    }
+
+
+def _multicam(frames: int, tmp: Path) -> dict[str, object]:
+    rows = {n: _run_cameras(n, frames, tmp / f"cams{n}") for n in (1, 2, 3)}
+    print(f"{'cameras (512²)':16s} {'NAVCAM fps':>10s} {'ms/frame':>9s} {'cam frames/s':>12s}")
+    for n, r in rows.items():
+        print(f"{n:<16d} {r['fps']:10.2f} {r['ms_per_navcam_frame']:9.1f} "
+              f"{r['camera_frames_per_s']:12.2f}")
+    base = rows[1]["ms_per_navcam_frame"]
+    return {
+        "loop_fps_3cam": rows[3]["fps"],
+        "multicam_scaling": {
+            str(n): {**r, "cost_vs_1cam": r["ms_per_navcam_frame"] / base}
+            for n, r in rows.items()
+        },
+    }
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--frames", type=int, default=40)
+    p.add_argument("--multicam-only", action="store_true")
     args = p.parse_args()
+    out = ROOT / "benchmarks" / "results" / "closed_loop.json"
+    if args.multicam_only:
+        with tempfile.TemporaryDirectory() as tmp:
+            multi = _multicam(args.frames, Path(tmp))
+        old = json.loads(out.read_text()) if out.exists() else {}
+        out.write_text(json.dumps({**old, **multi}, indent=2) + "\n")
+        print(f"loop_fps_3cam = {multi['loop_fps_3cam']:.2f} → {out.relative_to(ROOT)}")
+        return
     results: dict[str, dict[str, float]] = {}
     with tempfile.TemporaryDirectory() as tmp:
+        multi = _multicam(args.frames, Path(tmp))
         for size, link in (
             (1024, "inprocess"),
             (1024, "serial"),
@@ -137,8 +212,8 @@ def main() -> None:
         },
         "cases": results,
         "frames_per_case": args.frames,
+        **multi,
     }
-    out = ROOT / "benchmarks" / "results" / "closed_loop.json"
     out.write_text(json.dumps(summary, indent=2) + "\n")
     print(
         f"loop_fps_1024 = {summary['loop_fps_1024']:.1f} (serial link), "

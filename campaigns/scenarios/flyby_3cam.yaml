@@ -1,10 +1,10 @@
 # The demo fly-by (70 km/s, 1000 km, 67P-like nucleus) with three cameras, each in its own
 # stimulator with its own display and simulated DPU on its own pty serial link: the NAVCAM
 # (5°, 10 Hz), a co-aligned wide-angle camera (30°, 10 Hz, more latency) that takes over the
-# pointing if the NAVCAM is lost, and a star tracker (14.8°, f/1.2, 256², 4 Hz) whose attitude the
+# pointing if the NAVCAM is lost, and a star tracker (20°, f/1.2, 512², 4 Hz) whose attitude the
 # LOS of the other two is referred to. The star tracker looks 30° from +y_B (the guidance
 # roll puts +y_B on the orbit normal, 90° from the Sun) towards −z_B, away from the
-# nucleus: the coma's column is smaller there, and a star in a 211″ pixel must outshine it. The loop ticks at 20 Hz (gcd of 100 ms
+# nucleus: the coma's column is smaller there, and a star in a 141″ pixel must outshine it. The loop ticks at 20 Hz (gcd of 100 ms
 # and 250 ms).
 name: flyby_3cam
 seed: 1
@@ -50,10 +50,13 @@ cameras:
     aperture: {centre_B_m: [-1.0, -0.3, 0.2], radius_m: 0.03}
   - name: startracker
     role: star_tracker
-    # a 14.8° f/1.2 tracker (50 mm, 1024 × 13 µm), rendered at 256²; a low ADC gain
-    # keeps its exposures short enough for a 4 Hz rate
+    # a 20° f/1.2 tracker rendered at 512² (141″ pixels): 0.1 px centroids on its V ≤ 6.5
+    # stars give ≈ 20″ in the closed loop at CA − 30 s (the roll about its boresight
+    # dominates, Liebe 2002; 256² at 14.8° gave 50-90″); the onboard catalogue is
+    # aberration-corrected; a low ADC gain keeps its exposures short enough for 4 Hz
     intrinsics: {focal_length_mm: 50.0, f_number: 1.2}
-    size_px: 256
+    fov_deg: 20.0
+    size_px: 512
     camera: {gain_e_per_dn: 2.0}
     rate_hz: 4.0
     boresight_B: [0.0, 0.866, -0.5]
