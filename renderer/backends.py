@@ -42,10 +42,26 @@ def render_with_backend(scene: Scene, backend: Backend, n_planes: int = 64) -> N
         from renderer.stars import project_stars
 
         renderer = _gl_renderer()
+        fx = scene.effects
         stars = None
-        if scene.effects.is_on("stars"):
+        if fx.is_on("stars"):
             stars = StarSplats.from_projected(project_stars(scene))
-        return renderer.render(scene, stars=stars, read_geometry=False).radiance.astype(np.float64)
+        tail_map, grains = None, None
+        if scene.comet.coma.bins and fx.is_on("tail", False):
+            from renderer.tail import TailCache, TailConfig
+
+            tail_map = TailCache(TailConfig()).get(scene)  # as renderer.reference.render
+        if scene.comet.coma.bins and fx.is_on("grains", False):
+            from renderer.grains import GrainConfig, grain_streaks, sample_grains
+
+            cfg = GrainConfig()  # as renderer.reference.render draws them by default
+            grains = grain_streaks(
+                scene, sample_grains(scene, cfg, np.random.default_rng(cfg.seed)), cfg
+            )
+        frame = renderer.render(
+            scene, stars=stars, read_geometry=False, tail_map=tail_map, grains=grains
+        )
+        return frame.radiance.astype(np.float64)
     if backend == "planes":
         from renderer.planes import PlanesRenderer
 
