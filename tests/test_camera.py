@@ -5,9 +5,14 @@ import dataclasses
 import cv2
 import numpy as np
 import pytest
-from scipy import constants
+from scipy import constants, special, stats
 
-from dpu_interfaces.sim.camera import CameraInputError, CameraModel, SimulatedCamera
+from dpu_interfaces.sim.camera import (
+    CameraInputError,
+    CameraModel,
+    SimulatedCamera,
+    shot_and_read_noise_e,
+)
 from dpu_interfaces.sim.roi import Roi, RoiError
 from renderer.scene import CameraIntrinsics
 
@@ -147,3 +152,75 @@ def test_bad_exposure_and_roi_are_clear_errors() -> None:
         cam.expose(np.zeros((256, 256)), 0.0)
     with pytest.raises(RoiError, match="256 x 256 px sensor"):
         cam.expose(np.zeros((256, 256)), 0.1, roi=Roi(200, 200, 64, 64))
+
+
+def _dn_pmf_exact(lam: float, read_e: float, gain: float, k: np.ndarray) -> np.ndarray:
+    """P(DN = k) of round((Poisson(λ) + N(0, σ_r²)) / g), bias-free, by summing the Poisson
+    pmf (scipy.stats.poisson) over its support."""
+    n = np.arange(max(0, int(lam - 15 * np.sqrt(lam) - 20)), int(lam + 15 * np.sqrt(lam) + 30))
+    w = stats.poisson.pmf(n, lam)
+    lo, hi = (k - 0.5) * gain, (k + 0.5) * gain
+    if read_e == 0:
+        return np.array([w[(n >= a) & (n < b)].sum() for a, b in zip(lo, hi, strict=True)])
+    cdf = lambda x: special.ndtr((x[:, None] - n[None, :]) / read_e) @ w  # noqa: E731
+    return cdf(hi) - cdf(lo)
+
+
+def _dn_pmf_normal(lam: float, read_e: float, gain: float, k: np.ndarray) -> np.ndarray:
+    """P(DN = k) of the camera's skew-corrected normal: X(z) increases with z above its
+    vertex z* = −3s³/λ (≤ −3√λ, a normal tail of < 1e-20 at λ ≥ 10), so P(X < x) = Φ(z(x));
+    z(x) is found by bisection on the camera's own ``shot_and_read_noise_e``."""
+    z_vertex = -3.0 * (lam + read_e**2) ** 1.5 / lam
+
+    def z_of(x: np.ndarray) -> np.ndarray:
+        a, b = np.full(x.shape, max(-40.0, z_vertex)), np.full(x.shape, 40.0)
+        for _ in range(80):
+            mid = 0.5 * (a + b)
+            below = shot_and_read_noise_e(np.full(x.shape, lam), read_e, mid) < x
+            a, b = np.where(below, mid, a), np.where(below, b, mid)
+        return 0.5 * (a + b)
+
+    return special.ndtr(z_of((k + 0.5) * gain)) - special.ndtr(z_of((k - 0.5) * gain))
+
+
+@pytest.mark.parametrize(
+    ("read_e", "gain", "lams", "bound"),
+    [
+        (10.0, 25.0, (10.0, 30.0, 100.0, 300.0, 1e3, 1e4, 9e4), 1e-4),
+        (0.0, 1.0, (10.0, 100.0, 1e3), 3e-3),
+    ],
+)
+def test_normal_shot_noise_against_exact_poisson(read_e, gain, lams, bound) -> None:
+    """Validation Test Description: for means λ ≥ 10 e⁻ the camera draws shot + read noise
+    from a skew-corrected normal; the distribution of the resulting DN must be within the
+    stated total-variation distance of the exact Poisson(λ) + N(0, σ_r²) one (scipy.stats
+    Poisson pmf, summed; both quantised by the gain): 1e-4 for the default sensor (σ_r
+    10 e⁻, 25 e⁻/DN), 3e-3 for a noiseless 1 e⁻/DN sensor."""
+    for lam in lams:
+        s = np.sqrt(lam + read_e**2)
+        k = np.arange(np.floor((lam - 12 * s) / gain) - 2, np.ceil((lam + 12 * s) / gain) + 3)
+        p, q = _dn_pmf_exact(lam, read_e, gain, k), _dn_pmf_normal(lam, read_e, gain, k)
+        assert abs(p.sum() - 1) < 1e-9 and abs(q.sum() - 1) < 1e-9
+        assert 0.5 * np.abs(p - q).sum() < bound, (lam, 0.5 * np.abs(p - q).sum())
+
+
+def test_normal_shot_noise_frame_against_exact_poisson_frame() -> None:
+    """Validation Test Description: a uniform frame of 40 e⁻ a pixel read out by the default
+    sensor with the normal path (threshold 10 e⁻) and with exact Poisson draws everywhere
+    (threshold ∞) must give DN histograms that a χ² two-sample test
+    (scipy.stats.chi2_contingency) does not tell apart (p > 0.01), and the same mean DN
+    within 3 standard errors."""
+    intr = dataclasses.replace(SMALL, adc_bits=12)
+    base = CameraModel(intrinsics=intr, hot_pixel_fraction=0.0, dark_current_e_s=0.0)
+    exact_model = dataclasses.replace(base, normal_shot_noise_min_e=np.inf)
+    L = 40.0 / base.electrons_per_radiance_s  # 40 e⁻ in 1 s
+    a = SimulatedCamera(base, seed=11).expose(np.full((256, 256), L), 1.0).image_dn.ravel()
+    b = SimulatedCamera(exact_model, seed=12).expose(np.full((256, 256), L), 1.0).image_dn
+    b = b.ravel()
+    lo, hi = int(min(a.min(), b.min())), int(max(a.max(), b.max()))
+    table = np.stack([np.bincount(x - lo, minlength=hi - lo + 1) for x in (a, b)])
+    table = table[:, table.min(axis=0) >= 5]
+    assert table.shape[1] >= 3
+    assert stats.chi2_contingency(table).pvalue > 0.01
+    se = np.sqrt(a.var() / a.size + b.var() / b.size)
+    assert abs(a.mean() - b.mean()) < 3 * se

@@ -3,7 +3,7 @@
 import numpy as np
 from _dpu_starfield import add_noise, render_psfs
 
-from dpu_interfaces.sim.stars_detect import detect_stars
+from dpu_interfaces.sim.stars_detect import detect_stars, windowed_centroid, windowed_centroids
 
 SIGMA_PSF = 0.8
 READ_E = 10.0
@@ -64,3 +64,21 @@ def test_hot_pixel_is_not_a_star() -> None:
     det = detect_stars(img, SIGMA_PSF)
     assert len(det) == 1
     assert abs(det.x_px[0] - 30.3) < 0.05 and abs(det.y_px[0] - 20.7) < 0.05
+
+
+def test_vectorised_windowed_centroids_equal_the_scalar_iteration() -> None:
+    """Validation Test Description: the array version windowed_centroids must reproduce the
+    scalar SExtractor-XWIN iteration windowed_centroid (the reference) within 1e-9 px for
+    150 noisy stars seeded up to 1.5 px off, including stars whose window crosses the image
+    edge."""
+    rng = np.random.default_rng(4)
+    x = np.concatenate([rng.uniform(1, 127, 140), [0.4, 127.2, 60.0, 2.0, 125.8]])
+    y = np.concatenate([rng.uniform(1, 127, 140), [64.0, 10.0, 0.3, 127.5, 1.1]])
+    x, y = np.append(x, 64.2), np.append(y, 64.7)
+    e = render_psfs((128, 128), x, y, rng.uniform(200, 2e4, x.size), SIGMA_PSF)
+    sub = add_noise(e, rng, READ_E, bias_dn=100.0, gain_e_per_dn=1.0).astype(np.float64) - 100.0
+    x0, y0 = x + rng.uniform(-1.5, 1.5, x.size), y + rng.uniform(-1.5, 1.5, y.size)
+    xv, yv = windowed_centroids(sub, x0, y0, SIGMA_PSF, half_px=3)
+    for i in range(x.size):
+        xs, ys = windowed_centroid(sub, x0[i], y0[i], SIGMA_PSF, half_px=3)
+        assert abs(xv[i] - xs) < 1e-9 and abs(yv[i] - ys) < 1e-9, i

@@ -15,6 +15,17 @@ Stages, in the order light meets them (DESIGN.md §5):
 4. **Radiometry** (DESIGN.md §4): electrons = L·Δλ·(π/4)(p/N)²·τ·QE·t / (hc/λ).
 5. **Sensor**: Poisson shot noise on signal + dark current (+ hot pixels, a fixed seeded
    map), full-well clip, Gaussian read noise, gain, bias, ADC of ``adc_bits``; ROI readout.
+   Where the mean is at least ``normal_shot_noise_min_e`` electrons (and far below the full
+   well), shot and read noise are drawn together from the Cornish–Fisher (skew-corrected)
+   normal with the first three cumulants of Poisson(λ) + N(0, σ_r²) (Abramowitz & Stegun
+   26.2.49; see :func:`shot_and_read_noise_e`): a Python-level Poisson draw costs ~50 ns a
+   pixel, 60 % of the camera's time at 1024². The bound, computed by quadrature against the
+   exact distribution (tests/test_camera.py): for the default sensor (σ_r 10 e⁻,
+   25 e⁻/DN), the total-variation distance between the approximate and the exact DN
+   distribution of a pixel is below 1·10⁻⁴ at every λ ≥ 10 e⁻ (a plain normal N(λ, λ + σ_r²)
+   would be off by up to 3·10⁻³, its skewness missing); for a noiseless 1 e⁻/DN sensor it is
+   below 3·10⁻³ at λ ≥ 10 e⁻. Means, variances and third moments are exact to O(1/λ); set
+   the threshold to ``inf`` for exact Poisson draws everywhere.
 
 Assumptions and limitations: a global shutter (no rolling-shutter skew); the smear is the
 rotation's only (translation parallax of the nucleus during one exposure is neglected —
@@ -38,9 +49,29 @@ from dpu_interfaces.sim.roi import Roi
 from renderer.radiometry import photon_energy_J
 from renderer.scene import NAVCAM, CameraIntrinsics
 
-__all__ = ["CameraFrame", "CameraInputError", "CameraModel", "SimulatedCamera"]
+__all__ = [
+    "CameraFrame",
+    "CameraInputError",
+    "CameraModel",
+    "SimulatedCamera",
+    "shot_and_read_noise_e",
+]
 
 _MAX_SMEAR_STEPS = 64
+_FULL_WELL_MARGIN_SIGMA = 8.0  # the normal path keeps P(Poisson ≥ full well) below 1e-15
+
+
+def shot_and_read_noise_e(
+    mean_e: NDArray[np.floating], read_noise_e: float, z: NDArray[np.floating]
+) -> NDArray[np.floating]:
+    """Electrons of Poisson(``mean_e``) shot noise plus N(0, σ_r²) read noise from standard
+    normal deviates ``z``: the Cornish–Fisher expansion to the skewness term,
+    ``λ + s·z + (γ s / 6)(z² − 1)`` with s² = λ + σ_r² and γ s = λ / s² (A&S 26.2.49), which
+    has the sum's mean, variance (+ 2(λ/6s²)² ≤ 1/18 e⁻²) and third cumulant λ."""
+    lam = np.asarray(mean_e)
+    s2 = lam + np.asarray(read_noise_e * read_noise_e, dtype=lam.dtype)
+    # (a zero-variance pixel, λ = σ_r = 0, has no skew term; the floor avoids 0/0)
+    return lam + np.sqrt(s2) * z + (lam / (6.0 * np.maximum(s2, 1e-30))) * (z * z - 1.0)
 
 
 class CameraInputError(ValueError):
@@ -65,6 +96,7 @@ class CameraModel:
     bias_dn: float = 50.0  # [DN]
     hot_pixel_fraction: float = 1e-4
     hot_pixel_dark_e_s: float = 2.0e4  # [e⁻/s] dark current of a hot pixel
+    normal_shot_noise_min_e: float = 10.0  # [e⁻] exact Poisson below (see the module doc)
 
     @property
     def adc_max_dn(self) -> int:
@@ -111,6 +143,7 @@ class SimulatedCamera:
         self._hot_e_s = np.where(
             fixed.random(shape) < model.hot_pixel_fraction, model.hot_pixel_dark_e_s, 0.0
         )
+        self._dark_e_s = (model.dark_current_e_s + self._hot_e_s).astype(np.float32)
         self._dist_maps = self._distortion_maps(cam) if any(cam.distortion) else None
 
     @staticmethod
@@ -136,14 +169,17 @@ class SimulatedCamera:
                 f"the camera expected a float radiance image of shape ({cam.height_px}, "
                 f"{cam.width_px}) [W m⁻² sr⁻¹ nm⁻¹]; got shape {arr.shape}, dtype {arr.dtype}"
             )
-        finite = np.isfinite(arr)
-        lowest = float(arr[finite].min()) if finite.any() else float("nan")
-        if not finite.all() or lowest < 0.0:
+        lo, hi = (float(arr.min()), float(arr.max())) if arr.size else (0.0, 0.0)
+        # Two reductions find a NaN (it propagates), an infinity or a negative pixel; the
+        # full census is taken only to word the error.
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo >= 0.0):
+            finite = np.isfinite(arr)
+            lowest = float(arr[finite].min()) if finite.any() else float("nan")
             raise CameraInputError(
                 f"the camera expected finite, non-negative radiance; got min {lowest:.3g}, "
                 f"{int(np.count_nonzero(~finite))} non-finite pixels"
             )
-        return arr.astype(np.float32)
+        return np.asarray(arr, dtype=np.float32)
 
     def optical_image(
         self,
@@ -206,15 +242,38 @@ class SimulatedCamera:
             cam.width_px, cam.height_px
         )
         optical = roi.crop(self.optical_image(radiance, exposure_s, np.asarray(omega_CN_C_rad_s)))
-        mean_e = optical.astype(np.float64) * (m.electrons_per_radiance_s * exposure_s)
-        mean_e += (m.dark_current_e_s + roi.crop(self._hot_e_s)) * exposure_s
-        e = self._rng.poisson(mean_e).astype(np.float64)
-        well = e >= m.full_well_e
-        e = np.minimum(e, m.full_well_e)
-        e += self._rng.normal(0.0, m.read_noise_e, size=e.shape)
-        dn = np.clip(np.round(e / m.gain_e_per_dn + m.bias_dn), 0, m.adc_max_dn)
-        saturated = int(np.count_nonzero(well | (dn >= m.adc_max_dn)))
+        # float32 holds every code of an ADC of ≤ 16 bits exactly (24-bit mantissa) and the
+        # electrons to 6e-8 relative, far below their shot noise; wider ADCs get float64.
+        ft = np.float32 if cam.adc_bits <= 16 else np.float64
+        e, well_px = self._electrons(optical.astype(ft), roi.crop(self._dark_e_s), exposure_s)
+        dn = np.rint(e * ft(1.0 / m.gain_e_per_dn) + ft(m.bias_dn))
+        dn = np.clip(dn, 0, m.adc_max_dn, out=dn)
         dtype = np.uint16 if cam.adc_bits <= 16 else np.uint32
+        full = dn >= m.adc_max_dn
+        saturated = int(np.count_nonzero(full)) + int(np.count_nonzero(~full.reshape(-1)[well_px]))
         return CameraFrame(
             dn.astype(dtype), float(exposure_s), m.gain_e_per_dn, int(t_mid_ns), roi, saturated
         )
+
+    def _electrons(
+        self, optical: NDArray[np.floating], dark_e_s: NDArray[np.float32], exposure_s: float
+    ) -> tuple[NDArray[np.floating], NDArray[np.intp]]:
+        """Read-out electrons (shot, dark, full well, read noise; ``optical``'s dtype) and
+        the flat indices of the pixels that reached the full well."""
+        m = self.model
+        ft = optical.dtype.type
+        mean_e = optical * ft(m.electrons_per_radiance_s * exposure_s)
+        mean_e += dark_e_s * ft(exposure_s)
+        z = self._rng.standard_normal(mean_e.shape, dtype=ft)
+        e = shot_and_read_noise_e(mean_e, m.read_noise_e, z)
+        fw_limit = m.full_well_e - _FULL_WELL_MARGIN_SIGMA * math.sqrt(m.full_well_e)
+        flat = mean_e.reshape(-1)
+        exact = np.flatnonzero((flat < m.normal_shot_noise_min_e) | (flat > fw_limit))
+        if exact.size == 0:
+            return e, exact
+        n = self._rng.poisson(flat[exact].astype(np.float64)).astype(np.float64)
+        well_px = exact[n >= m.full_well_e]
+        n = np.minimum(n, m.full_well_e)
+        n += self._rng.normal(0.0, m.read_noise_e, size=n.shape)
+        e.reshape(-1)[exact] = n
+        return e, well_px

@@ -23,7 +23,13 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["StarDetections", "background_and_noise", "detect_stars", "windowed_centroid"]
+__all__ = [
+    "StarDetections",
+    "background_and_noise",
+    "detect_stars",
+    "windowed_centroid",
+    "windowed_centroids",
+]
 
 _MAD_TO_SIGMA = 1.4826  # σ of a normal distribution per median absolute deviation
 _MAX_SHARPNESS = 0.6  # peak/flux above this is a hot pixel, not a PSF of σ ≳ 0.5 px
@@ -95,6 +101,47 @@ def windowed_centroid(
     return x, y
 
 
+def windowed_centroids(
+    image: NDArray[np.float64],
+    x0: NDArray[np.float64],
+    y0: NDArray[np.float64],
+    sigma_w_px: float,
+    half_px: int = 4,
+    iterations: int = 12,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`windowed_centroid` for many seeds at once (the same iteration, step damping and
+    stopping rule per source), vectorised over the sources: a frame under a coma has
+    hundreds of components, and a Python loop over them cost ~0.2 ms each. Pixels of a
+    window that fall off the image weigh zero, as the scalar version's clipped window."""
+    h, w = image.shape
+    x = np.array(x0, dtype=np.float64, copy=True).reshape(-1)
+    y = np.array(y0, dtype=np.float64, copy=True).reshape(-1)
+    inv2s2 = 1.0 / (2.0 * sigma_w_px * sigma_w_px)
+    off = np.arange(-half_px, half_px + 1)
+    active = np.arange(x.size)
+    for _ in range(iterations):
+        if active.size == 0:
+            break
+        xa, ya = x[active], y[active]
+        cols = np.rint(xa).astype(np.int64)[:, None] + off[None, :]
+        rows = np.rint(ya).astype(np.int64)[:, None] + off[None, :]
+        ok_c, ok_r = (cols >= 0) & (cols < w), (rows >= 0) & (rows < h)
+        cut = image[np.clip(rows, 0, h - 1)[:, :, None], np.clip(cols, 0, w - 1)[:, None, :]]
+        cut = np.where(ok_r[:, :, None] & ok_c[:, None, :], cut, 0.0)
+        gx = cols - xa[:, None]
+        gy = rows - ya[:, None]
+        wgt = np.exp(-(gy[:, :, None] ** 2 + gx[:, None, :] ** 2) * inv2s2) * cut
+        s = wgt.sum(axis=(1, 2))
+        go = s > 0.0
+        safe = np.where(go, s, 1.0)
+        dx = np.clip(2.0 * (wgt * gx[:, None, :]).sum(axis=(1, 2)) / safe, -1.0, 1.0)
+        dy = np.clip(2.0 * (wgt * gy[:, :, None]).sum(axis=(1, 2)) / safe, -1.0, 1.0)
+        x[active] = np.where(go, xa + dx, xa)
+        y[active] = np.where(go, ya + dy, ya)
+        active = active[go & (dx * dx + dy * dy >= 1e-8)]
+    return x, y
+
+
 def detect_stars(
     image: NDArray[np.floating] | NDArray[np.integer],
     psf_sigma_px: float = 0.8,
@@ -105,7 +152,9 @@ def detect_stars(
 ) -> StarDetections:
     """Detect and centroid point sources in a frame (see the module docstring).
 
-    ``gain_e_per_dn`` enters only the shot-noise term of the reported SNR.
+    ``gain_e_per_dn`` enters only the shot-noise term of the reported SNR. The components'
+    moments and the windowed centroids are computed for all components at once (array
+    code, no per-component loop).
     """
     img = np.asarray(image, dtype=np.float64)
     bg, sigma = background_and_noise(img)
@@ -114,35 +163,38 @@ def detect_stars(
     n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
     h, w = img.shape
     half = max(3, int(np.ceil(3.0 * psf_sigma_px)))
-    rows: list[tuple[float, float, float, float, float]] = []
-    for k in range(1, n):
-        x0, y0, ww, hh, area = (int(v) for v in stats[k])
-        if area > max_area_px or x0 == 0 or y0 == 0 or x0 + ww >= w or y0 + hh >= h:
-            continue
-        comp = np.where(labels[y0 : y0 + hh, x0 : x0 + ww] == k, sub[y0 : y0 + hh, x0 : x0 + ww], 0)
-        m = cv2.moments(comp.astype(np.float64))
-        if m["m00"] <= 0:
-            continue
-        xc, yc = x0 + m["m10"] / m["m00"], y0 + m["m01"] / m["m00"]
-        xc, yc = windowed_centroid(sub, xc, yc, psf_sigma_px, half_px=half)
-        ix, iy = round(xc), round(yc)
-        if ix - half < 0 or iy - half < 0 or ix + half >= w or iy + half >= h:
-            continue
-        box = sub[iy - half : iy + half + 1, ix - half : ix + half + 1]
-        flux = float(box.sum())
-        peak = float(box.max())
-        if flux <= 0 or peak / flux > _MAX_SHARPNESS:
-            continue
-        noise = np.sqrt(box.size * sigma * sigma + flux / gain_e_per_dn)
-        rows.append((xc, yc, flux, peak, flux / noise))
-    rows.sort(key=lambda r: -r[2])
-    arr = np.array(rows[:max_stars], dtype=np.float64).reshape(-1, 5)
+    x0, y0, ww, hh, area = (stats[:, i].astype(np.int64) for i in range(5))
+    keep = (area <= max_area_px) & (x0 > 0) & (y0 > 0) & (x0 + ww < w) & (y0 + hh < h)
+    keep[0] = False  # label 0 is the background
+    # First moments of every component's background-subtracted pixels (cv2.moments of the
+    # component, for all components in three bincounts).
+    idx = np.flatnonzero(mask)
+    lab = labels.reshape(-1)[idx]
+    val = sub.reshape(-1)[idx]
+    py, px = np.divmod(idx, w)
+    m00 = np.bincount(lab, val, minlength=n)
+    m10 = np.bincount(lab, val * px, minlength=n)
+    m01 = np.bincount(lab, val * py, minlength=n)
+    keep &= m00 > 0
+    ks = np.flatnonzero(keep)
+    xc, yc = windowed_centroids(sub, m10[ks] / m00[ks], m01[ks] / m00[ks], psf_sigma_px, half)
+    ix, iy = np.rint(xc).astype(np.int64), np.rint(yc).astype(np.int64)
+    inside = (ix - half >= 0) & (iy - half >= 0) & (ix + half < w) & (iy + half < h)
+    xc, yc, ix, iy = xc[inside], yc[inside], ix[inside], iy[inside]
+    off = np.arange(-half, half + 1)
+    box = sub[(iy[:, None] + off)[:, :, None], (ix[:, None] + off)[:, None, :]]
+    flux = box.sum(axis=(1, 2))
+    peak = box.max(axis=(1, 2), initial=-np.inf)
+    star = (flux > 0) & (peak <= _MAX_SHARPNESS * flux)
+    xc, yc, flux, peak = xc[star], yc[star], flux[star], peak[star]
+    snr = flux / np.sqrt(box.shape[1] * box.shape[2] * sigma * sigma + flux / gain_e_per_dn)
+    order = np.argsort(-flux, kind="stable")[:max_stars]
     return StarDetections(
-        x_px=arr[:, 0].copy(),
-        y_px=arr[:, 1].copy(),
-        flux_dn=arr[:, 2].copy(),
-        peak_dn=arr[:, 3].copy(),
-        snr=arr[:, 4].copy(),
+        x_px=xc[order],
+        y_px=yc[order],
+        flux_dn=flux[order],
+        peak_dn=peak[order],
+        snr=snr[order],
         background_dn=bg,
         noise_dn=sigma,
     )
