@@ -86,3 +86,21 @@ def test_wrong_frame_is_a_clear_error() -> None:
         drv.drive_levels(np.zeros((64, 128)))
     with pytest.raises(DisplayError, match="dtype int64"):
         drv.drive_levels(np.zeros((N, N), dtype=np.int64))
+
+
+def test_temporal_dither_level_probabilities_against_schuchman() -> None:
+    """Validation Test Description: non-subtractive ±½-step dither before rounding
+    (Schuchman 1964) shows a fractional drive d as ⌊d⌋ or ⌊d⌋ + 1, the upper one with
+    probability d − ⌊d⌋. For d in {0, 0.3, 100.5, 254.8, 255} over 128² pixels the shown
+    levels must be only those two (never outside 0..255) and the upper fraction within 4
+    binomial σ of d − ⌊d⌋."""
+    model, drv = _setup("temporal", seed=3)
+    cal = drv.calibration
+    for d in (0.0, 0.3, 100.5, 254.8, 255.0):
+        target = np.full((N, N), np.interp(d, cal.drive_levels, cal.radiance))
+        shown = drv.drive_levels(target).astype(np.int64)
+        lo = int(np.floor(d))
+        assert set(np.unique(shown)) <= {lo, min(lo + 1, 255)}
+        p = d - lo
+        sd = np.sqrt(max(p * (1 - p), 1e-12) / shown.size)
+        assert abs(np.mean(shown == lo + 1) - p) <= 4 * sd + 1e-9, d

@@ -2,8 +2,9 @@
 
 import cv2
 import numpy as np
+import pytest
 
-from harness.display.model import DisplayModel
+from harness.display.model import DisplayError, DisplayModel
 from harness.display.virtual_sink import VirtualDisplaySink
 from renderer.scene import CameraIntrinsics
 
@@ -41,3 +42,15 @@ def test_finer_display_maps_spot_to_field_angle_position() -> None:
     assert abs(m["m01"] / m["m00"] - (cy + np.tan(ay[0]) * cam.fx_px)) < 0.05
     flat = sink.show(np.full((128, 128), 100, dtype=np.uint16))
     np.testing.assert_allclose(flat, model.emitted_radiance(np.array([100]))[0], rtol=1e-6)
+
+
+def test_out_of_range_drive_is_a_clear_error() -> None:
+    """Validation Test Description: a drive frame above the panel's maximum level (256 on an
+    8-bit panel) or of a float dtype must raise DisplayError naming the allowed range."""
+    cam = CameraIntrinsics(width_px=64, height_px=64, pixel_pitch_um=13.0)
+    model = DisplayModel(width_px=64, height_px=64, collimator_focal_mm=152.5 * 6.3 / 13.0)
+    sink = VirtualDisplaySink(model, cam)
+    with pytest.raises(DisplayError, match=r"integers in 0\.\.255"):
+        sink.show(np.full((64, 64), 256, dtype=np.uint16))
+    with pytest.raises(DisplayError, match="dtype float64"):
+        sink.show(np.zeros((64, 64)))

@@ -211,18 +211,28 @@ class SimulatedCamera:
         if smear_px < 1e-3:
             return img
         K, Kinv = cam.K, np.linalg.inv(cam.K)
-        acc = np.zeros_like(img)
+        src = np.ascontiguousarray(img, dtype=np.float32)
+        acc: NDArray[np.float32] | None = None
+        buf = np.empty_like(src)
         for tau in (np.arange(n) + 0.5) / n * exposure_s - 0.5 * exposure_s:
             # dst(x) = src(M x): a pixel at τ sees the mid-exposure direction R(+ωτ)·K⁻¹x.
             M = K @ Rotation.from_rotvec(omega * tau).as_matrix() @ Kinv
-            acc += cv2.warpPerspective(
-                img,
+            out = buf if acc is not None else np.empty_like(src)
+            cv2.warpPerspective(
+                src,
                 M,
                 (cam.width_px, cam.height_px),
+                dst=out,
                 flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
                 borderMode=cv2.BORDER_REPLICATE,
             )
-        return acc / n
+            if acc is None:
+                acc = out  # 0 + x = x: the first warp is the sum so far, bit for bit
+            else:
+                acc += out
+        assert acc is not None
+        acc /= n
+        return acc
 
     def expose(
         self,

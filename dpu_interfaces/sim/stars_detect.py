@@ -111,13 +111,17 @@ def windowed_centroids(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """:func:`windowed_centroid` for many seeds at once (the same iteration, step damping and
     stopping rule per source), vectorised over the sources: a frame under a coma has
-    hundreds of components, and a Python loop over them cost ~0.2 ms each. Pixels of a
-    window that fall off the image weigh zero, as the scalar version's clipped window."""
+    hundreds to thousands of components, and a Python loop over them cost ~0.2 ms each.
+    The Gaussian window is separable, exp(−(gx² + gy²)/2σ²) = e_x·e_y, so each step is two
+    small contractions; pixels of a window off the image get a zero weight, as in the scalar
+    version's clipped window. Agrees with the scalar version to rounding (~1e-12 px)."""
     h, w = image.shape
     x = np.array(x0, dtype=np.float64, copy=True).reshape(-1)
     y = np.array(y0, dtype=np.float64, copy=True).reshape(-1)
     inv2s2 = 1.0 / (2.0 * sigma_w_px * sigma_w_px)
     off = np.arange(-half_px, half_px + 1)
+    grid = off[:, None] * w + off[None, :]
+    flat = np.ascontiguousarray(image).reshape(-1)
     active = np.arange(x.size)
     for _ in range(iterations):
         if active.size == 0:
@@ -125,17 +129,21 @@ def windowed_centroids(
         xa, ya = x[active], y[active]
         cols = np.rint(xa).astype(np.int64)[:, None] + off[None, :]
         rows = np.rint(ya).astype(np.int64)[:, None] + off[None, :]
-        ok_c, ok_r = (cols >= 0) & (cols < w), (rows >= 0) & (rows < h)
-        cut = image[np.clip(rows, 0, h - 1)[:, :, None], np.clip(cols, 0, w - 1)[:, None, :]]
-        cut = np.where(ok_r[:, :, None] & ok_c[:, None, :], cut, 0.0)
         gx = cols - xa[:, None]
         gy = rows - ya[:, None]
-        wgt = np.exp(-(gy[:, :, None] ** 2 + gx[:, None, :] ** 2) * inv2s2) * cut
-        s = wgt.sum(axis=(1, 2))
+        ex = np.where((cols >= 0) & (cols < w), np.exp(-(gx * gx) * inv2s2), 0.0)
+        ey = np.where((rows >= 0) & (rows < h), np.exp(-(gy * gy) * inv2s2), 0.0)
+        # Flat indices: a window column that wraps onto the next row, or a pixel off the
+        # image (clipped), reads some finite pixel whose weight e_x·e_y is zero.
+        centre = rows[:, half_px] * w + cols[:, half_px]
+        cut = np.take(flat, np.clip(centre[:, None, None] + grid[None], 0, flat.size - 1))
+        col = np.einsum("ny,nyx->nx", ey, cut)  # Σ_y e_y I, per column
+        row = np.einsum("nyx,nx->ny", cut, ex)  # Σ_x e_x I, per row
+        s = np.einsum("nx,nx->n", ex, col)
         go = s > 0.0
         safe = np.where(go, s, 1.0)
-        dx = np.clip(2.0 * (wgt * gx[:, None, :]).sum(axis=(1, 2)) / safe, -1.0, 1.0)
-        dy = np.clip(2.0 * (wgt * gy[:, :, None]).sum(axis=(1, 2)) / safe, -1.0, 1.0)
+        dx = np.clip(2.0 * np.einsum("nx,nx->n", ex * gx, col) / safe, -1.0, 1.0)
+        dy = np.clip(2.0 * np.einsum("ny,ny->n", ey * gy, row) / safe, -1.0, 1.0)
         x[active] = np.where(go, xa + dx, xa)
         y[active] = np.where(go, ya + dy, ya)
         active = active[go & (dx * dx + dy * dy >= 1e-8)]

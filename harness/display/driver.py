@@ -10,9 +10,13 @@ radiance equal to the calibration's piecewise-linear curve at the fractional lev
 or the DPU's frame averaging integrates it); ``spatial`` uses one fixed seeded pattern (the
 CoB's sum over many pixels averages it within a single frame).
 
+Temporal dither is drawn as float32 uniforms u ∈ [0, 1) and the level is ⌊d + u⌋, which has
+the distribution of rint(d + u − ½) (they differ only on ties, of probability zero) and needs
+no clip: d lies in the calibrated range, so ⌊d + u⌋ does too — one pass instead of four.
+
 Assumptions and limitations: the target is clipped to the calibrated range (radiance below
 black or above full drive is lost, counted in ``clipped_fraction``); dither costs noise of
-1/√12 drive step rms per pixel.
+1/√12 drive step rms per pixel; float32 dither has a resolution of 2⁻²⁴ drive step.
 """
 
 from __future__ import annotations
@@ -60,12 +64,14 @@ class DisplayDriver:
                 f"the display expected a float radiance frame of shape ({m.height_px}, "
                 f"{m.width_px}); got shape {arr.shape}, dtype {arr.dtype}"
             )
-        target = arr.astype(np.float64) * self.scene_gain
+        target = np.multiply(arr, self.scene_gain, dtype=np.float64)
         lo, hi = self.calibration.radiance[0], self.calibration.radiance[-1]
-        self.clipped_fraction = float(np.mean((target < lo) | (target > hi)))
+        clipped = np.count_nonzero(target < lo) + np.count_nonzero(target > hi)
+        self.clipped_fraction = clipped / target.size
         drive = self.calibration.drive_for(target)
         if m.dither == "temporal":
-            drive = drive + self._rng.uniform(-0.5, 0.5, size=drive.shape)
-        elif self._spatial is not None:
-            drive = drive + self._spatial
-        return np.clip(np.rint(drive), 0, m.max_drive).astype(np.uint16)
+            drive += self._rng.random(drive.shape, dtype=np.float32)
+            return drive.astype(np.uint16)  # truncation = floor: drive + u ≥ 0
+        if self._spatial is not None:
+            drive += self._spatial
+        return np.clip(np.rint(drive, out=drive), 0, m.max_drive, out=drive).astype(np.uint16)

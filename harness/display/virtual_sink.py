@@ -6,6 +6,10 @@ pixel grid to the camera's ideal (pinhole) grid through the collimator geometry:
 ifov_disp (small-angle, both grids centred on the optical axis). Equal grids are passed
 through untouched, which keeps the quantised frame bit-exact for the camera.
 
+The emitted radiance of each drive level is tabulated once (2^bits entries, the model's own
+:meth:`~DisplayModel.emitted_radiance`), and a frame is a table look-up (``np.take``) — the
+same numbers, without a power law per pixel.
+
 Assumptions and limitations: display and camera axes aligned (no roll or decentre of the
 stimulator); bilinear resampling (``cv2.warpAffine``) when the grids differ, which smooths
 the quantisation steps a little.
@@ -28,11 +32,15 @@ class VirtualDisplaySink:
         self.model = model
         self.camera = camera
         self.last_drive: NDArray[np.uint16] | None = None
+        self._emitted_lut = model.emitted_radiance(np.arange(model.max_drive + 1))
 
     def show(self, drive: NDArray[np.integer]) -> NDArray[np.float64]:
         """Show a drive frame; returns the radiance on the camera's ideal pixel grid."""
-        self.last_drive = np.asarray(drive)
-        emitted = self.model.emitted_radiance(self.last_drive)
+        d = self.last_drive = np.asarray(drive)
+        if d.dtype.kind in "ui" and d.size and 0 <= d.min() and d.max() <= self.model.max_drive:
+            emitted = np.take(self._emitted_lut, d)
+        else:
+            emitted = self.model.emitted_radiance(d)  # validates; raises on a bad frame
         m, cam = self.model, self.camera
         same_grid = (m.width_px, m.height_px) == (cam.width_px, cam.height_px)
         if same_grid and abs(m.ifov_rad / cam.ifov_rad - 1) < 1e-6:
