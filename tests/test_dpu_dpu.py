@@ -119,3 +119,35 @@ def test_frame_of_wrong_shape_or_dtype_is_a_clear_error(shape, dtype) -> None:
     floats must raise DpuInputError naming the expected and the received shape and dtype."""
     with pytest.raises(DpuInputError, match=r"expected a \(1024, 1024\) image.*got shape"):
         _dpu().process(0, np.zeros(shape, dtype=dtype), 0)
+
+
+def test_futile_lost_in_space_is_rate_limited_and_reacquires() -> None:
+    """Validation Test Description: frames of 12 random point sources (no sky geometry, so
+    lost-in-space cannot solve) must run lost-in-space on the first 3 frames, then only on
+    every 5th (DpuConfig lis_backoff_after 3, lis_backoff_every 5: 3 + 3 attempts over 18
+    frames, counted by lis_attempts); the first real Hipparcos frame must be solved no later
+    than 5 frames after the fakes end, against the rendering attitude within 5″; reset()
+    must restore an attempt on every frame."""
+    dpu = _dpu()
+    dpu.reset()
+    rng = np.random.default_rng(12)
+
+    def fake() -> np.ndarray:
+        x, y = rng.uniform(40, 984, 12), rng.uniform(40, 984, 12)
+        return add_noise(render_psfs((1024, 1024), x, y, np.full(12, 3e4), 0.8), rng)
+
+    for k in range(18):
+        rep = dpu.process(k, fake(), k * 100_000_000)
+        assert not rep.q_valid
+    assert dpu.lis_attempts == 3 + 3
+    q = random_quaternions(1, seed=31)[0]
+    for k in range(18, 23):
+        img, _, _ = render_star_field(q, NAVCAM, rng)
+        rep = dpu.process(k, img, k * 100_000_000)
+        if rep.q_valid:
+            break
+    assert rep.q_valid and _errors_C(rep.q_CN, q)[0] <= 5 * ARCSEC
+    dpu.reset()
+    for k in range(4):
+        dpu.process(k, fake(), k * 100_000_000)
+    assert dpu.lis_attempts == 3  # counted afresh: 3 attempts, the 4th frame waits its turn

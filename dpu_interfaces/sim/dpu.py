@@ -7,6 +7,14 @@ rate of the last two solutions, falling back to lost-in-space geometric voting
 lock machine (:mod:`lock`), then find the NSOs and their centre of brightness in the ROI and
 the brightest pixel (:mod:`nso`), and update the auto-shutter (:mod:`shutter`).
 
+Lost-in-space is rate-limited: after ``lis_backoff_after`` consecutive attempts that had at
+least ``min_stars`` detections to vote with and still failed (a coma-bright field at a short
+exposure, where every "star" is noise or grain), it is attempted only on every
+``lis_backoff_every``-th frame until one succeeds, tracking recovers or :meth:`reset` is
+called. Each futile attempt costs ~20 ms at 1024²; the price is an acquisition up to
+``lis_backoff_every`` − 1 frames later once real stars reappear. Attempts with fewer
+detections cost nothing and are not counted.
+
 Assumptions and limitations: the DPU knows the camera's intrinsics and distortion exactly
 (its ground calibration); the attitude is that of the camera frame C; outliers are removed by
 one residual-based re-solve; the frame must be full-sensor (the ROI is applied inside).
@@ -88,6 +96,8 @@ class DpuConfig:
     outlier_sigma: float = 5.0  # residual / σ above this: an outlier
     centroid_floor_px: float = 0.02  # floor of the per-star σ used to weight Wahba
     max_coast_frames: int = 2
+    lis_backoff_after: int = 3  # consecutive futile lost-in-space attempts before backing off
+    lis_backoff_every: int = 5  # then one attempt every this many frames (1: every frame)
     roi: Roi | None = None
     shutter: AutoShutter = field(default_factory=AutoShutter)
     initial_exposure_s: float = 0.1
@@ -119,6 +129,9 @@ class SimulatedDpu:
         self._lock = LockMachine(max_coast_frames=self.config.max_coast_frames)
         self._history: list[tuple[int, NDArray[np.float64]]] = []
         self.next_exposure_s = self.config.initial_exposure_s
+        self._lis_failures = 0  # consecutive futile lost-in-space attempts
+        self._lis_skipped = 0  # frames skipped since the last attempt
+        self.lis_attempts = 0  # lost-in-space runs since reset (for diagnostics)
 
     def set_roi(self, roi: Roi | None) -> None:
         """Telecommanded NSO region of interest (None: the full frame)."""
@@ -182,12 +195,30 @@ class SimulatedDpu:
             result = self._solve(b, sigma, *self._identifier.track(b, prior, cfg.track_gate_rad))
             if result is not None:
                 return result
+        if not self._lis_due(b.shape[0]):
+            return None
+        self.lis_attempts += 1
         result = self._solve(b, sigma, *self._identifier.lost_in_space(b))
+        if result is not None:
+            self._lis_failures = self._lis_skipped = 0
+        elif b.shape[0] >= cfg.min_stars:
+            self._lis_failures += 1
         if result is None:
             return None
         # Pick up every other catalogue star with the voting's attitude, then re-solve.
         gate = cfg.refine_gate_px * cfg.intrinsics.ifov_rad
         return self._solve(b, sigma, *self._identifier.track(b, result[0].dcm_CN, gate)) or result
+
+    def _lis_due(self, n_bearings: int) -> bool:
+        """Whether lost-in-space runs on this frame (the back-off in the module doc)."""
+        cfg = self.config
+        if n_bearings < cfg.min_stars or self._lis_failures < cfg.lis_backoff_after:
+            return True
+        self._lis_skipped += 1
+        if self._lis_skipped < cfg.lis_backoff_every:
+            return False
+        self._lis_skipped = 0
+        return True
 
     def process(
         self, frame_id: int, image: NDArray[Any], t_mid_ns: int, exposure_s: float | None = None
