@@ -255,7 +255,9 @@ class SimulatedCamera:
         # float32 holds every code of an ADC of ≤ 16 bits exactly (24-bit mantissa) and the
         # electrons to 6e-8 relative, far below their shot noise; wider ADCs get float64.
         ft = np.float32 if cam.adc_bits <= 16 else np.float64
-        e, well_px = self._electrons(optical.astype(ft), roi.crop(self._dark_e_s), exposure_s)
+        e, well_px = self._electrons(
+            optical.astype(ft, copy=False), roi.crop(self._dark_e_s), exposure_s
+        )
         dn = np.rint(e * ft(1.0 / m.gain_e_per_dn) + ft(m.bias_dn))
         dn = np.clip(dn, 0, m.adc_max_dn, out=dn)
         dtype = np.uint16 if cam.adc_bits <= 16 else np.uint32

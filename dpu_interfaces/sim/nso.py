@@ -69,25 +69,37 @@ def detect_nsos(
     """
     full = np.asarray(image)
     roi = Roi(0, 0, full.shape[1], full.shape[0]) if roi is None else roi
-    img = np.asarray(roi.crop(full), dtype=np.float64)
-    if img.shape[0] < 3 or img.shape[1] < 3:
-        raise ValueError(f"detect_nsos expected an ROI of at least 3 x 3 px, got {img.shape}")
-    border = _border(img)
+    raw = roi.crop(full)
+    if raw.shape[0] < 3 or raw.shape[1] < 3:
+        raise ValueError(f"detect_nsos expected an ROI of at least 3 x 3 px, got {raw.shape}")
+    border = _border(np.asarray(raw, dtype=np.float64))
     bg = float(np.median(border))
     sigma = max(_MAD_TO_SIGMA * float(np.median(np.abs(border - bg))), 1.0 / np.sqrt(12.0))
-    med = cv2.medianBlur(img.astype(np.float32), 3)
+    # medianBlur takes 8/16-bit integers as they are (their median is exact in float32).
+    med = cv2.medianBlur(raw if raw.dtype in (np.uint8, np.uint16) else raw.astype(np.float32), 3)
     iy, ix = np.unravel_index(int(np.argmax(med)), med.shape)
     brightest = BrightestPixel(float(ix + roi.x0), float(iy + roi.y0), float(med[iy, ix]))
-    sub = img - bg
     threshold = max(k_sigma * sigma, peak_fraction * (float(med[iy, ix]) - bg))
+    # Label only the bounding box of the pixels above the threshold: components do not
+    # cross it, so labels, stats and moments are those of the whole ROI. The box is found
+    # with a threshold a hair lower (a superset, whatever the rounding of bg + threshold),
+    # and the mask is then formed exactly as before inside it.
+    loose = bg + threshold - 1e-9 * (abs(bg) + abs(threshold) + 1.0)
+    bx, by, bw, bh = cv2.boundingRect((raw > loose).view(np.uint8))
+    if bw == 0 or bh == 0:
+        return [], brightest
+    sub = np.asarray(raw[by : by + bh, bx : bx + bw], dtype=np.float64) - bg
     mask = (sub > threshold).astype(np.uint8)
     n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    stats[:, 0] += bx
+    stats[:, 1] += by
     found: list[NsoDetection] = []
     for k in range(1, n):
         x0, y0, w, h, area = (int(v) for v in stats[k])
         if area < min_area_px:
             continue
-        comp = np.where(labels[y0 : y0 + h, x0 : x0 + w] == k, sub[y0 : y0 + h, x0 : x0 + w], 0.0)
+        ya, xa = y0 - by, x0 - bx
+        comp = np.where(labels[ya : ya + h, xa : xa + w] == k, sub[ya : ya + h, xa : xa + w], 0.0)
         m = cv2.moments(comp)
         if m["m00"] <= 0:
             continue
