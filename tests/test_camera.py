@@ -224,3 +224,31 @@ def test_normal_shot_noise_frame_against_exact_poisson_frame() -> None:
     assert stats.chi2_contingency(table).pvalue > 0.01
     se = np.sqrt(a.var() / a.size + b.var() / b.size)
     assert abs(a.mean() - b.mean()) < 3 * se
+
+
+def test_prefetched_noise_gives_the_same_frames_as_drawing_in_line() -> None:
+    """Validation Test Description: a camera that draws its next frame's normal deviates on
+    a background thread must read out exactly the same DN frames as one drawing them in
+    line (same seed) over five full-frame exposures, and a pickled copy taken in between
+    must continue the same stream. With an ROI readout in the sequence (the prefetched
+    full-frame deviates are then spent) two prefetching cameras of the same seed must still
+    agree bit for bit."""
+    import pickle
+
+    model = CameraModel(intrinsics=dataclasses.replace(SMALL, adc_bits=12))
+    per_L = model.electrons_per_radiance_s * 0.01
+    scene = (blob((256, 256), 100.3, 140.6, 2.0, 3e4) + 30.0) / per_L  # 30 … 3·10⁴ e⁻
+    a = SimulatedCamera(model, seed=21, prefetch_noise=True)
+    b = SimulatedCamera(model, seed=21, prefetch_noise=False)
+    for _ in range(5):
+        fa, fb = a.expose(scene, 0.01), b.expose(scene, 0.01)
+        np.testing.assert_array_equal(fa.image_dn, fb.image_dn)
+    assert fa.saturated_px == fb.saturated_px
+    c = pickle.loads(pickle.dumps(a))
+    np.testing.assert_array_equal(c.expose(scene, 0.01).image_dn, b.expose(scene, 0.01).image_dn)
+    rois = [None, Roi(64, 32, 96, 80), None, None]
+    p, q = (SimulatedCamera(model, seed=22) for _ in range(2))
+    for roi in rois:
+        np.testing.assert_array_equal(
+            p.expose(scene, 0.01, roi=roi).image_dn, q.expose(scene, 0.01, roi=roi).image_dn
+        )

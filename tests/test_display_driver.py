@@ -104,3 +104,28 @@ def test_temporal_dither_level_probabilities_against_schuchman() -> None:
         p = d - lo
         sd = np.sqrt(max(p * (1 - p), 1e-12) / shown.size)
         assert abs(np.mean(shown == lo + 1) - p) <= 4 * sd + 1e-9, d
+
+
+def test_levels_equal_the_single_pass_formula() -> None:
+    """Validation Test Description: the driver maps a frame in two halves of rows on two
+    threads and draws the next frame's dither ahead; over 3 frames of a random radiance
+    (some of it outside the calibrated range) its levels must equal, bit for bit, the
+    single-pass formula ⌊interp(L·gain) + u⌋ with u the float32 uniforms of a generator of
+    the same seed (temporal), or clip(rint(interp(L·gain))) (no dither), and its clipped
+    fraction the share of targets outside the calibration."""
+    model, drv = _setup("temporal", seed=5)
+    _, plain = _setup("none")
+    cal = drv.calibration
+    ref_rng = np.random.default_rng(5)
+    rng = np.random.default_rng(9)
+    for gain in (1.0, 0.7, 2.5):
+        scene = rng.uniform(-0.1, 1.1, (N, N)) ** 3
+        drv.scene_gain = plain.scene_gain = gain
+        d = np.interp(scene * gain, cal.radiance, np.asarray(cal.drive_levels, dtype=np.float64))
+        u = ref_rng.random((N, N), dtype=np.float32)
+        np.testing.assert_array_equal(drv.drive_levels(scene), np.floor(d + u).astype(np.uint16))
+        np.testing.assert_array_equal(
+            plain.drive_levels(scene), np.clip(np.rint(d), 0, 255).astype(np.uint16)
+        )
+        outside = np.mean((scene * gain < cal.radiance[0]) | (scene * gain > cal.radiance[-1]))
+        assert drv.clipped_fraction == outside and outside > 0

@@ -26,6 +26,12 @@ Stages, in the order light meets them (DESIGN.md §5):
    would be off by up to 3·10⁻³, its skewness missing); for a noiseless 1 e⁻/DN sensor it is
    below 3·10⁻³ at λ ≥ 10 e⁻. Means, variances and third moments are exact to O(1/λ); set
    the threshold to ``inf`` for exact Poisson draws everywhere.
+   The next frame's normal deviates are drawn on a background thread as soon as a frame is
+   read out (numpy's generator releases the GIL), so that their ~10 ms at 1024² overlap the
+   DPU's work; while the readout shape stays the same these are the same draws in the same
+   order as ``prefetch_noise=False`` (in line), bit for bit; a readout of another shape (a
+   new ROI) spends the prefetched ones, so the stream then differs from the in-line one but
+   stays seeded and deterministic.
 
 Assumptions and limitations: a global shutter (no rolling-shutter skew); the smear is the
 rotation's only (translation parallax of the nucleus during one exposure is neglected —
@@ -38,7 +44,10 @@ nearest rendered pixel (border replication) rather than darkening towards the ed
 from __future__ import annotations
 
 import math
+import threading
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
+from typing import Any
 
 import cv2
 import numpy as np
@@ -59,6 +68,16 @@ __all__ = [
 
 _MAX_SMEAR_STEPS = 64
 _FULL_WELL_MARGIN_SIGMA = 8.0  # the normal path keeps P(Poisson ≥ full well) below 1e-15
+_NOISE_POOL: ThreadPoolExecutor | None = None  # one worker for every camera's prefetch
+_NOISE_POOL_LOCK = threading.Lock()
+
+
+def _noise_pool() -> ThreadPoolExecutor:
+    global _NOISE_POOL
+    with _NOISE_POOL_LOCK:
+        if _NOISE_POOL is None:
+            _NOISE_POOL = ThreadPoolExecutor(1, thread_name_prefix="camera-noise")
+        return _NOISE_POOL
 
 
 def shot_and_read_noise_e(
@@ -133,9 +152,15 @@ class SimulatedCamera:
     """A seeded camera: the same seed and inputs give bit-identical frames."""
 
     def __init__(
-        self, model: CameraModel = CameraModel(), seed: int | np.random.Generator = 0
+        self,
+        model: CameraModel = CameraModel(),
+        seed: int | np.random.Generator = 0,
+        prefetch_noise: bool = True,
     ) -> None:
         self.model = model
+        self.prefetch_noise = prefetch_noise
+        # The next frame's deviates: a Future while being drawn, an array once unpickled.
+        self._next_z: Future[NDArray[np.floating]] | NDArray[np.floating] | None = None
         root = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
         fixed, self._rng = root.spawn(2)
         cam = model.intrinsics
@@ -156,6 +181,28 @@ class SimulatedCamera:
             cam.height_px, cam.width_px, 2
         )
         return ideal[..., 0].astype(np.float32), ideal[..., 1].astype(np.float32)
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        if isinstance(self._next_z, Future):
+            state["_next_z"] = self._next_z.result()  # keep the stream: the draw is made
+        return state
+
+    def _normal_deviates(self, shape: tuple[int, ...], dtype: type) -> NDArray[np.floating]:
+        """This frame's standard normal deviates: the prefetched ones, or drawn now (also
+        when the prefetched ones have another shape, e.g. a new ROI; they are then spent)."""
+        pending, self._next_z = self._next_z, None
+        if pending is not None:
+            z = pending.result() if isinstance(pending, Future) else pending
+            if z.shape == shape and z.dtype == dtype:
+                return z
+        return self._rng.standard_normal(shape, dtype=dtype)
+
+    def _prefetch(self, shape: tuple[int, ...], dtype: type) -> None:
+        # Submitted after this frame's last draw, collected before the next frame's first:
+        # the generator is never used by two threads at once.
+        if self.prefetch_noise:
+            self._next_z = _noise_pool().submit(self._rng.standard_normal, shape, dtype=dtype)
 
     @property
     def hot_pixel_mask(self) -> NDArray[np.bool_]:
@@ -276,16 +323,18 @@ class SimulatedCamera:
         ft = optical.dtype.type
         mean_e = optical * ft(m.electrons_per_radiance_s * exposure_s)
         mean_e += dark_e_s * ft(exposure_s)
-        z = self._rng.standard_normal(mean_e.shape, dtype=ft)
+        z = self._normal_deviates(mean_e.shape, ft)
         e = shot_and_read_noise_e(mean_e, m.read_noise_e, z)
         fw_limit = m.full_well_e - _FULL_WELL_MARGIN_SIGMA * math.sqrt(m.full_well_e)
         flat = mean_e.reshape(-1)
         exact = np.flatnonzero((flat < m.normal_shot_noise_min_e) | (flat > fw_limit))
         if exact.size == 0:
+            self._prefetch(mean_e.shape, ft)
             return e, exact
         n = self._rng.poisson(flat[exact].astype(np.float64)).astype(np.float64)
         well_px = exact[n >= m.full_well_e]
         n = np.minimum(n, m.full_well_e)
         n += self._rng.normal(0.0, m.read_noise_e, size=n.shape)
+        self._prefetch(mean_e.shape, ft)
         e.reshape(-1)[exact] = n
         return e, well_px

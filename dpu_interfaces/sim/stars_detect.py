@@ -108,9 +108,11 @@ def windowed_centroids(
     sigma_w_px: float,
     half_px: int = 4,
     iterations: int = 12,
+    background: float = 0.0,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """:func:`windowed_centroid` for many seeds at once (the same iteration, step damping and
-    stopping rule per source), vectorised over the sources: a frame under a coma has
+    """:func:`windowed_centroid` of ``image − background`` for many seeds at once (the same
+    iteration, step damping and stopping rule per source), vectorised over the sources: a
+    frame under a coma has
     hundreds to thousands of components, and a Python loop over them cost ~0.2 ms each.
     The Gaussian window is separable, exp(−(gx² + gy²)/2σ²) = e_x·e_y, so each step is two
     small contractions; pixels of a window off the image get a zero weight, as in the scalar
@@ -137,6 +139,7 @@ def windowed_centroids(
         # image (clipped), reads some finite pixel whose weight e_x·e_y is zero.
         centre = rows[:, half_px] * w + cols[:, half_px]
         cut = np.take(flat, np.clip(centre[:, None, None] + grid[None], 0, flat.size - 1))
+        cut = cut - background
         col = np.einsum("ny,nyx->nx", ey, cut)  # Σ_y e_y I, per column
         row = np.einsum("nyx,nx->ny", cut, ex)  # Σ_x e_x I, per row
         s = np.einsum("nx,nx->n", ex, col)
@@ -164,12 +167,24 @@ def detect_stars(
     moments and the windowed centroids are computed for all components at once (array
     code, no per-component loop).
     """
-    img = np.asarray(image, dtype=np.float64)
-    bg, sigma = background_and_noise(img)
-    sub = img - bg
-    mask = (sub > k_sigma * sigma).astype(np.uint8)
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
-    h, w = img.shape
+    raw = np.asarray(image)
+    bg, sigma = background_and_noise(raw)
+    thr = k_sigma * sigma
+    if raw.dtype.kind == "f":
+        flat = (raw.astype(np.float64) - bg).reshape(-1)  # background-subtracted
+        offset = 0.0
+        mask = flat.reshape(raw.shape) > thr
+    else:
+        # Integers: no float copy of the frame. A pixel's float64(value) − bg is exact, so
+        # the threshold test is made on the candidates of a hair-lower integer comparison
+        # exactly as on a subtracted frame; every later read subtracts bg as it goes.
+        flat = np.ascontiguousarray(raw).reshape(-1)
+        offset = bg
+        mask = raw > bg + thr - 1e-9 * (abs(bg) + abs(thr) + 1.0)
+        cand = np.flatnonzero(mask)
+        mask.reshape(-1)[cand[~(flat[cand] - bg > thr)]] = False
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask.view(np.uint8), connectivity=8)
+    h, w = raw.shape
     half = max(3, int(np.ceil(3.0 * psf_sigma_px)))
     x0, y0, ww, hh, area = (stats[:, i].astype(np.int64) for i in range(5))
     keep = (area <= max_area_px) & (x0 > 0) & (y0 > 0) & (x0 + ww < w) & (y0 + hh < h)
@@ -178,19 +193,21 @@ def detect_stars(
     # component, for all components in three bincounts).
     idx = np.flatnonzero(mask)
     lab = labels.reshape(-1)[idx]
-    val = sub.reshape(-1)[idx]
+    val = flat[idx] - offset
     py, px = np.divmod(idx, w)
     m00 = np.bincount(lab, val, minlength=n)
     m10 = np.bincount(lab, val * px, minlength=n)
     m01 = np.bincount(lab, val * py, minlength=n)
     keep &= m00 > 0
     ks = np.flatnonzero(keep)
-    xc, yc = windowed_centroids(sub, m10[ks] / m00[ks], m01[ks] / m00[ks], psf_sigma_px, half)
+    xc, yc = windowed_centroids(
+        flat.reshape(h, w), m10[ks] / m00[ks], m01[ks] / m00[ks], psf_sigma_px, half, 12, offset
+    )
     ix, iy = np.rint(xc).astype(np.int64), np.rint(yc).astype(np.int64)
     inside = (ix - half >= 0) & (iy - half >= 0) & (ix + half < w) & (iy + half < h)
     xc, yc, ix, iy = xc[inside], yc[inside], ix[inside], iy[inside]
     off = np.arange(-half, half + 1)
-    box = sub[(iy[:, None] + off)[:, :, None], (ix[:, None] + off)[:, None, :]]
+    box = flat[(iy[:, None] + off)[:, :, None] * w + (ix[:, None] + off)[:, None, :]] - offset
     flux = box.sum(axis=(1, 2))
     peak = box.max(axis=(1, 2), initial=-np.inf)
     star = (flux > 0) & (peak <= _MAX_SHARPNESS * flux)
