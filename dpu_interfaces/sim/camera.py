@@ -89,8 +89,17 @@ def shot_and_read_noise_e(
     has the sum's mean, variance (+ 2(λ/6s²)² ≤ 1/18 e⁻²) and third cumulant λ."""
     lam = np.asarray(mean_e)
     s2 = lam + np.asarray(read_noise_e * read_noise_e, dtype=lam.dtype)
-    # (a zero-variance pixel, λ = σ_r = 0, has no skew term; the floor avoids 0/0)
-    return lam + np.sqrt(s2) * z + (lam / (6.0 * np.maximum(s2, 1e-30))) * (z * z - 1.0)
+    # c = γs/6 = λ/(6s²) (a zero-variance pixel, λ = σ_r = 0, has no skew term: the floor
+    # avoids 0/0); evaluated as λ + z(s + cz) − c, in place, to spare passes over the frame.
+    c = lam / np.maximum(s2, 1e-30)
+    c *= 1.0 / 6.0
+    np.sqrt(s2, out=s2)
+    e = c * z
+    e += s2
+    e *= z
+    e += lam
+    e -= c
+    return e
 
 
 class CameraInputError(ValueError):
