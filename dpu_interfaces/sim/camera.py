@@ -18,14 +18,16 @@ Stages, in the order light meets them (DESIGN.md §5):
    Where the mean is at least ``normal_shot_noise_min_e`` electrons (and far below the full
    well), shot and read noise are drawn together from the Cornish–Fisher (skew-corrected)
    normal with the first three cumulants of Poisson(λ) + N(0, σ_r²) (Abramowitz & Stegun
-   26.2.49; see :func:`shot_and_read_noise_e`): a Python-level Poisson draw costs ~50 ns a
+   26.2.49; see :func:`shot_and_read_noise_e`): numpy's Poisson draw costs ~50 ns a
    pixel, 60 % of the camera's time at 1024². The bound, computed by quadrature against the
    exact distribution (tests/test_camera.py): for the default sensor (σ_r 10 e⁻,
    25 e⁻/DN), the total-variation distance between the approximate and the exact DN
-   distribution of a pixel is below 1·10⁻⁴ at every λ ≥ 10 e⁻ (a plain normal N(λ, λ + σ_r²)
-   would be off by up to 3·10⁻³, its skewness missing); for a noiseless 1 e⁻/DN sensor it is
-   below 3·10⁻³ at λ ≥ 10 e⁻. Means, variances and third moments are exact to O(1/λ); set
-   the threshold to ``inf`` for exact Poisson draws everywhere.
+   distribution of a pixel is below 1·10⁻⁴ at every λ ≥ 10 e⁻ (6·10⁻⁵ at worst; a plain
+   normal N(λ, λ + σ_r²) would be off by up to 3.4·10⁻³, its skewness missing); for a
+   noiseless 1 e⁻/DN sensor it is below 3·10⁻³ at λ ≥ 10 e⁻. The mean is exact, the
+   variance is λ + σ_r² + 2c² (c = λ/6s² ≤ 1/6, so ≤ 1/18 e⁻² too much), the third cumulant
+   λ + 8c³. The electrons and DN are float32 for ADCs of ≤ 16 bits: DN rounding thresholds
+   move by ≤ 5·10⁻⁴ DN. Set the threshold to ``inf`` for exact Poisson draws everywhere.
    The next frame's normal deviates are drawn on a background thread as soon as a frame is
    read out (numpy's generator releases the GIL), so that their ~10 ms at 1024² overlap the
    DPU's work; while the readout shape stays the same these are the same draws in the same
