@@ -23,7 +23,13 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["StarDetections", "background_and_noise", "detect_stars", "windowed_centroid"]
+__all__ = [
+    "StarDetections",
+    "background_and_noise",
+    "detect_stars",
+    "windowed_centroid",
+    "windowed_centroids",
+]
 
 _MAD_TO_SIGMA = 1.4826  # σ of a normal distribution per median absolute deviation
 _MAX_SHARPNESS = 0.6  # peak/flux above this is a hot pixel, not a PSF of σ ≳ 0.5 px
@@ -95,6 +101,58 @@ def windowed_centroid(
     return x, y
 
 
+def windowed_centroids(
+    image: NDArray[np.float64],
+    x0: NDArray[np.float64],
+    y0: NDArray[np.float64],
+    sigma_w_px: float,
+    half_px: int = 4,
+    iterations: int = 12,
+    background: float = 0.0,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`windowed_centroid` of ``image − background`` for many seeds at once (the same
+    iteration, step damping and stopping rule per source), vectorised over the sources: a
+    frame under a coma has
+    hundreds to thousands of components, and a Python loop over them cost ~0.2 ms each.
+    The Gaussian window is separable, exp(−(gx² + gy²)/2σ²) = e_x·e_y, so each step is two
+    small contractions; pixels of a window off the image get a zero weight, as in the scalar
+    version's clipped window. Agrees with the scalar version to rounding (~1e-12 px)."""
+    h, w = image.shape
+    x = np.array(x0, dtype=np.float64, copy=True).reshape(-1)
+    y = np.array(y0, dtype=np.float64, copy=True).reshape(-1)
+    inv2s2 = 1.0 / (2.0 * sigma_w_px * sigma_w_px)
+    off = np.arange(-half_px, half_px + 1)
+    grid = off[:, None] * w + off[None, :]
+    flat = np.ascontiguousarray(image).reshape(-1)
+    active = np.arange(x.size)
+    for _ in range(iterations):
+        if active.size == 0:
+            break
+        xa, ya = x[active], y[active]
+        cols = np.rint(xa).astype(np.int64)[:, None] + off[None, :]
+        rows = np.rint(ya).astype(np.int64)[:, None] + off[None, :]
+        gx = cols - xa[:, None]
+        gy = rows - ya[:, None]
+        ex = np.where((cols >= 0) & (cols < w), np.exp(-(gx * gx) * inv2s2), 0.0)
+        ey = np.where((rows >= 0) & (rows < h), np.exp(-(gy * gy) * inv2s2), 0.0)
+        # Flat indices: a window column that wraps onto the next row, or a pixel off the
+        # image (clipped), reads some finite pixel whose weight e_x·e_y is zero.
+        centre = rows[:, half_px] * w + cols[:, half_px]
+        cut = np.take(flat, np.clip(centre[:, None, None] + grid[None], 0, flat.size - 1))
+        cut = cut - background
+        col = np.einsum("ny,nyx->nx", ey, cut)  # Σ_y e_y I, per column
+        row = np.einsum("nyx,nx->ny", cut, ex)  # Σ_x e_x I, per row
+        s = np.einsum("nx,nx->n", ex, col)
+        go = s > 0.0
+        safe = np.where(go, s, 1.0)
+        dx = np.clip(2.0 * np.einsum("nx,nx->n", ex * gx, col) / safe, -1.0, 1.0)
+        dy = np.clip(2.0 * np.einsum("ny,ny->n", ey * gy, row) / safe, -1.0, 1.0)
+        x[active] = np.where(go, xa + dx, xa)
+        y[active] = np.where(go, ya + dy, ya)
+        active = active[go & (dx * dx + dy * dy >= 1e-8)]
+    return x, y
+
+
 def detect_stars(
     image: NDArray[np.floating] | NDArray[np.integer],
     psf_sigma_px: float = 0.8,
@@ -105,44 +163,63 @@ def detect_stars(
 ) -> StarDetections:
     """Detect and centroid point sources in a frame (see the module docstring).
 
-    ``gain_e_per_dn`` enters only the shot-noise term of the reported SNR.
+    ``gain_e_per_dn`` enters only the shot-noise term of the reported SNR. The components'
+    moments and the windowed centroids are computed for all components at once (array
+    code, no per-component loop).
     """
-    img = np.asarray(image, dtype=np.float64)
-    bg, sigma = background_and_noise(img)
-    sub = img - bg
-    mask = (sub > k_sigma * sigma).astype(np.uint8)
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
-    h, w = img.shape
+    raw = np.asarray(image)
+    bg, sigma = background_and_noise(raw)
+    thr = k_sigma * sigma
+    if raw.dtype.kind == "f":
+        flat = (raw.astype(np.float64) - bg).reshape(-1)  # background-subtracted
+        offset = 0.0
+        mask = flat.reshape(raw.shape) > thr
+    else:
+        # Integers: no float copy of the frame. A pixel's float64(value) − bg is exact, so
+        # the threshold test is made on the candidates of a hair-lower integer comparison
+        # exactly as on a subtracted frame; every later read subtracts bg as it goes.
+        flat = np.ascontiguousarray(raw).reshape(-1)
+        offset = bg
+        mask = raw > bg + thr - 1e-9 * (abs(bg) + abs(thr) + 1.0)
+        cand = np.flatnonzero(mask)
+        mask.reshape(-1)[cand[~(flat[cand] - bg > thr)]] = False
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask.view(np.uint8), connectivity=8)
+    h, w = raw.shape
     half = max(3, int(np.ceil(3.0 * psf_sigma_px)))
-    rows: list[tuple[float, float, float, float, float]] = []
-    for k in range(1, n):
-        x0, y0, ww, hh, area = (int(v) for v in stats[k])
-        if area > max_area_px or x0 == 0 or y0 == 0 or x0 + ww >= w or y0 + hh >= h:
-            continue
-        comp = np.where(labels[y0 : y0 + hh, x0 : x0 + ww] == k, sub[y0 : y0 + hh, x0 : x0 + ww], 0)
-        m = cv2.moments(comp.astype(np.float64))
-        if m["m00"] <= 0:
-            continue
-        xc, yc = x0 + m["m10"] / m["m00"], y0 + m["m01"] / m["m00"]
-        xc, yc = windowed_centroid(sub, xc, yc, psf_sigma_px, half_px=half)
-        ix, iy = round(xc), round(yc)
-        if ix - half < 0 or iy - half < 0 or ix + half >= w or iy + half >= h:
-            continue
-        box = sub[iy - half : iy + half + 1, ix - half : ix + half + 1]
-        flux = float(box.sum())
-        peak = float(box.max())
-        if flux <= 0 or peak / flux > _MAX_SHARPNESS:
-            continue
-        noise = np.sqrt(box.size * sigma * sigma + flux / gain_e_per_dn)
-        rows.append((xc, yc, flux, peak, flux / noise))
-    rows.sort(key=lambda r: -r[2])
-    arr = np.array(rows[:max_stars], dtype=np.float64).reshape(-1, 5)
+    x0, y0, ww, hh, area = (stats[:, i].astype(np.int64) for i in range(5))
+    keep = (area <= max_area_px) & (x0 > 0) & (y0 > 0) & (x0 + ww < w) & (y0 + hh < h)
+    keep[0] = False  # label 0 is the background
+    # First moments of every component's background-subtracted pixels (cv2.moments of the
+    # component, for all components in three bincounts).
+    idx = np.flatnonzero(mask)
+    lab = labels.reshape(-1)[idx]
+    val = flat[idx] - offset
+    py, px = np.divmod(idx, w)
+    m00 = np.bincount(lab, val, minlength=n)
+    m10 = np.bincount(lab, val * px, minlength=n)
+    m01 = np.bincount(lab, val * py, minlength=n)
+    keep &= m00 > 0
+    ks = np.flatnonzero(keep)
+    xc, yc = windowed_centroids(
+        flat.reshape(h, w), m10[ks] / m00[ks], m01[ks] / m00[ks], psf_sigma_px, half, 12, offset
+    )
+    ix, iy = np.rint(xc).astype(np.int64), np.rint(yc).astype(np.int64)
+    inside = (ix - half >= 0) & (iy - half >= 0) & (ix + half < w) & (iy + half < h)
+    xc, yc, ix, iy = xc[inside], yc[inside], ix[inside], iy[inside]
+    off = np.arange(-half, half + 1)
+    box = flat[(iy[:, None] + off)[:, :, None] * w + (ix[:, None] + off)[:, None, :]] - offset
+    flux = box.sum(axis=(1, 2))
+    peak = box.max(axis=(1, 2), initial=-np.inf)
+    star = (flux > 0) & (peak <= _MAX_SHARPNESS * flux)
+    xc, yc, flux, peak = xc[star], yc[star], flux[star], peak[star]
+    snr = flux / np.sqrt(box.shape[1] * box.shape[2] * sigma * sigma + flux / gain_e_per_dn)
+    order = np.argsort(-flux, kind="stable")[:max_stars]
     return StarDetections(
-        x_px=arr[:, 0].copy(),
-        y_px=arr[:, 1].copy(),
-        flux_dn=arr[:, 2].copy(),
-        peak_dn=arr[:, 3].copy(),
-        snr=arr[:, 4].copy(),
+        x_px=xc[order],
+        y_px=yc[order],
+        flux_dn=flux[order],
+        peak_dn=peak[order],
+        snr=snr[order],
         background_dn=bg,
         noise_dn=sigma,
     )
