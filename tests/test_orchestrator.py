@@ -163,3 +163,37 @@ def test_overrides_reach_the_loop(tmp_path: Path) -> None:
     swarm_a = table_arrays(read_rows(tmp_path / "a" / "telemetry.csv"))["swarm_dL_Nms"]
     swarm_b = table_arrays(read_rows(tmp_path / "b" / "telemetry.csv"))["swarm_dL_Nms"]
     assert np.all(swarm_a > 0) and np.all(swarm_b == 0)
+
+
+@pytest.mark.slow
+def test_free_running_and_real_time_modes_run_on_the_wall_clock(tmp_path: Path) -> None:
+    """Validation Test Description: 2 s of fly-by at 5 Hz, 64², DPU over the pty serial
+    link. SIL free-running (the DPU exposes the latest displayed frame on its own clock):
+    the run completes, takes at least its 2 s of simulated time on the wall clock, and
+    free_running.json accounts for every shown frame (exposed + dropped = shown). HIL
+    real-time (triggered, wall-clock paced): telemetry ids match the frames and
+    timing.csv has a deadline flag per frame, its misses counted in status.json."""
+    body = SHORT.replace(
+        "t_end_s: -18.8, camera_rate_hz: 10.0", "t_end_s: -18.0, camera_rate_hz: 5.0"
+    )
+    body = body.replace("link: inprocess", "link: serial")
+    free = _scenario(tmp_path, "free", body + "mode: sil-free\n")
+    t0 = time.monotonic()
+    s_free, _ = run_scenario(free, tmp_path / "free")
+    assert s_free.complete, s_free.error
+    assert time.monotonic() - t0 >= 2.0
+    import json
+
+    fr = json.loads((tmp_path / "free" / "free_running.json").read_text())
+    assert fr["frames_shown"] == 10
+    assert fr["frames_exposed"] + fr["frames_dropped"] == fr["frames_shown"]
+    assert fr["frames_exposed"] >= 2  # on its own clock: some frames are dropped, as on hardware
+    rt = _scenario(tmp_path, "rt", body + "mode: hil-realtime\n")
+    s_rt, _ = run_scenario(rt, tmp_path / "rt")
+    assert s_rt.complete, s_rt.error
+    timing = table_arrays(read_rows(tmp_path / "rt" / "timing.csv"))
+    assert timing["deadline_missed"].size == 10
+    status = json.loads((tmp_path / "rt" / "status.json").read_text())
+    assert status["deadline_misses"] == int(timing["deadline_missed"].sum())
+    tel = table_arrays(read_rows(tmp_path / "rt" / "telemetry.csv"))
+    np.testing.assert_array_equal(tel["tm_frame_id"], tel["frame_id"])

@@ -162,14 +162,16 @@ class LinkedDpu:
             self.stale_responses += 1
 
     def poll(self, timeout_s: float = 0.0) -> list[Telemetry]:
-        """Telemetry that has arrived (free-running mode), without waiting past ``timeout_s``."""
+        """Telemetry that has arrived (free-running mode), waiting at most ``timeout_s`` for the
+        first and 1 ms for each further one (a zero timeout would not read the port at all)."""
         out = []
-        t_end = time.monotonic() + timeout_s
+        wait = max(timeout_s, 1e-3)
         while True:
-            tm = self.link.recv(timeout=max(0.0, t_end - time.monotonic()), accept=(Telemetry,))
+            tm = self.link.recv(timeout=wait, accept=(Telemetry,))
             if tm is None:
                 return out
             out.append(tm)
+            wait = 1e-3
 
     def show(self, frame_id: int, shown: NDArray[np.float32], t_mid_ns: int) -> None:
         """Put a frame on the display without triggering (free-running mode)."""
