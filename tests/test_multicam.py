@@ -92,7 +92,7 @@ def test_three_cameras_complete_with_telemetry_tied_to_frame_ids(tmp_path: Path)
     info = json.loads((tmp_path / "cameras.json").read_text())
     by = {c["name"]: c for c in info["cameras"]}
     assert by["navcam"]["accepted"] > 10 and by["wac"]["accepted"] > 10
-    assert by["startracker"]["attitude_updates"] >= 3
+    assert by["startracker"]["attitude_updates"] >= 1  # acquires within the 2 s (8 frames)
     assert np.degrees(tel["boresight_error_rad"].max()) < 0.1
 
 

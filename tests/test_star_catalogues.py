@@ -132,7 +132,8 @@ def _dpu_solution(
             "f_number": 1.2}
     cfg = PipelineConfig(str(npz), intr, {"gain_e_per_dn": 2.0},
                          {"gain_e_per_dn": 2.0, "initial_exposure_s": 0.05,
-                          "lis_eps_rad": 0.2 * _CAM.ifov_rad}, seed=5)
+                          "lis_eps_rad": 0.2 * _CAM.ifov_rad, "lis_backoff_after": 10**6},
+                         seed=5)
     pipe = build_pipeline(cfg)
     tm = None
     for k in range(4):
@@ -151,14 +152,19 @@ def test_dpu_attitude_gaia_vs_hipparcos_fields_and_a_mismatched_onboard_catalogu
 ) -> None:
     """Validation Test Description: the same 14.8° field (1024², 54″ pixels, V ≤ 7) rendered
     from Hipparcos and from Gaia DR3 gives simulated-DPU attitudes (onboard Hipparcos to
-    V 6.5) that agree within 2″, both within 20″ of the true pose. An onboard catalogue
+    V 6.5) that agree within 2″ cross-boresight and 5″ about the boresight, both within 20″
+    of the true pose. An onboard catalogue
     turned by 30″ about (1, 2, 2)/3 biases the DPU's attitude by that rotation to within 2″
     (the solution is dcm_CN Rᵀ)."""
     truth = Rotation.from_quat(_POSE_Q)
     hip_img, gaia_img = _field("hipparcos"), _field("gaia")
     q_hip = _dpu_attitude(hip_img, OnboardCatalogue(), tmp_path)
     q_gaia = _dpu_attitude(gaia_img, OnboardCatalogue(), tmp_path)
-    assert (q_hip * q_gaia.inv()).magnitude() / ARCSEC < 2.0
+    # Components in the camera frame: cross-boresight (x, y) and about the boresight (z), the
+    # axis a star field observes ~10× more weakly (the DPU issue's 5″ / 30″ split).
+    d_C = truth.apply((q_hip * q_gaia.inv()).as_rotvec()) / ARCSEC
+    assert np.hypot(d_C[0], d_C[1]) < 2.0
+    assert abs(d_C[2]) < 5.0
     assert (q_hip * truth.inv()).magnitude() / ARCSEC < 20.0
     axis = np.array([1.0, 2.0, 2.0]) / 3.0
     rot = OnboardCatalogue(rotation_arcsec=tuple(30.0 * axis))

@@ -420,6 +420,9 @@ class Orchestrator:
         }
         if cam.role == "star_tracker":
             dpu["lis_eps_rad"] = max(3e-5, _LIS_EPS_PX * c.ifov_rad)
+            # A star tracker is the attitude source: it keeps trying lost-in-space every frame
+            # (the back-off is for navigation cameras under a bright coma, where it is futile).
+            dpu["lis_backoff_after"] = 1_000_000
         return PipelineConfig(str(npz), intr, camera, dpu, seed=int(seed.generate_state(1)[0]))
 
     # ------------------------------------------------------------------ helpers

@@ -19,14 +19,19 @@ import math
 from pathlib import Path
 from typing import Any, TextIO
 
+import numpy as np
+
 __all__ = ["RowWriter", "read_rows", "to_parquet"]
 
 
 def _cell(v: Any) -> str:
     if isinstance(v, bool):
         return "1" if v else "0"
-    if isinstance(v, float):
+    if isinstance(v, float):  # numpy floats too: repr(float(·)), never 'np.float64(…)'
+        v = float(v)
         return repr(v) if math.isfinite(v) else ("nan" if math.isnan(v) else repr(v))
+    if isinstance(v, np.integer):
+        return str(int(v))
     return str(v)
 
 
