@@ -801,14 +801,7 @@ class Orchestrator:
             "in_fov": in_fov,
             "x_true_px": x_true,
             "y_true_px": y_true,
-            "telemetry": tm is not None,
-            "tm_frame_id": -1 if tm is None else tm.frame_id,
-            "lock_state": "" if tm is None else tm.lock_state.name,
-            "q_dpu_valid": bool(tm is not None and tm.q_valid),
-            "n_stars": 0 if tm is None else len(tm.stars),
-            "exposure_s": u.exposure_s,
-            "display_gain": nan if out is None else out.display_gain,
-            "display_clipped_fraction": nan if out is None else out.clipped_fraction,
+            **_telemetry_cells(tm, u.exposure_s, out),
             "cob_x_px": cob[0],
             "cob_y_px": cob[1],
             "cob_flux_dn": cob[2],
@@ -990,14 +983,7 @@ class Orchestrator:
                 "boresight_error_rad": math.acos(float(np.clip(u_C_guide[2], -1.0, 1.0))),
                 "x_true_px": x_true,
                 "y_true_px": y_true,
-                "telemetry": tm is not None,
-                "tm_frame_id": -1 if tm is None else tm.frame_id,
-                "lock_state": "" if tm is None else tm.lock_state.name,
-                "q_dpu_valid": bool(tm is not None and tm.q_valid),
-                "n_stars": 0 if tm is None else len(tm.stars),
-                "exposure_s": u0.exposure_s,
-                "display_gain": nan if out is None else out.display_gain,
-                "display_clipped_fraction": nan if out is None else out.clipped_fraction,
+                **_telemetry_cells(tm, u0.exposure_s, out),
                 "cob_x_px": p.get("cob_x_px", nan),
                 "cob_y_px": p.get("cob_y_px", nan),
                 "cob_flux_dn": p.get("cob_flux_dn", nan),
@@ -1127,6 +1113,21 @@ class Orchestrator:
             truth=np.array([x, y]),
         )
 
+
+
+def _telemetry_cells(tm: Telemetry | None, exposure_s: float, out: Any) -> dict[str, Any]:
+    """The DPU-report and display columns shared by the loop and per-camera tables."""
+    nan = math.nan
+    return {
+        "telemetry": tm is not None,
+        "tm_frame_id": -1 if tm is None else tm.frame_id,
+        "lock_state": "" if tm is None else tm.lock_state.name,
+        "q_dpu_valid": bool(tm is not None and tm.q_valid),
+        "n_stars": 0 if tm is None else len(tm.stars),
+        "exposure_s": exposure_s,
+        "display_gain": nan if out is None else out.display_gain,
+        "display_clipped_fraction": nan if out is None else out.clipped_fraction,
+    }
 
 def _packets_lost(dpu: InProcessDpu | LinkedDpu) -> int:
     if isinstance(dpu, LinkedDpu):
