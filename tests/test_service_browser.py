@@ -48,7 +48,9 @@ def test_page_submits_and_shows_a_finished_campaign(tmp_path: Path) -> None:
         assert "4/4 runs" in driver.find_element(By.ID, "detail-status").text
         wait.until(lambda d: d.execute_script(
             "return [...document.querySelectorAll('#plots img')].some(i => i.naturalWidth > 0)"))
-        assert driver.find_element(By.ID, "report-link").is_displayed()
+        # The report is fetched after the plots are placed: wait for it rather than race it.
+        wait.until(lambda d: d.find_element(By.ID, "report-link").is_displayed())
+        assert driver.find_element(By.ID, "report-link").get_attribute("href").startswith("blob:")
         rows = driver.find_elements(By.CSS_SELECTOR, "#campaigns tbody tr")
         wait.until(lambda d: "completed" in d.find_element(By.ID, "campaigns").text)
         assert any("browser-demo" in r.text for r in rows)
