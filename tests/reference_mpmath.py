@@ -5,9 +5,14 @@ precision (so the cancellation in |o + s d| for a camera 10⁵ km out costs noth
 nucleus (a sphere of radius R) ends the ray at its entry point found from the quadratic in
 extended precision, and the outer radius R_max bounds it. mpmath.quad (tanh–sinh) runs on
 pieces split at every crossing and at s_ca ± b·10ᵏ around the closest approach s_ca.
+
+Also the first root of a ray on an axis-aligned ellipsoid (sphere: equal semi-axes), from the
+quadratic at 40 digits: the reference for the nucleus's sphere/ellipsoid intersections.
 """
 
 from __future__ import annotations
+
+import math
 
 import mpmath as mp
 
@@ -77,3 +82,24 @@ def ray_column_mp(
     if s_end == mp.inf:
         total += mp.quad(f, [far, mp.inf])
     return float(total)
+
+
+def quadric_first_root_mp(o_P, d_P, semi_axes) -> float:
+    """Smallest s ≥ 0 with Σ ((o + s d)_i / a_i)² = 1, solved at 40 digits (mpmath), or inf."""
+    with mp.workdps(40):
+        return _quadric_first_root(o_P, d_P, semi_axes)
+
+
+def _quadric_first_root(o_P, d_P, semi_axes) -> float:
+    o = [mp.mpf(float(x)) for x in o_P]
+    d = [mp.mpf(float(x)) for x in d_P]
+    a = [mp.mpf(float(x)) for x in semi_axes]
+    qa = sum(d[i] ** 2 / a[i] ** 2 for i in range(3))
+    qb = 2 * sum(o[i] * d[i] / a[i] ** 2 for i in range(3))
+    qc = sum(o[i] ** 2 / a[i] ** 2 for i in range(3)) - 1
+    disc = qb * qb - 4 * qa * qc
+    if disc < 0:
+        return math.inf
+    roots = sorted([(-qb - mp.sqrt(disc)) / (2 * qa), (-qb + mp.sqrt(disc)) / (2 * qa)])
+    forward = [r for r in roots if r >= 0]
+    return float(forward[0]) if forward else math.inf

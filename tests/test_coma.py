@@ -1,10 +1,8 @@
 """Validates renderer.coma (with renderer.ray_segments): the coma's column and I/F per ray.
 
-References:
-- whole rays against an independent 40-digit mpmath quadrature (tests/reference_mpmath.py)
-  over the hard cases of DESIGN.md §4 — camera at 10⁵ km and 10 km, limb ± 1 m, b → 0 with
-  the nucleus removed, camera inside R_max, Sun in front of and behind the camera, K1/K2 at
-  the ends of their range — to 1e-9 relative, all finite;
+References (the hard rays of DESIGN.md §4 — 10⁵ km, 10 km, limb ± 1 m, b → 0, inside
+R_max, Sun in front/behind, K1/K2 at their ends — against 40-digit mpmath are the stability
+suite's, tests/stability/test_stability_renderer.py, and run once there):
 - the shadow segment against scipy.integrate.quad of the density times a shadow indicator;
 - Afρ (A'Hearn et al. 1984): for K1 = K2 = 0 the rendered coma's mean I/F inside an
   aperture of radius ρ is Afρ/(4ρ), and I/F·ρ is constant, within 1 %.
@@ -16,7 +14,6 @@ import math
 
 import numpy as np
 import pytest
-from reference_mpmath import ray_column_mp
 from reference_quadrature import quad_split
 
 from renderer.coma import CameraInsideNucleusError, column_moments, coma_i_over_f
@@ -24,122 +21,11 @@ from renderer.coma_model import afrho_cm, default_bins
 from renderer.scene import CameraIntrinsics, CameraPose, Coma, PhaseFunctionSpec, Sun
 
 R = 2.0  # nucleus radius [km]
-REL_TOL = 1e-9
 
 
 def _unit(v: tuple[float, ...]) -> np.ndarray:
     a = np.asarray(v, dtype=np.float64)
     return a / np.linalg.norm(a)
-
-
-def _ray_towards_offset(o: np.ndarray, offset_km: float, axis: np.ndarray) -> np.ndarray:
-    """Unit ray from o aimed at a point ``offset_km`` from the nucleus centre along ``axis``."""
-    return _unit(tuple(offset_km * axis - o))
-
-
-def _hard_cases() -> list[
-    tuple[str, np.ndarray, np.ndarray, np.ndarray, float, float, float | None]
-]:
-    y = np.array([0.0, 1.0, 0.0])
-    o_far = np.array([1e5, 0.0, 0.0])
-    o_near = np.array([6.0, 8.0, 0.0])  # 10 km from the centre
-    sun_side = _unit((0.3, 0.9, 0.3))
-    cases = [
-        (
-            "far, b = 1000 km",
-            o_far,
-            _ray_towards_offset(o_far, 1000.0, y),
-            sun_side,
-            0.5,
-            0.2,
-            None,
-        ),
-        (
-            "far, limb + 1 m",
-            o_far,
-            _ray_towards_offset(o_far, R + 1e-3, y),
-            sun_side,
-            0.5,
-            0.2,
-            None,
-        ),
-        (
-            "far, limb − 1 m",
-            o_far,
-            _ray_towards_offset(o_far, R - 1e-3, y),
-            sun_side,
-            0.5,
-            0.2,
-            None,
-        ),
-        ("far, b → 0 hits", o_far, _ray_towards_offset(o_far, 1e-9, y), sun_side, 0.5, 0.2, None),
-        ("far, centre", o_far, _unit((-1.0, 0.0, 0.0)), sun_side, 0.5, 0.2, None),
-        ("10 km, at nucleus", o_near, _unit(tuple(-o_near)), sun_side, 0.5, 0.2, None),
-        ("10 km, away", o_near, _unit(tuple(o_near)), sun_side, 0.5, 0.2, None),
-        ("10 km, sideways", o_near, _unit((0.8, -0.6, 0.0)), sun_side, 0.5, 0.2, None),
-        (
-            "10 km, limb + 1 m",
-            o_near,
-            _ray_towards_offset(o_near, R + 1e-3, _unit((0.8, -0.6, 0.0))),
-            sun_side,
-            0.5,
-            0.2,
-            None,
-        ),
-        (
-            "inside R_max",
-            np.array([500.0, 0.0, 0.0]),
-            _unit((-1.0, 0.3, 0.1)),
-            sun_side,
-            0.5,
-            0.2,
-            1000.0,
-        ),
-        (
-            "inside R_max, outwards",
-            np.array([500.0, 0.0, 0.0]),
-            _unit((1.0, 0.3, 0.1)),
-            sun_side,
-            0.5,
-            0.2,
-            1000.0,
-        ),
-        (
-            "outside R_max",
-            np.array([3000.0, 0.0, 0.0]),
-            _ray_towards_offset(np.array([3000.0, 0, 0]), 50.0, y),
-            sun_side,
-            0.5,
-            0.2,
-            1000.0,
-        ),
-    ]
-    o_sun = np.array([0.0, -1e3, 50.0])
-    cases += [
-        ("Sun in front", o_sun, _unit((0.0, 1.0, 0.0)), _unit((0.0, 1.0, 0.0)), 0.5, 0.2, None),
-        ("Sun behind", o_sun, _unit((0.0, 1.0, 0.0)), _unit((0.0, -1.0, 0.0)), 0.5, 0.2, None),
-    ]
-    o_mid = np.array([3e3, 1e3, -500.0])
-    d_mid = _ray_towards_offset(o_mid, 40.0, _unit((0.0, 1.0, 1.0)))
-    for K1, K2 in [(-1.0, 0.0), (1.0, 0.0), (-2.0, 1.0), (2.0, 1.0), (0.0, -1.0), (0.0, 1.0)]:
-        cases.append((f"K1={K1}, K2={K2}", o_mid, d_mid, sun_side, K1, K2, None))
-    return cases
-
-
-@pytest.mark.parametrize("case", _hard_cases(), ids=lambda c: c[0])
-def test_hard_case_column_against_mpmath(case) -> None:
-    """Validation Test Description: the column ∫ρ/C ds of one ray (I0 + K1 I1 + K2 I2 over
-    its segments) equals a 40-digit mpmath quadrature of the density along the ray, to 1e-9
-    relative, and is finite (zero exactly where the ray misses the coma)."""
-    _, o, d, s_hat, K1, K2, R_max = case
-    i0, i1, i2 = column_moments(o, d[None, :], s_hat, R, R_max)
-    got = float(i0[0] + K1 * i1[0] + K2 * i2[0])
-    ref = ray_column_mp(tuple(o), tuple(d), tuple(s_hat), R, K1, K2, R_max)
-    assert math.isfinite(got)
-    if ref == 0.0:
-        assert got == 0.0
-    else:
-        assert abs(got - ref) <= REL_TOL * abs(ref)
 
 
 def test_shadow_segment_against_quad_with_indicator() -> None:

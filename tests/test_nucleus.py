@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import math
 
-import mpmath
 import numpy as np
 import pytest
 import trimesh
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from reference_mpmath import quadric_first_root_mp as _mp_first_root
 from scipy import integrate
 from scipy.spatial.transform import Rotation
 
@@ -37,27 +37,6 @@ E_SUN = solar_irradiance_W_m2_nm(1.0)
 
 
 # --------------------------------------------------------------------------- references
-
-
-def _mp_first_root(o_P, d_P, semi_axes) -> float:
-    """Smallest s ≥ 0 with Σ ((o + s d)_i / a_i)² = 1, solved at 40 digits (mpmath), or inf."""
-    with mpmath.workdps(40):
-        return _mp_first_root_at_precision(o_P, d_P, semi_axes)
-
-
-def _mp_first_root_at_precision(o_P, d_P, semi_axes) -> float:
-    o = [mpmath.mpf(float(x)) for x in o_P]
-    d = [mpmath.mpf(float(x)) for x in d_P]
-    a = [mpmath.mpf(float(x)) for x in semi_axes]
-    qa = sum(d[i] ** 2 / a[i] ** 2 for i in range(3))
-    qb = 2 * sum(o[i] * d[i] / a[i] ** 2 for i in range(3))
-    qc = sum(o[i] ** 2 / a[i] ** 2 for i in range(3)) - 1
-    disc = qb * qb - 4 * qa * qc
-    if disc < 0:
-        return math.inf
-    roots = sorted([(-qb - mpmath.sqrt(disc)) / (2 * qa), (-qb + mpmath.sqrt(disc)) / (2 * qa)])
-    forward = [r for r in roots if r >= 0]
-    return float(forward[0]) if forward else math.inf
 
 
 def _unit(v) -> np.ndarray:
@@ -118,40 +97,8 @@ def _narrow_camera(disc_px: float, radius_km: float, range_km: float, size: int 
 
 
 # --------------------------------------------------------------------------- intersection
-
-
-def test_sphere_intersection_against_mpmath_far_camera_and_limb():
-    """Validation Test Description: a sphere (R = 2 km) seen from 10⁵ km and from 10 km;
-    rays aimed at impact parameters R − 1 m, R + 1 m, 0 and random ones. Reference: the
-    ray–sphere quadratic solved at 40 digits with mpmath. Hit vs miss must agree exactly
-    (R ± 1 m included) and the hit distance to 1e-12 relative (the issue asks 1e-9); the
-    hit point lies on the sphere to 1e-9 km and the normal is the radial unit vector."""
-    radius = 2.0
-    nucleus = Nucleus(shape="sphere", radius_km=radius)
-    rng = np.random.default_rng(7)
-    for range_km in (1e5, 10.0):
-        o = range_km * _unit([0.3, -0.5, 0.8])
-        side = _unit(np.cross(o, [0.0, 0.0, 1.0]))
-        up = _unit(np.cross(o, side))
-        # Rays with impact parameter exactly b: d = cos γ (−ô) + sin γ ê, sin γ = b / |o|.
-        rays = []
-        for b, e in ((radius - M, side), (radius + M, side), (radius - M, up),
-                     (radius + M, up), (0.0, up)):
-            sin_g = b / range_km
-            rays.append(-math.sqrt(1 - sin_g**2) * _unit(o) + sin_g * e)
-        targets = (rng.uniform(-1.5 * radius, 1.5 * radius, (40, 1)) * side
-                   + rng.uniform(-1.5 * radius, 1.5 * radius, (40, 1)) * up)
-        d = np.array(rays + [_unit(t - o) for t in targets])
-        s, normal = intersect(nucleus, o, d)
-        ref = np.array([_mp_first_root(o, di, (radius,) * 3) for di in d])
-        np.testing.assert_array_equal(np.isfinite(s), np.isfinite(ref))
-        assert np.isfinite(s[[0, 2, 4]]).all() and not np.isfinite(s[[1, 3]]).any()
-        hit = np.isfinite(ref)
-        np.testing.assert_allclose(s[hit], ref[hit], rtol=1e-12, atol=0)
-        points = o + s[hit, None] * d[hit]
-        np.testing.assert_allclose(np.linalg.norm(points, axis=1), radius, atol=1e-9)
-        np.testing.assert_allclose(normal[hit], points / radius, atol=1e-9)
-        assert (normal[~hit] == 0).all()
+# The sphere at 10⁵ km / 10 km and limb ± 1 m, and the ellipsoid's limb ± 1 m, against mpmath:
+# tests/stability/test_stability_renderer.py.
 
 
 @settings(deadline=None, max_examples=60)
@@ -186,26 +133,6 @@ def test_ellipsoid_intersection_against_mpmath(range_km, direction, aim, quat):
         p_P = dcm_PN @ (o + ref * d[0])
         grad_N = dcm_PN.T @ _unit(p_P / a**2)
         np.testing.assert_allclose(normal[0], grad_N, atol=1e-9)
-
-
-def test_ellipsoid_limb_rays_at_plus_minus_one_metre():
-    """Validation Test Description: Halley ellipsoid (8, 4, 4) km viewed along −z from 10⁵ km:
-    its limb is the ellipse x²/64 + y²/16 = 1. Rays parallel to the view axis aimed 1 m
-    inside/outside the limb at several position angles must hit/miss (reference: the
-    ellipse equation; tolerance: exact classification), and the hits lie on the surface to
-    1e-9 in Σ p_i²/a_i²."""
-    nucleus = Nucleus(shape="ellipsoid", semi_axes_km=(8.0, 4.0, 4.0))
-    a = np.array([8.0, 4.0, 4.0])
-    for t in np.linspace(0.0, 2 * math.pi, 13):
-        limb = np.array([8.0 * math.cos(t), 4.0 * math.sin(t), 0.0])
-        outward = _unit([math.cos(t) / 8.0, math.sin(t) / 4.0, 0.0])  # limb-ellipse normal
-        for offset, should_hit in ((-M, True), (M, False)):
-            o = limb + offset * outward + np.array([0.0, 0.0, 1e5])
-            s, _ = intersect(nucleus, o, np.array([[0.0, 0.0, -1.0]]))
-            assert np.isfinite(s[0]) == should_hit, (t, offset)
-            if should_hit:
-                p = o + s[0] * np.array([0.0, 0.0, -1.0])
-                assert np.sum((p / a) ** 2) == pytest.approx(1.0, abs=1e-9)
 
 
 def test_mesh_intersection_against_trimesh_intersects_location():

@@ -1,10 +1,11 @@
-"""Stability suite — renderer in single precision: the hard rays of tests/test_coma.py
+"""Stability suite — renderer in single precision: the hard rays of tests/coma_hard_cases.py
 (10⁵ km, 10 km, limb ± 1 m, b → 0, inside R_max, Sun in front/behind, K1/K2 at their ends)
 with the camera position and ray direction rounded to float32, as a GPU receives them.
 
 Reference: the 40-digit mpmath quadrature of tests/reference_mpmath.py on the exact rays.
 Tolerance: 1e-4 relative (DESIGN.md §4: the stable forms reach ≤ 1e-4 in float32), all
-results finite. The float64 cases themselves are tests/test_coma.py's; they are not repeated.
+results finite. The float64 cases are test_stability_renderer.py's (case list:
+tests/coma_hard_cases.py).
 """
 
 from __future__ import annotations
@@ -13,15 +14,15 @@ import math
 
 import numpy as np
 import pytest
+from coma_hard_cases import R, hard_cases
 from reference_mpmath import ray_column_mp
-from test_coma import R, _hard_cases
 
 from renderer.coma import column_moments
 
 F32_REL_TOL = 1e-4
 
 
-@pytest.mark.parametrize("case", _hard_cases(), ids=lambda c: c[0])
+@pytest.mark.parametrize("case", hard_cases(), ids=lambda c: c[0])
 def test_float32_inputs_column_against_mpmath(case) -> None:
     """Validation Test Description: the column ∫ρ/C ds of each hard ray, from float32-rounded
     camera position and direction (renormalised), is finite and within 1e-4 relative of the
