@@ -43,7 +43,7 @@ from astropy.time import Time
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation, Slerp
 
-from harness.ccsds_oem import CcsdsFileError, parse_ccsds_epochs, utc_to_tt
+from harness.ccsds_oem import CcsdsFileError, parse_ccsds_epochs, segment_at, utc_to_tt
 
 __all__ = [
     "Aem",
@@ -119,13 +119,8 @@ class AttitudeTable:
 
     def q_at(self, t_s: float) -> NDArray[np.float64]:
         """The attitude quaternion q_BN at ``t_s`` (the later segment at a shared endpoint)."""
-        for p in reversed(self.pieces):
-            if p.t0_s <= t_s <= p.t1_s:
-                return np.asarray(p.slerp([t_s]).as_quat()[0])
-        spans = ", ".join(f"[{p.t0_s:.6g}, {p.t1_s:.6g}]" for p in self.pieces)
-        raise ValueError(
-            f"t = {t_s} s is outside every useable segment span of {self.source} ({spans} s)"
-        )
+        piece = segment_at(self.pieces, t_s, self.source)
+        return np.asarray(piece.slerp([t_s]).as_quat()[0])
 
 
 @dataclass(frozen=True, slots=True)

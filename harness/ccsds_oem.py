@@ -49,12 +49,12 @@ from __future__ import annotations
 import math
 import re
 import warnings
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import date
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol, TypeVar
 
 import numpy as np
 from astropy import units as u
@@ -227,6 +227,25 @@ class _Piece:
         return np.asarray(d[0]), np.asarray(d[1] / h)
 
 
+class _Span(Protocol):
+    t0_s: float
+    t1_s: float
+
+
+_S = TypeVar("_S", bound=_Span)
+
+
+def segment_at(pieces: Sequence[_S], t_s: float, source: str) -> _S:
+    """The segment whose useable span [t0_s, t1_s] holds ``t_s`` — the later one at a shared
+    endpoint (CCSDS 502.0-B-3 5.2.4.4 / 504.0-B-2: segments are never interpolated across);
+    a time outside every span is an error naming the file and the spans."""
+    for piece in reversed(pieces):
+        if piece.t0_s <= t_s <= piece.t1_s:
+            return piece
+    spans = ", ".join(f"[{p.t0_s:.6g}, {p.t1_s:.6g}]" for p in pieces)
+    raise ValueError(f"t = {t_s} s is outside every useable segment span of {source} ({spans} s)")
+
+
 @dataclass(frozen=True, slots=True)
 class OemTrajectory(Trajectory):
     """A :class:`Trajectory` made of independent segments (never interpolated across).
@@ -240,13 +259,7 @@ class OemTrajectory(Trajectory):
 
     def state_at(self, t_s: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Position [km] and velocity [km/s] at ``t_s`` [s from the epoch]."""
-        for piece in reversed(self.pieces):
-            if piece.t0_s <= t_s <= piece.t1_s:
-                return piece.state(t_s)
-        spans = ", ".join(f"[{p.t0_s:.6g}, {p.t1_s:.6g}]" for p in self.pieces)
-        raise ValueError(
-            f"t = {t_s} s is outside every useable segment span of {self.source} ({spans} s)"
-        )
+        return segment_at(self.pieces, t_s, self.source).state(t_s)
 
 
 @dataclass(frozen=True, slots=True)
