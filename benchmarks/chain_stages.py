@@ -1,10 +1,10 @@
 """Benchmark: the display, camera and DPU stages of the closed loop, one by one, at 1024².
 
-Records one closed-loop tick's inputs for every frame of two short runs of the demo
-scenario (campaigns/scenarios/flyby.yaml, GL renderer, in-process DPU): ``close`` — the
-benchmark window of ``benchmarks/closed_loop.py`` around closest approach (1000 km, the
-nucleus resolved, a bright coma) — and ``far`` — the start of the fly-by (10⁴ km, a
-point-like nucleus, millisecond exposures). It then replays them through the stages this
+Records one closed-loop tick's inputs for every frame of two short runs of the demo's
+NAVCAM alone (campaigns/scenarios/flyby_navcam.yaml, GL renderer, in-process DPU):
+``close`` — the benchmark window of ``benchmarks/closed_loop.py`` around closest approach
+(1000 km, the nucleus resolved, a bright coma) — and ``far`` — the start of the fly-by (10⁴
+km, a point-like nucleus, millisecond exposures). It then replays them through the stages this
 benchmark covers, timing each: the smear (``SimulatedCamera.smear``), the display driver
 (``DisplayDriver.drive_levels``), the virtual sink (``VirtualDisplaySink.show``), the camera
 (``SimulatedCamera.expose``) and the DPU (``SimulatedDpu.process``, state carried frame to
@@ -33,7 +33,7 @@ from harness.orchestrator.loop import Orchestrator
 from harness.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
-SCENARIO = ROOT / "campaigns" / "scenarios" / "flyby.yaml"
+SCENARIO = ROOT / "campaigns" / "scenarios" / "flyby_navcam.yaml"
 WINDOWS = {"close": (-1.0, 1.0), "far": (-142.5, -140.5)}
 
 

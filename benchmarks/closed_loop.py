@@ -1,13 +1,13 @@
 """Benchmark: frames per second of the whole closed loop in SIL lock-step, split by stage.
 
-Runs the demo scenario (campaigns/scenarios/flyby.yaml: 70 km/s, 1000 km, 67P-like
-nucleus, GL renderer, 10-bit display with dither, noisy NAVCAM, simulated DPU, EKF, PD
-control, sampled dust) for a window around closest approach at 1024² (and 512²), with the
-DPU in-process — where the camera and DPU stages are timed separately — and over the pty
-serial link, whose extra cost is the link stage. Prints a table and writes
+Runs the demo fly-by with its NAVCAM alone (campaigns/scenarios/flyby_navcam.yaml: 70 km/s,
+1000 km, 67P-like nucleus, GL renderer, 10-bit display with dither, noisy NAVCAM, simulated
+DPU, EKF, PD control, sampled dust) for a window around closest approach at 1024² (and
+512²), with the DPU in-process — where the camera and DPU stages are timed separately — and
+over the pty serial link, whose extra cost is the link stage. Prints a table and writes
 benchmarks/results/closed_loop.json (loop_fps_1024, loop_fps_512, per-stage ms).
 
-Several cameras (campaigns/scenarios/flyby_3cam.yaml, DPUs in-process): the NAVCAM alone,
+Several cameras (the demo, campaigns/scenarios/flyby.yaml, DPUs in-process): the NAVCAM alone,
 NAVCAM + wide-angle camera, and all three with the star tracker, every camera at 512² so
 the cost per camera compares: ``loop_fps_3cam`` is NAVCAM frames per wall second with all
 three, ``multicam_scaling`` the ms per NAVCAM frame for 1, 2 and 3 cameras.
@@ -31,8 +31,8 @@ from harness.orchestrator.telemetry import read_rows
 from harness.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
-SCENARIO = ROOT / "campaigns" / "scenarios" / "flyby.yaml"
-SCENARIO_3CAM = ROOT / "campaigns" / "scenarios" / "flyby_3cam.yaml"
+SCENARIO = ROOT / "campaigns" / "scenarios" / "flyby_navcam.yaml"
+SCENARIO_3CAM = ROOT / "campaigns" / "scenarios" / "flyby.yaml"
 MULTICAM_SIZE = 512
 
 

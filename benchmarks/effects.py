@@ -166,7 +166,7 @@ def closed_loop(size: int, repeats: int, window_s: float = 1.0) -> dict:
                 ov = {"scene": str(Path(tmp) / f"{arm}.yaml"), "render.backend": "reference",
                       "render.size_px": size, "dpu.link": "inprocess",
                       "time.t_start_s": -142.5, "time.t_end_s": -142.5 + window_s}
-                sc = load_scenario(ROOT / "campaigns/scenarios/flyby.yaml", ov)
+                sc = load_scenario(ROOT / "campaigns/scenarios/flyby_navcam.yaml", ov)
                 run_dir = Path(tmp) / f"run_{arm}_{k}"
                 Orchestrator(sc, run_dir).run()
                 lines = (run_dir / "timing.csv").read_text().splitlines()

@@ -112,7 +112,9 @@ def _parser() -> argparse.ArgumentParser:
     r.set_defaults(func=_cmd_render)
 
     d = sub.add_parser(
-        "demo", help="the main job: a closed-loop 70 km/s fly-by against the simulated DPU"
+        "demo",
+        help="the main job: a closed-loop 70 km/s fly-by with a NAVCAM, a wide-angle camera "
+        "and a star tracker, each against its own simulated DPU",
     )
     d.add_argument("--out", type=Path, default=Path("runs/demo"))
     d.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -1,4 +1,4 @@
-# The fly-by at campaign scale: the demo's geometry and chain, 256² (NAVCAM's 5° field) and
+# The fly-by at campaign scale: the demo's geometry and its NAVCAM's chain alone, 256² (5° field) and
 # the last 30 s before closest approach to 10 s after, DPU in-process (same numbers as over
 # the serial link, see tests/test_orchestrator.py) so that sweeps of many runs stay cheap.
 name: campaign_flyby

@@ -2,7 +2,7 @@
 
 ```yaml
 name: activity-sweep
-scenario: scenarios/flyby.yaml        # relative to this file
+scenario: scenarios/flyby_navcam.yaml # relative to this file
 mode: sil                             # or hil, with bench: <name>
 vary:
   cases:                              # named override sets (D0, D50, ..., J10)
