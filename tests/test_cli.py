@@ -1,8 +1,10 @@
-"""Validates harness.cli: `comet-hil render` and `comet-hil demo` end to end.
+"""Validates harness.cli: `comet-hil render` end to end, and the scenario `comet-hil demo` flies.
 
 Reference: the files written are read back with numpy, OpenCV and astropy.io.fits and
 compared with the renderer's own output; a malformed scene exits 2 with the loader's
-file:line: key message on stderr.
+file:line: key message on stderr. The demo scenario is checked against issue 10's item 5 (a
+NAVCAM, a wide-angle camera and a star tracker, each in its own stimulator with its own DPU
+and link) through the scenario loader and the camera resolution the loop uses.
 """
 
 from __future__ import annotations
@@ -17,7 +19,10 @@ import numpy as np
 import pytest
 from astropy.io import fits
 
-from harness.cli import main
+from harness.cli import DEMO_SCENARIO, main
+from harness.orchestrator.cameras import base_tick_ns, resolve_cameras
+from harness.scenario import load_scenario
+from renderer.scene_yaml import load_scene
 
 SCENES = Path(__file__).parent.parent / "campaigns" / "scenes"
 
@@ -60,6 +65,28 @@ def test_render_bad_scene_exits_2_naming_the_line(
     assert main(["render", str(bad), "--out", str(tmp_path / "x.npy")]) == 2
     err = capsys.readouterr().err
     assert f"{bad}:5: comet.nucleus.radius_km: Input should be greater than 0" in err
+
+
+def test_demo_scenario_flies_a_navcam_a_wide_angle_camera_and_a_star_tracker() -> None:
+    """Validation Test Description: the scenario `comet-hil demo` flies loads with
+    harness.scenario.load_scenario and declares three cameras — a NAVCAM, a wide-angle camera
+    whose field (from its resolved intrinsics, 2·atan(w/2f)) is at least 3× the NAVCAM's, and
+    a star tracker looking more than 60° away from the NAVCAM's boresight (off the nucleus) —
+    each with its DPU on a serial or CAN link (the loop opens one DPU session, hence one
+    link, per camera), at 10, 10 and 4 Hz on a 50 ms loop tick (the gcd of the periods)."""
+    sc = load_scenario(DEMO_SCENARIO)
+    cams = {c.role: c for c in resolve_cameras(sc, load_scene(sc.resolve(sc.scene)).camera)}
+    assert sorted(cams) == ["navcam", "star_tracker", "wide"] and len(sc.cameras) == 3
+    assert all(c.dpu.link in ("serial", "can") for c in cams.values())
+
+    def fov_deg(c) -> float:  # noqa: ANN001 - ResolvedCamera
+        return float(np.degrees(2 * np.arctan(c.intrinsics.width_px / 2 / c.intrinsics.fx_px)))
+
+    assert fov_deg(cams["wide"]) >= 3 * fov_deg(cams["navcam"])
+    z_nav, z_st = cams["navcam"].dcm_CB[2], cams["star_tracker"].dcm_CB[2]
+    assert np.degrees(np.arccos(np.clip(z_nav @ z_st, -1, 1))) > 60
+    assert [cams[r].rate_hz for r in ("navcam", "wide", "star_tracker")] == [10.0, 10.0, 4.0]
+    assert base_tick_ns([c.period_ns for c in cams.values()]) == 50_000_000
 
 
 def test_console_script_renders_with_gl_backend(tmp_path: Path) -> None:
