@@ -8,6 +8,7 @@ lives here.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
@@ -63,10 +64,17 @@ def _cmd_run(args: argparse.Namespace) -> int:
     )
     state = "complete" if summary.complete else f"INCOMPLETE ({summary.error})"
     fps = summary.frames / max(summary.wall_s, 1e-9)
-    print(
-        f"{summary.frames} frames in {summary.wall_s:.0f} s ({fps:.1f} frames/s), {state}; "
-        f"packets lost {summary.packets_lost}; report: {report}"
-    )
+    counted = f"{summary.frames} frames in {summary.wall_s:.0f} s ({fps:.1f} frames/s)"
+    run_dir = summary.out_dir
+    sc_json = run_dir / "scenario.json"
+    declared = sc_json.exists() and json.loads(sc_json.read_text()).get("cameras")
+    if declared and (run_dir / "cameras.json").exists():  # several: the summary counts ticks
+        cams = json.loads((run_dir / "cameras.json").read_text()).get("cameras", [])
+        counted = (
+            f"{summary.frames} loop ticks in {summary.wall_s:.0f} s ({fps:.1f} ticks/s); "
+            "camera frames " + ", ".join(f"{c['name']} {c['frames']}" for c in cams)
+        )
+    print(f"{counted}, {state}; packets lost {summary.packets_lost}; report: {report}")
     return 0 if summary.complete else 1
 
 

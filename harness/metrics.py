@@ -12,10 +12,11 @@
 
 Several cameras: the camera statistics above are of the first camera's frames (the rows of
 ``telemetry.csv`` where it exposed); :func:`camera_metrics` gives each camera's own from its
-table (``cameras/<name>.csv``): CoB error, the error of the LOS it delivered to the filter,
-its DPU's attitude error, lock fractions; the fused estimate's LOS error (the filter's
-nucleus direction against the truth) and the attitude estimate's error come from the loop
-table.
+table (``cameras/<name>.csv``): CoB error (and how often it stays inside the nucleus), the
+error of the LOS it delivered to the filter (over the run and near closest approach), its
+DPU's attitude error (RMS, median, 90th percentile), lock fractions; the fused estimate's
+LOS error (the filter's nucleus direction against the truth, over the run and near closest
+approach) and the attitude estimate's error come from the loop table.
 
 Assumptions and limitations: frames without a CoB are left out of the CoB statistics (they
 count against the lock fraction); the Welch PSD treats the valid frames as evenly spaced,
@@ -141,6 +142,8 @@ def compute_metrics(
     }
     if "los_err_rad" in loop:
         v["fused_los_error_rms_urad"] = _rms(loop["los_err_rad"]) * _URAD
+        loop_close = loop["range_km"] < 2.0 * float(np.min(rng))
+        v["fused_los_error_close_urad"] = _rms(loop["los_err_rad"][loop_close]) * _URAD
     if "att_err_rad" in loop and np.isfinite(loop["att_err_rad"]).any():
         att = loop["att_err_rad"][np.isfinite(loop["att_err_rad"])]
         v["attitude_error_rms_arcsec"] = math.degrees(_rms(att)) * 3600.0
@@ -157,27 +160,49 @@ def compute_metrics(
     return RunMetrics(v)
 
 
-def camera_metrics(cam: dict[str, NDArray], name: str) -> dict[str, float]:
-    """One camera's statistics from its table, keyed ``<name>.<metric>``."""
+def camera_metrics(
+    cam: dict[str, NDArray], name: str, nucleus_radius_km: float | None = None
+) -> dict[str, float]:
+    """One camera's statistics from its table, keyed ``<name>.<metric>``.
+
+    The DPU attitude error is also given as its median and 90th percentile over the frames
+    with a solution: a rare false star identification (tens of degrees off) dominates the
+    RMS while the filter gates it out. With ``nucleus_radius_km`` (the equal-volume radius),
+    ``cob_inside_nucleus_fraction`` is the fraction of valid CoBs closer to the true centre
+    than the nucleus's angular radius R/range — the seed paper's criterion.
+    """
     n = cam["t_s"].size
     if n == 0:
         return {f"{name}.frames": 0.0}
     up = np.array([str(x) == "" for x in cam["failed"]]) if "failed" in cam else np.ones(n, bool)
     a, b = cam["cob_alpha_rad"], cam["cob_beta_rad"]
     valid = np.isfinite(a) & np.isfinite(b)
-    los = cam["los_err_rad"][np.isfinite(cam["los_err_rad"])]
-    att = cam["dpu_att_err_rad"][np.isfinite(cam["dpu_att_err_rad"])]
+    err = np.hypot(a, b)
+    rng = cam["range_km"]
+    close = rng < 2.0 * float(np.min(rng))  # as compute_metrics: range below twice the minimum
+    los_all = cam["los_err_rad"]
+    los = los_all[np.isfinite(los_all)]
+    los_close = los_all[np.isfinite(los_all) & close]
+    att = np.degrees(cam["dpu_att_err_rad"][np.isfinite(cam["dpu_att_err_rad"])]) * 3600.0
     lock = np.isin(cam["lock_state"], ["NSO_LOCKED", "FULL_LOCK"])
     v = {
         "frames": float(n),
         "frames_up": float(np.sum(up)),
         "cob_valid_fraction": float(np.mean(valid[up])) if up.any() else 0.0,
-        "cob_error_rms_urad": _rms(np.hypot(a, b)[valid]) * _URAD,
+        "cob_error_rms_urad": _rms(err[valid]) * _URAD,
+        "cob_error_max_urad": float(np.max(err[valid])) * _URAD if valid.any() else math.nan,
         "los_error_rms_urad": _rms(los) * _URAD,
-        "dpu_attitude_error_rms_arcsec": math.degrees(_rms(att)) * 3600.0,
+        "los_error_close_urad": _rms(los_close) * _URAD,
+        "dpu_attitude_solutions": float(att.size),
+        "dpu_attitude_error_rms_arcsec": _rms(att),
+        "dpu_attitude_error_median_arcsec": float(np.median(att)) if att.size else math.nan,
+        "dpu_attitude_error_p90_arcsec": float(np.percentile(att, 90)) if att.size else math.nan,
         "nso_lock_fraction": float(np.mean(lock[up])) if up.any() else 0.0,
         "star_lock_fraction": float(np.mean(cam["q_dpu_valid"][up] > 0.5)) if up.any() else 0.0,
     }
+    if nucleus_radius_km is not None:
+        inside = err[valid] < nucleus_radius_km / rng[valid]
+        v["cob_inside_nucleus_fraction"] = float(np.mean(inside)) if valid.any() else math.nan
     return {f"{name}.{k}": x for k, x in v.items()}
 
 

@@ -218,10 +218,22 @@ def _read_events(run: Path) -> list[dict[str, Any]]:
 
 
 def _fig_cameras(
-    tel: dict[str, Any], cams: dict[str, dict[str, Any]], events: list[dict[str, Any]], path: Path
+    tel: dict[str, Any],
+    cams: dict[str, dict[str, Any]],
+    roles: dict[str, str],
+    events: list[dict[str, Any]],
+    path: Path,
 ) -> None:
+    """Top: each navigation camera's LOS error and the fused estimate's; bottom (when a star
+    tracker solved): each star tracker's DPU attitude error and the attitude estimate's."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(9, 4))
+    trackers = {n: c for n, c in cams.items() if roles.get(n) == "star_tracker"
+                and np.isfinite(c["dpu_att_err_rad"]).any()}
+    att_est = tel.get("att_err_rad")
+    two = bool(trackers) or (att_est is not None and np.isfinite(att_est).any())
+    fig, axes = plt.subplots(2 if two else 1, 1, figsize=(9, 6.5 if two else 4), sharex=True,
+                             squeeze=False)
+    ax = axes[0, 0]
     for i, (name, c) in enumerate(cams.items()):
         los = c["los_err_rad"]
         if np.isfinite(los).any():
@@ -229,23 +241,122 @@ def _fig_cameras(
                         label=f"{name} LOS measurement")
     ax.semilogy(tel["t_s"], np.maximum(tel["los_err_rad"], 1e-9) * 1e6, color="k", lw=1.2,
                 label="fused estimate")
+    for a in axes[:, 0]:
+        for e in events:
+            if e["event"] in ("failed", "dust_hit"):
+                a.axvline(e["t_s"], color="red", lw=1.0)
+            elif e["event"] in ("reacquired", "navigation_on", "guide_switch"):
+                a.axvline(e["t_s"], color="green", lw=0.8, ls="--")
     for e in events:
         if e["event"] in ("failed", "dust_hit"):
-            ax.axvline(e["t_s"], color="red", lw=1.0)
             ax.text(e["t_s"], ax.get_ylim()[1], f" {e['camera']} failed", color="red",
                     fontsize=7, va="top", rotation=90)
         elif e["event"] in ("reacquired", "navigation_on", "guide_switch"):
-            ax.axvline(e["t_s"], color="green", lw=0.8, ls="--")
             ax.text(e["t_s"], ax.get_ylim()[0], f" {e['event']}: {e['camera']}", color="green",
                     fontsize=7, va="bottom", rotation=90)
-    ax.set_xlabel("time from closest approach [s]")
     ax.set_ylabel("LOS error [µrad]")
     ax.set_title("Each camera's nucleus LOS and the fused estimate against the truth")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7)
+    if two:
+        ax2 = axes[1, 0]
+        names = list(cams)
+        for name, c in trackers.items():
+            att = np.degrees(c["dpu_att_err_rad"]) * 3600.0
+            ax2.semilogy(c["t_s"], np.maximum(att, 1e-3), ".", ms=4, zorder=3,
+                         color=f"C{names.index(name)}", label=f"{name} DPU attitude")
+        if att_est is not None and np.isfinite(att_est).any():
+            ax2.semilogy(tel["t_s"], np.maximum(np.degrees(att_est) * 3600.0, 1e-3), color="k",
+                         lw=0.8, label="attitude estimate")
+        ax2.set_ylabel("attitude error [″]")
+        ax2.grid(alpha=0.3, which="both")
+        ax2.legend(fontsize=7)
+    axes[-1, 0].set_xlabel("time from closest approach [s]")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
+
+
+def _nucleus_radius_km(scenario: dict[str, Any]) -> float | None:
+    """The run's nucleus equal-volume radius [km], from its resolved scenario (None: unknown)."""
+    from harness.orchestrator.loop import scene_for_scenario
+    from harness.scenario import scenario_from_dict
+    from renderer.config_yaml import ConfigError
+    from renderer.nucleus import equivalent_radius_km
+
+    if not scenario:
+        return None
+    try:
+        return equivalent_radius_km(scene_for_scenario(scenario_from_dict(scenario)).comet.nucleus)
+    except (ConfigError, OSError, ValueError):  # scene moved or edited since the run
+        return None
+
+
+def _angle_arcsec(x: float) -> str:
+    """An attitude error: arcseconds, or degrees once it is a false solution's tens of degrees."""
+    if not math.isfinite(x):
+        return "–"
+    return f"{x:.3g}″" if x < 3600.0 else f"{x / 3600.0:.3g}°"
+
+
+def _summary_html(info: dict[str, Any], values: dict[str, float],
+                  nucleus_radius_km: float | None, figure: str | None) -> str:
+    """The top of a multi-camera report: each camera's errors beside the fused estimate's."""
+    def f(key: str, fmt: str = ".4g") -> str:
+        x = values.get(key, math.nan)
+        return "–" if not math.isfinite(x) else format(x, fmt)
+
+    head = "".join(f"<th>{h}</th>" for h in (
+        "", "role", "rate, field, px", "frames", "CoB error RMS / max [µrad]",
+        "CoB inside the nucleus", "LOS error RMS: run / near CA [µrad]",
+        "DPU attitude error median / p90 (solutions, used by the filter)"))
+    rows = []
+    best: tuple[float, str] | None = None
+    for c in info.get("cameras", []):
+        n = c["name"]
+        inside = values.get(f"{n}.cob_inside_nucleus_fraction", math.nan)
+        los = values.get(f"{n}.los_error_rms_urad", math.nan)
+        if c["role"] != "star_tracker" and math.isfinite(los) and (best is None or los < best[0]):
+            best = (los, n)
+        cells = [
+            f"<b>{html.escape(n)}</b>", html.escape(c["role"]),
+            f"{c['rate_hz']:g} Hz, {c['fov_deg']:.3g}°, {c['size_px']}²", f"{c['frames']}",
+            f"{f(n + '.cob_error_rms_urad')} / {f(n + '.cob_error_max_urad')}",
+            "–" if not math.isfinite(inside) else f"{100 * inside:.1f} % of frames",
+            f"{f(n + '.los_error_rms_urad')} / {f(n + '.los_error_close_urad')}",
+            f"{_angle_arcsec(values.get(n + '.dpu_attitude_error_median_arcsec', math.nan))} / "
+            f"{_angle_arcsec(values.get(n + '.dpu_attitude_error_p90_arcsec', math.nan))} "
+            f"({f(n + '.dpu_attitude_solutions', '.0f')}, {c.get('attitude_updates', 0)})",
+        ]
+        rows.append("<tr>" + "".join(f"<td>{x}</td>" for x in cells) + "</tr>")
+    fused = [
+        "<b>fused estimate</b>", "filter", "", "", "", "",
+        f"<b>{f('fused_los_error_rms_urad')} / {f('fused_los_error_close_urad')}</b>",
+        "attitude estimate RMS "
+        f"<b>{_angle_arcsec(values.get('attitude_error_rms_arcsec', math.nan))}</b>",
+    ]
+    rows.append("<tr style='background:#eef'>" + "".join(f"<td>{x}</td>" for x in fused)
+                + "</tr>")
+    notes = []
+    fused_los = values.get("fused_los_error_rms_urad", math.nan)
+    if best is not None and math.isfinite(fused_los):
+        notes.append(f"Fused LOS error {fused_los:.4g} µrad RMS against {best[0]:.4g} µrad for "
+                     f"the best single camera ({html.escape(best[1])}): "
+                     f"{fused_los / best[0]:.2f}×.")
+    if nucleus_radius_km is not None:
+        notes.append(f"\"Inside the nucleus\": the CoB is closer to the true centre than the "
+                     f"nucleus's angular radius R/range (R = {nucleus_radius_km:.3g} km, the "
+                     f"equal-volume radius; the seed paper's criterion).")
+    notes.append("A DPU attitude solution counts when the DPU reports one; the filter takes "
+                 "the star trackers' and gates outliers, so a rare false star identification "
+                 "shows in the p90 or the RMS below, not in the attitude estimate.")
+    return (
+        "<h2>Summary: each camera and the fused estimate</h2>"
+        "<table border='1' cellpadding='3' style='border-collapse:collapse'>"
+        f"<tr>{head}</tr>{''.join(rows)}</table>"
+        + "".join(f"<p>{x}</p>" for x in notes)
+        + (f"<img src='{figure}' style='max-width:100%'>" if figure else "")
+    )
 
 
 def _cameras_html(info: dict[str, Any], values: dict[str, float],
@@ -273,11 +384,10 @@ def _cameras_html(info: dict[str, Any], values: dict[str, float],
         for e in events
     )
     return (
-        "<h2>Cameras</h2><table border='1' cellpadding='3' style='border-collapse:collapse'>"
+        "<h2>Camera details</h2>"
+        "<table border='1' cellpadding='3' style='border-collapse:collapse'>"
         f"<tr>{head}</tr>{''.join(rows)}</table>"
-        f"<p>Fused LOS error (rms): {values.get('fused_los_error_rms_urad', math.nan):.4g} µrad; "
-        f"attitude estimate error (rms): {values.get('attitude_error_rms_arcsec', math.nan):.4g}"
-        f"″; pointing camera at the end: {html.escape(str(info.get('guide_camera')))}.</p>"
+        f"<p>Pointing camera at the end: {html.escape(str(info.get('guide_camera')))}.</p>"
         "<h2>Events: failures and reacquisitions</h2>"
         + ("<table border='1' cellpadding='3' style='border-collapse:collapse'>"
            "<tr><th>t [s]</th><th>event</th><th>camera</th><th>detail</th></tr>"
@@ -320,8 +430,11 @@ def write_report(run: Path) -> Path:
         figs.append(("fig_nav.png", "Navigation errors with 3σ bounds"))
     events = _read_events(run)
     cameras_html = ""
+    cam_frames: dict[str, int] = {}
     if (run / "cameras.json").exists() and (run / "cameras").is_dir() and tel:
         info = json.loads((run / "cameras.json").read_text())
+        r_nuc = _nucleus_radius_km(scenario)
+        cam_frames = {c["name"]: int(c["frames"]) for c in info.get("cameras", [])}
         cams = {}
         for c in info.get("cameras", []):
             path = run / "cameras" / f"{c['name']}.csv"
@@ -329,13 +442,22 @@ def write_report(run: Path) -> Path:
                 cols_c = read_rows(path)
                 if cols_c:
                     cams[c["name"]] = table_arrays(cols_c)
-                    metrics.values.update(camera_metrics(cams[c["name"]], c["name"]))
+                    metrics.values.update(camera_metrics(cams[c["name"]], c["name"], r_nuc))
+        fig_cams = None
         if cams and "los_err_rad" in tel:
-            _fig_cameras(tel, cams, events, run / "fig_cameras.png")
-            figs.insert(0, ("fig_cameras.png", "Cameras and the fused estimate"))
-        cameras_html = _cameras_html(info, metrics.values, events)
+            roles = {c["name"]: c["role"] for c in info.get("cameras", [])}
+            _fig_cameras(tel, cams, roles, events, run / "fig_cameras.png")
+            fig_cams = "fig_cameras.png"  # shown in the summary at the top
+        cameras_html = _summary_html(info, metrics.values, r_nuc, fig_cams) + _cameras_html(
+            info, metrics.values, events
+        )
     (run / "metrics.json").write_text(json.dumps(metrics.values, indent=2))
     complete = status.get("state") == "complete"
+    frames_text = f"{status.get('frames', 0)} frames"
+    if cam_frames:  # several cameras: the status counts loop ticks
+        frames_text = f"{status.get('frames', 0)} loop ticks, camera frames " + ", ".join(
+            f"{html.escape(n)} {k}" for n, k in cam_frames.items()
+        )
     banner = (
         ""
         if complete
@@ -361,7 +483,7 @@ def write_report(run: Path) -> Path:
         f"<p>Seed {scenario.get('seed')}, mode {html.escape(str(scenario.get('mode')))}, "
         f"DPU link {html.escape(str(scenario.get('dpu', {}).get('link')))}, renderer "
         f"{html.escape(str(scenario.get('render', {}).get('backend')))} at "
-        f"{scenario.get('render', {}).get('size_px')} px, {status.get('frames', 0)} frames, "
+        f"{scenario.get('render', {}).get('size_px')} px, {frames_text}, "
         f"packets lost {status.get('packets_lost', 0)}, "
         f"deadline misses {status.get('deadline_misses', 0)}.</p>"
         f"{cameras_html}"

@@ -1,6 +1,7 @@
 """Validates several cameras in one closed loop (harness.orchestrator.loop with
 harness.orchestrator.cameras): a 3-camera 70 km/s fly-by in SIL lock-step, each camera's
-telemetry tied to its own frame ids, and the NAVCAM lost at closest approach − 30 s.
+telemetry tied to its own frame ids, the report's summary of each camera and the fused
+estimate, and the NAVCAM lost at closest approach − 30 s.
 
 References: the loop's schedule contract (a camera of period T exposes at t0 + n·T exactly,
 its DPU answers with the frame id it was shown, effects.jsonl has one record per camera
@@ -21,6 +22,8 @@ from harness.orchestrator.loop import Orchestrator
 from harness.orchestrator.telemetry import read_rows
 from harness.report import write_report
 from harness.scenario import scenario_from_dict
+from renderer.nucleus import equivalent_radius_km
+from renderer.scene_yaml import load_scene
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENE = ROOT / "campaigns" / "scenes" / "close.yaml"
@@ -70,7 +73,11 @@ def test_three_cameras_complete_with_telemetry_tied_to_frame_ids(tmp_path: Path)
     id n, effects.jsonl has one record per camera frame with the same ids, the loop table
     names the frame of the first camera on the ticks it exposed, both navigation cameras'
     LOS reach the filter, the star tracker's solutions reach the attitude estimate, and the
-    boresight stays on the nucleus (< 0.1°)."""
+    boresight stays on the nucleus (< 0.1°). The report's summary at the top has a row per
+    camera and one for the fused estimate, whose LOS error is the RMS of the loop table's
+    (numpy), the star tracker's median DPU attitude error that of its table, and the
+    fraction of NAVCAM frames whose CoB is inside the nucleus's angular radius (the 67P-like
+    mesh's equal-volume radius over the range) that of its table."""
     orch = _run(tmp_path, [NAV, WAC, ST], -31.0, -29.0)
     assert orch.dt_ns == 50_000_000 and orch.n_ticks == 40
     t0_ns = orch.t0_ns
@@ -94,6 +101,26 @@ def test_three_cameras_complete_with_telemetry_tied_to_frame_ids(tmp_path: Path)
     assert by["navcam"]["accepted"] > 10 and by["wac"]["accepted"] > 10
     assert by["startracker"]["attitude_updates"] >= 1  # acquires within the 2 s (8 frames)
     assert np.degrees(tel["boresight_error_rad"].max()) < 0.1
+    # the report's summary at the top: each camera's errors beside the fused estimate's
+    page = write_report(tmp_path).read_text()
+    summary = page[page.index("Summary: each camera and the fused estimate"):
+                   page.index("Camera details")]
+    for name in ("navcam", "wac", "startracker", "fused estimate"):
+        assert f"<b>{name}</b>" in summary
+    assert "fig_cameras.png" in summary and "for the best single camera" in summary
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    fused = np.sqrt(np.mean(tel["los_err_rad"] ** 2)) * 1e6
+    assert m["fused_los_error_rms_urad"] == pytest.approx(fused, rel=1e-12)
+    assert f"{fused:.4g}" in summary
+    st = table_arrays(read_rows(tmp_path / "cameras" / "startracker.csv"))
+    att = np.degrees(st["dpu_att_err_rad"][np.isfinite(st["dpu_att_err_rad"])]) * 3600.0
+    assert m["startracker.dpu_attitude_error_median_arcsec"] == pytest.approx(np.median(att))
+    # "inside the nucleus": CoB error below R/range, R the mesh's equal-volume radius
+    nav = table_arrays(read_rows(tmp_path / "cameras" / "navcam.csv"))
+    r_km = equivalent_radius_km(load_scene(SCENE).comet.nucleus)
+    inside = np.hypot(nav["cob_alpha_rad"], nav["cob_beta_rad"]) < r_km / nav["range_km"]
+    assert m["navcam.cob_inside_nucleus_fraction"] == pytest.approx(np.mean(inside))
+    assert np.mean(inside) > 0.5
 
 
 @pytest.mark.slow

@@ -1,11 +1,13 @@
 """Validates the pure parts of running several cameras: mounting, field of view, the loop's
-tick, aperture hits and scripted failures (harness.orchestrator.cameras), and the fusion
-additions of gnc.filter (FusedNavFilter, AttitudeEstimator).
+tick, aperture hits and scripted failures (harness.orchestrator.cameras), the fusion
+additions of gnc.filter (FusedNavFilter, AttitudeEstimator), and one camera's statistics
+(harness.metrics.camera_metrics).
 
 References: scipy's Rotation (mounting rolls, attitude propagation at a constant rate: the
 closed form exp(−[ω×]t)), the pinhole field of view 2·atan(w·p/2f), the plain NavFilter fed
 the same measurements in time order (the fused filter's fixed-lag replay must equal it), and
-the geometry of a disc (aperture hits).
+the geometry of a disc (aperture hits), and for the statistics a table built with known
+errors (the median and percentile as numpy defines them, the nucleus's angular radius R/r).
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from gnc.filter import (
     LosMeasurement,
     NavFilter,
 )
+from harness.metrics import camera_metrics
 from harness.orchestrator.cameras import (
     aperture_hit,
     base_tick_ns,
@@ -183,3 +186,43 @@ def test_attitude_estimator_against_constant_rate_closed_form() -> None:
     est2.update(now, [AttitudeMeasurement(now, tuple(off.as_quat()), arc, "st1")])
     assert est2.n_rejected == {"st1": 1}
     assert (Rotation.from_quat(est2.q_BN_at()) * ref.inv()).magnitude() < 1e-9
+
+
+def test_camera_metrics_inside_the_nucleus_and_a_robust_attitude_error() -> None:
+    """Validation Test Description: ten NAVCAM frames from 4000 km down to 1000 km whose CoB
+    error is 0.5·R/r on eight frames and 1.5·R/r on two (R = 1.62 km, the 67P-like
+    equal-volume radius) give cob_inside_nucleus_fraction 0.8 exactly; of ten DPU attitude
+    solutions nine are 10″ off and one is a false identification 100° off: the median is
+    10″ and the 90th percentile (numpy's linear interpolation) 10″ + 0.1·(360000″ − 10″),
+    while the RMS is √(0.1)·360000″ to 0.01 %; the LOS error near closest approach covers
+    only the frames below twice the minimum range."""
+    n, R = 10, 1.62
+    rng = np.linspace(4000.0, 1000.0, n)
+    k = np.where(np.arange(n) < 8, 0.5, 1.5)
+    err = k * R / rng
+    arc = math.radians(1.0 / 3600.0)
+    att = np.full(n, 10.0 * arc)
+    att[3] = math.radians(100.0)
+    los = np.where(rng < 2000.0, 2e-4, 1e-4)
+    cam = {
+        "t_s": np.arange(n) * 0.1,
+        "failed": np.array([""] * n, dtype=object),
+        "cob_alpha_rad": err * 0.6,
+        "cob_beta_rad": err * 0.8,
+        "range_km": rng,
+        "los_err_rad": los,
+        "dpu_att_err_rad": att,
+        "lock_state": np.array(["NSO_LOCKED"] * n, dtype=object),
+        "q_dpu_valid": np.ones(n),
+    }
+    m = camera_metrics(cam, "nav", nucleus_radius_km=R)
+    assert m["nav.cob_inside_nucleus_fraction"] == 0.8
+    assert m["nav.dpu_attitude_solutions"] == 10
+    assert m["nav.dpu_attitude_error_median_arcsec"] == pytest.approx(10.0, rel=1e-12)
+    assert m["nav.dpu_attitude_error_p90_arcsec"] == pytest.approx(10.0 + 0.1 * (360000.0 - 10.0),
+                                                                  rel=1e-12)
+    assert m["nav.dpu_attitude_error_rms_arcsec"] == pytest.approx(math.sqrt(0.1) * 360000.0,
+                                                                  rel=1e-4)
+    assert m["nav.los_error_close_urad"] == pytest.approx(200.0, rel=1e-12)
+    assert m["nav.los_error_rms_urad"] > 100.0
+    assert "nav.cob_inside_nucleus_fraction" not in camera_metrics(cam, "nav")
