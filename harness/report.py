@@ -7,11 +7,14 @@ flux (its Figure 11), the pointing error with modes, kicks and impacts, and the 
 errors with their 3σ bounds. A run whose ``status.json`` is not ``complete`` (killed,
 crashed, or still running) gets a report of what it has, marked INCOMPLETE at the top.
 
-A run with several cameras adds a table per camera (role, rate, field, frames, CoB and LOS
-errors, DPU attitude error, gating counts), the events — each camera failure (scripted or a
-dust hit on its aperture), the pointing hand-over, the camera that carried navigation on and
-each reacquisition — marked in red in a table and on a figure of every camera's LOS error
-beside the fused estimate's.
+A run with several cameras starts with a summary: each camera's CoB error (and how often it
+stays inside the nucleus's angular radius), the error of the LOS it gave the filter, its DPU's
+attitude error (median and 90th percentile: a rare false star identification swamps an RMS),
+beside the fused estimate's LOS and attitude errors, and the figure of them; then a table per
+camera (role, rate, field, frames, CoB and LOS errors, DPU attitude error, gating counts) and
+the events — each camera failure (scripted or a dust hit on its aperture), the pointing
+hand-over, the camera that carried navigation on and each reacquisition — marked in red in a
+table and on that figure.
 """
 
 from __future__ import annotations
