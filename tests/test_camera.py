@@ -11,6 +11,7 @@ from dpu_interfaces.sim.camera import (
     CameraInputError,
     CameraModel,
     SimulatedCamera,
+    poisson_quantile,
     shot_and_read_noise_e,
 )
 from dpu_interfaces.sim.roi import Roi, RoiError
@@ -252,3 +253,44 @@ def test_prefetched_noise_gives_the_same_frames_as_drawing_in_line() -> None:
         np.testing.assert_array_equal(
             p.expose(scene, 0.01, roi=roi).image_dn, q.expose(scene, 0.01, roi=roi).image_dn
         )
+
+
+def test_poisson_quantile_against_scipy_ppf() -> None:
+    """Validation Test Description: the camera's Poisson draws by inversion equal
+    scipy.stats.poisson.ppf(u, λ) (the smallest k with F(k) ≥ u) for means 0 … 10⁵ e⁻ on
+    both sides of the summation/inversion switch at 16, at 4000 seeded uniforms each
+    (ties F(k) = u have probability zero), and 10⁵ draws at λ = 2.7 pass a χ² goodness-of-
+    fit test against the Poisson pmf (p > 0.01)."""
+    rng = np.random.default_rng(3)
+    for lam in (0.0, 0.05, 1.0, 2.7, 9.99, 15.9, 16.0, 40.0, 3e3, 9.9e4):
+        u = rng.random(4000)
+        got = poisson_quantile(np.full(u.size, lam), u)
+        want = np.maximum(stats.poisson.ppf(u, lam), 0.0)
+        np.testing.assert_array_equal(got, want, err_msg=f"λ = {lam}")
+    got = poisson_quantile(np.full(100_000, 2.7), rng.random(100_000)).astype(int)
+    observed = np.bincount(got, minlength=10)[:10]
+    expected = stats.poisson.pmf(np.arange(10), 2.7) * got.size
+    observed = np.append(observed, got.size - observed.sum())
+    expected = np.append(expected, got.size - expected.sum())
+    assert stats.chisquare(observed, expected).pvalue > 0.01
+
+
+def test_noise_is_common_random_numbers_across_scenes() -> None:
+    """Validation Test Description: two same-seed cameras shown scenes that differ only in
+    one star (dark sky at 1 e⁻ a pixel, read through the exact Poisson path, and a bright
+    region through the normal path) read out identical DN wherever the float32 radiance
+    they are shown is the same, in that frame and in the next (another exposure time, as an
+    auto-shutter would command): a pixel's noise depends on its own mean and deviates
+    only, so a change in one part of the scene leaves every other pixel's noise alone."""
+    model = CameraModel(intrinsics=dataclasses.replace(SMALL, adc_bits=12), psf_sigma_px=0.0)
+    per_s = model.electrons_per_radiance_s
+    sky = np.full((256, 256), 10.0 / per_s)  # 1 e⁻ in 0.1 s
+    sky[150:200, 20:90] = 5e3 / per_s  # 500 e⁻: the normal path
+    other = sky + blob((256, 256), 60.4, 80.7, 0.7, 3e4 / per_s)  # a star, only in `other`
+    outside = other.astype(np.float32) == sky.astype(np.float32)  # as the camera sees them
+    assert 20 < np.count_nonzero(~outside) < 2000
+    a, b = SimulatedCamera(model, seed=9), SimulatedCamera(model, seed=9)
+    for exposure_s in (0.1, 0.13):
+        fa, fb = a.expose(sky, exposure_s), b.expose(other, exposure_s)
+        np.testing.assert_array_equal(fa.image_dn[outside], fb.image_dn[outside])
+        assert np.any(fa.image_dn[~outside] != fb.image_dn[~outside])

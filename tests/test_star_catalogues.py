@@ -123,7 +123,7 @@ def _field(catalogue_name: str) -> np.ndarray:
 
 
 def _dpu_solution(
-    image: np.ndarray, onboard: OnboardCatalogue, tmp: Path
+    image: np.ndarray, onboard: OnboardCatalogue, tmp: Path, seed: int = 5
 ) -> tuple[Rotation, np.ndarray]:
     u_N, ids, mags = onboard_catalogue_arrays(onboard, 6.5, 2029.0)
     npz = tmp / "onboard.npz"
@@ -133,7 +133,7 @@ def _dpu_solution(
     cfg = PipelineConfig(str(npz), intr, {"gain_e_per_dn": 2.0},
                          {"gain_e_per_dn": 2.0, "initial_exposure_s": 0.05,
                           "lis_eps_rad": 0.2 * _CAM.ifov_rad, "lis_backoff_after": 10**6},
-                         seed=5)
+                         seed=seed)
     pipe = build_pipeline(cfg)
     tm = None
     for k in range(4):
@@ -142,8 +142,10 @@ def _dpu_solution(
     return Rotation.from_quat(tm.q_CN), np.array([st.catalogue_id for st in tm.stars])
 
 
-def _dpu_attitude(image: np.ndarray, onboard: OnboardCatalogue, tmp: Path) -> Rotation:
-    return _dpu_solution(image, onboard, tmp)[0]
+def _dpu_attitude(
+    image: np.ndarray, onboard: OnboardCatalogue, tmp: Path, seed: int = 5
+) -> Rotation:
+    return _dpu_solution(image, onboard, tmp, seed)[0]
 
 
 @pytest.mark.slow
@@ -152,20 +154,41 @@ def test_dpu_attitude_gaia_vs_hipparcos_fields_and_a_mismatched_onboard_catalogu
 ) -> None:
     """Validation Test Description: the same 14.8° field (1024², 54″ pixels, V ≤ 7) rendered
     from Hipparcos and from Gaia DR3 gives simulated-DPU attitudes (onboard Hipparcos to
-    V 6.5) that agree within 2″ cross-boresight and 5″ about the boresight, both within 20″
-    of the true pose. An onboard catalogue
-    turned by 30″ about (1, 2, 2)/3 biases the DPU's attitude by that rotation to within 2″
-    (the solution is dcm_CN Rᵀ)."""
+    V 6.5) that agree within 2″ in total (and within 2″ about the boresight, the axis a star
+    field observes ~10× more weakly: σ 1.25″ there, 0.14″ across, from the solution's
+    covariance), for camera seeds 3 and 5, both within 20″ of the true pose. An onboard
+    catalogue turned by 30″ about (1, 2, 2)/3 biases the DPU's attitude by that rotation to
+    within 2″ (the solution is dcm_CN Rᵀ).
+
+    Why the two fields can agree this well: each DPU solution has ~1.3″ of centroid noise
+    about the boresight, so two independent noise draws differ by ~1.8″ there and the 2″
+    could not hold. The camera's noise is drawn as common random numbers (a normal and a
+    uniform deviate per pixel, dpu_interfaces.sim.camera), so both fields, which differ
+    only around the stars, get the same noise realisation. (Before, numpy's Poisson sampler
+    on the dark sky consumed a data-dependent number of deviates: the first pixel whose
+    draw changed shifted the stream for the rest of the frame and for every later frame,
+    and the fields were compared under independent noise: 0.4–6.8″ over seeds 1–10, four
+    of them above 2″; now 0.04–0.74″.) What is left is what differs between the
+    catalogues: mas-level positions, Gaia's G-derived V (up to 0.4 mag from Hipparcos V,
+    which changes a star's weight and noise), and doubles that Gaia resolves, which can
+    flip one marginal star in or out of the solution (seed 5: one star, 0.7″). The split
+    into cross- and about-boresight is taken in C (an earlier version turned the C-frame
+    difference by dcm_CN once more, mixing the axes)."""
     truth = Rotation.from_quat(_POSE_Q)
     hip_img, gaia_img = _field("hipparcos"), _field("gaia")
+    for seed in (3, 5):
+        q_hip = _dpu_attitude(hip_img, OnboardCatalogue(), tmp_path, seed)
+        q_gaia = _dpu_attitude(gaia_img, OnboardCatalogue(), tmp_path, seed)
+        # q_hip q_gaiaᵀ = dcm_CN,hip dcm_NC,gaia takes C components to C components: its
+        # rotation vector is the difference in C, z the boresight.
+        d_C = (q_hip * q_gaia.inv()).as_rotvec() / ARCSEC
+        print(f"seed {seed}: Gaia − Hipparcos cross {np.hypot(d_C[0], d_C[1]):.2f}″, "
+              f"about the boresight {abs(d_C[2]):.2f}″, total {np.linalg.norm(d_C):.2f}″")
+        assert np.linalg.norm(d_C) < 2.0, (seed, d_C)
+        assert np.hypot(d_C[0], d_C[1]) < 0.5, (seed, d_C)  # > 3σ of one solution's 0.14″
+        assert (q_hip * truth.inv()).magnitude() / ARCSEC < 20.0
+        assert (q_gaia * truth.inv()).magnitude() / ARCSEC < 20.0
     q_hip = _dpu_attitude(hip_img, OnboardCatalogue(), tmp_path)
-    q_gaia = _dpu_attitude(gaia_img, OnboardCatalogue(), tmp_path)
-    # Components in the camera frame: cross-boresight (x, y) and about the boresight (z), the
-    # axis a star field observes ~10× more weakly (the DPU issue's 5″ / 30″ split).
-    d_C = truth.apply((q_hip * q_gaia.inv()).as_rotvec()) / ARCSEC
-    assert np.hypot(d_C[0], d_C[1]) < 2.0
-    assert abs(d_C[2]) < 5.0
-    assert (q_hip * truth.inv()).magnitude() / ARCSEC < 20.0
     axis = np.array([1.0, 2.0, 2.0]) / 3.0
     rot = OnboardCatalogue(rotation_arcsec=tuple(30.0 * axis))
     q_rot = _dpu_attitude(hip_img, rot, tmp_path)

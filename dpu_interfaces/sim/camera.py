@@ -28,8 +28,18 @@ Stages, in the order light meets them (DESIGN.md §5):
    variance is λ + σ_r² + 2c² (c = λ/6s² ≤ 1/6, so ≤ 1/18 e⁻² too much), the third cumulant
    λ + 8c³. The electrons and DN are float32 for ADCs of ≤ 16 bits: DN rounding thresholds
    move by ≤ 5·10⁻⁴ DN. Set the threshold to ``inf`` for exact Poisson draws everywhere.
-   The next frame's normal deviates are drawn on a background thread as soon as a frame is
-   read out (numpy's generator releases the GIL), so that their ~10 ms at 1024² overlap the
+   The exact pixels draw Poisson(λ) by inversion of its CDF (:func:`poisson_quantile`)
+   and their read noise as σ_r·z.
+   **Common random numbers**: every pixel's noise is a function of its own mean and its own
+   two deviates, a standard normal z and a uniform u, drawn per frame as two full-readout
+   arrays whose size does not depend on the image. So two scenes that differ in a few
+   pixels (the same star field from two catalogues, a camera added to a run) get the same
+   noise everywhere else, and the noise of a pixel changes smoothly with its mean. (numpy's
+   Poisson sampler consumes a data-dependent number of uniforms: one changed pixel or
+   exposure used to shift the stream for every later pixel and frame, so two renderings
+   of one pointing were compared under independent noise.)
+   The next frame's deviates are drawn on a background thread as soon as a frame is read
+   out (numpy's generator releases the GIL), so that their ~15 ms at 1024² overlap the
    DPU's work; while the readout shape stays the same these are the same draws in the same
    order as ``prefetch_noise=False`` (in line), bit for bit; a readout of another shape (a
    new ROI) spends the prefetched ones, so the stream then differs from the in-line one but
@@ -54,6 +64,7 @@ from typing import Any
 import cv2
 import numpy as np
 from numpy.typing import NDArray
+from scipy import special
 from scipy.spatial.transform import Rotation
 
 from dpu_interfaces.sim.roi import Roi
@@ -65,13 +76,20 @@ __all__ = [
     "CameraInputError",
     "CameraModel",
     "SimulatedCamera",
+    "poisson_quantile",
     "shot_and_read_noise_e",
 ]
 
 _MAX_SMEAR_STEPS = 64
 _FULL_WELL_MARGIN_SIGMA = 8.0  # the normal path keeps P(Poisson ≥ full well) below 1e-15
+_FULL_WELL_SURE_SIGMA = 40.0  # means this far above the full well fill it (P > 1 − 1e-300)
 _NOISE_POOL: ThreadPoolExecutor | None = None  # one worker for every camera's prefetch
 _NOISE_POOL_LOCK = threading.Lock()
+# poisson_quantile sums the pmf upward below this mean (≤ ~40 terms) and inverts the
+# regularised incomplete gamma function (scipy.special.pdtrik, ~µs a pixel) above it.
+_SUMMED_QUANTILE_MAX_MEAN = 16.0
+_QUANTILE_CHUNK = 1 << 15  # pixels per pass of the summation: the arrays stay in cache
+_QUANTILE_MAX_TERMS = 100  # P(X ≥ 100 | λ < 16) < 1e-45: only round-off could reach it
 
 
 def _noise_pool() -> ThreadPoolExecutor:
@@ -102,6 +120,72 @@ def shot_and_read_noise_e(
     e += lam
     e -= c
     return e
+
+
+def poisson_quantile(mean: NDArray[np.float64], u: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Poisson(``mean``) draws by inversion: the smallest k with F(k; λ) > u, for uniform
+    deviates ``u`` in [0, 1) (one per draw, so a draw depends on its own deviate only, and
+    grows monotonically with λ and u).
+
+    Below a mean of 16 the pmf is summed upward, e^{−λ}·λʲ/j!, in cache-sized chunks that
+    drop the finished draws once seven eighths are done (faster than numpy's own Poisson
+    sampler for λ < 10); above it k = ⌈pdtrik(u, λ)⌉ (scipy.special, the inverse of the
+    regularised incomplete gamma function), corrected down by one where F(k − 1) ≥ u, as
+    scipy.stats.poisson.ppf does.
+
+    >>> poisson_quantile(np.array([0.0, 2.0, 2.0, 50.0]), np.array([0.9, 0.1, 0.99, 0.5]))
+    array([ 0.,  0.,  6., 50.])
+    """
+    lam = np.asarray(mean, dtype=np.float64)
+    q = np.asarray(u, dtype=np.float64)
+    out = np.zeros(lam.shape, np.float64)
+    small = lam < _SUMMED_QUANTILE_MAX_MEAN
+    if small.all():
+        _summed_quantile(lam, q, out)
+    else:
+        i = np.flatnonzero(small)
+        if i.size:
+            part = np.zeros(i.size)
+            _summed_quantile(lam[i], q[i], part)
+            out[i] = part
+        j = np.flatnonzero(~small)
+        mu, qj = lam[j], np.clip(q[j], 1e-300, None)
+        k = np.ceil(special.pdtrik(qj, mu))
+        below = np.maximum(k - 1.0, 0.0)
+        out[j] = np.where(special.pdtr(below, mu) >= qj, below, k)
+    return out
+
+
+def _summed_quantile(
+    lam: NDArray[np.float64], u: NDArray[np.float64], out: NDArray[np.float64]
+) -> None:
+    """``out`` += the inverted draws of :func:`poisson_quantile` for means below 16."""
+    for s in range(0, lam.size, _QUANTILE_CHUNK):
+        lo, uu = lam[s : s + _QUANTILE_CHUNK], u[s : s + _QUANTILE_CHUNK]
+        k = out[s : s + _QUANTILE_CHUNK]
+        p = np.exp(-lo)  # P(X = j), here j = 0
+        F = p.copy()  # P(X ≤ j)
+        pos: NDArray[np.intp] | None = None  # the chunk's unfinished draws, once compacted
+        for j in range(1, _QUANTILE_MAX_TERMS + 1):
+            more = uu >= F  # X > j − 1
+            n_more = int(np.count_nonzero(more))
+            if n_more == 0:
+                break
+            if 8 * n_more < more.size:  # few left: carry on with those only
+                sel = np.flatnonzero(more)
+                pos = sel if pos is None else pos[sel]
+                lo, uu, p, F = lo[sel], uu[sel], p[sel], F[sel]
+                k[pos] += 1.0
+            elif pos is None:
+                k += more
+            else:
+                k[pos] += more
+            p *= lo
+            p *= 1.0 / j
+            F += p
+
+
+_Deviates = tuple[NDArray[np.floating], NDArray[np.float64]]
 
 
 class CameraInputError(ValueError):
@@ -170,8 +254,9 @@ class SimulatedCamera:
     ) -> None:
         self.model = model
         self.prefetch_noise = prefetch_noise
-        # The next frame's deviates: a Future while being drawn, an array once unpickled.
-        self._next_z: Future[NDArray[np.floating]] | NDArray[np.floating] | None = None
+        # The next frame's (normal, uniform) deviates: a Future while being drawn, the
+        # arrays once unpickled.
+        self._next_z: Future[_Deviates] | _Deviates | None = None
         root = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
         fixed, self._rng = root.spawn(2)
         cam = model.intrinsics
@@ -199,21 +284,26 @@ class SimulatedCamera:
             state["_next_z"] = self._next_z.result()  # keep the stream: the draw is made
         return state
 
-    def _normal_deviates(self, shape: tuple[int, ...], dtype: type) -> NDArray[np.floating]:
-        """This frame's standard normal deviates: the prefetched ones, or drawn now (also
-        when the prefetched ones have another shape, e.g. a new ROI; they are then spent)."""
+    def _draw_deviates(self, shape: tuple[int, ...], dtype: type) -> _Deviates:
+        # Always both arrays, in this order: the stream does not depend on the image.
+        return self._rng.standard_normal(shape, dtype=dtype), self._rng.random(shape)
+
+    def _deviates(self, shape: tuple[int, ...], dtype: type) -> _Deviates:
+        """This frame's standard normal (``dtype``) and uniform (float64) deviates: the
+        prefetched ones, or drawn now (also when the prefetched ones have another shape,
+        e.g. a new ROI; they are then spent)."""
         pending, self._next_z = self._next_z, None
         if pending is not None:
-            z = pending.result() if isinstance(pending, Future) else pending
+            z, u = pending.result() if isinstance(pending, Future) else pending
             if z.shape == shape and z.dtype == dtype:
-                return z
-        return self._rng.standard_normal(shape, dtype=dtype)
+                return z, u
+        return self._draw_deviates(shape, dtype)
 
     def _prefetch(self, shape: tuple[int, ...], dtype: type) -> None:
-        # Submitted after this frame's last draw, collected before the next frame's first:
-        # the generator is never used by two threads at once.
+        # Submitted after this frame's draw, collected before the next frame's: the
+        # generator is never used by two threads at once.
         if self.prefetch_noise:
-            self._next_z = _noise_pool().submit(self._rng.standard_normal, shape, dtype=dtype)
+            self._next_z = _noise_pool().submit(self._draw_deviates, shape, dtype)
 
     @property
     def hot_pixel_mask(self) -> NDArray[np.bool_]:
@@ -334,18 +424,27 @@ class SimulatedCamera:
         ft = optical.dtype.type
         mean_e = optical * ft(m.electrons_per_radiance_s * exposure_s)
         mean_e += dark_e_s * ft(exposure_s)
-        z = self._normal_deviates(mean_e.shape, ft)
+        z, u = self._deviates(mean_e.shape, ft)
+        self._prefetch(mean_e.shape, ft)
         e = shot_and_read_noise_e(mean_e, m.read_noise_e, z)
         fw_limit = m.full_well_e - _FULL_WELL_MARGIN_SIGMA * math.sqrt(m.full_well_e)
         flat = mean_e.reshape(-1)
         exact = np.flatnonzero((flat < m.normal_shot_noise_min_e) | (flat > fw_limit))
         if exact.size == 0:
-            self._prefetch(mean_e.shape, ft)
             return e, exact
-        n = self._rng.poisson(flat[exact].astype(np.float64)).astype(np.float64)
+        # A pixel's z went into the normal path or, here, into its read noise; never both.
+        lam, u_exact = flat[exact].astype(np.float64), u.reshape(-1)[exact]
+        # 40σ above the full well P(Poisson < full well) < 1e-300: full, without a draw
+        # (the inversion costs ~0.1 ms a pixel at 10⁸ e⁻).
+        overflow = lam > m.full_well_e + _FULL_WELL_SURE_SIGMA * math.sqrt(m.full_well_e)
+        if overflow.any():
+            n = np.full(lam.shape, m.full_well_e)
+            draw = np.flatnonzero(~overflow)
+            n[draw] = poisson_quantile(lam[draw], u_exact[draw])
+        else:
+            n = poisson_quantile(lam, u_exact)
         well_px = exact[n >= m.full_well_e]
         n = np.minimum(n, m.full_well_e)
-        n += self._rng.normal(0.0, m.read_noise_e, size=n.shape)
-        self._prefetch(mean_e.shape, ft)
+        n += m.read_noise_e * z.reshape(-1)[exact].astype(np.float64)
         e.reshape(-1)[exact] = n
         return e, well_px
