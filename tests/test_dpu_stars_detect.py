@@ -82,3 +82,29 @@ def test_vectorised_windowed_centroids_equal_the_scalar_iteration() -> None:
     for i in range(x.size):
         xs, ys = windowed_centroid(sub, x0[i], y0[i], SIGMA_PSF, half_px=3)
         assert abs(xv[i] - xs) < 1e-9 and abs(yv[i] - ys) < 1e-9, i
+
+
+def test_stars_on_a_coma_gradient_background() -> None:
+    """Validation Test Description: a 256² grid of SNR-15 stars on a background that rises
+    linearly from 1600 to 3000 e⁻ across the frame (the coma seen by a star tracker far off
+    the nucleus: ±22 % of its level, ~15× its shot noise σ ≈ 48 e⁻) is detected as on a flat
+    sky: the noise estimate is the shot + read noise of the local background within 15 %
+    (not the gradient's spread), ≥ 95 % of the stars are found at 5σ, and the centroids are
+    no worse than 0.15 px rms (the SNR-15 Cramér–Rao scale √2·σ_PSF/SNR = 0.075 px, ×2)."""
+    rng = np.random.default_rng(8)
+    g = np.arange(14, 244, 16, dtype=np.float64)
+    x, y = (a.ravel() + rng.uniform(-0.5, 0.5, a.size) for a in np.meshgrid(g, g))
+    ramp = np.linspace(1600.0, 3000.0, 256)[None, :] * np.ones((256, 1))
+    # SNR 15 against the brighter end's background noise (flux_for_snr uses read noise only)
+    b = 4 * np.pi * SIGMA_PSF**2 * (3000.0 + READ_E**2)
+    flux = 0.5 * (15.0**2 + np.sqrt(15.0**4 + 4 * 15.0**2 * b))
+    e = render_psfs((256, 256), x, y, np.full(x.size, flux), SIGMA_PSF) + ramp
+    img = add_noise(e, rng, READ_E, bias_dn=100.0, gain_e_per_dn=1.0)
+    det = detect_stars(img, SIGMA_PSF, k_sigma=5.0, gain_e_per_dn=1.0, max_stars=1000)
+    expected_sigma = np.sqrt(np.mean(ramp) + READ_E**2)
+    assert abs(det.noise_dn / expected_sigma - 1.0) < 0.15, (det.noise_dn, expected_sigma)
+    d = np.hypot(det.x_px[:, None] - x[None], det.y_px[:, None] - y[None])
+    j = np.argmin(d, axis=1)
+    ok = d[np.arange(j.size), j] < 2.0
+    assert np.unique(j[ok]).size >= 0.95 * x.size
+    assert np.sqrt(np.mean(d[np.arange(j.size), j][ok] ** 2)) < 0.15

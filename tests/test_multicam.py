@@ -69,7 +69,8 @@ def test_three_cameras_complete_with_telemetry_tied_to_frame_ids(tmp_path: Path)
     of frames, frame n at t0 + n·T exactly (integer ns), its DPU's telemetry carries frame
     id n, effects.jsonl has one record per camera frame with the same ids, the loop table
     names the frame of the first camera on the ticks it exposed, both navigation cameras'
-    LOS reach the filter, the star tracker's solutions reach the attitude estimate, and the
+    LOS reach the filter, the star tracker solves its attitude on ≥ 6 of its 8 frames with a
+    median ≥ 20 identified stars, its solutions reach the attitude estimate, and the
     boresight stays on the nucleus (< 0.1°)."""
     orch = _run(tmp_path, [NAV, WAC, ST], -31.0, -29.0)
     assert orch.dt_ns == 50_000_000 and orch.n_ticks == 40
@@ -92,7 +93,12 @@ def test_three_cameras_complete_with_telemetry_tied_to_frame_ids(tmp_path: Path)
     info = json.loads((tmp_path / "cameras.json").read_text())
     by = {c["name"]: c for c in info["cameras"]}
     assert by["navcam"]["accepted"] > 10 and by["wac"]["accepted"] > 10
-    assert by["startracker"]["attitude_updates"] >= 1  # acquires within the 2 s (8 frames)
+    # The star tracker, 120° off the nucleus, sees ~40 catalogue stars on a coma background
+    # that varies by ±35 % across its field: detected against the local background it
+    # solves on (nearly) every frame; with one global median and MAD it found 4 (≤ 1 of 8).
+    assert by["startracker"]["attitude_updates"] >= 6
+    st = table_arrays(read_rows(tmp_path / "cameras" / "startracker.csv"))
+    assert np.median(st["n_stars"][st["q_dpu_valid"] > 0.5]) >= 20
     assert np.degrees(tel["boresight_error_rad"].max()) < 0.1
 
 

@@ -8,8 +8,17 @@ centroid — SExtractor's windowed position XWIN (Bertin & Arnouts 1996; SExtrac
 window of the PSF's width. Its fixed point is the centre of any symmetric PSF, and the
 window suppresses the noise of the far pixels that biases plain thresholded moments.
 
-Assumptions and limitations: a uniform background over the frame (the coma's gradient is
-handled by the NSO stage, and stars on top of bright coma are not expected to be tracked);
+Background: SExtractor's mesh (Bertin & Arnouts 1996, §3.1): the median of each cell of
+about 32 × 32 px (on a 1-in-2 subsample), interpolated bilinearly over the frame
+(``cv2.resize``) and subtracted; the noise σ is 1.4826·MAD of what is left. A coma seen from
+a star tracker pointing far from the nucleus varies smoothly across the field by several
+times its shot noise (1100 ± 370 DN against σ 25 DN at CA − 30 s, 120° off the nucleus);
+one global median and MAD took that gradient for noise (σ 180 DN), set the threshold
+7× too high and left 4 stars of the ~40 above it, too few for lost-in-space.
+
+Assumptions and limitations: a background that is smooth over a cell (structure smaller
+than ~32 px, the nucleus and the inner coma near it, is handled by the NSO stage, and stars
+on top of it are not expected to be tracked);
 PSF roughly Gaussian with known σ; components touching the frame edge are dropped; single
 hot pixels are rejected by their sharpness (peak / flux), a PSF narrower than ~0.5 px would
 be rejected too.
@@ -26,6 +35,7 @@ from numpy.typing import NDArray
 __all__ = [
     "StarDetections",
     "background_and_noise",
+    "background_map",
     "detect_stars",
     "windowed_centroid",
     "windowed_centroids",
@@ -33,6 +43,7 @@ __all__ = [
 
 _MAD_TO_SIGMA = 1.4826  # σ of a normal distribution per median absolute deviation
 _MAX_SHARPNESS = 0.6  # peak/flux above this is a hot pixel, not a PSF of σ ≳ 0.5 px
+_BACKGROUND_CELL_PX = 32  # mesh cell of the background map [px]
 
 
 @dataclass(frozen=True, slots=True)
@@ -63,6 +74,29 @@ def background_and_noise(image: NDArray[np.floating] | NDArray[np.integer]) -> t
     mad = float(np.median(np.abs(sample - med)))
     sigma = max(_MAD_TO_SIGMA * mad, 1.0 / np.sqrt(12.0))
     return med, sigma
+
+
+def background_map(
+    image: NDArray[np.floating] | NDArray[np.integer], cell_px: int = _BACKGROUND_CELL_PX
+) -> tuple[NDArray[np.float32] | None, float, float]:
+    """The frame's background map (None when the frame is a single cell: uniform), its
+    median level and the per-pixel noise σ about the map [DN] (see the module doc).
+
+    A zero MAD (quantised, noise well below 1 DN) falls back to 1/√12 DN."""
+    h, w = image.shape
+    ny, nx = max(1, round(h / cell_px)), max(1, round(w / cell_px))
+    if ny * nx == 1:
+        bg, sigma = background_and_noise(image)
+        return None, bg, sigma
+    sample = np.asarray(image[::2, ::2], dtype=np.float32)
+    cy, cx = sample.shape[0] // ny, sample.shape[1] // nx
+    cells = sample[: ny * cy, : nx * cx].reshape(ny, cy, nx, cx)
+    mesh = np.median(cells, axis=(1, 3)).astype(np.float32)
+    # Bilinear between cell centres (cv2.resize aligns pixel centres), flat beyond them.
+    full = cv2.resize(mesh, (w, h), interpolation=cv2.INTER_LINEAR)
+    resid = sample - full[::2, ::2]
+    sigma = _MAD_TO_SIGMA * float(np.median(np.abs(resid - np.median(resid))))
+    return full, float(np.median(mesh)), max(sigma, 1.0 / np.sqrt(12.0))
 
 
 def windowed_centroid(
@@ -168,9 +202,13 @@ def detect_stars(
     code, no per-component loop).
     """
     raw = np.asarray(image)
-    bg, sigma = background_and_noise(raw)
+    bg_map, bg, sigma = background_map(raw)
     thr = k_sigma * sigma
-    if raw.dtype.kind == "f":
+    if bg_map is not None:
+        flat = (raw.astype(np.float64) - bg_map).reshape(-1)  # background-subtracted
+        offset = 0.0
+        mask = flat.reshape(raw.shape) > thr
+    elif raw.dtype.kind == "f":
         flat = (raw.astype(np.float64) - bg).reshape(-1)  # background-subtracted
         offset = 0.0
         mask = flat.reshape(raw.shape) > thr
