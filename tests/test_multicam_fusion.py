@@ -8,6 +8,7 @@ tracker): the fused estimate's LOS error against the true nucleus direction.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -22,9 +23,13 @@ ROOT = Path(__file__).resolve().parents[1]
 SCENE = ROOT / "campaigns" / "scenes" / "close.yaml"
 _AS = 180.0 * 3600.0 / np.pi
 
-# σ_px: each camera's centroid error including its CoB bias, in its own pixels (measured
-# at 128²: NAVCAM 0.3 px bias + 0.3 px noise, the 30° camera 0.13 px of 6× coarser pixels
-# but the same sign and 2.7× the angle: its weight must stay small)
+# σ_px: each camera's centroid error, CoB bias included, in its own pixels, as measured in
+# this scene at 128² (seeds 1–3, cameras/*.csv cob_alpha/beta): the NAVCAM's CoB sits
+# 0.28 px (40″) sunward of the nucleus with 0.36 px of frame-to-frame scatter, 0.46 px in
+# all, hence 0.5 px (the scenario default of 2 px is for a scene nobody has measured). The
+# 30° camera's error is a 0.13 px (113″) bias of the same sign with 0.02 px of scatter: a
+# bias that fusing cannot average away, so its σ stays at 1.5 px, which gives it 0.3 % of
+# the weight.
 NAV = {"name": "navcam", "role": "navcam",
        "dpu": {"link": "inprocess", "latency_ms": 50.0, "centroid_sigma_px": 0.5}}
 WAC = {"name": "wac", "role": "wide", "fov_deg": 30.0,
@@ -37,7 +42,7 @@ ST = {"name": "startracker", "role": "star_tracker",
       "dpu": {"link": "inprocess", "latency_ms": 100.0, "onboard_mag_limit": 6.5}}
 
 
-def _los_error_arcsec(out: Path, cameras: list[dict], seed: int) -> float:
+def _run(out: Path, cameras: list[dict], seed: int) -> Path:
     data = {
         "scene": str(SCENE),
         "seed": seed,
@@ -50,8 +55,32 @@ def _los_error_arcsec(out: Path, cameras: list[dict], seed: int) -> float:
     out.mkdir(parents=True)
     summary = Orchestrator(scenario_from_dict(data, str(out / "scenario.yaml")), out).run()
     assert summary.complete, summary.error
+    return out
+
+
+def _second_half(a: np.ndarray) -> np.ndarray:
+    return a[len(a) // 2 :]  # after the 2 km prior has converged
+
+
+def _los_error_arcsec(out: Path) -> float:
     los = table_arrays(read_rows(out / "telemetry.csv"))["los_err_rad"]
-    return float(np.mean(los[len(los) // 2 :]) * _AS)  # after the 2 km prior has converged
+    return float(np.mean(_second_half(los)) * _AS)
+
+
+def _camera(out: Path, name: str) -> dict[str, np.ndarray]:
+    return table_arrays(read_rows(out / "cameras" / f"{name}.csv"))
+
+
+def _cob_bias_rad(out: Path, name: str) -> np.ndarray:
+    cam = _camera(out, name)
+    return np.array([np.nanmean(cam["cob_alpha_rad"]), np.nanmean(cam["cob_beta_rad"])])
+
+
+def _sigma_rad(out: Path, cam: dict) -> float:
+    """The camera's LOS σ as the filter weighs it: centroid_sigma_px times its pixel."""
+    info = {c["name"]: c for c in json.loads((out / "cameras.json").read_text())["cameras"]}
+    c = info[cam["name"]]
+    return cam["dpu"]["centroid_sigma_px"] * np.radians(c["fov_deg"]) / c["size_px"]
 
 
 @pytest.mark.slow
@@ -60,15 +89,42 @@ def test_fused_los_no_worse_than_the_best_single_camera(tmp_path: Path) -> None:
     """Validation Test Description: for seeds 1, 2, 3 the 70 km/s fly-by at CA − 31 s is
     flown three times with the same 512², 20° star tracker: NAVCAM alone, the 30° wide-angle
     camera alone, and both fused. The fused estimate's mean LOS error (second half of the
-    run) is at most the better single camera's + 5 % + 2″: the cameras' errors are mostly
-    CoB biases of the same sign, so fusing cannot beat the better one by averaging, and the
-    tolerance covers the run-to-run change of the star tracker's attitude error (≈ 3″); the
-    wide-angle camera alone is clearly worse (its bias is 2.7× the NAVCAM's angle)."""
+    run) is no worse than the better single camera's, per seed, by more than two measured
+    amounts, and on the mean over the seeds by more than their means:
+    (1) the pull of the other camera's CoB bias, w·|b_wac − b_nav| with w = σ_nav²/(σ_nav² +
+    σ_wac²) its weight in the fused update and b each camera's mean CoB offset measured in
+    the fused run (a bias moves the fused LOS by its weight; it does not average away);
+    (2) the change of the star tracker's attitude error between the fused and the single
+    run (mean |Δ| per frame of its dpu_att_err): the LOS is referred to the star tracker's
+    attitude, whose realisation differs when the pointing differs. The wide-angle camera
+    alone is clearly worse (its bias is 2.8× the NAVCAM's angle).
+
+    The arms are comparable by construction: every camera's noise is seeded by its name and
+    drawn as common random numbers (dpu_interfaces.sim.camera), so adding the wide-angle
+    camera leaves the NAVCAM's and the star tracker's noise as they were: the star
+    tracker's per-frame attitude errors agree across the arms to ≈ 0.1″, asserted < 0.5″
+    (they differed by ≈ 3″ when numpy's Poisson stream followed the image, and this test
+    needed +5 % + 2″)."""
+    slack, worst = [], []
     for seed in (1, 2, 3):
-        e_nav = _los_error_arcsec(tmp_path / f"nav{seed}", [NAV, ST], seed)
-        e_wac = _los_error_arcsec(tmp_path / f"wac{seed}", [WAC, ST], seed)
-        e_all = _los_error_arcsec(tmp_path / f"all{seed}", [NAV, WAC, ST], seed)
-        best = min(e_nav, e_wac)
-        print(f"seed {seed}: navcam {e_nav:.1f}″, wac {e_wac:.1f}″, fused {e_all:.1f}″")
-        assert e_all <= 1.05 * best + 2.0, (seed, e_nav, e_wac, e_all)
-        assert e_wac > e_nav
+        nav = _run(tmp_path / f"nav{seed}", [NAV, ST], seed)
+        wac = _run(tmp_path / f"wac{seed}", [WAC, ST], seed)
+        both = _run(tmp_path / f"all{seed}", [NAV, WAC, ST], seed)
+        e_nav, e_wac, e_all = (_los_error_arcsec(o) for o in (nav, wac, both))
+        best_out, best = (nav, e_nav) if e_nav <= e_wac else (wac, e_wac)
+        s_nav, s_wac = _sigma_rad(both, NAV), _sigma_rad(both, WAC)
+        w = s_nav**2 / (s_nav**2 + s_wac**2) if best_out is nav else s_wac**2 / (
+            s_nav**2 + s_wac**2)
+        pull = w * np.linalg.norm(_cob_bias_rad(both, "wac") - _cob_bias_rad(both, "navcam"))
+        st_all = _second_half(_camera(both, "startracker")["dpu_att_err_rad"])
+        st_best = _second_half(_camera(best_out, "startracker")["dpu_att_err_rad"])
+        st_change = float(np.nanmean(np.abs(st_all - st_best)))
+        tol = (pull + st_change) * _AS
+        print(f"seed {seed}: navcam {e_nav:.2f}″, wac {e_wac:.2f}″, fused {e_all:.2f}″; "
+              f"bias pull {pull * _AS:.2f}″, star-tracker change {st_change * _AS:.2f}″")
+        assert e_all <= best + tol, (seed, e_nav, e_wac, e_all, tol)
+        assert st_change * _AS < 0.5  # the same star tracker realisation (its σ is ≈ 8″)
+        assert e_wac > 1.5 * e_nav
+        slack.append(tol)
+        worst.append(e_all - best)
+    assert np.mean(worst) <= np.mean(slack)
