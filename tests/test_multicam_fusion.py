@@ -99,12 +99,13 @@ def test_fused_los_no_worse_than_the_best_single_camera(tmp_path: Path) -> None:
     attitude, whose realisation differs when the pointing differs. The wide-angle camera
     alone is clearly worse (its bias is 2.8× the NAVCAM's angle).
 
-    The arms are comparable by construction: every camera's noise is seeded by its name and
-    drawn as common random numbers (dpu_interfaces.sim.camera), so adding the wide-angle
-    camera leaves the NAVCAM's and the star tracker's noise as they were: the star
-    tracker's per-frame attitude errors agree across the arms to ≈ 0.1″, asserted < 0.5″
-    (they differed by ≈ 3″ when numpy's Poisson stream followed the image, and this test
-    needed +5 % + 2″)."""
+    The arms are comparable by construction: every camera's noise is seeded by its name
+    (harness.orchestrator.loop) and drawn as common random numbers (dpu_interfaces.sim.
+    camera), so adding the wide-angle camera leaves the NAVCAM's and the star tracker's
+    noise as they were, and only the slightly different pointing changes their images: the
+    star tracker's per-frame attitude errors agree across the arms to 0.03–0.16″, asserted
+    < 0.5″ (its own error is ≈ 8″). Measured: fused − NAVCAM = +0.04/+0.06/+0.05″ against
+    tolerances of 0.43/0.36/0.28″ (the test used to allow +5 % + 2″, ≈ 4″)."""
     slack, worst = [], []
     for seed in (1, 2, 3):
         nav = _run(tmp_path / f"nav{seed}", [NAV, ST], seed)
