@@ -103,9 +103,9 @@ def test_fused_los_no_worse_than_the_best_single_camera(tmp_path: Path) -> None:
     (harness.orchestrator.loop) and drawn as common random numbers (dpu_interfaces.sim.
     camera), so adding the wide-angle camera leaves the NAVCAM's and the star tracker's
     noise as they were, and only the slightly different pointing changes their images: the
-    star tracker's per-frame attitude errors agree across the arms to 0.03–0.16″, asserted
-    < 0.5″ (its own error is ≈ 8″). Measured: fused − NAVCAM = +0.04/+0.06/+0.05″ against
-    tolerances of 0.43/0.36/0.28″ (the test used to allow +5 % + 2″, ≈ 4″)."""
+    star tracker's per-frame attitude errors agree across the arms to 0.02–0.12″, asserted
+    < 0.5″ (its own error is ≈ 8″). Measured: fused − NAVCAM = −0.12/+0.11/+0.07″ against
+    tolerances of 0.33/0.39/0.27″ (the test used to allow +5 % + 2″, ≈ 4″)."""
     slack, worst = [], []
     for seed in (1, 2, 3):
         nav = _run(tmp_path / f"nav{seed}", [NAV, ST], seed)

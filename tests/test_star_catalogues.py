@@ -168,7 +168,7 @@ def test_dpu_attitude_gaia_vs_hipparcos_fields_and_a_mismatched_onboard_catalogu
     on the dark sky consumed a data-dependent number of deviates: the first pixel whose
     draw changed shifted the stream for the rest of the frame and for every later frame,
     and the fields were compared under independent noise: 0.4–6.8″ over seeds 1–10, four
-    of them above 2″; now 0.04–0.74″.) What is left is what differs between the
+    of them above 2″; now 0.05–0.75″.) What is left is what differs between the
     catalogues: mas-level positions, Gaia's G-derived V (up to 0.4 mag from Hipparcos V,
     which changes a star's weight and noise), and doubles that Gaia resolves, which can
     flip one marginal star in or out of the solution (seed 5: one star, 0.7″). The split

@@ -1,6 +1,6 @@
 """Star detection and sub-pixel centroiding, as a star tracker's DPU does it.
 
-Detection: robust background and noise (median, 1.4826·MAD), a k-σ threshold and OpenCV's
+Detection: a robust background map and noise (below), a k-σ threshold and OpenCV's
 8-connected components (``cv2.connectedComponentsWithStats``). Centroid: the first moments of
 the background-subtracted component (``cv2.moments``) seed an iteratively Gaussian-weighted
 centroid — SExtractor's windowed position XWIN (Bertin & Arnouts 1996; SExtractor manual
@@ -10,11 +10,12 @@ window suppresses the noise of the far pixels that biases plain thresholded mome
 
 Background: SExtractor's mesh (Bertin & Arnouts 1996, §3.1): the median of each cell of
 about 32 × 32 px (on a 1-in-2 subsample), interpolated bilinearly over the frame
-(``cv2.resize``) and subtracted; the noise σ is 1.4826·MAD of what is left. A coma seen from
-a star tracker pointing far from the nucleus varies smoothly across the field by several
-times its shot noise (1100 ± 370 DN against σ 25 DN at CA − 30 s, 120° off the nucleus);
-one global median and MAD took that gradient for noise (σ 180 DN), set the threshold
-7× too high and left 4 stars of the ~40 above it, too few for lost-in-space.
+(``cv2.resize``) and subtracted; the noise σ is 1.4826·MAD of what is left (1 pixel in
+16). A coma seen by a star tracker pointing far from the nucleus varies smoothly across
+its field by many times its shot noise (1100 ± 370 DN against σ 25 DN at CA − 30 s, 120°
+off the nucleus); one global median and MAD took that gradient for noise (σ 180 DN), set
+the threshold 7× too high and left 4 of the ~40 stars above it, too few for lost-in-space.
+The map costs ~5 ms at 1024² (detection 7 → 12 ms).
 
 Assumptions and limitations: a background that is smooth over a cell (structure smaller
 than ~32 px, the nucleus and the inner coma near it, is handled by the NSO stage, and stars
@@ -94,7 +95,7 @@ def background_map(
     mesh = np.median(cells, axis=(1, 3)).astype(np.float32)
     # Bilinear between cell centres (cv2.resize aligns pixel centres), flat beyond them.
     full = cv2.resize(mesh, (w, h), interpolation=cv2.INTER_LINEAR)
-    resid = sample - full[::2, ::2]
+    resid = sample[::2, ::2] - full[::4, ::4]  # the noise from 1 pixel in 16, as without a map
     sigma = _MAD_TO_SIGMA * float(np.median(np.abs(resid - np.median(resid))))
     return full, float(np.median(mesh)), max(sigma, 1.0 / np.sqrt(12.0))
 
@@ -205,7 +206,8 @@ def detect_stars(
     bg_map, bg, sigma = background_map(raw)
     thr = k_sigma * sigma
     if bg_map is not None:
-        flat = (raw.astype(np.float64) - bg_map).reshape(-1)  # background-subtracted
+        # float32 holds every ≤ 24-bit DN exactly; the subtraction rounds to < 1e-3 DN
+        flat = np.subtract(raw, bg_map, dtype=np.float32).reshape(-1)  # background-subtracted
         offset = 0.0
         mask = flat.reshape(raw.shape) > thr
     elif raw.dtype.kind == "f":
