@@ -8,12 +8,13 @@ Ray intersection is float64 and vectorised. Sphere and ellipsoid are analytic: t
 written relative to its point of closest approach to the centre, t0 = −o·d, b = |o + t0 d|,
 and the hit is at s = t0 − √((R − b)(R + b)), which keeps full precision for a camera at
 10⁵ km and for rays grazing the limb (the textbook quadratic loses 10 digits there). The
-ellipsoid is mapped onto the unit sphere first. Meshes go through trimesh's ray-triangle
-intersector (no Embree needed) after a bounding-sphere pre-filter; the rays start at their
-bounding-sphere entry (again for precision) and are rotated into a frame whose z axis is
-their mean direction, because trimesh's r-tree broad phase tests each ray's axis-aligned
-box, which is thin only for rays nearly parallel to an axis (≈ 600× faster for oblique
-views). Mesh normals are the flat facet normals; meshes cast shadows (a second ray to the
+ellipsoid is mapped onto the unit sphere first. Meshes go through
+:class:`renderer.ray_mesh.RayMeshGrid` (exact float64 Möller–Trumbore on a uniform grid,
+vectorised; trimesh's own intersector is the test reference) after a bounding-sphere
+pre-filter; the rays start at their bounding-sphere entry (again for precision) and are
+rotated into a frame whose z axis is their mean direction, where the grid's cells are
+tall along z, so nearly parallel rays (camera rays at range, Sun rays) touch few cells.
+Mesh normals are the flat facet normals; meshes cast shadows (a second ray to the
 Sun), the convex analytic shapes need none.
 
 Photometry, with μ0 = n·ŝ, μ = n·(−d), cos α = ŝ·(−d), f(α) = 10^(−0.4 β α_deg):
@@ -58,9 +59,9 @@ import numpy as np
 import trimesh
 from numpy.typing import NDArray
 from scipy import ndimage
-from trimesh.ray.ray_triangle import RayMeshIntersector
 
 from renderer.radiometry import radiance_from_i_over_f
+from renderer.ray_mesh import RayMeshGrid
 from renderer.scene import Nucleus, Scene
 
 __all__ = [
@@ -169,16 +170,12 @@ def _load_mesh_cached(path: Path) -> MeshModel:
 @functools.lru_cache(maxsize=16)
 def _view_intersector(
     path: Path, z_key: tuple[float, float, float]
-) -> tuple[NDArray[np.float64], RayMeshIntersector]:
+) -> tuple[NDArray[np.float64], RayMeshGrid]:
     """The mesh rotated into a frame V whose z is ``z_key``, with its ray intersector."""
     model = _load_mesh_cached(path)
     dcm_VP = _frame_with_z(np.asarray(z_key))
-    rotated = trimesh.Trimesh(
-        vertices=np.asarray(model.mesh.vertices) @ dcm_VP.T,
-        faces=np.asarray(model.mesh.faces),
-        process=False,
-    )
-    return dcm_VP, RayMeshIntersector(rotated)
+    grid = RayMeshGrid(np.asarray(model.mesh.vertices) @ dcm_VP.T, np.asarray(model.mesh.faces))
+    return dcm_VP, grid
 
 
 def _frame_with_z(z: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -313,13 +310,11 @@ def _mesh_hits(
     dcm_VP, intersector = _view_intersector(model.path, z_key)
     start_V = start_P @ dcm_VP.T
     d_V = d_P[idx] @ dcm_VP.T
-    tri, ray, loc = intersector.intersects_id(
-        start_V, d_V, multiple_hits=False, return_locations=True
-    )
+    face, s_local = intersector.first_hits(start_V, d_V)
+    ray = np.flatnonzero(face >= 0)
     if len(ray):
-        s_local = np.einsum("ij,ij->i", loc - start_V[ray], d_V[ray])
-        s[idx[ray]] = s_start[ray] + np.maximum(s_local, 0.0)
-        normal_P[idx[ray]] = np.asarray(model.mesh.face_normals)[tri]
+        s[idx[ray]] = s_start[ray] + s_local[ray]
+        normal_P[idx[ray]] = np.asarray(model.mesh.face_normals)[face[ray]]
     return s, normal_P @ dcm_PN
 
 
