@@ -187,7 +187,7 @@ class RayMeshGrid:
         self, o: NDArray[np.float64], d: NDArray[np.float64]
     ) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]:
         """Rays that meet the padded mesh box at t ≥ 0, with their entry and exit t."""
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             t1 = (self._box_lo - o) / d
             t2 = (self._box_hi - o) / d
         inside = (o >= self._box_lo) & (o <= self._box_hi)
