@@ -23,6 +23,7 @@ per camera); the Sun is a point at infinity; the coma is optically thin.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from typing import Literal
 
@@ -136,12 +137,21 @@ class CameraIntrinsics:
         Distortion is not applied: the renderer renders the ideal pinhole image and the
         simulated camera distorts it (DESIGN.md §5).
         """
-        cx, cy = self.principal_point_px
-        u = (np.arange(self.width_px, dtype=np.float64) - cx) / self.fx_px
-        v = (np.arange(self.height_px, dtype=np.float64) - cy) / self.fy_px
-        x, y = np.meshgrid(u, v)
-        d = np.stack([x, y, np.ones_like(x)], axis=-1)
-        return d / np.linalg.norm(d, axis=-1, keepdims=True)
+        return _ray_directions_C(self)
+
+
+@functools.lru_cache(maxsize=8)
+def _ray_directions_C(cam: CameraIntrinsics) -> NDArray[np.float64]:
+    """The pixel rays of one camera: static, so computed once per intrinsics (read-only;
+    ~10 ms at 512², several uses per frame)."""
+    cx, cy = cam.principal_point_px
+    u = (np.arange(cam.width_px, dtype=np.float64) - cx) / cam.fx_px
+    v = (np.arange(cam.height_px, dtype=np.float64) - cy) / cam.fy_px
+    x, y = np.meshgrid(u, v)
+    d = np.stack([x, y, np.ones_like(x)], axis=-1)
+    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    d.setflags(write=False)
+    return d
 
 
 NAVCAM = CameraIntrinsics()

@@ -219,17 +219,29 @@ def _clipped_column(x_a: F64, x_b: F64, b: F64, R: float) -> F64:
 
 def shadow_radiance_bound(scene: Scene) -> F64:
     """Per pixel, an upper bound of the coma radiance the nucleus shadow removes (h, w)."""
-    from renderer.reference import camera_rays_N
-
     cam = scene.camera
     coma = scene.comet.coma
     shape = (cam.height_px, cam.width_px)
     if not coma.bins or coma.activity == 0:
         return np.zeros(shape)
     o = scene.pose.r_C
-    d = camera_rays_N(scene)
     s_hat = scene.sun.s_hat
     R = equivalent_radius_km(scene.comet.nucleus)
+    out = np.zeros(shape[0] * shape[1])
+    # Only rays whose line passes within R of the shadow axis (the line through the
+    # nucleus along ŝ) can cross the cylinder: |d·(ŝ × o)| ≤ R |d × ŝ|, tested in the
+    # camera frame with the cached pixel rays (two dot products per pixel). Padded by
+    # 1e-6 relative so no crossing ray is dropped; the others contribute exactly 0.
+    d_C = cam.ray_directions_C().reshape(-1, 3)
+    dcm_CN = scene.pose.dcm_CN
+    w_C = dcm_CN @ np.cross(s_hat, o)
+    ds_C = d_C @ (dcm_CN @ s_hat)
+    r_pad = R * (1.0 + 1e-6) + 1e-12 * float(np.linalg.norm(o))
+    near_axis = np.flatnonzero((d_C @ w_C) ** 2 <= r_pad**2 * np.clip(1.0 - ds_C**2, 0.0, None)
+                               + 1e-24 * float(o @ o))
+    if near_axis.size == 0:
+        return out.reshape(shape)
+    d = d_C[near_axis] @ dcm_CN
     # Chord through the infinite cylinder |p − (p·ŝ)ŝ| < R: a s² + 2 b s + c < 0.
     o_perp = o - (o @ s_hat) * s_hat
     d_perp = d - (d @ s_hat)[:, None] * s_hat
@@ -264,4 +276,5 @@ def shadow_radiance_bound(scene: Scene) -> F64:
         i0[k] = _clipped_column(lo[k] + t0[k], hi[k] + t0[k], b[k], R)
     alpha = np.arccos(np.clip(-(d @ s_hat), -1.0, 1.0))
     i_f = phase_function(coma.phase, alpha) * coma_weight_bound(coma) * i0
-    return radiance_from_i_over_f(i_f, scene.sun.r_h_au).reshape(shape)
+    out[near_axis] = radiance_from_i_over_f(i_f, scene.sun.r_h_au)
+    return out.reshape(shape)
