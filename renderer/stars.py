@@ -474,6 +474,29 @@ def project_directions(
     return rows[inside], x[inside], y[inside], uc[inside]
 
 
+_FIELD_CACHE: dict[tuple[int, float, float], tuple[StarCatalogue, StarCatalogue, NDArray]] = {}
+_FIELD_CACHE_SIZE = 8
+
+
+def _field_at_epoch(
+    catalogue: StarCatalogue, mag_limit: float, epoch_jyear: float
+) -> tuple[StarCatalogue, NDArray[np.float64]]:
+    """The stars brighter than ``mag_limit`` and their directions at the epoch (before
+    aberration): static for a scene's star field, so kept for the last few (catalogue
+    object, limit, epoch); the planner and the renderer both need them every frame."""
+    key = (id(catalogue), float(mag_limit), float(epoch_jyear))
+    hit = _FIELD_CACHE.get(key)
+    if hit is not None and hit[0] is catalogue:  # the same object, not a recycled id
+        return hit[1], hit[2]
+    cat = catalogue.brighter_than(mag_limit)
+    u_N = space_motion_directions_N(cat, epoch_jyear)
+    u_N.setflags(write=False)
+    if len(_FIELD_CACHE) >= _FIELD_CACHE_SIZE:
+        _FIELD_CACHE.pop(next(iter(_FIELD_CACHE)))
+    _FIELD_CACHE[key] = (catalogue, cat, u_N)
+    return cat, u_N
+
+
 def project_stars(
     scene: Scene, catalogue: StarCatalogue | None = None, margin_px: float | None = None
 ) -> ProjectedStars:
@@ -486,11 +509,10 @@ def project_stars(
     star field's own (:func:`catalogue_for`; Hipparcos by default). Brightness from V via
     ``renderer.radiometry`` at the star field's wavelength.
     """
-    cat = (catalogue_for(scene.stars) if catalogue is None else catalogue).brighter_than(
-        scene.stars.mag_limit
-    )
+    full = catalogue_for(scene.stars) if catalogue is None else catalogue
+    cat, u_epoch_N = _field_at_epoch(full, scene.stars.mag_limit, scene.stars.epoch_jyear)
     v = scene.pose.v_CN_N_km_s if scene.effects.is_on("aberration") else (0.0, 0.0, 0.0)
-    u_N = apparent_directions_N(cat, scene.stars.epoch_jyear, v)
+    u_N = aberrate(u_epoch_N, v)
     margin = 4.0 * scene.stars.psf_sigma_px if margin_px is None else float(margin_px)
     rows, x, y, u_C = project_directions(u_N, scene.pose.dcm_CN, scene.camera, margin)
     vmag = cat.vmag[rows]

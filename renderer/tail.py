@@ -49,6 +49,7 @@ grains effect describe what the camera sees there).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -59,7 +60,7 @@ from scipy.ndimage import map_coordinates
 
 from renderer.phase import phase_function
 from renderer.radiometry import solar_irradiance_W_m2_nm
-from renderer.scene import DustBin, Scene
+from renderer.scene import Coma, DustBin, Scene, Sun
 
 __all__ = [
     "AU_KM",
@@ -164,13 +165,17 @@ def nucleus_state(scene: Scene, config: TailConfig = TailConfig()) -> HelioState
     r = −r_h ŝ; |v| from vis-viva with a = q / (1 − e); the flight-path angle from the true
     anomaly, cos ν = (p/r − 1)/e with p = q (1 + e) (Curtis eqs. 2.62, 2.72).
     """
-    s_hat = scene.sun.s_hat
-    r_km = scene.sun.r_h_au * AU_KM
+    return _helio_state(scene.sun, config)
+
+
+def _helio_state(sun: Sun, config: TailConfig) -> HelioState:
+    s_hat = sun.s_hat
+    r_km = sun.r_h_au * AU_KM
     q_km = r_km if config.perihelion_au is None else config.perihelion_au * AU_KM
     e = config.eccentricity
     if q_km > r_km * (1 + 1e-12):
         raise TailGeometryError(
-            f"the comet at r_h = {scene.sun.r_h_au} au cannot be inside its perihelion "
+            f"the comet at r_h = {sun.r_h_au} au cannot be inside its perihelion "
             f"q = {q_km / AU_KM} au"
         )
     p = q_km * (1.0 + e)
@@ -431,11 +436,29 @@ def _shells(
 ) -> tuple[F64, F64, F64, F64, F64]:
     """Thick shells on every syndyne: FP centres [km from the nucleus], inner and outer radii
     [km] as (n, 2), weights Σ p σ N; and the radius edges with the summed weight of each
-    thick shell (the undisplaced part)."""
-    coma = scene.comet.coma
-    state = nucleus_state(scene, config)
+    thick shell (the undisplaced part). They depend on the coma, the Sun and the config
+    only, not on the camera: cached (the Kepler propagation is most of a coarse map)."""
+    if rho_j != join_radius_km(scene.sun.r_h_au, config):
+        return _shells_uncached(scene.comet.coma, scene.sun, config, rho_j)
+    return _shells_cached(scene.comet.coma, scene.sun, config)
+
+
+@functools.lru_cache(maxsize=32)
+def _shells_cached(
+    coma: Coma, sun: Sun, config: TailConfig
+) -> tuple[F64, F64, F64, F64, F64]:
+    out = _shells_uncached(coma, sun, config, join_radius_km(sun.r_h_au, config))
+    for a in out:
+        a.setflags(write=False)
+    return out
+
+
+def _shells_uncached(
+    coma: Coma, sun: Sun, config: TailConfig, rho_j: float
+) -> tuple[F64, F64, F64, F64, F64]:
+    state = _helio_state(sun, config)
     span_s = config.span_days * 86400.0
-    v_scale = config.ejection_speed_km_s / math.sqrt(scene.sun.r_h_au)
+    v_scale = config.ejection_speed_km_s / math.sqrt(sun.r_h_au)
     syndynes = []
     for b in coma.bins:
         if b.C_km_inv == 0:
