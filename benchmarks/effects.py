@@ -18,6 +18,13 @@ Prints a table per range band and writes ``benchmarks/results/effects.json`` wit
 ``speedup_far`` (range > 5000 km), ``speedup_overall``, ``max_diff_dn`` (largest |ΔDN| of
 the expected images), ``max_centroid_diff_px`` (largest CoB shift), ``budget_dn``,
 ``budget_px``, plus per-frame rows.
+
+Size and stride: the default grid is the demo's (``campaigns/scenarios/flyby.yaml``,
+``render.size_px: 512``) because the planner's decisions depend on the pixel scale: at
+128² the far-range nucleus is sub-pixel and its shadow on the coma under the budget, so
+the planner drops the mesh and the shadow; at 512² the nucleus spans ~3 px and both stay
+on. Every 10th trajectory row (18 frames) keeps the run to a few minutes at 512² (a frame
+takes ~1 s per arm in the reference renderer, ×(1 + repeats) per arm).
 """
 
 from __future__ import annotations
@@ -217,8 +224,8 @@ def summarise(rows: list[dict], budget: ErrorBudget, size: int, stride: int) -> 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--size", type=int, default=128)
-    ap.add_argument("--stride", type=int, default=6)
+    ap.add_argument("--size", type=int, default=512)
+    ap.add_argument("--stride", type=int, default=10)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--loop-repeats", type=int, default=2)
     args = ap.parse_args(argv)
