@@ -9,20 +9,27 @@ compare with) queries its r-tree once per ray in a Python loop (≈ 7 rtree call
 ties on shared edges deterministically, while the renderer needs float64 hits that are
 bit-identical run to run.
 
-Method. The triangles' xy bounding boxes are binned on a uniform 2D grid in the frame the
-vertices are given in (CSR cell → triangle lists, built once). The renderer hands the mesh
-over already rotated into a frame whose z is the rays' mean direction, so nearly parallel
-rays (camera rays at range, Sun rays for self-shadowing) sweep a tiny xy box. Each ray is
-clipped to the mesh's (padded) 3D bounding box; the xy box its clipped segment sweeps is
-looked up in the grid. A ray far from parallel to z (a wide field near the nucleus) sweeps
-a longer box: its segment is cut into pieces spanning at most ``_PIECE_CELLS`` cells each,
-so its cost grows linearly with the cells it crosses, not with their square. The (piece,
-triangle) candidate pairs are gathered without a per-ray Python loop (ragged ranges by
-``np.repeat``/``cumsum``, one contiguous CSR range per grid row), deduplicated exactly with
-the reference-cell rule (a pair is kept only in the cell holding the lower corner of the
-two boxes' overlap, computed in integer cell indices), and tested with Möller–Trumbore
-(1997) in float64. Each ray keeps its smallest t ≥ 0, ties broken by the smallest face
-index. Pairs are processed in chunks of at most ``max_pairs`` so memory stays bounded.
+Method. The triangles' bounding boxes are binned on a uniform grid in the frame the
+vertices are given in (CSR cell → triangle lists, built once), with cells ``_Z_ASPECT``
+times taller along z than wide. The renderer hands the mesh over already rotated into a
+frame whose z is the rays' mean direction, so nearly parallel rays (camera rays at range,
+Sun rays for self-shadowing) sweep a thin column of few, tall cells. Each ray is clipped to
+the mesh's (padded) bounding box and its segment cut into pieces spanning at most
+``_PIECE_CELLS`` cells along every axis, so a ray far from parallel to z (a wide field near
+the nucleus) costs in proportion to the cells it crosses, not to the square of that, and
+never looks at the faces far above or below its path. The (piece, triangle) candidate pairs
+are gathered without a per-ray Python loop (ragged ranges by ``np.repeat``/``cumsum``, one
+contiguous CSR slice per grid row of a piece's box), deduplicated exactly with the
+reference-cell rule (a pair is kept only in the cell holding the lower corner of the two
+boxes' overlap, in integer cell indices), pruned by a box-overlap test and tested with
+Möller–Trumbore (1997) in float64. Each ray keeps its smallest t ≥ 0, ties broken by the
+smallest face index. Pairs are processed in chunks of about ``max_pairs`` so memory stays
+bounded (a 512² frame of oblique rays included).
+
+Cost on the shipped 67P-like mesh (20 480 faces, one loaded 2-core machine): ~1 µs per
+ray for a camera bundle at 10⁴ km, ~5 µs for Sun rays from the surface, ~20 µs for a
+±10° bundle from 10 km, ~80 µs for rays perpendicular to the grid’s z (the worst case:
+linear in the ≈ 300 cells they cross); trimesh takes 15–140 µs per ray on the same rays.
 
 Assumptions and limitations: the barycentric test accepts points up to ``_BARY_TOL``
 outside a triangle (≈ 1e-13 km for the shipped mesh), so a ray through a shared edge is
