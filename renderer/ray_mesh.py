@@ -26,10 +26,11 @@ Möller–Trumbore (1997) in float64. Each ray keeps its smallest t ≥ 0, ties 
 smallest face index. Pairs are processed in chunks of about ``max_pairs`` so memory stays
 bounded (a 512² frame of oblique rays included).
 
-Cost on the shipped 67P-like mesh (20 480 faces, one loaded 2-core machine): ~1 µs per
-ray for a camera bundle at 10⁴ km, ~5 µs for Sun rays from the surface, ~20 µs for a
-±10° bundle from 10 km, ~80 µs for rays perpendicular to the grid’s z (the worst case:
-linear in the ≈ 300 cells they cross); trimesh takes 15–140 µs per ray on the same rays.
+Cost on the shipped 67P-like mesh (20 480 faces, a loaded 2-core machine, so rough):
+~2–6 µs per ray for camera bundles at 10³–10⁵ km, ~5 µs for Sun rays from the surface,
+~20 µs for a ±10° bundle from 10 km, ~80 µs for rays perpendicular to the grid's z (the
+worst case: linear in the ≈ 300 cells they cross); trimesh's intersector took 30–60 µs
+per ray on the far bundles and 140–220 µs on the 10 km one in the same runs.
 
 Assumptions and limitations: the barycentric test accepts points up to ``_BARY_TOL``
 outside a triangle (≈ 1e-13 km for the shipped mesh), so a ray through a shared edge is
