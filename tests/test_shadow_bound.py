@@ -32,14 +32,17 @@ def _demo_far_frame(size: int):
     return dataclasses.replace(s, pose=pose, camera=s.camera.with_size(size, size))
 
 
+def _example(name: str, size: int):
+    s = load_scene(SCENES / f"{name}.yaml")
+    return dataclasses.replace(s, camera=s.camera.with_size(size, size))
+
+
+# close at 512²: the shadow band is ~20 px wide there, so a cull even 5 % too tight loses
+# pixels; inside: the camera sits in the shadow cylinder itself.
 @pytest.mark.parametrize(
     "scene",
-    [
-        dataclasses.replace(s, camera=s.camera.with_size(128, 128))
-        for s in (load_scene(SCENES / f"{n}.yaml") for n in ("close", "inside"))
-    ]
-    + [_demo_far_frame(512)],
-    ids=["close", "inside", "demo-far-512"],
+    [_example("close", 512), _example("inside", 128), _demo_far_frame(512)],
+    ids=["close-512", "inside-128", "demo-far-512"],
 )
 def test_shadow_bound_covers_every_shadowed_pixel(scene):
     """Validation Test Description: in every pixel the coma radiance the shadow removes
