@@ -560,10 +560,27 @@ def tail_peak_radiance(scene: Scene, config: TailConfig = TailConfig()) -> float
         scene.comet.coma.bins
     ):
         return 0.0
+    if field_within_join_radius(scene, config):
+        return 0.0  # exact: TailMap.sample zeroes every pixel whose plane point is inside ρ_J
     coarse = TailConfig(**{**_config_dict(config), "grid_px": 48, "n_radii": 16})
     small = _small_camera_scene(scene, 64)
     lay = tail_radiance(small, tail_map(small, coarse))
     return _PEAK_SAFETY * float(np.max(np.abs(lay)))
+
+
+def field_within_join_radius(scene: Scene, config: TailConfig = TailConfig()) -> bool:
+    """Whether every pixel ray meets the tail map's sky plane inside the join radius, where
+    :meth:`TailMap.sample` sets the layer to zero (so the whole frame's layer is zero).
+
+    The pixel centres' plane points form a convex quadrilateral, whose farthest point from
+    the nucleus is a corner (``_footprint_half_width_km``; inf if a corner ray misses the
+    plane); a relative margin of 1e-6 covers the map's rounding of ρ.
+    """
+    o = scene.pose.r_C
+    d_km = float(np.linalg.norm(o))
+    n, _, _ = _plane_basis(scene)
+    reach_km = _footprint_half_width_km(scene, n, d_km)
+    return reach_km * (1.0 + 1e-6) < join_radius_km(scene.sun.r_h_au, config)
 
 
 def _config_dict(config: TailConfig) -> dict[str, object]:

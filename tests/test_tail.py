@@ -21,7 +21,9 @@ from renderer.tail import (
     TailConfig,
     _thick_shell_column,
     beta_rp,
+    field_within_join_radius,
     fp_positions,
+    join_radius_km,
     nucleus_state,
     tail_map,
     tail_peak_radiance,
@@ -202,3 +204,24 @@ def test_tail_peak_radiance_bounds_the_layer_and_is_off_at_close_range() -> None
         lay = tail_radiance(scene, tail_map(scene, TailConfig(grid_px=128)))
         assert tail_peak_radiance(scene) >= np.max(np.abs(lay)) > 0
     assert tail_peak_radiance(_scene(1e3)) == 0.0
+
+
+@pytest.mark.parametrize("join_radii", [3.2, 4.0, 30.0, 300.0])
+def test_field_within_join_radius_predicts_a_zero_layer(join_radii: float) -> None:
+    """Validation Test Description: the planner's shortcut (renderer.tail.
+    field_within_join_radius) is exact: wherever it says the field lies inside the join
+    radius, the full tail layer (tail_map + tail_radiance, 128²) is zero in every pixel;
+    and at 30 and 300 join radii, where the field reaches past ρ_J, it says so and the
+    layer there is non-zero somewhere (the reference is the layer itself)."""
+    rho_j = join_radius_km(1.0, TailConfig())
+    scene = _scene(join_radii * rho_j)
+    within = field_within_join_radius(scene)
+    layer = tail_radiance(scene, tail_map(scene))
+    if within:
+        assert np.all(layer == 0.0)
+        assert tail_peak_radiance(scene) == 0.0
+    # NAVCAM's 5° field meets the sky plane within 0.061 d of the nucleus: inside ρ_J up
+    # to d ≈ 16 ρ_J.
+    assert within == (join_radii < 16.0)
+    if not within:
+        assert np.max(np.abs(layer)) > 0.0

@@ -67,7 +67,12 @@ from harness.effects.scene_bounds import (
 )
 from renderer.grains import expected_grains_in_frame, grain_peak_radiance
 from renderer.radiometry import C_LIGHT_KM_S
-from renderer.tail import TailConfig, tail_peak_radiance
+from renderer.tail import (
+    TailConfig,
+    field_within_join_radius,
+    join_radius_km,
+    tail_peak_radiance,
+)
 
 __all__ = [
     "EffectModel",
@@ -562,10 +567,18 @@ class TailModel:
     def basis(self, ctx: FrameContext) -> str:
         peak = self._peak_dn(ctx)
         if peak == 0.0:
-            return (
-                f"at {ctx.geometry.range_km:.3g} km the camera is within 3 join radii of the "
-                "nucleus, where the tail layer is zero (the coma is the solution there)"
-            )
+            rho_j = join_radius_km(ctx.scene.sun.r_h_au, self.config)
+            if ctx.geometry.range_km < 3.0 * rho_j:
+                return (
+                    f"at {ctx.geometry.range_km:.3g} km the camera is within 3 join radii of "
+                    "the nucleus, where the tail layer is zero (the coma is the solution there)"
+                )
+            if field_within_join_radius(ctx.scene, self.config):
+                return (
+                    f"the whole field lies within the join radius ({rho_j:.3g} km on the sky "
+                    "plane), where the tail layer is zero (the coma is the solution there)"
+                )
+            return "the tail layer's coarse map is zero throughout this field"
         return f"the radiation-pressure tail reaches {_fmt(peak)} DN in this field"
 
 

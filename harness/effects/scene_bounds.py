@@ -234,10 +234,11 @@ def shadow_radiance_bound(scene: Scene) -> F64:
     # 1e-6 relative so no crossing ray is dropped; the others contribute exactly 0.
     d_C = cam.ray_directions_C().reshape(-1, 3)
     dcm_CN = scene.pose.dcm_CN
-    w_C = dcm_CN @ np.cross(s_hat, o)
-    ds_C = d_C @ (dcm_CN @ s_hat)
+    # (einsum: OpenBLAS's matrix–vector product is ~10× slower on these (n, 3) arrays)
+    dw = np.einsum("ij,j->i", d_C, dcm_CN @ np.cross(s_hat, o))
+    ds_C = np.einsum("ij,j->i", d_C, dcm_CN @ s_hat)
     r_pad = R * (1.0 + 1e-6) + 1e-12 * float(np.linalg.norm(o))
-    near_axis = np.flatnonzero((d_C @ w_C) ** 2 <= r_pad**2 * np.clip(1.0 - ds_C**2, 0.0, None)
+    near_axis = np.flatnonzero(dw**2 <= r_pad**2 * np.clip(1.0 - ds_C**2, 0.0, None)
                                + 1e-24 * float(o @ o))
     if near_axis.size == 0:
         return out.reshape(shape)
