@@ -99,12 +99,13 @@ def test_camera_bundles_against_trimesh(mesh, range_km):
 
 
 def test_oblique_bundle_in_body_frame_against_trimesh(mesh):
-    """Validation Test Description: the 10 km bundle in the body frame itself (its rays up
-    to ~90° from the grid's z, so their segments are cut into many pieces): same result as
-    trimesh to the tolerances above."""
+    """Validation Test Description: 1000 rays of a 10 km bundle in the body frame itself,
+    within 17° of perpendicular to the grid's z (their segments are cut into many pieces):
+    same result as trimesh to the tolerances above."""
     o, d = _camera_bundle(mesh, 10.0, 10_000, seed=5)
-    o, d = o[np.abs(d[:, 2]) < 0.3], d[np.abs(d[:, 2]) < 0.3]  # nearly perpendicular to z
-    _assert_matches_reference(mesh, o, d, min_hits=200)
+    flat = np.flatnonzero(np.abs(d[:, 2]) < 0.3)[:1000]  # nearly perpendicular to z
+    # (1000 rays: trimesh's r-tree box of such a ray spans most of the mesh, so it is slow)
+    _assert_matches_reference(mesh, o[flat], d[flat], min_hits=200)
 
 
 def test_sun_rays_from_the_surface_against_trimesh(mesh):
