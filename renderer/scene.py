@@ -140,10 +140,10 @@ class CameraIntrinsics:
         return _ray_directions_C(self)
 
 
-@functools.lru_cache(maxsize=8)
+@functools.lru_cache(maxsize=6)
 def _ray_directions_C(cam: CameraIntrinsics) -> NDArray[np.float64]:
     """The pixel rays of one camera: static, so computed once per intrinsics (read-only;
-    ~10 ms at 512², several uses per frame)."""
+    ~10 ms at 512², several uses per frame; 25 MB at 1024², hence few kept)."""
     cx, cy = cam.principal_point_px
     u = (np.arange(cam.width_px, dtype=np.float64) - cx) / cam.fx_px
     v = (np.arange(cam.height_px, dtype=np.float64) - cy) / cam.fy_px

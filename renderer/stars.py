@@ -475,7 +475,7 @@ def project_directions(
 
 
 _FIELD_CACHE: dict[tuple[int, float, float], tuple[StarCatalogue, StarCatalogue, NDArray]] = {}
-_FIELD_CACHE_SIZE = 8
+_FIELD_CACHE_SIZE = 2  # catalogues loaded from a path are new objects each frame: keep few
 
 
 def _field_at_epoch(
