@@ -53,7 +53,7 @@ _BARY_TOL = 1e-12  # barycentric slack: no cracks on shared edges
 _PIECE_CELLS = 2  # a swept box spans at most this many cells along its long side
 _Z_ASPECT = 16.0  # cell height / width: the rays run along z
 _MAX_CELLS_PER_SIDE = 2048
-_DEFAULT_MAX_PAIRS = 1 << 19  # candidate entries per chunk (≈ 50 MB of temporaries)
+_DEFAULT_MAX_PAIRS = 1 << 19  # candidate entries per chunk (≈ 50–100 MB of temporaries)
 
 
 def _ragged_arange(starts: NDArray[np.int64], counts: NDArray[np.int64]) -> NDArray[np.int64]:
@@ -66,10 +66,11 @@ def _ragged_arange(starts: NDArray[np.int64], counts: NDArray[np.int64]) -> NDAr
 
 
 class RayMeshGrid:
-    """A triangle mesh with a uniform xy grid over its faces, for batch first-hit queries.
+    """A triangle mesh with a uniform grid over its faces, for batch first-hit queries.
 
     ``vertices`` (m, 3) float64, ``faces`` (F, 3) int indices. ``cells_per_face`` sets the
-    grid resolution (grid cells ≈ cells_per_face × F). The grid is in the vertices' own
+    resolution (≈ cells_per_face × F cells in an xy layer; cells are _Z_ASPECT times taller
+    along z). The grid is in the vertices' own
     frame: rotate the mesh so that z is along the rays for the cheapest queries.
 
     >>> v = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]])
@@ -100,7 +101,7 @@ class RayMeshGrid:
         self._pad = _PAD_REL * max(extent, 1e-300)
         self._box_lo = lo.min(axis=0) - 2.0 * self._pad
         self._box_hi = hi.max(axis=0) + 2.0 * self._pad
-        self._tri_lo = lo - self._pad  # 3D boxes; the grid bins their xy
+        self._tri_lo = lo - self._pad  # padded face boxes, binned on the grid
         self._tri_hi = hi + self._pad
 
         # Cells of side c in x, y and _Z_ASPECT · c in z (the rays' mean direction): a ray
