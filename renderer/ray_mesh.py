@@ -70,8 +70,8 @@ class RayMeshGrid:
 
     ``vertices`` (m, 3) float64, ``faces`` (F, 3) int indices. ``cells_per_face`` sets the
     resolution (≈ cells_per_face × F cells in an xy layer; cells are _Z_ASPECT times taller
-    along z). The grid is in the vertices' own
-    frame: rotate the mesh so that z is along the rays for the cheapest queries.
+    along z). The grid is in the vertices' own frame: rotate the mesh so that z is along
+    the rays for the cheapest queries.
 
     >>> v = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]])
     >>> face, t = RayMeshGrid(v, np.array([[0, 1, 2]])).first_hits(
