@@ -108,3 +108,24 @@ def test_stars_on_a_coma_gradient_background() -> None:
     ok = d[np.arange(j.size), j] < 2.0
     assert np.unique(j[ok]).size >= 0.95 * x.size
     assert np.sqrt(np.mean(d[np.arange(j.size), j][ok] ** 2)) < 0.15
+
+
+def test_no_false_stars_on_quantised_dark_sky_or_under_a_bright_coma() -> None:
+    """Validation Test Description: a 1024² frame with no stars yields (almost) no
+    detections at 5σ — the Gaussian false-alarm rate is 2.9e-7 per pixel, ~0.3 per frame,
+    so ≤ 3 are allowed. Two regimes the DPU meets: (a) dark sky with 0.4 DN read noise,
+    integer DN (the NAVCAM far from the nucleus: the MAD is 0 and σ must still include
+    the quantisation, read ⊕ 1/√12 ≈ 0.49 DN); (b) a coma whose level rises from 50 to
+    20 000 e⁻ across the frame with its shot noise (σ from 7 to 140 DN: one global σ is
+    the dark end's, the bright end's noise must not pass as stars). The detector with one
+    global σ floored at 1/√12 DN found 20 on (a) and hit its 200-detection cap on (b). The
+    noise estimate is within 15 % of the true σ at the dark end (a)."""
+    rng = np.random.default_rng(8)
+    dark = np.rint(51.0 + rng.normal(0.0, 0.4, (1024, 1024))).astype(np.uint16)
+    det = detect_stars(dark, SIGMA_PSF, k_sigma=5.0, gain_e_per_dn=1.0)
+    assert len(det) <= 3, len(det)
+    assert abs(det.noise_dn / np.hypot(0.4, 1 / np.sqrt(12.0)) - 1.0) < 0.15, det.noise_dn
+    level = np.geomspace(50.0, 2e4, 1024)[None, :] * np.ones((1024, 1))
+    coma = np.rint(100.0 + rng.poisson(level) + rng.normal(0.0, 3.0, level.shape))
+    det = detect_stars(coma.astype(np.uint16), SIGMA_PSF, k_sigma=5.0, gain_e_per_dn=1.0)
+    assert len(det) <= 3, len(det)

@@ -11,10 +11,14 @@ window suppresses the noise of the far pixels that biases plain thresholded mome
 Background: SExtractor's mesh (Bertin & Arnouts 1996, §3.1): the median of each cell of
 about 32 × 32 px (on a 1-in-2 subsample), interpolated bilinearly over the frame
 (``cv2.resize``) and subtracted; the noise σ is 1.4826·MAD of what is left (1 pixel in
-16). A coma seen by a star tracker pointing far from the nucleus varies smoothly across
-its field by many times its shot noise (1100 ± 370 DN against σ 25 DN at CA − 30 s, 120°
-off the nucleus); one global median and MAD took that gradient for noise (σ 180 DN), set
-the threshold 7× too high and left 4 of the ~40 stars above it, too few for lost-in-space.
+16), per cell and interpolated the same way (SExtractor's RMS map), so the k-σ threshold
+follows the local noise: under a NAVCAM's bright coma the shot noise is many times the dark
+sky's, and one global σ let ~5000 components per 1024² frame near closest approach through
+to the centroiding (40 ms of the DPU's 50). A coma seen by a star tracker pointing far from
+the nucleus varies smoothly across its field by many times its shot noise (1100 ± 370 DN
+against σ 25 DN at CA − 30 s, 120° off the nucleus); one global median and MAD took that
+gradient for noise (σ 180 DN), set the threshold 7× too high and left 4 of the ~40 stars
+above it, too few for lost-in-space.
 The map costs ~5 ms at 1024² (detection 7 → 12 ms).
 
 Assumptions and limitations: a background that is smooth over a cell (structure smaller
@@ -79,25 +83,44 @@ def background_and_noise(image: NDArray[np.floating] | NDArray[np.integer]) -> t
 
 def background_map(
     image: NDArray[np.floating] | NDArray[np.integer], cell_px: int = _BACKGROUND_CELL_PX
-) -> tuple[NDArray[np.float32] | None, float, float]:
-    """The frame's background map (None when the frame is a single cell: uniform), its
-    median level and the per-pixel noise σ about the map [DN] (see the module doc).
+) -> tuple[NDArray[np.float32] | None, NDArray[np.float32] | None, float, float]:
+    """The frame's background map and noise map (both None when the frame is a single cell:
+    uniform), its median level and median per-pixel noise σ [DN] (see the module doc).
 
-    A zero MAD (quantised, noise well below 1 DN) falls back to 1/√12 DN."""
+    A zero MAD (quantised, noise well below 1 DN) falls back to 1/√12 DN, per cell too."""
     h, w = image.shape
     ny, nx = max(1, round(h / cell_px)), max(1, round(w / cell_px))
     if ny * nx == 1:
         bg, sigma = background_and_noise(image)
-        return None, bg, sigma
+        return None, None, bg, sigma
+    floor = 1.0 / np.sqrt(12.0)
     sample = np.asarray(image[::2, ::2], dtype=np.float32)
     cy, cx = sample.shape[0] // ny, sample.shape[1] // nx
     cells = sample[: ny * cy, : nx * cx].reshape(ny, cy, nx, cx)
     mesh = np.median(cells, axis=(1, 3)).astype(np.float32)
     # Bilinear between cell centres (cv2.resize aligns pixel centres), flat beyond them.
     full = cv2.resize(mesh, (w, h), interpolation=cv2.INTER_LINEAR)
-    resid = sample[::2, ::2] - full[::4, ::4]  # the noise from 1 pixel in 16, as without a map
-    sigma = _MAD_TO_SIGMA * float(np.median(np.abs(resid - np.median(resid))))
-    return full, float(np.median(mesh)), max(sigma, 1.0 / np.sqrt(12.0))
+    # The noise per cell (SExtractor's RMS map) from the 1-in-4 subsample: under a bright
+    # coma the shot noise is many times the dark sky's, and one global σ let it through as
+    # thousands of 5σ "stars" per frame. A cell's MAD from its ~256 samples scatters by ~7 %;
+    # SExtractor's 3 × 3 median filter of the cells keeps a low draw from lowering the
+    # threshold there (one cell at −20 % turns 5σ into 4σ: 100× the false alarms).
+    # The estimate is the r.m.s. inside ±3.5 σ_MAD (at least ±3.5 DN): with read noise below
+    # 1 DN the integer frame's MAD is 0, and the 1/√12 DN fallback (0.29) sat under the true
+    # σ (read ⊕ quantisation ≈ 0.5 DN), so a "5σ" threshold of 1.4 DN let ~10⁻⁴ of the dark
+    # sky through — thousands of false stars per frame. The clipped r.m.s. counts the
+    # quantisation and loses < 1 % to the clip.
+    rc = (sample - full[::2, ::2])[: ny * cy, : nx * cx].reshape(ny, cy, nx, cx)
+    rc = rc - np.median(rc, axis=(1, 3), keepdims=True)
+    mad = np.median(np.abs(rc), axis=(1, 3), keepdims=True)
+    inside = np.abs(rc) < 3.5 * np.maximum(_MAD_TO_SIGMA * mad, 1.0)
+    n_in = np.maximum(inside.sum(axis=(1, 3)), 1)
+    rms = np.sqrt(np.where(inside, rc * rc, 0.0).sum(axis=(1, 3)) / n_in)
+    sigma_cells = np.maximum(rms, floor).astype(np.float32)
+    if min(ny, nx) >= 3:
+        sigma_cells = cv2.medianBlur(sigma_cells, 3)
+    sigma_map = cv2.resize(sigma_cells, (w, h), interpolation=cv2.INTER_LINEAR)
+    return full, sigma_map, float(np.median(mesh)), float(np.median(sigma_cells))
 
 
 def windowed_centroid(
@@ -203,13 +226,13 @@ def detect_stars(
     code, no per-component loop).
     """
     raw = np.asarray(image)
-    bg_map, bg, sigma = background_map(raw)
+    bg_map, sigma_map, bg, sigma = background_map(raw)
     thr = k_sigma * sigma
     if bg_map is not None:
         # float32 holds every ≤ 24-bit DN exactly; the subtraction rounds to < 1e-3 DN
         flat = np.subtract(raw, bg_map, dtype=np.float32).reshape(-1)  # background-subtracted
         offset = 0.0
-        mask = flat.reshape(raw.shape) > thr
+        mask = flat.reshape(raw.shape) > k_sigma * sigma_map
     elif raw.dtype.kind == "f":
         flat = (raw.astype(np.float64) - bg).reshape(-1)  # background-subtracted
         offset = 0.0
@@ -252,7 +275,8 @@ def detect_stars(
     peak = box.max(axis=(1, 2), initial=-np.inf)
     star = (flux > 0) & (peak <= _MAX_SHARPNESS * flux)
     xc, yc, flux, peak = xc[star], yc[star], flux[star], peak[star]
-    snr = flux / np.sqrt(box.shape[1] * box.shape[2] * sigma * sigma + flux / gain_e_per_dn)
+    local = sigma if sigma_map is None else sigma_map[iy[star], ix[star]].astype(np.float64)
+    snr = flux / np.sqrt(box.shape[1] * box.shape[2] * local * local + flux / gain_e_per_dn)
     order = np.argsort(-flux, kind="stable")[:max_stars]
     return StarDetections(
         x_px=xc[order],
