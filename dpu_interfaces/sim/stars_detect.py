@@ -81,6 +81,14 @@ def background_and_noise(image: NDArray[np.floating] | NDArray[np.integer]) -> t
     return med, sigma
 
 
+def _cells(a: NDArray[np.float32], ny: int, nx: int) -> NDArray[np.float32]:
+    """``a`` cut into ny × nx cells, each cell's pixels contiguous on the last axis (one
+    copy, so the medians over cells run on rows rather than strided 4-D axes)."""
+    cy, cx = a.shape[0] // ny, a.shape[1] // nx
+    cut = a[: ny * cy, : nx * cx].reshape(ny, cy, nx, cx).transpose(0, 2, 1, 3)
+    return np.ascontiguousarray(cut).reshape(ny, nx, cy * cx)
+
+
 def background_map(
     image: NDArray[np.floating] | NDArray[np.integer], cell_px: int = _BACKGROUND_CELL_PX
 ) -> tuple[NDArray[np.float32] | None, NDArray[np.float32] | None, float, float]:
@@ -95,9 +103,7 @@ def background_map(
         return None, None, bg, sigma
     floor = 1.0 / np.sqrt(12.0)
     sample = np.asarray(image[::2, ::2], dtype=np.float32)
-    cy, cx = sample.shape[0] // ny, sample.shape[1] // nx
-    cells = sample[: ny * cy, : nx * cx].reshape(ny, cy, nx, cx)
-    mesh = np.median(cells, axis=(1, 3)).astype(np.float32)
+    mesh = np.median(_cells(sample, ny, nx), axis=-1).astype(np.float32)
     # Bilinear between cell centres (cv2.resize aligns pixel centres), flat beyond them.
     full = cv2.resize(mesh, (w, h), interpolation=cv2.INTER_LINEAR)
     # The noise per cell (SExtractor's RMS map) from the 1-in-4 subsample: under a bright
@@ -110,12 +116,12 @@ def background_map(
     # σ (read ⊕ quantisation ≈ 0.5 DN), so a "5σ" threshold of 1.4 DN let ~10⁻⁴ of the dark
     # sky through — thousands of false stars per frame. The clipped r.m.s. counts the
     # quantisation and loses < 1 % to the clip.
-    rc = (sample - full[::2, ::2])[: ny * cy, : nx * cx].reshape(ny, cy, nx, cx)
-    rc = rc - np.median(rc, axis=(1, 3), keepdims=True)
-    mad = np.median(np.abs(rc), axis=(1, 3), keepdims=True)
-    inside = np.abs(rc) < 3.5 * np.maximum(_MAD_TO_SIGMA * mad, 1.0)
-    n_in = np.maximum(inside.sum(axis=(1, 3)), 1)
-    rms = np.sqrt(np.where(inside, rc * rc, 0.0).sum(axis=(1, 3)) / n_in)
+    rc = _cells(sample - full[::2, ::2], ny, nx)
+    rc -= np.median(rc, axis=-1, keepdims=True)
+    dev = np.abs(rc)
+    inside = dev < 3.5 * np.maximum(_MAD_TO_SIGMA * np.median(dev, axis=-1, keepdims=True), 1.0)
+    n_in = np.maximum(inside.sum(axis=-1), 1)
+    rms = np.sqrt(np.einsum("ijk,ijk->ij", np.where(inside, rc, 0.0), rc) / n_in)
     sigma_cells = np.maximum(rms, floor).astype(np.float32)
     if min(ny, nx) >= 3:
         sigma_cells = cv2.medianBlur(sigma_cells, 3)
