@@ -151,3 +151,4 @@ def test_futile_lost_in_space_is_rate_limited_and_reacquires() -> None:
     for k in range(4):
         dpu.process(k, fake(), k * 100_000_000)
     assert dpu.lis_attempts == 3  # counted afresh: 3 attempts, the 4th frame waits its turn
+

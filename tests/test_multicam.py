@@ -212,3 +212,22 @@ def test_dust_grain_in_the_navcam_aperture_over_serial_links(tmp_path: Path) -> 
     assert np.degrees(tel["boresight_error_rad"][on_wac].max()) < 0.1
     html = write_report(tmp_path).read_text()
     assert "dust_hit" in html and "fig_cameras.png" in html
+
+
+@pytest.mark.gl
+def test_navcam_under_the_coma_reports_no_false_lost_in_space_attitude(tmp_path: Path) -> None:
+    """Validation Test Description: the demo's NAVCAM (5°, 512²) for its first 5 s at
+    10⁴ km — a coma-bright field with one or two real stars and a few spurious detections —
+    reports no attitude, or only one within 60″ of the truth. Before lost-in-space needed a
+    fourth star (Mortari's pyramid) the same 50 frames gave two 3-star "solutions" 155° and
+    109° off, and the full demo ~100."""
+    data = {"scene": str(SCENE), "seed": 1, "trajectory": {"v_rel_km_s": 70.0, "miss_km": 1000.0},
+            "time": {"t_start_s": -142.5, "t_end_s": -137.5},
+            "render": {"backend": "gl", "size_px": 512}, "cameras": [NAV]}
+    sc = scenario_from_dict(data, str(tmp_path / "scenario.yaml"))
+    summary = Orchestrator(sc, tmp_path).run()
+    assert summary.complete, summary.error
+    nav = table_arrays(read_rows(tmp_path / "cameras" / "navcam.csv"))
+    assert nav["q_dpu_valid"].size == 50
+    err = nav["dpu_att_err_rad"][nav["q_dpu_valid"] > 0.5]
+    assert np.all(np.degrees(err) * 3600.0 < 60.0), np.degrees(err)

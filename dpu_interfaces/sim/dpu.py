@@ -7,6 +7,9 @@ rate of the last two solutions, falling back to lost-in-space geometric voting
 lock machine (:mod:`lock`), then find the NSOs and their centre of brightness in the ROI and
 the brightest pixel (:mod:`nso`), and update the auto-shutter (:mod:`shutter`).
 
+A lost-in-space solution counts only with at least ``lis_min_stars`` (4) stars after the
+refinement (tracking needs ``min_stars``, 3).
+
 Lost-in-space is rate-limited: after ``lis_backoff_after`` consecutive attempts that had at
 least ``min_stars`` detections to vote with and still failed (a coma-bright field at a short
 exposure, where every "star" is noise or grain), it is attempted only on every
@@ -92,6 +95,11 @@ class DpuConfig:
     lis_eps_rad: float = 3e-5  # [rad] pair-angle tolerance of the voting (6″)
     lis_max_stars: int = 10  # brightest detections used by lost-in-space
     min_stars: int = 3
+    # Lost-in-space must agree on one more star than tracking: three stars always make some
+    # triangle that matches a catalogue triangle within the voting's tolerance, and with a few
+    # spurious detections (a NAVCAM under the coma) such matches were accepted as attitudes
+    # 90–160° off (Mortari's pyramid: the fourth star confirms the triangle).
+    lis_min_stars: int = 4
     max_residual_px: float = 2.0  # [px] larger residual: a mismatch
     outlier_sigma: float = 5.0  # residual / σ above this: an outlier
     centroid_floor_px: float = 0.02  # floor of the per-star σ used to weight Wahba
@@ -200,14 +208,17 @@ class SimulatedDpu:
         self.lis_attempts += 1
         result = self._solve(b, sigma, *self._identifier.lost_in_space(b))
         if result is not None:
+            # Pick up every other catalogue star with the voting's attitude, then re-solve.
+            gate = cfg.refine_gate_px * cfg.intrinsics.ifov_rad
+            refined = self._solve(b, sigma, *self._identifier.track(b, result[0].dcm_CN, gate))
+            result = refined or result
+            if result[1].size < cfg.lis_min_stars:
+                result = None
+        if result is not None:
             self._lis_failures = self._lis_skipped = 0
         elif b.shape[0] >= cfg.min_stars:
             self._lis_failures += 1
-        if result is None:
-            return None
-        # Pick up every other catalogue star with the voting's attitude, then re-solve.
-        gate = cfg.refine_gate_px * cfg.intrinsics.ifov_rad
-        return self._solve(b, sigma, *self._identifier.track(b, result[0].dcm_CN, gate)) or result
+        return result
 
     def _lis_due(self, n_bearings: int) -> bool:
         """Whether lost-in-space runs on this frame (the back-off in the module doc)."""
