@@ -17,7 +17,9 @@ one second at the fly-by's start, both arms, alternating, median tick time.
 Prints a table per range band and writes ``benchmarks/results/effects.json`` with
 ``speedup_far`` (range > 5000 km), ``speedup_overall``, ``max_diff_dn`` (largest |ΔDN| of
 the expected images), ``max_centroid_diff_px`` (largest CoB shift), ``budget_dn``,
-``budget_px``, plus per-frame rows.
+``budget_px``, plus per-frame rows; ``closed_loop`` (reference renderer) and
+``closed_loop_gl`` (the demo's GL renderer, 2 s) give the closed loop's ms per tick in both
+arms, and ``far_scene`` the open-loop frame of the 10⁵ km example scene.
 
 Size and stride: the default grid is the demo's (``campaigns/scenarios/flyby.yaml``,
 ``render.size_px: 512``) because the planner's decisions depend on the pixel scale: at
@@ -149,9 +151,11 @@ def run(size: int, stride: int, budget: ErrorBudget, repeats: int) -> dict:
     return summarise(rows, budget, size, stride)
 
 
-def closed_loop(size: int, repeats: int, window_s: float = 1.0) -> dict:
-    """Median tick time [ms] of the closed loop (Orchestrator, reference renderer, in-process
-    DPU) over ``window_s`` at the fly-by's start (10⁴ km), all effects on vs planned."""
+def closed_loop(size: int, repeats: int, window_s: float = 1.0,
+                backend: str = "reference") -> dict:
+    """Median tick time [ms] of the closed loop (Orchestrator, ``backend`` renderer — the
+    demo's is "gl" — in-process DPU) over ``window_s`` at the fly-by's start (10⁴ km), all
+    effects on vs planned (the planner's own time counts: it runs inside the tick)."""
     import tempfile
 
     import yaml
@@ -170,7 +174,7 @@ def closed_loop(size: int, repeats: int, window_s: float = 1.0) -> dict:
         for k in range(repeats):
             arms = ("all_on", "planned") if k % 2 == 0 else ("planned", "all_on")
             for arm in arms:
-                ov = {"scene": str(Path(tmp) / f"{arm}.yaml"), "render.backend": "reference",
+                ov = {"scene": str(Path(tmp) / f"{arm}.yaml"), "render.backend": backend,
                       "render.size_px": size, "dpu.link": "inprocess",
                       "time.t_start_s": -142.5, "time.t_end_s": -142.5 + window_s}
                 sc = load_scenario(ROOT / "campaigns/scenarios/flyby_navcam.yaml", ov)
@@ -185,8 +189,43 @@ def closed_loop(size: int, repeats: int, window_s: float = 1.0) -> dict:
     res = {arm: float(np.median(v)) for arm, v in out.items()}
     res["speedup"] = res["all_on"] / res["planned"]
     res["stages_ms"] = stages
-    print(f"closed loop at 10⁴ km ({size}², reference): all-on {res['all_on']:.0f} ms/tick, "
+    res["backend"] = backend
+    print(f"closed loop at 10⁴ km ({size}², {backend}): all-on {res['all_on']:.0f} ms/tick, "
           f"planned {res['planned']:.0f} ms/tick, speed-up {res['speedup']:.2f}")
+    return res
+
+
+def far_scene(size: int, budget: ErrorBudget, repeats: int) -> dict:
+    """The 10⁵ km example scene (``campaigns/scenes/far.yaml``: unresolved nucleus) open
+    loop, all-on vs planned, alternating, median of ``repeats`` — where the planner may drop
+    the mesh and the shadow, unlike the demo fly-by's 10⁴ km start."""
+    base = load_scene(ROOT / "campaigns/scenes/far.yaml")
+    base = dataclasses.replace(base, camera=base.camera.with_size(size, size))
+    model = CameraModel(intrinsics=base.camera)
+    exp_s = exposure_for(base, model)
+    display = display_for_exposure(model, exp_s)
+    full_scene = dataclasses.replace(base, effects=ALL_ON)
+    scene = dataclasses.replace(base, effects=PLANNED)
+    caches = {"all": TailCache(), "plan": TailCache()}
+
+    def all_on():
+        return run_frame(full_scene, model, exp_s, ALL_ON, display=display,
+                         tail_cache=caches["all"])
+
+    def planned():
+        plan = plan_effects(scene, model, exp_s, budget, display=display)
+        return plan, run_frame(plan.apply(scene), plan.camera_model(model), exp_s,
+                               plan.effects, display=display, tail_cache=caches["plan"])
+
+    all_on(), planned()
+    t_all, full = _timed(all_on, repeats)
+    t_plan, (plan, got) = _timed(planned, repeats)
+    res = {"all_on_ms": t_all, "planned_ms": t_plan, "speedup": t_all / t_plan,
+           "max_diff_dn": float(np.max(np.abs(got.expected_dn - full.expected_dn))),
+           "skipped": list(plan.skipped)}
+    print(f"far scene (10⁵ km, {size}², reference, open loop): all-on {t_all:.0f} ms, planned "
+          f"{t_plan:.0f} ms, speed-up {res['speedup']:.2f}, |ΔDN| {res['max_diff_dn']:.3g}, "
+          f"skipped {','.join(plan.skipped)}")
     return res
 
 
@@ -231,6 +270,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     out = run(args.size, args.stride, ErrorBudget(), args.repeats)
     out["closed_loop"] = closed_loop(args.size, args.loop_repeats)
+    out["closed_loop_gl"] = closed_loop(args.size, args.loop_repeats, 2.0, backend="gl")
+    out["far_scene"] = far_scene(args.size, ErrorBudget(), args.repeats)
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "effects.json").write_text(json.dumps(out, indent=1))
     return 0

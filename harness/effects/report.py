@@ -158,11 +158,15 @@ def _sections(res: dict[str, Any]) -> list[str]:
         keys = ("speedup_far", "speedup_overall", "max_diff_dn", "max_centroid_diff_px",
                 "budget_dn", "budget_px")
         rows = [[k, e.get(k)] for k in keys]
-        if "closed_loop" in e:
-            cl = e["closed_loop"]
-            rows += [["closed loop all-on ms/tick", cl["all_on"]],
-                     ["closed loop planned ms/tick", cl["planned"]],
-                     ["closed loop speed-up", cl["speedup"]]]
+        for key, name in (("closed_loop", "closed loop (reference)"),
+                          ("closed_loop_gl", "closed loop (GL, the demo's)")):
+            if (cl := e.get(key)) is not None:
+                rows += [[f"{name} all-on ms/tick", cl["all_on"]],
+                         [f"{name} planned ms/tick", cl["planned"]],
+                         [f"{name} speed-up", cl["speedup"]]]
+        if (fs := e.get("far_scene")) is not None:
+            rows += [["far scene (10⁵ km) open-loop speed-up", fs["speedup"]],
+                     ["far scene max ΔDN", fs["max_diff_dn"]]]
         md += ["### Effect planner over the demo fly-by", "", _md_table(["quantity", "value"],
                                                                       rows), ""]
     return md
