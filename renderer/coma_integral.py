@@ -63,73 +63,86 @@ def column_integrals(
     closest-approach point along the ray [km] (``x_b`` may be +inf), ``gamma`` = q̂·ŝ,
     ``delta`` = d·ŝ.
 
-    >>> i0, i1, i2 = column_integrals(1.0, -np.inf * 0 - 1e3, np.inf, 0.0, 0.0)
+    >>> i0, i1, i2 = column_integrals(1.0, -1e3, np.inf, 0.0, 0.0)
     >>> round(float(i0), 6)  # ∫_{-1000}^{∞} dx/(x²+1) ≈ π − 1e-3
     3.140593
     """
     b, x_a, x_b, gamma, delta = np.broadcast_arrays(
         *(np.asarray(v, dtype=np.float64) for v in (b, x_a, x_b, gamma, delta))
     )
-    empty = ~(x_b > x_a)
+    shape = b.shape
+    b, x_a, x_b, gamma, delta = (v.reshape(-1) for v in (b, x_a, x_b, gamma, delta))
+    live = x_b > x_a  # empty segments (x_a ≥ x_b, or NaN) contribute zero
     infinite = np.isinf(x_b)
+    # Each branch is evaluated on its own rays only (most rays of an unbounded coma end at
+    # +∞, most others are finite): the same expressions element by element, half the work.
+    out = np.zeros((3, b.size))
+    for sel, branch in ((live & ~infinite, _finite), (live & infinite, _infinite)):
+        idx = np.flatnonzero(sel)
+        if idx.size:
+            out[:, idx] = branch(b[idx], x_a[idx], x_b[idx], gamma[idx], delta[idx])
+    return out[0].reshape(shape), out[1].reshape(shape), out[2].reshape(shape)
+
+
+def _moments(
+    b: F64, gamma: F64, delta: F64, i0: F64, g_xr_over_b: F64, inv_r: F64, inv_r2: F64, x_r2: F64
+) -> tuple[F64, F64, F64]:
+    """I0, I1, I2 from the segment's bracketed differences (module doc)."""
+    i1 = g_xr_over_b - delta * inv_r
+    g2, d2 = gamma * gamma, delta * delta
+    i2 = 0.5 * (g2 + d2) * i0 + 0.5 * (g2 - d2) * x_r2 - gamma * delta * b * inv_r2
+    return i0, i1, i2
+
+
+def _finite(b: F64, x_a: F64, x_b: F64, gamma: F64, delta: F64) -> tuple[F64, F64, F64]:
+    """A segment with x_a < x_b < ∞."""
     with np.errstate(all="ignore"):
-        # Finite segments. Where a branch is not selected its value may be inf/nan; the
-        # selected one never is.
-        xb_f = np.where(infinite | empty, x_a + 1.0, x_b)
-        D = xb_f - x_a
-        S = xb_f + x_a
+        # Where a sub-branch is not selected its value may be inf/nan; the selected one
+        # never is.
+        D = x_b - x_a
+        S = x_b + x_a
         r_a = np.hypot(x_a, b)
-        r_b = np.hypot(xb_f, b)
+        r_b = np.hypot(x_b, b)
         b2 = b * b
-        den = b2 + x_a * xb_f
+        den = b2 + x_a * x_b
         b_pos = np.where(b > 0, b, 1.0)
         # atan(z)/z form only where z ≤ 1 (there b may be 0); elsewhere b > 0 is not tiny
         # against the segment, and the plain atan2/b is exact.
         den_safe = np.where(den > 0, den, 1.0)
-        z_fin = b * D / den_safe
-        i0_fin = np.where(
-            (den > 0) & (z_fin <= 1.0),
-            D / den_safe * atan_over_z(np.minimum(z_fin, 1.0)),
+        z = b * D / den_safe
+        i0 = np.where(
+            (den > 0) & (z <= 1.0),
+            D / den_safe * atan_over_z(np.minimum(z, 1.0)),
             np.arctan2(b * D, den) / b_pos,
         )
-        same_sign = x_a * xb_f > 0
-        g_xr_over_b_fin = np.where(
-            same_sign,
-            gamma * b * D * S / ((xb_f * r_a + x_a * r_b) * r_a * r_b),
-            gamma * (xb_f / r_b - x_a / r_a) / b_pos,
+        g_xr_over_b = np.where(
+            x_a * x_b > 0,
+            gamma * b * D * S / ((x_b * r_a + x_a * r_b) * r_a * r_b),
+            gamma * (x_b / r_b - x_a / r_a) / b_pos,
         )
-        inv_r_fin = -D * S / ((r_a + r_b) * r_a * r_b)
+        inv_r = -D * S / ((r_a + r_b) * r_a * r_b)
         ra2rb2 = (r_a * r_b) ** 2
-        inv_r2_fin = -D * S / ra2rb2
-        x_r2_fin = D * (b2 - x_a * xb_f) / ra2rb2
+        return _moments(b, gamma, delta, i0, g_xr_over_b, inv_r, -D * S / ra2rb2,
+                        D * (b2 - x_a * x_b) / ra2rb2)
 
-        # x_b = +inf.
+
+def _infinite(b: F64, x_a: F64, x_b: F64, gamma: F64, delta: F64) -> tuple[F64, F64, F64]:
+    """A segment [x_a, +∞): a ray leaving an unbounded coma."""
+    with np.errstate(all="ignore"):
+        r_a = np.hypot(x_a, b)
+        b_pos = np.where(b > 0, b, 1.0)
         xa_pos = x_a > 0
         use_series = xa_pos & (b <= x_a)
         xa_safe = np.where(use_series, x_a, 1.0)
-        i0_inf = np.where(
+        i0 = np.where(
             use_series,
             atan_over_z(b / xa_safe) / xa_safe,
             np.arctan2(b, x_a) / b_pos,
         )
-        g_xr_over_b_inf = np.where(
+        g_xr_over_b = np.where(
             xa_pos,
             gamma * b / ((r_a + x_a) * r_a),
             gamma * (1.0 - x_a / r_a) / b_pos,
         )
-        inv_r_inf = -1.0 / r_a
-        inv_r2_inf = -1.0 / (r_a * r_a)
-        x_r2_inf = -x_a / (r_a * r_a)
-
-        i0 = np.where(infinite, i0_inf, i0_fin)
-        g_xr_over_b = np.where(infinite, g_xr_over_b_inf, g_xr_over_b_fin)
-        inv_r = np.where(infinite, inv_r_inf, inv_r_fin)
-        inv_r2 = np.where(infinite, inv_r2_inf, inv_r2_fin)
-        x_r2 = np.where(infinite, x_r2_inf, x_r2_fin)
-
-        i1 = g_xr_over_b - delta * inv_r
-        g2, d2 = gamma * gamma, delta * delta
-        i2 = 0.5 * (g2 + d2) * i0 + 0.5 * (g2 - d2) * x_r2 - gamma * delta * b * inv_r2
-
-    zero = np.zeros_like(i0)
-    return (np.where(empty, zero, i0), np.where(empty, zero, i1), np.where(empty, zero, i2))
+        return _moments(b, gamma, delta, i0, g_xr_over_b, -1.0 / r_a, -1.0 / (r_a * r_a),
+                        -x_a / (r_a * r_a))
