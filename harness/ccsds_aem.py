@@ -43,7 +43,13 @@ from astropy.time import Time
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation, Slerp
 
-from harness.ccsds_oem import CcsdsFileError, parse_ccsds_epochs, segment_at, utc_to_tt
+from harness.ccsds_oem import (
+    CcsdsFileError,
+    segment_at,
+    segment_epochs,
+    segment_meta_times,
+    utc_to_tt,
+)
 
 __all__ = [
     "Aem",
@@ -364,30 +370,9 @@ def _record(b: _Builder, version: str, line: str, src: str, n: int) -> None:
 
 
 def _finish(b: _Builder, src: str) -> AemSegment:
-    ts_line = b.meta_lines["TIME_SYSTEM"]
-    keys = [k for k in ("START_TIME", "STOP_TIME", "USEABLE_START_TIME", "USEABLE_STOP_TIME")
-            if k in b.meta]
-    mt = dict(zip(keys, parse_ccsds_epochs(
-        [b.meta[k] for k in keys], [b.meta_lines[k] for k in keys], b.meta["TIME_SYSTEM"],
-        src, ts_line), strict=True))
-    t = parse_ccsds_epochs(b.epochs, b.lines, b.meta["TIME_SYSTEM"], src, ts_line)
-    ts = np.asarray((t - t[0]).to_value(u.s), dtype=np.float64)
-    steps = np.diff(ts)
-    if np.any(steps <= 0):
-        k = int(np.argmax(steps <= 0))
-        raise CcsdsFileError(
-            f"{src}:{b.lines[k + 1]}: epochs must increase and not repeat within a segment "
-            f"(4.2.4.8.1); {b.epochs[k + 1]} follows {b.epochs[k]} (line {b.lines[k]})"
-        )
-    lo = float((mt["START_TIME"] - t[0]).to_value(u.s))
-    hi = float((mt["STOP_TIME"] - t[0]).to_value(u.s))
-    bad = np.flatnonzero((ts < lo - 1e-6) | (ts > hi + 1e-6))
-    if bad.size:
-        i = int(bad[0])
-        raise CcsdsFileError(
-            f"{src}:{b.lines[i]}: epoch {b.epochs[i]} lies outside the segment's "
-            f"[START_TIME, STOP_TIME] = [{b.meta['START_TIME']}, {b.meta['STOP_TIME']}]"
-        )
+    mt = segment_meta_times(b, src)
+    t, _ = segment_epochs(b, mt, src, "epochs must increase and not repeat within a segment "
+                          "(4.2.4.8.1); {later} follows {earlier}")
     useable = (mt.get("USEABLE_START_TIME", mt["START_TIME"]),
                mt.get("USEABLE_STOP_TIME", mt["STOP_TIME"]))
     return AemSegment(

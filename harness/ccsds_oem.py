@@ -684,18 +684,50 @@ def _cov_line(
     return cov
 
 
-def _finish(b: _Builder, src: str, max_step_ratio: float | None) -> OemSegment:
-    ts_line = b.meta_lines["TIME_SYSTEM"]
+class _SegmentText(Protocol):
+    meta: dict[str, str]
+    meta_lines: dict[str, int]
+    epochs: list[str]
+    lines: list[int]
+
+
+def segment_meta_times(b: _SegmentText, src: str) -> dict[str, Time]:
+    """A segment's START/STOP/USEABLE_* metadata times, in its TIME_SYSTEM (OEM and AEM)."""
     names = ("START_TIME", "STOP_TIME", "USEABLE_START_TIME", "USEABLE_STOP_TIME")
     keys = [k for k in names if k in b.meta]
-    meta_t = parse_ccsds_epochs(
-        [b.meta[k] for k in keys],
-        [b.meta_lines[k] for k in keys],
-        b.meta["TIME_SYSTEM"],
-        src,
-        ts_line,
-    )
-    mt = dict(zip(keys, meta_t, strict=True))
+    meta_t = parse_ccsds_epochs([b.meta[k] for k in keys], [b.meta_lines[k] for k in keys],
+                                b.meta["TIME_SYSTEM"], src, b.meta_lines["TIME_SYSTEM"])
+    return dict(zip(keys, meta_t, strict=True))
+
+
+def segment_epochs(
+    b: _SegmentText, mt: dict[str, Time], src: str, order_rule: str
+) -> tuple[Time, NDArray[np.float64]]:
+    """A segment's data epochs and their steps [s], checked to increase (``order_rule``: the
+    standard's wording, with ``{later}``/``{earlier}``) and to lie in [START_TIME,
+    STOP_TIME] (to 1 µs: epochs are compared after two string→time conversions)."""
+    t = parse_ccsds_epochs(b.epochs, b.lines, b.meta["TIME_SYSTEM"], src,
+                           b.meta_lines["TIME_SYSTEM"])
+    ts = np.asarray((t - t[0]).to_value(u.s), dtype=np.float64)
+    steps = np.diff(ts)
+    if np.any(steps <= 0):
+        k = int(np.argmax(steps <= 0))
+        rule = order_rule.format(later=b.epochs[k + 1], earlier=b.epochs[k])
+        raise CcsdsFileError(f"{src}:{b.lines[k + 1]}: {rule} (line {b.lines[k]})")
+    lo = float((mt["START_TIME"] - t[0]).to_value(u.s))
+    hi = float((mt["STOP_TIME"] - t[0]).to_value(u.s))
+    bad = np.flatnonzero((ts < lo - 1e-6) | (ts > hi + 1e-6))
+    if bad.size:
+        i = int(bad[0])
+        raise CcsdsFileError(
+            f"{src}:{b.lines[i]}: epoch {b.epochs[i]} lies outside the segment's "
+            f"[START_TIME, STOP_TIME] = [{b.meta['START_TIME']}, {b.meta['STOP_TIME']}]"
+        )
+    return t, steps
+
+
+def _finish(b: _Builder, src: str, max_step_ratio: float | None) -> OemSegment:
+    mt = segment_meta_times(b, src)
     if mt["STOP_TIME"] < mt["START_TIME"]:
         raise CcsdsFileError(f"{src}:{b.meta_lines['STOP_TIME']}: STOP_TIME precedes START_TIME")
     for k in ("USEABLE_START_TIME", "USEABLE_STOP_TIME"):
@@ -707,25 +739,8 @@ def _finish(b: _Builder, src: str, max_step_ratio: float | None) -> OemSegment:
         raise CcsdsFileError(
             f"{src}:{b.meta_line}: the segment opened here has no ephemeris lines"
         )
-    t = parse_ccsds_epochs(b.epochs, b.lines, b.meta["TIME_SYSTEM"], src, ts_line)
-    ts = np.asarray((t - t[0]).to_value(u.s), dtype=np.float64)
-    steps = np.diff(ts)
-    if np.any(steps <= 0):
-        k = int(np.argmax(steps <= 0))
-        raise CcsdsFileError(
-            f"{src}:{b.lines[k + 1]}: epochs must increase within a segment; "
-            f"{b.epochs[k + 1]} does not follow {b.epochs[k]} (line {b.lines[k]})"
-        )
-    lo = float((mt["START_TIME"] - t[0]).to_value(u.s))
-    hi = float((mt["STOP_TIME"] - t[0]).to_value(u.s))
-    tol = 1e-6  # [s] epochs are compared after two string→time conversions
-    bad = np.flatnonzero((ts < lo - tol) | (ts > hi + tol))
-    if bad.size:
-        i = int(bad[0])
-        raise CcsdsFileError(
-            f"{src}:{b.lines[i]}: epoch {b.epochs[i]} lies outside the segment's "
-            f"[START_TIME, STOP_TIME] = [{b.meta['START_TIME']}, {b.meta['STOP_TIME']}]"
-        )
+    t, steps = segment_epochs(b, mt, src, "epochs must increase within a segment; {later} "
+                              "does not follow {earlier}")
     if max_step_ratio is not None and steps.size >= 2:
         prev = np.concatenate([[0.0], steps[:-1]])
         nxt = np.concatenate([steps[1:], [0.0]])
