@@ -49,13 +49,15 @@ ST = {
 }
 
 
-def _run(out: Path, cameras: list[dict], t0: float, t1: float, seed: int = 1) -> Orchestrator:
+def _run(
+    out: Path, cameras: list[dict], t0: float, t1: float, seed: int = 1, size_px: int = 128
+) -> Orchestrator:
     data = {
         "scene": str(SCENE),
         "seed": seed,
         "trajectory": {"v_rel_km_s": 70.0, "miss_km": 1000.0},
         "time": {"t_start_s": t0, "t_end_s": t1},
-        "render": {"backend": "gl", "size_px": 128},
+        "render": {"backend": "gl", "size_px": size_px},
         "gnc": {"nav_sigma_r_km": 2.0},
         "cameras": cameras,
     }
@@ -221,12 +223,7 @@ def test_navcam_under_the_coma_reports_no_false_lost_in_space_attitude(tmp_path:
     reports no attitude, or only one within 60″ of the truth. Before lost-in-space needed a
     fourth star (Mortari's pyramid) the same 50 frames gave two 3-star "solutions" 155° and
     109° off, and the full demo ~100."""
-    data = {"scene": str(SCENE), "seed": 1, "trajectory": {"v_rel_km_s": 70.0, "miss_km": 1000.0},
-            "time": {"t_start_s": -142.5, "t_end_s": -137.5},
-            "render": {"backend": "gl", "size_px": 512}, "cameras": [NAV]}
-    sc = scenario_from_dict(data, str(tmp_path / "scenario.yaml"))
-    summary = Orchestrator(sc, tmp_path).run()
-    assert summary.complete, summary.error
+    _run(tmp_path, [NAV], -142.5, -137.5, size_px=512)
     nav = table_arrays(read_rows(tmp_path / "cameras" / "navcam.csv"))
     assert nav["q_dpu_valid"].size == 50
     err = nav["dpu_att_err_rad"][nav["q_dpu_valid"] > 0.5]
