@@ -37,6 +37,7 @@ import json
 import math
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -45,8 +46,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from dpu_interfaces.sim.camera import CameraModel  # noqa: E402
-from harness.effects import ErrorBudget, plan_effects  # noqa: E402
+from harness.effects import EffectPlan, ErrorBudget, plan_effects  # noqa: E402
 from harness.effects.frame_pipeline import (  # noqa: E402
+    FrameOutput,
     display_for_exposure,
     run_frame,
     saturation_radiance,
@@ -95,6 +97,33 @@ def _timed(fn, repeats: int) -> tuple[float, object]:
     return float(np.median(times)), out
 
 
+def _arms(
+    base: Scene,
+    budget: ErrorBudget,
+    caches: dict[str, TailCache],
+    omega: tuple[float, float, float] = (0.0, 0.0, 0.0),
+) -> tuple[float, Callable[[], FrameOutput], Callable[[], tuple[EffectPlan, FrameOutput]]]:
+    """The frame's exposure and its two arms: every effect on, and the planner's choice (its
+    own time included), each with its own tail cache."""
+    model = CameraModel(intrinsics=base.camera)
+    exp_s = exposure_for(base, model)
+    display = display_for_exposure(model, exp_s)
+    full_scene = dataclasses.replace(base, effects=ALL_ON)
+    scene = dataclasses.replace(base, effects=PLANNED)
+
+    def all_on() -> FrameOutput:
+        return run_frame(full_scene, model, exp_s, ALL_ON, omega, display,
+                         tail_cache=caches["all"])
+
+    def planned() -> tuple[EffectPlan, FrameOutput]:
+        plan = plan_effects(scene, model, exp_s, budget, omega_CN_C_rad_s=omega, display=display)
+        out = run_frame(plan.apply(scene), plan.camera_model(model), exp_s, plan.effects,
+                        omega, display, tail_cache=caches["plan"])
+        return plan, out
+
+    return exp_s, all_on, planned
+
+
 def run(size: int, stride: int, budget: ErrorBudget, repeats: int) -> dict:
     traj = read_trajectory_csv(ROOT / "campaigns/trajectories/demo_flyby_70kms.csv")
     template = load_scene(ROOT / "campaigns/scenes/close.yaml")  # the demo fly-by's scene
@@ -103,24 +132,8 @@ def run(size: int, stride: int, budget: ErrorBudget, repeats: int) -> dict:
     for n, i in enumerate(range(0, len(traj.t_s), stride)):
         r, v = traj.r_BN_N_km[i], traj.v_BN_N_km_s[i]
         base = frame_scene(template, r, v, size)
-        model = CameraModel(intrinsics=base.camera)
-        exp_s = exposure_for(base, model)
         omega = los_rate_C(base, r, v)
-        display = display_for_exposure(model, exp_s)
-        full_scene = dataclasses.replace(base, effects=ALL_ON)
-        scene = dataclasses.replace(base, effects=PLANNED)
-
-        def all_on(full_scene=full_scene, exp_s=exp_s, omega=omega, display=display,
-                   model=model):
-            return run_frame(full_scene, model, exp_s, ALL_ON, omega, display,
-                             tail_cache=caches["all"])
-
-        def planned(scene=scene, exp_s=exp_s, omega=omega, display=display, model=model):
-            plan = plan_effects(scene, model, exp_s, budget, omega_CN_C_rad_s=omega,
-                                display=display)
-            out = run_frame(plan.apply(scene), plan.camera_model(model), exp_s, plan.effects,
-                            omega, display, tail_cache=caches["plan"])
-            return plan, out
+        exp_s, all_on, planned = _arms(base, budget, caches, omega)
 
         # Warm both arms' caches on this frame, then time them in alternating order.
         all_on(), planned()
@@ -201,21 +214,7 @@ def far_scene(size: int, budget: ErrorBudget, repeats: int) -> dict:
     the mesh and the shadow, unlike the demo fly-by's 10⁴ km start."""
     base = load_scene(ROOT / "campaigns/scenes/far.yaml")
     base = dataclasses.replace(base, camera=base.camera.with_size(size, size))
-    model = CameraModel(intrinsics=base.camera)
-    exp_s = exposure_for(base, model)
-    display = display_for_exposure(model, exp_s)
-    full_scene = dataclasses.replace(base, effects=ALL_ON)
-    scene = dataclasses.replace(base, effects=PLANNED)
-    caches = {"all": TailCache(), "plan": TailCache()}
-
-    def all_on():
-        return run_frame(full_scene, model, exp_s, ALL_ON, display=display,
-                         tail_cache=caches["all"])
-
-    def planned():
-        plan = plan_effects(scene, model, exp_s, budget, display=display)
-        return plan, run_frame(plan.apply(scene), plan.camera_model(model), exp_s,
-                               plan.effects, display=display, tail_cache=caches["plan"])
+    _, all_on, planned = _arms(base, budget, {"all": TailCache(), "plan": TailCache()})
 
     all_on(), planned()
     t_all, full = _timed(all_on, repeats)
