@@ -111,17 +111,32 @@ def _arms(
     full_scene = dataclasses.replace(base, effects=ALL_ON)
     scene = dataclasses.replace(base, effects=PLANNED)
 
-    def all_on() -> FrameOutput:
+    def all_on(ideal: bool = False) -> FrameOutput:
         return run_frame(full_scene, model, exp_s, ALL_ON, omega, display,
-                         tail_cache=caches["all"])
+                         tail_cache=caches["all"], ideal=ideal)
 
-    def planned() -> tuple[EffectPlan, FrameOutput]:
+    def planned(ideal: bool = False) -> tuple[EffectPlan, FrameOutput]:
         plan = plan_effects(scene, model, exp_s, budget, omega_CN_C_rad_s=omega, display=display)
         out = run_frame(plan.apply(scene), plan.camera_model(model), exp_s, plan.effects,
-                        omega, display, tail_cache=caches["plan"])
+                        omega, display, tail_cache=caches["plan"],
+                        coma_tolerance=plan.coma_tolerance_radiance, ideal=ideal)
         return plan, out
 
     return exp_s, all_on, planned
+
+
+def _differences(full: FrameOutput, got: FrameOutput, budget: ErrorBudget) -> dict:
+    """The planner's budget is on the expected image through an ideal display
+    (``max_diff_dn``); through the 8-bit display both frames are re-rounded, and the pixels
+    within the difference of a rounding edge land one drive step apart (reported, not
+    budgeted: harness.effects.models)."""
+    assert full.ideal_dn is not None and got.ideal_dn is not None
+    shown = np.abs(got.expected_dn - full.expected_dn)
+    return {
+        "max_diff_dn": float(np.max(np.abs(got.ideal_dn - full.ideal_dn))),
+        "max_diff_dn_displayed": float(np.max(shown)),
+        "display_flip_fraction": float(np.count_nonzero(shown > budget.dn)) / shown.size,
+    }
 
 
 def run(size: int, stride: int, budget: ErrorBudget, repeats: int) -> dict:
@@ -135,15 +150,16 @@ def run(size: int, stride: int, budget: ErrorBudget, repeats: int) -> dict:
         omega = los_rate_C(base, r, v)
         exp_s, all_on, planned = _arms(base, budget, caches, omega)
 
-        # Warm both arms' caches on this frame, then time them in alternating order.
-        all_on(), planned()
+        # Warm both arms' caches on this frame (the untimed run also gives the images
+        # through an ideal display), then time them in alternating order.
+        full_ideal, (_, got_ideal) = all_on(ideal=True), planned(ideal=True)
         if n % 2 == 0:
             t_all, full = _timed(all_on, repeats)
             t_plan, (plan, got) = _timed(planned, repeats)
         else:
             t_plan, (plan, got) = _timed(planned, repeats)
             t_all, full = _timed(all_on, repeats)
-        pre = float(np.max(np.abs(got.expected_dn - full.expected_dn)))
+        diff = _differences(full_ideal, got_ideal, budget)
         dc = math.hypot(got.cob_px[0] - full.cob_px[0], got.cob_px[1] - full.cob_px[1])
         rows.append({
             "t_s": float(traj.t_s[i]),
@@ -154,12 +170,14 @@ def run(size: int, stride: int, budget: ErrorBudget, repeats: int) -> dict:
             "planning_ms": plan.planning_ms,
             "all_on_stages_ms": full.timings_ms,
             "planned_stages_ms": got.timings_ms,
-            "max_diff_dn": pre,
+            **diff,
             "centroid_diff_px": dc,
             "skipped": list(plan.skipped),
         })
         print(f"t={traj.t_s[i]:7.1f} s  {rows[-1]['range_km']:8.0f} km  all-on {t_all:6.0f} ms"
-              f"  planned {t_plan:6.0f} ms  |ΔDN| {pre:.3g}  ΔCoB {dc:.3g} px  "
+              f"  planned {t_plan:6.0f} ms  |ΔDN| {diff['max_diff_dn']:.3g} (displayed "
+              f"{diff['max_diff_dn_displayed']:.3g}, {100 * diff['display_flip_fraction']:.2g} "
+              f"% of pixels)  ΔCoB {dc:.3g} px  "
               f"skipped {','.join(plan.skipped)}", flush=True)
     return summarise(rows, budget, size, stride)
 
@@ -216,12 +234,11 @@ def far_scene(size: int, budget: ErrorBudget, repeats: int) -> dict:
     base = dataclasses.replace(base, camera=base.camera.with_size(size, size))
     _, all_on, planned = _arms(base, budget, {"all": TailCache(), "plan": TailCache()})
 
-    all_on(), planned()
+    full_ideal, (_, got_ideal) = all_on(ideal=True), planned(ideal=True)
     t_all, full = _timed(all_on, repeats)
     t_plan, (plan, got) = _timed(planned, repeats)
     res = {"all_on_ms": t_all, "planned_ms": t_plan, "speedup": t_all / t_plan,
-           "max_diff_dn": float(np.max(np.abs(got.expected_dn - full.expected_dn))),
-           "skipped": list(plan.skipped)}
+           **_differences(full_ideal, got_ideal, budget), "skipped": list(plan.skipped)}
     print(f"far scene (10⁵ km, {size}², reference, open loop): all-on {t_all:.0f} ms, planned "
           f"{t_plan:.0f} ms, speed-up {res['speedup']:.2f}, |ΔDN| {res['max_diff_dn']:.3g}, "
           f"skipped {','.join(plan.skipped)}")
@@ -240,6 +257,8 @@ def summarise(rows: list[dict], budget: ErrorBudget, size: int, stride: int) -> 
         "speedup_far": speedup(far),
         "speedup_overall": speedup(rows),
         "max_diff_dn": max(r["max_diff_dn"] for r in rows),
+        "max_diff_dn_displayed": max(r["max_diff_dn_displayed"] for r in rows),
+        "max_display_flip_fraction": max(r["display_flip_fraction"] for r in rows),
         "max_centroid_diff_px": max(centroid) if centroid else None,
         "budget_dn": budget.dn,
         "budget_px": budget.px,

@@ -4,7 +4,8 @@ A frame is the sum of three optically thin layers, each exact in its own terms:
 
 - coma: the closed-form column integral along every pixel-centre ray, all bins
   (:mod:`renderer.coma`), ended at the nucleus surface (its depth) or, for a sphere, at
-  the analytic entry point;
+  the analytic entry point — or, with ``effects.coma_per_pixel`` off, the same integrals
+  on an adaptive grid interpolated within a tolerance (:mod:`renderer.coma_adaptive`);
 - nucleus: ray-traced shape with Lommel–Seeliger / Lunar–Lambert photometry, limb pixels
   supersampled, a flux-equivalent disc below about a pixel (:mod:`renderer.nucleus`);
 - stars: Hipparcos with proper motion and aberration, pixel-integrated PSF splats, hidden
@@ -30,6 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from renderer.coma import coma_radiance
+from renderer.coma_adaptive import coma_radiance_adaptive
 from renderer.grains import GrainConfig, GrainStreaks, grain_streaks, render_grains, sample_grains
 from renderer.nucleus import NucleusImage, equivalent_radius_km, render_nucleus
 from renderer.psf import render_stars
@@ -76,12 +78,17 @@ def render(
     tail_config: TailConfig | None = None,
     tail_cache: TailCache | None = None,
     grain_config: GrainConfig | None = None,
+    coma_tolerance: float | None = None,
 ) -> RadianceImage:
     """Render ``scene`` in float64.
 
     The tail and grains layers are drawn when their effect switches are on: the tail from
     ``tail_cache`` (reused across frames) or a fresh map with ``tail_config``; the grains
     sampled with ``grain_config`` (exposure, pixel noise, seed; default ``GrainConfig()``).
+    With ``effects.coma_per_pixel`` False the coma comes from an adaptive grid within
+    ``coma_tolerance`` [W m⁻² sr⁻¹ nm⁻¹] of the per-pixel integrals
+    (:mod:`renderer.coma_adaptive`; None: its relative default), except with jets on,
+    whose cone edges need every pixel.
     """
     cam = scene.camera
     shape = (cam.height_px, cam.width_px)
@@ -89,22 +96,26 @@ def render(
     nucleus = render_nucleus(scene) if fx.is_on("nucleus") else None
     coma = np.zeros(shape)
     if fx.is_on("coma") and scene.comet.coma.bins:
-        d_N = camera_rays_N(scene)
-        R_inner = equivalent_radius_km(scene.comet.nucleus)
         s_stop = None
         if scene.comet.nucleus.shape != "sphere" and nucleus is not None:
             s_stop = nucleus.depth_km.reshape(-1)
-        coma = coma_radiance(
-            scene.comet.coma,
-            scene.sun,
-            scene.pose.r_C,
-            d_N,
-            R_inner,
-            s_stop_km=s_stop,
-            shadow=fx.is_on("shadow", default=False),
-            jets=scene.comet.jets if fx.is_on("jets", default=False) else None,
-            dcm_PN=scene.comet.nucleus.dcm_PN,
-        ).reshape(shape)
+        jets_on = fx.is_on("jets", default=False) and scene.comet.jets.strength > 0
+        if not fx.is_on("coma_per_pixel") and not (jets_on and scene.comet.jets.sources):
+            coma = coma_radiance_adaptive(
+                scene, s_stop, fx.is_on("shadow", default=False), coma_tolerance
+            ).image
+        else:
+            coma = coma_radiance(
+                scene.comet.coma,
+                scene.sun,
+                scene.pose.r_C,
+                camera_rays_N(scene),
+                equivalent_radius_km(scene.comet.nucleus),
+                s_stop_km=s_stop,
+                shadow=fx.is_on("shadow", default=False),
+                jets=scene.comet.jets if fx.is_on("jets", default=False) else None,
+                dcm_PN=scene.comet.nucleus.dcm_PN,
+            ).reshape(shape)
     image = coma.copy()
     tail = None
     if fx.is_on("tail", default=False) and scene.comet.coma.bins:

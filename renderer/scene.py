@@ -410,6 +410,8 @@ class Effects:
     effect planner decide from the scene (DESIGN.md §9)."""
 
     coma: bool | None = True
+    # False: the coma on an adaptive grid, interpolated within a tolerance (coma_adaptive)
+    coma_per_pixel: bool | None = None
     nucleus: bool | None = True
     stars: bool | None = None
     aberration: bool | None = None

@@ -51,6 +51,9 @@ class FrameOutput:
     expected_dn: NDArray[np.float64]  # (h, w) noise-free camera image [DN]
     cob_px: tuple[float, float]  # comet centre of brightness (nan if none found)
     timings_ms: dict[str, float] = field(default_factory=dict)
+    # (h, w) the same through an ideal display (run_frame(ideal=True); None otherwise):
+    # what the planner's bounds are on (harness.effects.models)
+    ideal_dn: NDArray[np.float64] | None = None
 
     @property
     def total_ms(self) -> float:
@@ -95,15 +98,22 @@ def run_frame(
     display: DisplayModel | None = None,
     seed: int = 0,
     tail_cache: TailCache | None = None,
+    coma_tolerance: float | None = None,
+    ideal: bool = False,
 ) -> FrameOutput:
     """Run one frame with resolved ``effects`` (every switch True/False) and the camera
-    model the plan gives (:meth:`EffectPlan.camera_model`)."""
+    model the plan gives (:meth:`EffectPlan.camera_model`); ``coma_tolerance`` as
+    :func:`renderer.reference.render` takes it (:attr:`EffectPlan.coma_tolerance_radiance`).
+    ``ideal`` also computes ``ideal_dn`` (the expected image without the display's
+    quantisation), outside the timings."""
     times: dict[str, float] = {}
     t = time.perf_counter()
     sigma = read_noise_radiance(camera_model, exposure_s)
     grains = GrainConfig(exposure_s=exposure_s, noise_radiance=sigma, seed=seed)
-    image = render(_with(scene, effects), tail_cache=tail_cache, grain_config=grains).radiance
+    image = render(_with(scene, effects), tail_cache=tail_cache, grain_config=grains,
+                   coma_tolerance=coma_tolerance).radiance
     times["render"] = (time.perf_counter() - t) * 1e3
+    rendered = image
     t = time.perf_counter()
     if display is not None and effects.display_quantisation:
         driver = DisplayDriver(display, _calibration(display), seed=seed)
@@ -112,22 +122,36 @@ def run_frame(
     t = time.perf_counter()
     camera = SimulatedCamera(camera_model, seed=seed)
     omega = np.asarray(omega_CN_C_rad_s if effects.smear else (0.0, 0.0, 0.0))
-    optical = camera.optical_image(image, exposure_s, omega).astype(np.float64)
-    m = camera_model
-    hot = camera.hot_pixel_mask * m.hot_pixel_dark_e_s
-    mean_e = optical * (m.electrons_per_radiance_s * exposure_s)
-    mean_e += (m.dark_current_e_s + hot) * exposure_s
-    expected = mean_e / m.gain_e_per_dn + m.bias_dn
+    expected = _expected_dn(camera, camera_model, image, exposure_s, omega)
     times["camera"] = (time.perf_counter() - t) * 1e3
     if effects.noise:
         t = time.perf_counter()
         camera.expose(image, exposure_s, omega_CN_C_rad_s=omega)
         times["noise"] = (time.perf_counter() - t) * 1e3
     t = time.perf_counter()
-    nsos, _ = detect_nsos(expected, gain_e_per_dn=m.gain_e_per_dn)
+    nsos, _ = detect_nsos(expected, gain_e_per_dn=camera_model.gain_e_per_dn)
     cob = (nsos[0].x_px, nsos[0].y_px) if nsos else (float("nan"), float("nan"))
     times["dpu"] = (time.perf_counter() - t) * 1e3
-    return FrameOutput(expected, cob, times)
+    ideal_dn = None
+    if ideal:
+        ideal_dn = (expected if image is rendered
+                    else _expected_dn(camera, camera_model, rendered, exposure_s, omega))
+    return FrameOutput(expected, cob, times, ideal_dn)
+
+
+def _expected_dn(
+    camera: SimulatedCamera,
+    m: CameraModel,
+    image: NDArray[np.float64],
+    exposure_s: float,
+    omega: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """Electrons/gain + bias of the optical image, without noise, ADC rounding or clipping."""
+    optical = camera.optical_image(image, exposure_s, omega).astype(np.float64)
+    hot = camera.hot_pixel_mask * m.hot_pixel_dark_e_s
+    mean_e = optical * (m.electrons_per_radiance_s * exposure_s)
+    mean_e += (m.dark_current_e_s + hot) * exposure_s
+    return mean_e / m.gain_e_per_dn + m.bias_dn
 
 
 def _with(scene: Scene, effects: Effects) -> Scene:

@@ -39,10 +39,21 @@ The bounds (each an upper bound, module :mod:`harness.effects.scene_bounds` for 
   that holds with probability ≥ 1 − p_exceed, not surely;
 - any switch without a registered model: no bound, so it runs.
 
+- coma_per_pixel: off, the coma comes from an adaptive grid refined until every cell's
+  measured bilinear error is within ``COMA_GRID_SHARE`` of the DN budget
+  (:mod:`renderer.coma_adaptive`); the bound is that tolerance. Jets' cone edges need every
+  pixel (bound ∞ with jets on).
+
+The display: bounds are on the expected camera image of what the display is asked to show
+(an ideal display). The display's quantisation is its own decision; where it runs it
+re-rounds the frame it is given, so a skipped effect of bound δ changes the displayed
+frame's error against the unquantised all-on frame by at most δ (|Q(x + δ) − x| ≤ ½ step +
+δ), although the two quantised frames differ by one step in the pixels that lie within δ of
+a rounding edge (``benchmarks/effects.py`` counts them).
+
 Assumptions and limitations: costs are estimates (the benchmark measures the real ones);
 the planner decides effects in registry order, so a model may read decisions made before it
-(aberration reads stars; the renderer-side bounds read display_quantisation: through a
-quantising display any non-zero change may flip a pixel by one drive step).
+(aberration reads stars, coma_per_pixel reads jets).
 """
 
 from __future__ import annotations
@@ -75,6 +86,8 @@ from renderer.tail import (
 )
 
 __all__ = [
+    "COMA_GRID_SHARE",
+    "ComaPerPixelModel",
     "EffectModel",
     "FrameContext",
     "GrainsModel",
@@ -91,6 +104,7 @@ _MS_PER_64K = {
     "nucleus_mesh": 250.0,
     "shadow": 50.0,
     "jets": 0.0,
+    "coma_per_pixel": 30.0,  # the per-pixel column integrals the grid saves (~90 %)
     "psf": 1.0,
     "smear_step": 0.5,
     "noise": 5.0,
@@ -103,6 +117,10 @@ _MS_PER_64K = {
 _TAIL_REFRESH_MS = 340.0
 _GRAINS_MS_PER_64K = 5.0
 _UNRESOLVED_BELOW_PX = 1.5  # renderer.nucleus.render_nucleus's default
+# Share of the DN budget the adaptive coma grid may use: the rest stays for the other
+# skipped effects (each is judged against the whole budget alone, but those skipped in the
+# demo's frames are ≤ 1e-3 DN).
+COMA_GRID_SHARE = 0.5
 
 
 class EffectModel(Protocol):
@@ -187,15 +205,6 @@ class FrameContext:
             "nuc", lambda: nucleus_peak_radiance(self._ctx.scene, self.geometry)
         ) * self._ctx.dn_per_radiance
 
-    def through_display(self, bound_dn: float) -> float:
-        """A renderer-side change seen through a quantising display: any non-zero change
-        can flip a pixel to the next drive level, so it costs up to one full step more."""
-        if bound_dn == 0.0 or not self.decided.get("display_quantisation", False):
-            return bound_dn
-        display = self._ctx.display
-        step = 2.0 * _half_step_radiance(display, self.image_peak_dn / self.dn_per_radiance)
-        return bound_dn + step * self.dn_per_radiance
-
     @property
     def image_peak_dn(self) -> float:
         stars = self.star_peak_dn if self.decided.get("stars", True) else 0.0
@@ -214,7 +223,7 @@ class StarsModel:
         return _MS_PER_64K["stars"]
 
     def bound_dn(self, ctx: FrameContext) -> float:
-        return ctx.through_display(ctx.star_peak_dn)
+        return ctx.star_peak_dn
 
     def bound_px(self, ctx: FrameContext) -> float | None:
         return None
@@ -243,7 +252,7 @@ class AberrationModel:
         if not ctx.decided.get("stars", True):
             return 0.0
         shift = self._shift_px(ctx) / ctx.scene.stars.psf_sigma_px
-        return ctx.through_display(ctx.star_peak_dn * min(1.0, shift))
+        return ctx.star_peak_dn * min(1.0, shift)
 
     def bound_px(self, ctx: FrameContext) -> float | None:
         return self._shift_px(ctx) if ctx.decided.get("stars", True) else 0.0
@@ -269,7 +278,7 @@ class NucleusMeshModel:
         return ctx.geometry.bounding_diameter_px < _UNRESOLVED_BELOW_PX
 
     def bound_dn(self, ctx: FrameContext) -> float:
-        return 0.0 if self._disc_anyway(ctx) else ctx.through_display(ctx.nucleus_peak_dn)
+        return 0.0 if self._disc_anyway(ctx) else ctx.nucleus_peak_dn
 
     def bound_px(self, ctx: FrameContext) -> float | None:
         return 0.0 if self._disc_anyway(ctx) else ctx.geometry.bounding_diameter_px / 2
@@ -298,7 +307,7 @@ class ShadowModel:
         if not ctx.scene.effects.is_on("coma"):
             return 0.0
         peak = ctx._get("shadow", lambda: float(np.max(shadow_radiance_bound(ctx.scene))))
-        return ctx.through_display(float(peak) * ctx.dn_per_radiance)  # type: ignore[arg-type]
+        return float(peak) * ctx.dn_per_radiance  # type: ignore[arg-type]
 
     def bound_px(self, ctx: FrameContext) -> float | None:
         return None
@@ -324,7 +333,7 @@ class JetsModel:
 
     def bound_dn(self, ctx: FrameContext) -> float:
         s = self._strength(ctx)
-        return 0.0 if s == 0 else ctx.through_display((1.0 + s) * ctx.coma_peak_dn)
+        return 0.0 if s == 0 else (1.0 + s) * ctx.coma_peak_dn
 
     def bound_px(self, ctx: FrameContext) -> float | None:
         return None
@@ -334,6 +343,41 @@ class JetsModel:
         if s == 0:
             return "the jets' strength is 0 (or there are no sources), so they add no dust"
         return f"jets of strength {s:.3g} raise the coma by up to {1 + s:.3g}×"
+
+
+@dataclass(frozen=True, slots=True)
+class ComaPerPixelModel:
+    name: str = "coma_per_pixel"
+
+    def _needs_every_pixel(self, ctx: FrameContext) -> bool:
+        jets = ctx.scene.comet.jets
+        return bool(ctx.decided.get("jets", False) and jets.strength > 0 and jets.sources)
+
+    def cost_ms(self, ctx: FrameContext) -> float:
+        return _MS_PER_64K["coma_per_pixel"] * ctx.pixel_scale
+
+    def bound_dn(self, ctx: FrameContext) -> float:
+        if not ctx.scene.effects.is_on("coma") or not ctx.scene.comet.coma.bins:
+            return 0.0
+        if self._needs_every_pixel(ctx) or ctx.budget.dn == 0.0:
+            return math.inf
+        return COMA_GRID_SHARE * ctx.budget.dn
+
+    def bound_px(self, ctx: FrameContext) -> float | None:
+        return None
+
+    def basis(self, ctx: FrameContext) -> str:
+        if not ctx.scene.effects.is_on("coma") or not ctx.scene.comet.coma.bins:
+            return "there is no coma to integrate"
+        if self._needs_every_pixel(ctx):
+            return "the jets' cone edges are not smooth on any grid, so every pixel is integrated"
+        if ctx.budget.dn == 0.0:
+            return "a zero budget leaves no room for interpolation"
+        return (
+            f"the coma is sampled on a grid refined until each cell's measured bilinear error "
+            f"is ≤ {_fmt(COMA_GRID_SHARE * ctx.budget.dn)} DN ({COMA_GRID_SHARE:g} of the "
+            "budget), every pixel near the nucleus, its shadow and the coma's limb"
+        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -559,7 +603,7 @@ class TailModel:
         return _TAIL_REFRESH_MS
 
     def bound_dn(self, ctx: FrameContext) -> float:
-        return ctx.through_display(self._peak_dn(ctx))
+        return self._peak_dn(ctx)
 
     def bound_px(self, ctx: FrameContext) -> float | None:
         return None
@@ -608,7 +652,7 @@ class GrainsModel:
         return _GRAINS_MS_PER_64K * ctx.pixel_scale
 
     def bound_dn(self, ctx: FrameContext) -> float:
-        return ctx.through_display(self._peak_dn(ctx))
+        return self._peak_dn(ctx)
 
     def bound_px(self, ctx: FrameContext) -> float | None:
         return None
@@ -650,6 +694,7 @@ def default_models() -> tuple[EffectModel, ...]:
         NucleusMeshModel(),
         ShadowModel(),
         JetsModel(),
+        ComaPerPixelModel(),
         PsfModel(),
         SmearModel(),
         NoiseModel(),

@@ -25,7 +25,7 @@ from typing import Any
 
 from dpu_interfaces.sim.camera import CameraModel
 from harness.effects.budget import EffectContext, ErrorBudget
-from harness.effects.models import EffectModel, FrameContext
+from harness.effects.models import COMA_GRID_SHARE, EffectModel, FrameContext
 from harness.effects.registry import registered_models
 from renderer.scene import Effects, Scene
 
@@ -65,6 +65,9 @@ class EffectPlan:
     decisions: tuple[EffectDecision, ...]
     budget: ErrorBudget
     planning_ms: float  # [ms] what planning this frame cost
+    # [W m⁻² sr⁻¹ nm⁻¹] the adaptive coma grid's tolerance (renderer.reference.render's
+    # coma_tolerance) when coma_per_pixel is off: its share of the budget at this exposure
+    coma_tolerance_radiance: float | None = None
 
     def decision(self, name: str) -> EffectDecision:
         for d in self.decisions:
@@ -182,4 +185,5 @@ def plan_effects(
             on = True if switch is None else bool(switch)
             why = "no model decides it, so it runs." if switch is None else "forced by the scene."
             decisions.append(EffectDecision(name, on, switch is not None, None, None, None, why))
-    return EffectPlan(tuple(decisions), ctx.budget, (time.perf_counter() - t0) * 1e3)
+    tol = COMA_GRID_SHARE * ctx.budget.dn / ctx.dn_per_radiance
+    return EffectPlan(tuple(decisions), ctx.budget, (time.perf_counter() - t0) * 1e3, tol)
