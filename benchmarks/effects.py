@@ -16,10 +16,15 @@ one second at the fly-by's start, both arms, alternating, median tick time.
 
 Prints a table per range band and writes ``benchmarks/results/effects.json`` with
 ``speedup_far`` (range > 5000 km), ``speedup_overall``, ``max_diff_dn`` (largest |ΔDN| of
-the expected images), ``max_centroid_diff_px`` (largest CoB shift), ``budget_dn``,
-``budget_px``, plus per-frame rows; ``closed_loop`` (reference renderer) and
-``closed_loop_gl`` (the demo's GL renderer, 2 s) give the closed loop's ms per tick in both
-arms, and ``far_scene`` the open-loop frame of the 10⁵ km example scene.
+the expected images through an ideal display — what the planner's bounds are on, see
+``harness.effects.models``), ``max_diff_dn_displayed`` and ``max_display_flip_fraction``
+(through the 8-bit display: pixels within the difference of a rounding edge land one step
+apart), ``max_centroid_diff_px`` (largest CoB shift over the all-on frame's CoB pixels,
+``harness.effects.frame_pipeline.centroid_shift_px``; ``..._resegmented``: the DPU's CoB
+re-thresholded on each frame, which also counts the pixels that toggle across its
+threshold), ``budget_dn``, ``budget_px``, plus per-frame rows; ``closed_loop`` (reference
+renderer) and ``closed_loop_gl`` (the demo's GL renderer, 2 s) give the closed loop's ms
+per tick in both arms, and ``far_scene`` the open-loop frame of the 10⁵ km example scene.
 
 Size and stride: the default grid is the demo's (``campaigns/scenarios/flyby.yaml``,
 ``render.size_px: 512``) because the planner's decisions depend on the pixel scale: at
@@ -49,6 +54,7 @@ from dpu_interfaces.sim.camera import CameraModel  # noqa: E402
 from harness.effects import EffectPlan, ErrorBudget, plan_effects  # noqa: E402
 from harness.effects.frame_pipeline import (  # noqa: E402
     FrameOutput,
+    centroid_shift_px,
     display_for_exposure,
     run_frame,
     saturation_radiance,
@@ -160,7 +166,8 @@ def run(size: int, stride: int, budget: ErrorBudget, repeats: int) -> dict:
             t_plan, (plan, got) = _timed(planned, repeats)
             t_all, full = _timed(all_on, repeats)
         diff = _differences(full_ideal, got_ideal, budget)
-        dc = math.hypot(got.cob_px[0] - full.cob_px[0], got.cob_px[1] - full.cob_px[1])
+        dc = centroid_shift_px(full.expected_dn, got.expected_dn)
+        dc_dpu = math.hypot(got.cob_px[0] - full.cob_px[0], got.cob_px[1] - full.cob_px[1])
         rows.append({
             "t_s": float(traj.t_s[i]),
             "range_km": float(np.linalg.norm(r)),
@@ -172,6 +179,7 @@ def run(size: int, stride: int, budget: ErrorBudget, repeats: int) -> dict:
             "planned_stages_ms": got.timings_ms,
             **diff,
             "centroid_diff_px": dc,
+            "centroid_diff_px_resegmented": dc_dpu,
             "skipped": list(plan.skipped),
         })
         print(f"t={traj.t_s[i]:7.1f} s  {rows[-1]['range_km']:8.0f} km  all-on {t_all:6.0f} ms"
@@ -260,6 +268,7 @@ def summarise(rows: list[dict], budget: ErrorBudget, size: int, stride: int) -> 
         "max_diff_dn_displayed": max(r["max_diff_dn_displayed"] for r in rows),
         "max_display_flip_fraction": max(r["display_flip_fraction"] for r in rows),
         "max_centroid_diff_px": max(centroid) if centroid else None,
+        "max_centroid_diff_px_resegmented": max(r["centroid_diff_px_resegmented"] for r in rows),
         "budget_dn": budget.dn,
         "budget_px": budget.px,
         "grid_px": size,
@@ -275,7 +284,8 @@ def summarise(rows: list[dict], budget: ErrorBudget, size: int, stride: int) -> 
             p = sum(r["planned_ms"] for r in sel) / len(sel)
             print(f"{name:<16}{len(sel):>7}{a:>13.0f}{p:>14.0f}{a / p:>10.2f}")
     print(f"max |ΔDN| {out['max_diff_dn']:.3g} (budget {budget.dn}), max ΔCoB "
-          f"{out['max_centroid_diff_px']} px (budget {budget.px})")
+          f"{out['max_centroid_diff_px']:.3g} px (budget {budget.px}; the DPU's estimator "
+          f"re-thresholded on each frame {out['max_centroid_diff_px_resegmented']:.3g} px)")
     return out
 
 

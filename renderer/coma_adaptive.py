@@ -11,8 +11,9 @@ zone, padded by two pixels and then by one more for the cell test):
 
 - the nucleus: rays within its bounding sphere's angular radius (the silhouette, and the
   surface depth that ends the mesh's rays);
-- the shadow (when on): rays whose line passes within the shadow cylinder's radius of its
-  axis (the cylinder's edge is a kink of the column);
+- the shadow: rays whose line passes within the shadow cylinder's radius of its axis (the
+  cylinder's edge is a kink of the column) — with the shadow off too, so that switching the
+  shadow changes the layer by the shadow alone, not by a different grid;
 - the coma's outer limb, when the camera is outside R_max (the chord's √ edge).
 
 Jets' cones have edges anywhere in the field, so with jets on the caller renders per
@@ -62,7 +63,7 @@ def _extended_rays_C(cam: CameraIntrinsics, ny: int, nx: int) -> F64:
     return d
 
 
-def _exact_zone(scene: Scene, ny: int, nx: int, shadow: bool) -> NDArray[np.bool_]:
+def _exact_zone(scene: Scene, ny: int, nx: int) -> NDArray[np.bool_]:
     """Per extended-grid point (ny, nx), whether its ray is in a zone where the layer has a
     kink. Tested on the unnormalised rays (x, y, 1) of the pinhole, |·|² = x² + y² + 1, as
     sums of a row term and a column term (no (n, 3) arrays: ~4× faster)."""
@@ -91,15 +92,14 @@ def _exact_zone(scene: Scene, ny: int, nx: int, shadow: bool) -> NDArray[np.bool
         limb = math.asin(R_max / r)
         ang = np.arccos(np.clip(c_dot / np.sqrt(norm2), -1.0, 1.0))
         zone |= np.abs(ang - limb) <= pad
-    if shadow:
-        # |d·(ŝ × o)| ≤ R' |d × ŝ|: the ray's line within R' of the shadow axis (as
-        # harness.effects.scene_bounds.shadow_radiance_bound), R' padded by two pixels at
-        # the nucleus's distance.
-        s_hat = scene.sun.s_hat
-        R = equivalent_radius_km(scene.comet.nucleus) + pad * r
-        dw = dot(np.cross(s_hat, o))
-        ds = dot(s_hat)
-        zone |= dw * dw <= R * R * np.clip(norm2 - ds * ds, 0.0, None)
+    # |d·(ŝ × o)| ≤ R' |d × ŝ|: the ray's line within R' of the shadow axis (as
+    # harness.effects.scene_bounds.shadow_radiance_bound), R' padded by two pixels at the
+    # nucleus's distance.
+    s_hat = scene.sun.s_hat
+    R = equivalent_radius_km(scene.comet.nucleus) + pad * r
+    dw = dot(np.cross(s_hat, o))
+    ds = dot(s_hat)
+    zone |= dw * dw <= R * R * np.clip(norm2 - ds * ds, 0.0, None)
     return zone
 
 
@@ -122,7 +122,7 @@ def coma_radiance_adaptive(
     dcm_CN = scene.pose.dcm_CN
     coma, sun, o = scene.comet.coma, scene.sun, scene.pose.r_C
     R_inner = equivalent_radius_km(scene.comet.nucleus)
-    zone = _exact_zone(scene, ny, nx, shadow)
+    zone = _exact_zone(scene, ny, nx)
     zone = ndimage.binary_dilation(zone, np.ones((3, 3), dtype=bool))
     depth = None
     if s_stop_km is not None:

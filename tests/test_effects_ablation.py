@@ -1,6 +1,7 @@
 """Ablation proof of the effect planner (harness.effects): every effect the planner skips,
-forced on in the same frame, changes the expected camera image by no more than the bound
-the planner claimed, across the fly-by (far, mid, close, inside the coma).
+forced on in the same frame, changes the expected camera image (through an ideal display:
+what the bounds are on, harness.effects.models) by no more than the bound the planner
+claimed, across the fly-by (far, mid, close, inside the coma).
 
 Frames are the four example scenes (campaigns/scenes) on a 128² grid with NAVCAM's field,
 plus variants that make the planner skip the effects it keeps in the plain scenes (a slow
@@ -19,7 +20,7 @@ import pytest
 
 from dpu_interfaces.sim.camera import CameraModel
 from harness.effects import ErrorBudget, plan_effects
-from harness.effects.frame_pipeline import display_for_exposure, run_frame
+from harness.effects.frame_pipeline import centroid_shift_px, display_for_exposure, run_frame
 from renderer.scene import Effects, Scene
 from renderer.scene_yaml import load_scene
 
@@ -29,8 +30,9 @@ BUDGET = ErrorBudget()
 UNDECIDED = Effects(**{f.name: None for f in dataclasses.fields(Effects)} | {"coma": True,
                                                                              "nucleus": True})
 # Effects the pipeline renders or simulates.
-ABLATABLE = ("stars", "aberration", "nucleus_mesh", "shadow", "jets", "psf", "smear",
-             "display_quantisation", "noise.dark", "noise.hot_pixels", "tail", "grains")
+ABLATABLE = ("stars", "aberration", "nucleus_mesh", "shadow", "jets", "coma_per_pixel",
+             "psf", "smear", "display_quantisation", "noise.dark", "noise.hot_pixels",
+             "tail", "grains")
 
 
 def _scene(name: str, **pose_changes: object) -> Scene:
@@ -81,7 +83,9 @@ def test_skipped_effects_stay_within_their_claimed_bound(case) -> None:
     plan = plan_effects(scene, model, exposure_s, BUDGET, omega_CN_C_rad_s=omega,
                         display=display)
     planned_cam = plan.camera_model(model)
-    base = run_frame(plan.apply(scene), planned_cam, exposure_s, plan.effects, omega, display)
+    tol = plan.coma_tolerance_radiance
+    base = run_frame(plan.apply(scene), planned_cam, exposure_s, plan.effects, omega, display,
+                     coma_tolerance=tol, ideal=True)
     assert np.all(np.isfinite(base.expected_dn))
     skipped = [n for n in plan.skipped if n in ABLATABLE]
     assert skipped, f"the planner skipped nothing in {case[0]}: {plan.to_record()}"
@@ -90,13 +94,17 @@ def test_skipped_effects_stay_within_their_claimed_bound(case) -> None:
         fx = _switch_on(plan.effects, name)
         forced = run_frame(
             dataclasses.replace(scene, effects=fx), _camera_with(model, planned_cam, name),
-            exposure_s, fx, omega, display,
+            exposure_s, fx, omega, display, coma_tolerance=tol, ideal=True,
         )
-        diff = float(np.max(np.abs(forced.expected_dn - base.expected_dn)))
+        # the display's own ablation is seen through it; every other effect's through an
+        # ideal display (the quantising one re-rounds both frames alike)
+        a, b = ((forced.expected_dn, base.expected_dn) if name == "display_quantisation"
+                else (forced.ideal_dn, base.ideal_dn))
+        diff = float(np.max(np.abs(a - b)))
         assert diff <= d.bound_dn + 1e-9, f"{name}: |ΔDN| {diff} > claimed {d.bound_dn}"
         assert diff <= BUDGET.dn + 1e-9
-        if all(math.isfinite(c) for c in (*base.cob_px, *forced.cob_px)):
-            shift = math.dist(base.cob_px, forced.cob_px)
+        shift = centroid_shift_px(forced.expected_dn, base.expected_dn)
+        if math.isfinite(shift):
             limit = BUDGET.px if d.bound_px is None else d.bound_px
             assert shift <= limit + 1e-9, f"{name}: ΔCoB {shift} px > {limit}"
 

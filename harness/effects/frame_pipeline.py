@@ -28,6 +28,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 from numpy.typing import NDArray
 
@@ -43,7 +44,13 @@ from renderer.reference import render
 from renderer.scene import Effects, Scene
 from renderer.tail import TailCache
 
-__all__ = ["FrameOutput", "display_for_exposure", "run_frame", "saturation_radiance"]
+__all__ = [
+    "FrameOutput",
+    "centroid_shift_px",
+    "display_for_exposure",
+    "run_frame",
+    "saturation_radiance",
+]
 
 
 @dataclass(frozen=True, slots=True)
@@ -158,3 +165,36 @@ def _with(scene: Scene, effects: Effects) -> Scene:
     import dataclasses
 
     return dataclasses.replace(scene, effects=effects)
+
+
+def centroid_shift_px(
+    reference: NDArray[np.float64], other: NDArray[np.float64], k_sigma: float = 5.0
+) -> float:
+    """How far ``other``'s centre of brightness lies from ``reference``'s over the same
+    pixels: ``reference``'s brightest component above its border background + k σ
+    (the threshold of ``dpu_interfaces.sim.nso.detect_nsos``), both background-subtracted
+    by ``reference``'s background.
+
+    Why the same pixels: the DPU's threshold is a step function of each pixel, so a change
+    of 0.01 DN toggles the pixels that lie within 0.01 DN of it, and on a noise-free image
+    whose threshold region reaches into the faint outer coma each toggled pixel moves the
+    CoB by its lever arm (~0.01 px per pixel at 100 px). That discontinuity belongs to the
+    estimator (read noise toggles hundreds of them in every real frame); the budget is on
+    what the image change does to the centroid, which this measures."""
+    border = np.concatenate([reference[0], reference[-1], reference[1:-1, 0],
+                             reference[1:-1, -1]])
+    bg = float(np.median(border))
+    sigma = max(1.4826 * float(np.median(np.abs(border - bg))), 1.0 / np.sqrt(12.0))
+    above = (reference > bg + k_sigma * sigma).astype(np.uint8)
+    _, labels = cv2.connectedComponents(above, connectivity=8)
+    peak = np.unravel_index(int(np.argmax(reference)), reference.shape)
+    if labels[peak] == 0:
+        return float("nan")
+    rows, cols = np.nonzero(labels == labels[peak])
+
+    def cob(img: NDArray[np.float64]) -> tuple[float, float]:
+        w = img[rows, cols] - bg
+        return float(cols @ w / w.sum()), float(rows @ w / w.sum())
+
+    (xa, ya), (xb, yb) = cob(reference), cob(other)
+    return float(np.hypot(xb - xa, yb - ya))

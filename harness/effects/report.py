@@ -155,9 +155,10 @@ def _sections(res: dict[str, Any]) -> list[str]:
                          [[x["path"], x["rtt_median_us"], x["rtt_p99_us"], x["packets_per_s"]]
                           for x in link["rows"]]), ""]
     if (e := res.get("effects")) is not None:
-        keys = ("speedup_far", "speedup_overall", "max_diff_dn", "max_centroid_diff_px",
-                "budget_dn", "budget_px")
-        rows = [[k, e.get(k)] for k in keys]
+        keys = ("speedup_far", "speedup_overall", "max_diff_dn", "max_diff_dn_displayed",
+                "max_display_flip_fraction", "max_centroid_diff_px",
+                "max_centroid_diff_px_resegmented", "budget_dn", "budget_px")
+        rows = [[k, e.get(k)] for k in keys if k in e]
         for key, name in (("closed_loop", "closed loop (reference)"),
                           ("closed_loop_gl", "closed loop (GL, the demo's)")):
             if (cl := e.get(key)) is not None:

@@ -106,7 +106,9 @@ class ImageChain:
         self._gl = gl_renderer
         self._owns_gl = gl_renderer is None
 
-    def _render(self, scene: Scene, exposure_s: float) -> NDArray[np.float64]:
+    def _render(
+        self, scene: Scene, exposure_s: float, coma_tolerance: float | None = None
+    ) -> NDArray[np.float64]:
         from renderer.grains import GrainConfig
 
         # One tail cache for the run (the map is refreshed only when the geometry has moved
@@ -120,7 +122,8 @@ class ImageChain:
         if self.backend == "reference":
             from renderer.reference import render
 
-            layers = {"tail_cache": self._tail_cache, "grain_config": grain_config}
+            layers = {"tail_cache": self._tail_cache, "grain_config": grain_config,
+                      "coma_tolerance": coma_tolerance}
             if self.catalogue is None or not scene.effects.is_on("stars"):
                 return render(scene, **layers).radiance
             from renderer.psf import render_stars
@@ -167,18 +170,20 @@ class ImageChain:
         exposure_s: float,
         smear: bool = True,
         quantise: bool = True,
+        coma_tolerance: float | None = None,
     ) -> ChainOutput:
         """Render, smear over ``exposure_s`` at the body rate, display, and hand over.
 
         ``smear``/``quantise`` False skip the smear and the display (the effect planner's
-        choice when they are below the frame's error budget)."""
+        choice when they are below the frame's error budget); ``coma_tolerance`` is the
+        adaptive coma's (reference backend, ``effects.coma_per_pixel`` off)."""
         if (scene.camera.width_px, scene.camera.height_px) != (
             self.camera.width_px,
             self.camera.height_px,
         ):
             scene = dataclasses.replace(scene, camera=self.camera)
         t0 = time.perf_counter()
-        radiance = self._render(scene, exposure_s)
+        radiance = self._render(scene, exposure_s, coma_tolerance)
         self._frames += 1
         t1 = time.perf_counter()
         smeared = radiance.astype(np.float32)

@@ -99,7 +99,7 @@ from harness.scenario import Scenario
 from harness.trajectory_csv import read_trajectory_csv
 from renderer.coma_model import default_bins
 from renderer.nucleus import equivalent_radius_km
-from renderer.scene import CameraIntrinsics, CameraPose, Scene
+from renderer.scene import CameraIntrinsics, CameraPose, Effects, Scene
 from renderer.scene_yaml import load_scene
 from renderer.stars import StarCatalogue, load_catalogue
 
@@ -255,6 +255,15 @@ class _Shot:
     dpu_ms: float = 0.0
 
 
+def _backend_effects(effects: Effects, backend: str) -> Effects:
+    """The scene's switches as this backend can honour them: the GL renderer integrates the
+    coma in a fragment shader per pixel, so an undecided ``coma_per_pixel`` is on there (the
+    telemetry then says what ran)."""
+    if backend == "gl" and effects.coma_per_pixel is None:
+        return dataclasses.replace(effects, coma_per_pixel=True)
+    return effects
+
+
 class Orchestrator:
     """One closed-loop run of a scenario into ``out_dir``."""
 
@@ -358,7 +367,10 @@ class Orchestrator:
                     ),
                     model=model,
                     config=self._pipeline_config(cam, pipe_seed, npz),
-                    scene=dataclasses.replace(self.base_scene, camera=cam.intrinsics),
+                    scene=dataclasses.replace(
+                        self.base_scene, camera=cam.intrinsics,
+                        effects=_backend_effects(self.base_scene.effects, sc.render.backend),
+                    ),
                     latency=LatencyLine(round(cam.dpu.latency_ms * 1e6)),
                     config_path=self.out_dir / f"pipeline{suffix}.json",
                     log_dir=log_dir,
@@ -680,6 +692,7 @@ class Orchestrator:
                 u.exposure_s,
                 smear=plan.is_on("smear"),
                 quantise=plan.is_on("display_quantisation"),
+                coma_tolerance=plan.coma_tolerance_radiance,
             )
             u.frames_shown += 1
             shot.out, shot.render_ms, shot.display_ms = out, out.render_ms, out.display_ms
