@@ -37,7 +37,7 @@ from scipy import ndimage
 from renderer.adaptive_grid import RefinedImage, grid_extent, refine_bilinear
 from renderer.coma import coma_radiance
 from renderer.nucleus import bounding_radius_km, equivalent_radius_km
-from renderer.scene import CameraIntrinsics, Scene
+from renderer.scene import CameraIntrinsics, Scene, grid_rays_C
 
 __all__ = ["coma_radiance_adaptive", "DEFAULT_RELATIVE_TOLERANCE", "TOP_STEP_PX"]
 
@@ -50,17 +50,8 @@ _ZONE_PAD_PX = 2.0
 
 @functools.lru_cache(maxsize=4)
 def _extended_rays_C(cam: CameraIntrinsics, ny: int, nx: int) -> F64:
-    """Unit camera-frame rays through pixel centres 0 … nx−1, 0 … ny−1 (past the image as
-    needed), flat (ny·nx, 3): the arithmetic of ``CameraIntrinsics.ray_directions_C``."""
-    cx, cy = cam.principal_point_px
-    u = (np.arange(nx, dtype=np.float64) - cx) / cam.fx_px
-    v = (np.arange(ny, dtype=np.float64) - cy) / cam.fy_px
-    x, y = np.meshgrid(u, v)
-    d = np.stack([x, y, np.ones_like(x)], axis=-1)
-    d /= np.linalg.norm(d, axis=-1, keepdims=True)
-    d = d.reshape(-1, 3)
-    d.setflags(write=False)
-    return d
+    """The extended grid's rays, flat (ny·nx, 3): static per camera, so cached."""
+    return grid_rays_C(cam, ny, nx).reshape(-1, 3)
 
 
 def _exact_zone(scene: Scene, ny: int, nx: int) -> NDArray[np.bool_]:

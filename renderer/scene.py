@@ -144,9 +144,15 @@ class CameraIntrinsics:
 def _ray_directions_C(cam: CameraIntrinsics) -> NDArray[np.float64]:
     """The pixel rays of one camera: static, so computed once per intrinsics (read-only;
     ~10 ms at 512², several uses per frame; 25 MB at 1024², hence few kept)."""
+    return grid_rays_C(cam, cam.height_px, cam.width_px)
+
+
+def grid_rays_C(cam: CameraIntrinsics, ny: int, nx: int) -> NDArray[np.float64]:
+    """Unit camera-frame rays through pixel centres 0 … nx−1, 0 … ny−1 (which may run past
+    the image), shape (ny, nx, 3), read-only."""
     cx, cy = cam.principal_point_px
-    u = (np.arange(cam.width_px, dtype=np.float64) - cx) / cam.fx_px
-    v = (np.arange(cam.height_px, dtype=np.float64) - cy) / cam.fy_px
+    u = (np.arange(nx, dtype=np.float64) - cx) / cam.fx_px
+    v = (np.arange(ny, dtype=np.float64) - cy) / cam.fy_px
     x, y = np.meshgrid(u, v)
     d = np.stack([x, y, np.ones_like(x)], axis=-1)
     d /= np.linalg.norm(d, axis=-1, keepdims=True)

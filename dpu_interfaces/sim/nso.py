@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 
 from dpu_interfaces.sim.roi import Roi
 
-__all__ = ["BrightestPixel", "NsoDetection", "detect_nsos"]
+__all__ = ["BrightestPixel", "NsoDetection", "border_background", "detect_nsos"]
 
 _MAD_TO_SIGMA = 1.4826
 
@@ -47,6 +47,14 @@ class BrightestPixel:
 
 def _border(img: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.concatenate([img[0], img[-1], img[1:-1, 0], img[1:-1, -1]])
+
+
+def border_background(image: NDArray[np.generic]) -> tuple[float, float]:
+    """Background (median) and noise σ (1.4826·MAD, at least the 1/√12 DN of integer
+    rounding) of the image's border pixels: the DPU's threshold reference."""
+    border = _border(np.asarray(image, dtype=np.float64))
+    bg = float(np.median(border))
+    return bg, max(_MAD_TO_SIGMA * float(np.median(np.abs(border - bg))), 1.0 / np.sqrt(12.0))
 
 
 def detect_nsos(
@@ -72,9 +80,7 @@ def detect_nsos(
     raw = roi.crop(full)
     if raw.shape[0] < 3 or raw.shape[1] < 3:
         raise ValueError(f"detect_nsos expected an ROI of at least 3 x 3 px, got {raw.shape}")
-    border = _border(np.asarray(raw, dtype=np.float64))
-    bg = float(np.median(border))
-    sigma = max(_MAD_TO_SIGMA * float(np.median(np.abs(border - bg))), 1.0 / np.sqrt(12.0))
+    bg, sigma = border_background(raw)
     # medianBlur takes 8/16-bit integers as they are (their median is exact in float32).
     med = cv2.medianBlur(raw if raw.dtype in (np.uint8, np.uint16) else raw.astype(np.float32), 3)
     iy, ix = np.unravel_index(int(np.argmax(med)), med.shape)

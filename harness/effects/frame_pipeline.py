@@ -33,7 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dpu_interfaces.sim.camera import CameraModel, SimulatedCamera
-from dpu_interfaces.sim.nso import detect_nsos
+from dpu_interfaces.sim.nso import border_background, detect_nsos
 from harness.display.calibration import DisplayCalibration
 from harness.display.driver import DisplayDriver
 from harness.display.model import DisplayModel
@@ -181,10 +181,7 @@ def centroid_shift_px(
     CoB by its lever arm (~0.01 px per pixel at 100 px). That discontinuity belongs to the
     estimator (read noise toggles hundreds of them in every real frame); the budget is on
     what the image change does to the centroid, which this measures."""
-    border = np.concatenate([reference[0], reference[-1], reference[1:-1, 0],
-                             reference[1:-1, -1]])
-    bg = float(np.median(border))
-    sigma = max(1.4826 * float(np.median(np.abs(border - bg))), 1.0 / np.sqrt(12.0))
+    bg, sigma = border_background(reference)
     above = (reference > bg + k_sigma * sigma).astype(np.uint8)
     _, labels = cv2.connectedComponents(above, connectivity=8)
     peak = np.unravel_index(int(np.argmax(reference)), reference.shape)
