@@ -11,8 +11,8 @@ from numpy.testing import assert_allclose
 from oem import OrbitEphemerisMessage
 
 from harness.ccsds_oem import CcsdsFileError, read_oem
-from harness.orchestrator.loop import _Trajectory
 from harness.scenario import Scenario, TrajectorySettings
+from harness.sources import trajectory_source
 
 DATA = Path(__file__).parent / "data" / "ccsds"
 MM_KM = 1e-6  # one millimetre [km]
@@ -302,7 +302,7 @@ def test_as_trajectory_refuses_non_nucleus_centres_and_rotating_frames(tmp_path:
 
 def test_scenario_with_a_bad_oem_names_the_oem_line() -> None:
     """Validation Test Description: a scenario whose trajectory is a bad OEM fails when the
-    loop builds its trajectory (harness.orchestrator.loop._Trajectory) with a ValueError
+    loop builds its trajectory (harness.sources.trajectory_source) with a ValueError
     naming the OEM's file and line (bad_nonmonotonic_epochs.oem:15)."""
     sc = Scenario(
         scene="scene.yaml",
@@ -311,7 +311,7 @@ def test_scenario_with_a_bad_oem_names_the_oem_line() -> None:
         ),
     )
     with pytest.raises(ValueError, match=r"bad_nonmonotonic_epochs\.oem:15: epochs must"):
-        _Trajectory(sc, (0.0, 0.0, 1.0))
+        trajectory_source(sc, (0.0, 0.0, 1.0))
 
 
 def test_scenario_with_a_good_oem_gives_nucleus_relative_states(tmp_path: Path) -> None:
@@ -320,6 +320,6 @@ def test_scenario_with_a_good_oem_gives_nucleus_relative_states(tmp_path: Path) 
     radius, omega = _circular_oem(tmp_path / "c.oem", "HERMITE", 7)
     settings = TrajectorySettings(kind="oem", file=str(tmp_path / "c.oem"))
     sc = Scenario(scene="scene.yaml", trajectory=settings)
-    r, _ = _Trajectory(sc, (0.0, 0.0, 1.0)).state(90_000_000_000)
+    r, _ = trajectory_source(sc, (0.0, 0.0, 1.0)).state(90_000_000_000)
     expect = [radius * math.cos(omega * 90), radius * math.sin(omega * 90), 0]
     assert_allclose(r, expect, atol=MM_KM)

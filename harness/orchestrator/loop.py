@@ -72,7 +72,6 @@ from gnc import (
     PointingGuidance,
     PointingModeManager,
     SpacecraftParams,
-    StraightLineFlyby,
     los_measurement_from_centroid,
     scripted_kick,
 )
@@ -96,7 +95,7 @@ from harness.orchestrator.dpu_session import InProcessDpu, LinkedDpu, open_dpu_s
 from harness.orchestrator.dust_swarm import DustInLoop
 from harness.orchestrator.telemetry import RowWriter
 from harness.scenario import Scenario
-from harness.trajectory_csv import read_trajectory_csv
+from harness.sources import trajectory_source
 from renderer.coma_model import default_bins
 from renderer.nucleus import equivalent_radius_km
 from renderer.scene import CameraIntrinsics, CameraPose, Effects, Scene
@@ -168,33 +167,6 @@ def rendered_catalogue(sc: Scenario) -> StarCatalogue | None:
     return load_catalogue(
         s.catalogue, None if s.path is None else sc.resolve(s.path), None, s.epoch_jyear
     )
-
-
-class _Trajectory:
-    """Truth relative state r, v at integer-ns loop time, from the scenario's source."""
-
-    def __init__(self, sc: Scenario, s_hat_N: tuple[float, float, float]) -> None:
-        t = sc.trajectory
-        self.flyby: StraightLineFlyby | None = None
-        if t.kind == "flyby":
-            self.flyby = StraightLineFlyby(
-                t.v_rel_km_s, t.miss_km, t.t_ca_s, t.v_hat_N, t.b_hat_N, s_hat_N
-            )
-        elif t.kind == "csv":
-            if t.file is None:
-                raise ValueError("trajectory.kind 'csv' needs trajectory.file")
-            self.table = read_trajectory_csv(sc.resolve(t.file))
-        else:
-            if t.file is None:
-                raise ValueError("trajectory.kind 'oem' needs trajectory.file")
-            from harness.ccsds_oem import read_oem
-
-            self.table = read_oem(sc.resolve(t.file)).as_trajectory()
-
-    def state(self, t_ns: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        if self.flyby is not None:
-            return self.flyby.state_at_ns(t_ns)
-        return self.table.state_at(t_ns / _NS)
 
 
 @dataclass
@@ -289,7 +261,7 @@ class Orchestrator:
         self.catalogue = rendered_catalogue(sc)
         self.camera = self.cams[0].intrinsics
         self.dcm_CB = self.cams[0].dcm_CB
-        self.traj = _Trajectory(sc, self.base_scene.sun.s_hat_N)
+        self.traj = trajectory_source(sc, self.base_scene.sun.s_hat_N)
         self.dt_ns = base_tick_ns([c.period_ns for c in self.cams])
         self.t0_ns = round(sc.time.t_start_s * _NS)
         self.n_ticks = int((round(sc.time.t_end_s * _NS) - self.t0_ns) // self.dt_ns)
