@@ -169,7 +169,12 @@ class DpuSettings:
     onboard: OnboardCatalogue = OnboardCatalogue()
     latency_ms: float = Field(default=50.0, ge=0)
     centroid_sigma_px: float = Field(default=2.0, gt=0)  # CoB bias included
-    response_timeout_s: float = Field(default=5.0, gt=0)
+    # -- links (#16): DPU start-up and link time-outs. None = derived from the frame rate
+    # (dpu_session.default_response_timeout_s / default_watchdog_timeout_s).
+    response_timeout_s: float | None = Field(default=None, gt=0)  # per frame: late, not lost
+    watchdog_timeout_s: float | None = Field(default=None, gt=0)  # silence: the DPU is lost
+    startup_timeout_s: float = Field(default=120.0, gt=0)  # until every DPU reports ready
+    # -- end links (#16)
     initial_exposure_s: float = Field(default=0.01, gt=0)
     nso_peak_fraction: float = Field(default=0.25, ge=0, lt=1)  # CoB threshold vs the peak
     star_centroid_sigma_px: float = Field(default=0.1, gt=0)  # weights star-tracker solutions

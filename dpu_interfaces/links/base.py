@@ -2,24 +2,34 @@
 ``BusABC`` (``can/bus.py``); each backend writes only ``_send_packet`` and ``_recv_internal``.
 
 The base numbers outgoing packets (CCSDS 14-bit sequence count) and watches the incoming
-count: a gap is counted and logged as dropped packets, a step backwards as duplicated or
-reordered ones. Corrupt packets are counted by the backends (``LinkStats.corrupt``).
+count (``sequence.SequenceTracker``): a gap is counted as dropped packets, a late packet as
+out of order, a duplicate is counted and discarded, and a restart of the peer (a new
+``DpuStatus.boot_id``, or a count that jumps) rebases the count instead of reading as
+thousands of lost packets. Packets of another APID, and idle packets, are counted and ignored.
+Corrupt packets are counted by the backends (``LinkStats.corrupt``); transport-level errors
+(ISO-TP) apart from them (``LinkStats.transport_errors``), since they are not lost packets.
 
 Assumptions and limitations: one peer per link; every blocking call takes a finite timeout
-(``None`` is refused), so the harness cannot block forever on a dead link.
+(``None`` is refused), so the harness cannot block forever on a dead link. ``send`` may be
+called from several threads (a lock numbers and writes each packet whole); ``recv`` from one.
 """
 
 from __future__ import annotations
 
 import logging
+import threading
 import time
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from types import TracebackType
 
+from dpu_interfaces.links.sequence import SequenceTracker, SeqVerdict
 from dpu_interfaces.protocol import (
+    APID_DPU,
+    APID_IDLE,
     SEQ_COUNT_MODULO,
     DecodedPacket,
+    DpuStatus,
     LinkOperationError,
     Message,
     encode_packet,
@@ -39,8 +49,15 @@ class LinkStats:
     received: int = 0
     corrupt: int = 0  # packets or frames rejected by CRC, length or field checks
     dropped: int = 0  # packets missing from the incoming sequence count
-    out_of_order: int = 0  # packets whose sequence count went backwards (duplicate/reorder)
+    out_of_order: int = 0  # packets that arrived after a later one (delivered)
     filtered: int = 0  # good packets discarded by a recv() type filter
+    duplicates: int = 0  # packets whose sequence count was just seen (discarded)
+    seq_resets: int = 0  # times the peer's count restarted (restart seen or inferred)
+    peer_restarts: int = 0  # of which announced by a new DpuStatus.boot_id
+    foreign_apid: int = 0  # packets of another APID (ignored)
+    idle_packets: int = 0  # idle packets, APID 0x7FF (ignored)
+    transport_errors: int = 0  # ISO-TP / CAN frame errors: not packets, not counted as lost
+    link_events: list[str] = field(default_factory=list)  # e.g. bus-off and its recovery
 
 
 def _check_timeout(timeout: float, what: str) -> float:
@@ -52,21 +69,26 @@ def _check_timeout(timeout: float, what: str) -> float:
 class DpuLink(ABC):
     """A packet link to (or from) a DPU. Use as a context manager or call ``close()``."""
 
-    def __init__(self) -> None:
+    def __init__(self, apid: int = APID_DPU) -> None:
         self.stats = LinkStats()
+        self.apid = apid
         self._tx_seq = 0
-        self._rx_seq: int | None = None
+        self._tx_lock = threading.Lock()
+        self._rx_seq = SequenceTracker(SEQ_COUNT_MODULO)
+        self._boot_id: int | None = None
         self._closed = False
 
     # -- public API: checks, then calls the backend --------------------------------------
     def send(self, message: Message, timeout: float = DEFAULT_SEND_TIMEOUT_S) -> None:
         """Encode ``message`` as the next packet and send it within ``timeout`` seconds."""
         self._check_open()
-        packet = encode_packet(message, seq_count=self._tx_seq)
-        # Numbered per attempt: a failed send may have left part of the packet on the medium.
-        self._tx_seq = (self._tx_seq + 1) % SEQ_COUNT_MODULO
-        self._send_packet(packet, _check_timeout(timeout, "send()"))
-        self.stats.sent += 1
+        timeout = _check_timeout(timeout, "send()")
+        with self._tx_lock:
+            packet = encode_packet(message, seq_count=self._tx_seq, apid=self.apid)
+            # Numbered per attempt: a failed send may have left part of the packet on the medium.
+            self._tx_seq = (self._tx_seq + 1) % SEQ_COUNT_MODULO
+            self._send_packet(packet, timeout)
+            self.stats.sent += 1
 
     def recv(
         self, timeout: float, accept: tuple[type, ...] | None = None
@@ -84,8 +106,7 @@ class DpuLink(ABC):
         while True:
             remaining = max(0.0, deadline - time.monotonic())
             packet = self._recv_internal(remaining)
-            if packet is not None:
-                self._track_sequence(packet.seq_count)
+            if packet is not None and self._admit(packet):
                 self.stats.received += 1
                 if accept is None or isinstance(packet.message, accept):
                     return packet
@@ -132,25 +153,40 @@ class DpuLink(ABC):
         if self._closed:
             raise LinkOperationError(f"{type(self).__name__} is closed; open a new link")
 
-    def _track_sequence(self, seq: int) -> None:
-        if self._rx_seq is not None:
-            gap = (seq - self._rx_seq - 1) % SEQ_COUNT_MODULO
-            if 0 < gap < SEQ_COUNT_MODULO // 2:
-                self.stats.dropped += gap
+    def _admit(self, packet: DecodedPacket) -> bool:
+        """Sequence and APID accounting; False for a packet to be ignored."""
+        if packet.apid != self.apid:
+            if packet.apid == APID_IDLE:
+                self.stats.idle_packets += 1
+            else:
+                self.stats.foreign_apid += 1
+            return False
+        msg = packet.message
+        if isinstance(msg, DpuStatus) and msg.boot_id != self._boot_id:
+            if self._boot_id is not None:
+                self.stats.peer_restarts += 1
+                self.stats.seq_resets += 1
                 _log.warning(
-                    "%s: %d packet(s) missing before sequence count %d (expected %d)",
-                    type(self).__name__,
-                    gap,
-                    seq,
-                    (self._rx_seq + 1) % SEQ_COUNT_MODULO,
+                    "%s: the peer restarted (boot id %08x → %08x); sequence count rebased at %d",
+                    type(self).__name__, self._boot_id, msg.boot_id, packet.seq_count,
                 )
-            elif gap:
-                self.stats.out_of_order += 1
-                _log.warning(
-                    "%s: sequence count went back from %d to %d (duplicate or reordered)",
-                    type(self).__name__,
-                    self._rx_seq,
-                    seq,
-                )
-                return
-        self._rx_seq = seq
+                self._rx_seq.rebase(packet.seq_count)
+            self._boot_id = msg.boot_id
+        tracker = self._rx_seq
+        verdict = tracker.observe(packet.seq_count)
+        s = self.stats
+        s.dropped, s.out_of_order, s.duplicates = (
+            tracker.dropped, tracker.out_of_order, tracker.duplicates
+        )
+        if verdict is SeqVerdict.RESET:
+            s.seq_resets += 1
+            _log.warning(
+                "%s: sequence count jumped to %d: the peer restarted its count; rebased",
+                type(self).__name__, packet.seq_count,
+            )
+        elif verdict is SeqVerdict.GAP:
+            _log.warning(
+                "%s: packet(s) missing before sequence count %d", type(self).__name__,
+                packet.seq_count,
+            )
+        return verdict is not SeqVerdict.DUPLICATE

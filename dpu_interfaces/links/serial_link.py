@@ -1,7 +1,9 @@
 """Serial (RS-422 / pty) backend: sync-marker framing over pyserial.
 
 Each packet goes out as ``ASM + packet``; incoming bytes go through one ``StreamDecoder``,
-which resynchronises after garbage, bad CRCs and bad lengths and counts what it dropped.
+which resynchronises after garbage, bad CRCs and bad lengths and counts what it dropped. A
+partial packet is dropped after ``inter_byte_timeout_s`` (plus its own transmission time at
+``baudrate``), so a truncated packet never holds back the ones after it.
 
 Assumptions and limitations: ``port`` is anything ``serial.serial_for_url`` opens (a device
 path, ``loop://``, ``socket://``); the read poll period bounds how late a timeout can fire
@@ -25,7 +27,12 @@ from dpu_interfaces.protocol import (
     frame,
 )
 
-__all__ = ["SerialLink"]
+__all__ = ["DEFAULT_INTER_BYTE_TIMEOUT_S", "SerialLink"]
+
+# Long against a USB-serial adapter's 16 ms latency timer and a loaded machine's scheduling
+# (a pty forwarder thread), short against the 5 s watchdog.
+DEFAULT_INTER_BYTE_TIMEOUT_S = 0.2
+_BITS_PER_BYTE = 10  # 8N1: start + 8 data + stop
 
 
 class SerialLink(DpuLink):
@@ -37,6 +44,7 @@ class SerialLink(DpuLink):
         baudrate: int = 921_600,
         poll_s: float = 0.02,
         write_timeout_s: float = 1.0,
+        inter_byte_timeout_s: float = DEFAULT_INTER_BYTE_TIMEOUT_S,
     ) -> None:
         super().__init__()
         if not poll_s > 0.0 or not write_timeout_s > 0.0:
@@ -54,9 +62,11 @@ class SerialLink(DpuLink):
             ) from err
         self.port = port
         self._write_timeout_s = write_timeout_s
-        self._decoder = StreamDecoder()
+        self._decoder = StreamDecoder(
+            inter_byte_timeout_s, byte_time_s=_BITS_PER_BYTE / baudrate, apid=self.apid
+        )
         self._pending: collections.deque[DecodedPacket] = collections.deque()
-        self._corrupt_seen = 0
+        self._seen = (0, 0, 0)  # decoder's corrupt, foreign-APID, idle counts already copied
 
     @property
     def decoder(self) -> StreamDecoder:
@@ -83,14 +93,20 @@ class SerialLink(DpuLink):
                     data += self._ser.read(self._ser.in_waiting)
             except (serial.SerialException, OSError) as err:
                 raise LinkOperationError(f"Reading from {self.port} failed: {err}") from err
-            if data:
+            if data or self._decoder.buffered:  # an empty feed lets a stale partial expire
                 self._pending.extend(self._decoder.feed(data))
-                corrupt = self._decoder.stats.corrupt
-                self.stats.corrupt += corrupt - self._corrupt_seen
-                self._corrupt_seen = corrupt
+                self._copy_decoder_counts()
             if not self._pending and time.monotonic() >= deadline:
                 return None
         return self._pending.popleft()
+
+    def _copy_decoder_counts(self) -> None:
+        d = self._decoder.stats
+        now = (d.corrupt, d.foreign_apid, d.idle_packets)
+        self.stats.corrupt += now[0] - self._seen[0]
+        self.stats.foreign_apid += now[1] - self._seen[1]
+        self.stats.idle_packets += now[2] - self._seen[2]
+        self._seen = now
 
     def _close_internal(self) -> None:
         self._ser.close()

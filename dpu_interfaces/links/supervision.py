@@ -6,8 +6,14 @@ factory: while the caller waits in ``recv`` it pings the DPU whenever nothing ha
 for ``ping_period_s``, and raises ``DpuLostError`` once nothing at all has arrived for
 ``silence_timeout_s``. ``reconnect()`` closes the link and opens a fresh one from the factory.
 
-Assumptions and limitations: any packet from the DPU (telemetry or pong) counts as a sign of
-life; the watchdog's resolution is the receive slice (``ping_period_s`` / 4 at most); the
+The watchdog counts silence only while the harness listens: time spent elsewhere (rendering,
+starting another camera's DPU) between two ``recv`` calls is not the DPU's silence, so on
+coming back after more than a ping period the supervisor pings at once and the silence clock
+starts from then. ``wait_ready`` is the start-up handshake: ping until the DPU's
+``DpuStatus`` says READY (processor built and warm), under its own time-out.
+
+Assumptions and limitations: any packet from the DPU (telemetry, pong, status) counts as a sign
+of life; the watchdog's resolution is the receive slice (``ping_period_s`` / 4 at most); the
 round-trip time of the last pong is kept as ``last_rtt_ns`` (harness clock only).
 """
 
@@ -19,7 +25,16 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from dpu_interfaces.links.base import DEFAULT_SEND_TIMEOUT_S, DpuLink, LinkStats
-from dpu_interfaces.protocol import LinkError, LinkTimeoutError, Message, Ping, Pong
+from dpu_interfaces.protocol import (
+    CommandError,
+    DpuState,
+    DpuStatus,
+    LinkError,
+    LinkTimeoutError,
+    Message,
+    Ping,
+    Pong,
+)
 
 __all__ = ["DpuLostError", "SupervisedLink", "SupervisorStats", "Watchdog"]
 
@@ -58,6 +73,8 @@ class SupervisorStats:
     reconnects: int = 0
     losses: int = 0  # times the watchdog fired
     last_rtt_ns: int | None = None
+    command_errors: int = 0  # CommandError answers from the DPU
+    last_status: DpuStatus | None = None
 
 
 class SupervisedLink:
@@ -85,6 +102,7 @@ class SupervisedLink:
         now = clock_ns()
         self.watchdog = Watchdog(int(silence_timeout_s * 1e9), now)
         self._last_tx_ping_ns = now
+        self._last_listen_ns = now  # when a recv last polled the link
 
     @property
     def link_stats(self) -> LinkStats:
@@ -105,8 +123,22 @@ class SupervisedLink:
         after ``timeout`` s, or ``DpuLostError`` when the watchdog expires first."""
         deadline = time.monotonic() + timeout
         slice_s = self.ping_period_s / 4
+        now = self._clock()
+        if now - self._last_listen_ns > self.ping_period_s * 1e9:
+            # We were away (not the DPU): its silence is counted from now, and pinged at once.
+            self.watchdog.kick(max(self.watchdog.last_kick_ns, now))
+            self._last_tx_ping_ns = min(self._last_tx_ping_ns, now - int(self.ping_period_s * 1e9))
+        try:
+            return self._recv_listening(deadline, slice_s, accept)
+        finally:
+            self._last_listen_ns = self._clock()
+
+    def _recv_listening(
+        self, deadline: float, slice_s: float, accept: tuple[type, ...] | None
+    ) -> Message | None:
         while True:
             now = self._clock()
+            self._last_listen_ns = now
             if self.watchdog.expired(now):
                 self.stats.losses += 1
                 silence_s = self.watchdog.silence_ns(now) / 1e9
@@ -130,13 +162,59 @@ class SupervisedLink:
             if msg is None:
                 continue
             self.watchdog.kick(self._clock())
-            if isinstance(msg, Pong) and msg.token == self._token:
-                self.stats.pongs += 1
-                self.stats.last_rtt_ns = self._clock() - msg.t_ping_ns
-                if accept is None or Pong not in accept:
-                    continue
+            if self._consume(msg, accept):
+                continue
             if accept is None or isinstance(msg, accept):
                 return msg
+
+    def _consume(self, msg: Message, accept: tuple[type, ...] | None) -> bool:
+        """Book-keep pongs, status heartbeats and error answers; True when ``msg`` is
+        the supervisor's own business and not asked for by ``accept``."""
+        asked = accept is not None and isinstance(msg, accept)
+        if isinstance(msg, Pong) and msg.token == self._token:
+            self.stats.pongs += 1
+            self.stats.last_rtt_ns = self._clock() - msg.t_ping_ns
+            return not asked
+        if isinstance(msg, DpuStatus):
+            self.stats.last_status = msg
+            return not asked
+        if isinstance(msg, CommandError):
+            self.stats.command_errors += 1
+            _log.warning("The DPU rejected a telecommand: %s", msg)
+            return not asked
+        return False
+
+    def wait_ready(self, timeout: float) -> DpuStatus:
+        """The start-up handshake: ping until a ``DpuStatus`` says READY or BUSY (processor
+        built and warm). Raises ``LinkTimeoutError`` saying what was seen if ``timeout`` s
+        pass first. The watchdog is restarted when the DPU is ready."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            try:
+                self.ping()
+            except LinkError as err:  # e.g. ISO-TP: no flow control while the DPU starts
+                _log.info("DPU not answering yet: %s", err)
+            period_end = min(deadline, time.monotonic() + self.ping_period_s)
+            while (left := period_end - time.monotonic()) > 0:
+                msg = self.link.recv(left)
+                if msg is None:
+                    continue
+                self._consume(msg, None)
+                status = self.stats.last_status
+                if status is not None and status.state != DpuState.STARTING:
+                    self.watchdog.kick(self._clock())
+                    self._last_listen_ns = self._clock()
+                    return status
+        status = self.stats.last_status
+        seen = (
+            "no packet at all" if self.link.stats.received == 0
+            else f"{self.stats.pongs} pong(s), last status "
+            f"{status.state.name if status else 'none'}"
+        )
+        raise LinkTimeoutError(
+            f"The DPU did not report READY (DpuStatus: processor built and warm) within "
+            f"{timeout} s; it sent {seen}"
+        )
 
     def wait_for_dpu(self, timeout: float) -> int:
         """Ping until the DPU answers (e.g. after it was started); returns the round-trip

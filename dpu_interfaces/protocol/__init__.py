@@ -18,7 +18,11 @@ from dpu_interfaces.protocol.framing import ASM, DecoderStats, StreamDecoder, fr
 from dpu_interfaces.protocol.messages import (
     MAX_LOCKED_STARS,
     MAX_NSOS,
+    CommandError,
     DpuMode,
+    DpuState,
+    DpuStatus,
+    ErrorCode,
     ExposureMode,
     LockedStar,
     LockState,
@@ -36,6 +40,7 @@ from dpu_interfaces.protocol.messages import (
 )
 from dpu_interfaces.protocol.packet import (
     APID_DPU,
+    APID_IDLE,
     MAX_PACKET_LEN,
     PROTOCOL_VERSION,
     SEQ_COUNT_MODULO,
@@ -47,6 +52,7 @@ from dpu_interfaces.protocol.packet import (
 
 __all__ = [
     "APID_DPU",
+    "APID_IDLE",
     "ASM",
     "CRC16_CHECK_VALUE",
     "MAX_LOCKED_STARS",
@@ -55,9 +61,13 @@ __all__ = [
     "PROTOCOL_VERSION",
     "SEQ_COUNT_MODULO",
     "DecodedPacket",
+    "CommandError",
     "DecoderStats",
     "DpuInterfaceError",
     "DpuMode",
+    "DpuState",
+    "DpuStatus",
+    "ErrorCode",
     "ExposureMode",
     "LinkError",
     "LinkInitializationError",

@@ -6,6 +6,14 @@ against its type (``expected_packet_length``), then its CRC and its fields (``de
 On any failure it resumes the search one byte after the failed marker, never after the length
 the bad packet claimed, so a corrupted packet cannot swallow the good one that follows it.
 
+A partial packet never stalls the stream: with ``inter_byte_timeout_s`` set, a candidate whose
+claimed length has not arrived within that time (plus the claimed length's own transmission
+time at ``byte_time_s`` per byte) since its marker is dropped as stale, and the search resumes
+one byte after its marker — so a truncated packet costs at most one time-out, not the ~2 kB of
+later traffic that its header claimed. A header that claims more than ``MAX_PACKET_LEN`` is
+refused from its six bytes. Packets of another APID (and idle packets, APID 0x7FF) are counted
+apart and skipped, never handed on.
+
 Hand-written because no maintained Python package frames CCSDS packets on a byte stream with
 resynchronisation; the marker search itself is ``bytearray.find`` (C speed).
 
@@ -16,11 +24,20 @@ unconsumed bytes after a marker, plus three bytes that could begin the next mark
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 from dpu_interfaces.protocol.crc import crc16_ccitt
 from dpu_interfaces.protocol.errors import ProtocolError
-from dpu_interfaces.protocol.packet import DecodedPacket, decode_packet, expected_packet_length
+from dpu_interfaces.protocol.packet import (
+    APID_DPU,
+    APID_IDLE,
+    FOREIGN_APID,
+    DecodedPacket,
+    decode_packet,
+    expected_packet_length,
+    parse_primary_header,
+)
 
 __all__ = ["ASM", "DecoderStats", "StreamDecoder", "frame"]
 
@@ -42,11 +59,14 @@ class DecoderStats:
     crc_errors: int = 0  # candidates whose CRC-16 did not match
     field_errors: int = 0  # CRC-valid candidates whose fields did not decode
     bytes_discarded: int = 0  # bytes skipped while searching for a marker
+    stale_partials: int = 0  # candidates dropped after the inter-byte time-out
+    foreign_apid: int = 0  # well-formed headers of another APID, skipped
+    idle_packets: int = 0  # idle packets (APID 0x7FF), skipped
 
     @property
     def corrupt(self) -> int:
         """Candidates rejected for any reason."""
-        return self.length_errors + self.crc_errors + self.field_errors
+        return self.length_errors + self.crc_errors + self.field_errors + self.stale_partials
 
 
 class StreamDecoder:
@@ -60,26 +80,60 @@ class StreamDecoder:
     [Ping(token=1, t_sent_ns=2)]
     """
 
-    def __init__(self) -> None:
+    def __init__(
+        self,
+        inter_byte_timeout_s: float | None = None,
+        byte_time_s: float = 0.0,
+        apid: int = APID_DPU,
+    ) -> None:
+        if inter_byte_timeout_s is not None and not inter_byte_timeout_s > 0.0:
+            raise ValueError(f"inter_byte_timeout_s must be > 0 s, got {inter_byte_timeout_s!r}")
+        if not byte_time_s >= 0.0:
+            raise ValueError(f"byte_time_s must be >= 0 s, got {byte_time_s!r}")
         self._buf = bytearray()
         self.stats = DecoderStats()
+        self.inter_byte_timeout_s = inter_byte_timeout_s
+        self.byte_time_s = byte_time_s
+        self.apid = apid
+        self._wait_since: float | None = None  # when the candidate at buf[0] began to wait
+        self._wait_need = 0  # its claimed length [bytes]
 
     def reset(self) -> None:
         """Forget buffered bytes (e.g. after a reconnect); the counts are kept."""
         self._buf.clear()
+        self._wait_since = None
+
+    def _stale(self, now_s: float) -> bool:
+        if self._wait_since is None or self.inter_byte_timeout_s is None:
+            return False
+        allowed = self.inter_byte_timeout_s + self._wait_need * self.byte_time_s
+        return now_s - self._wait_since > allowed
 
     @property
     def buffered(self) -> int:
         """Bytes held while waiting for the rest of a candidate packet."""
         return len(self._buf)
 
-    def feed(self, data: bytes | bytearray | memoryview) -> list[DecodedPacket]:
-        """Append ``data`` and return the packets completed by it."""
+    def feed(
+        self, data: bytes | bytearray | memoryview, now_s: float | None = None
+    ) -> list[DecodedPacket]:
+        """Append ``data`` and return the packets completed by it.
+
+        ``now_s`` (monotonic seconds; default ``time.monotonic()``) drives the inter-byte
+        time-out: feed ``b""`` while waiting so a stale partial packet is dropped on time.
+        """
+        now = time.monotonic() if now_s is None else now_s
         buf = self._buf
         buf += data
         out: list[DecodedPacket] = []
         stats = self.stats
         pos = 0
+        if self._stale(now):
+            # The candidate at buf[0] waited too long: drop it, search on from its marker + 1.
+            stats.stale_partials += 1
+            pos = 1
+        waiting = self._wait_since if pos == 0 else None
+        self._wait_since = None
         while True:
             i = buf.find(ASM, pos)
             if i < 0:
@@ -90,10 +144,21 @@ class StreamDecoder:
                 return out
             stats.bytes_discarded += i - pos
             start = i + _ASM_LEN
-            need = expected_packet_length(buf, start)
+            need = expected_packet_length(buf, start, self.apid)
             if need == 0 or (need > 0 and start + need > len(buf)):
+                # The same candidate keeps its start time; a new one starts waiting now.
+                self._wait_since = waiting if (i == 0 and waiting is not None) else now
+                self._wait_need = max(need, 0)
                 del buf[:i]
                 return out
+            waiting = None
+            if need == FOREIGN_APID:
+                if parse_primary_header(buf, start).apid == APID_IDLE:
+                    stats.idle_packets += 1
+                else:
+                    stats.foreign_apid += 1
+                pos = i + 1
+                continue
             if need < 0:
                 stats.length_errors += 1
                 pos = i + 1

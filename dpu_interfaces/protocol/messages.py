@@ -28,7 +28,11 @@ from dpu_interfaces.protocol.errors import ProtocolError
 __all__ = [
     "MAX_LOCKED_STARS",
     "MAX_NSOS",
+    "CommandError",
     "DpuMode",
+    "DpuState",
+    "DpuStatus",
+    "ErrorCode",
     "ExposureMode",
     "LockState",
     "LockedStar",
@@ -441,5 +445,83 @@ class TimeSync:
         return cls(*_unpack(cls.FORMAT, body, "TimeSync"))
 
 
+# -- DPU health: start-up handshake, busy heartbeat, restart detection, error status ---------
+class DpuState(enum.IntEnum):
+    """What the DPU process is doing (one byte on the wire)."""
+
+    STARTING = 0  # link up, processor being built or warmed up: triggers are not served yet
+    READY = 1  # processor built and warm, idle
+    BUSY = 2  # processing a frame (the link thread still answers pings)
+
+
+class ErrorCode(enum.IntEnum):
+    """Why a telecommand was not carried out (one byte on the wire)."""
+
+    INVALID_VALUE = 1  # a field is valid on the wire but not acceptable now (e.g. clock overflow)
+    FRAME_UNAVAILABLE = 2  # the triggered frame never appeared in the frame buffer
+    HANDLER_FAILED = 3  # the DPU's handler raised: logged on the DPU, the DPU carries on
+    NOT_A_TELECOMMAND = 4  # a telemetry-type message arrived at the DPU
+    NOT_READY = 5  # a trigger arrived while the DPU was STARTING
+
+
+@dataclass(frozen=True, slots=True)
+class DpuStatus:
+    """The DPU's heartbeat: sent when its state changes and about once a second.
+
+    ``boot_id`` is drawn afresh at every start of the DPU process, so a harness that sees it
+    change knows the DPU restarted (its sequence count began again at 0) and rebases its
+    sequence accounting instead of counting thousands of phantom drops.
+    """
+
+    boot_id: int  # [-] u32, constant for one run of the DPU process
+    state: DpuState
+    frames_processed: int  # [-] u32, since boot
+    commands_rejected: int  # [-] u32, since boot (each one answered by a CommandError)
+
+    TYPE_ID: ClassVar[int] = 0x03
+    IS_TELECOMMAND: ClassVar[bool] = False
+    FORMAT: ClassVar[struct.Struct] = struct.Struct(">IBII")
+
+    def __post_init__(self) -> None:
+        _check_u("DpuStatus.boot_id", self.boot_id, 32)
+        object.__setattr__(self, "state", _enum(DpuState, self.state, "DpuStatus.state"))
+        _check_u("DpuStatus.frames_processed", self.frames_processed, 32)
+        _check_u("DpuStatus.commands_rejected", self.commands_rejected, 32)
+
+    def to_body(self) -> bytes:
+        return self.FORMAT.pack(
+            self.boot_id, int(self.state), self.frames_processed, self.commands_rejected
+        )
+
+    @classmethod
+    def from_body(cls, body: bytes) -> DpuStatus:
+        return cls(*_unpack(cls.FORMAT, body, "DpuStatus"))
+
+
+@dataclass(frozen=True, slots=True)
+class CommandError:
+    """The DPU's answer to a telecommand it could not carry out (it never ends on one)."""
+
+    rejected_seq_count: int  # [-] u16 (14 bits used): the telecommand's CCSDS sequence count
+    rejected_type: int  # [-] u8: the telecommand's message type id
+    code: ErrorCode
+
+    TYPE_ID: ClassVar[int] = 0x04
+    IS_TELECOMMAND: ClassVar[bool] = False
+    FORMAT: ClassVar[struct.Struct] = struct.Struct(">HBB")
+
+    def __post_init__(self) -> None:
+        _check_u("CommandError.rejected_seq_count", self.rejected_seq_count, 14)
+        _check_u("CommandError.rejected_type", self.rejected_type, 8)
+        object.__setattr__(self, "code", _enum(ErrorCode, self.code, "CommandError.code"))
+
+    def to_body(self) -> bytes:
+        return self.FORMAT.pack(self.rejected_seq_count, self.rejected_type, int(self.code))
+
+    @classmethod
+    def from_body(cls, body: bytes) -> CommandError:
+        return cls(*_unpack(cls.FORMAT, body, "CommandError"))
+
+
 Telecommand = SetMode | SetExposureMode | SetRoi | TriggerExposure | Ping | TimeSync
-Message = Telemetry | Pong | Telecommand
+Message = Telemetry | Pong | DpuStatus | CommandError | Telecommand

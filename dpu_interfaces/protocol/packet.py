@@ -4,12 +4,15 @@ A packet is the 6-byte CCSDS primary header (CCSDS 133.0-B-2 §4.1.3: version 0,
 no secondary header, APID, sequence flags 0b11 "unsegmented", 14-bit sequence count, data
 length − 1), then the data field: protocol version (u8), message type id (u8), the message
 body (big-endian, ``messages.py``), and the CRC-16-CCITT of everything before it (u16, ``crc.py``).
-The header is packed and parsed by ``spacepackets.ccsds.SpacePacketHeader``.
+The header is packed and parsed by ``spacepackets.ccsds.SpacePacketHeader``, in one place
+(``parse_primary_header``) that both the whole-packet check and the stream decoder's early
+length check use.
 
 Assumptions and limitations: one APID (``APID_DPU``) for both directions; the packet type bit
 tells telemetry from telecommand. A packet of another protocol version is refused rather than
 guessed at. ``expected_packet_length`` lets a stream decoder refuse a bad length before it has
-the whole packet, without decoding anything else.
+the whole packet, without decoding anything else; it tells a packet of another APID (or an
+idle packet, APID 0x7FF) apart from a corrupt one, so a receiver can count and skip it.
 """
 
 from __future__ import annotations
@@ -24,6 +27,8 @@ from dpu_interfaces.protocol.errors import ProtocolError
 from dpu_interfaces.protocol.messages import (
     MAX_LOCKED_STARS,
     MAX_NSOS,
+    CommandError,
+    DpuStatus,
     Message,
     Ping,
     Pong,
@@ -37,6 +42,8 @@ from dpu_interfaces.protocol.messages import (
 
 __all__ = [
     "APID_DPU",
+    "APID_IDLE",
+    "FOREIGN_APID",
     "HEADER_LEN",
     "MAX_PACKET_LEN",
     "MIN_PACKET_LEN",
@@ -46,28 +53,25 @@ __all__ = [
     "decode_packet",
     "encode_packet",
     "expected_packet_length",
+    "parse_primary_header",
 ]
 
 PROTOCOL_VERSION = 1
 APID_DPU = 0x0D0
+APID_IDLE = 0x7FF  # CCSDS 133.0-B-2 §4.1.3.3.4.4: idle packets
+FOREIGN_APID = -2  # expected_packet_length's answer for a header of another APID
 HEADER_LEN = 6
 _PREFIX_LEN = HEADER_LEN + 2  # header + protocol version + type id
 _CRC_LEN = 2
 SEQ_COUNT_MODULO = 1 << 14
-_TYPE_BIT = 0x10  # packet type bit in header byte 0 (1 = TC)
-_VERSION_SECHDR_MASK = 0xE8  # version (3 bits) and secondary-header flag must be 0
-_SEQ_FLAGS_UNSEGMENTED = 0xC0  # top two bits of header byte 2
-_HEADER = struct.Struct(">HHH")
 _CRC = struct.Struct(">H")
 
-_TYPES: dict[int, type] = {
-    cls.TYPE_ID: cls
-    for cls in (Telemetry, Pong, SetMode, SetExposureMode, SetRoi, TriggerExposure, Ping, TimeSync)
-}
-_FIXED_BODY_LEN: dict[int, int] = {
-    cls.TYPE_ID: cls.FORMAT.size
-    for cls in (Pong, SetMode, SetExposureMode, SetRoi, TriggerExposure, Ping, TimeSync)
-}
+_FIXED_TYPES = (
+    Pong, DpuStatus, CommandError, SetMode, SetExposureMode, SetRoi, TriggerExposure, Ping,
+    TimeSync,
+)
+_TYPES: dict[int, type] = {cls.TYPE_ID: cls for cls in (Telemetry, *_FIXED_TYPES)}
+_FIXED_BODY_LEN: dict[int, int] = {cls.TYPE_ID: cls.FORMAT.size for cls in _FIXED_TYPES}
 _TM_COUNTS_OFFSET = _PREFIX_LEN + Telemetry.FIXED.size - 2  # n_stars, n_nsos bytes
 
 MIN_PACKET_LEN = _PREFIX_LEN + min(_FIXED_BODY_LEN.values()) + _CRC_LEN
@@ -109,25 +113,44 @@ def encode_packet(message: Message, seq_count: int, apid: int = APID_DPU) -> byt
     return without_crc + _CRC.pack(crc16_ccitt(without_crc))
 
 
-def expected_packet_length(buf: bytes | bytearray, start: int = 0) -> int:
+def parse_primary_header(buf: bytes | bytearray, start: int = 0) -> SpacePacketHeader:
+    """The CCSDS primary header at ``buf[start:start + 6]`` (the one header parser)."""
+    return SpacePacketHeader.unpack(bytes(buf[start : start + HEADER_LEN]))
+
+
+def expected_packet_length(
+    buf: bytes | bytearray, start: int = 0, apid: int = APID_DPU
+) -> int:
     """Total length a packet starting at ``buf[start]`` must have, from its first bytes.
 
-    Returns 0 when more bytes are needed to tell, -1 when the bytes cannot start a valid packet
-    (header version/flags, protocol version, unknown type, or a data length that disagrees with
+    Returns 0 when more bytes are needed to tell, ``FOREIGN_APID`` (-2) for a well-formed
+    header of another APID (idle packets included), -1 when the bytes cannot start a valid
+    packet (header version/flags, a length above ``MAX_PACKET_LEN`` — refused from the six
+    header bytes alone, protocol version, unknown type, or a data length that disagrees with
     the type and list counts). Pure and cheap: this is what lets a stream decoder drop a bad
     length at once instead of waiting for bytes that belong to the next packet.
     """
     avail = len(buf) - start
+    if avail < HEADER_LEN:
+        return 0
+    header = parse_primary_header(buf, start)
+    if (
+        header.ccsds_version != 0
+        or header.sec_header_flag
+        or header.seq_flags != SequenceFlags.UNSEGMENTED
+    ):
+        return -1
+    if header.apid != apid:
+        return FOREIGN_APID
+    declared = header.packet_len
+    if not MIN_PACKET_LEN <= declared <= MAX_PACKET_LEN:
+        return -1
     if avail < _PREFIX_LEN:
         return 0
-    b0 = buf[start]
-    if b0 & _VERSION_SECHDR_MASK or (buf[start + 2] & 0xC0) != _SEQ_FLAGS_UNSEGMENTED:
-        return -1
     if buf[start + HEADER_LEN] != PROTOCOL_VERSION:
         return -1
     type_id = buf[start + HEADER_LEN + 1]
-    is_tc = bool(b0 & _TYPE_BIT)
-    declared = HEADER_LEN + ((buf[start + 4] << 8) | buf[start + 5]) + 1
+    is_tc = header.packet_type == PacketType.TC
     if type_id == Telemetry.TYPE_ID:
         if is_tc:
             return -1
@@ -154,7 +177,7 @@ def decode_packet(packet: bytes | bytearray) -> DecodedPacket:
             f"A packet is at least {MIN_PACKET_LEN} bytes, got {len(packet)}: {packet.hex()}",
             offset=len(packet),
         )
-    header = SpacePacketHeader.unpack(packet)
+    header = parse_primary_header(packet)
     if header.packet_len != len(packet):
         raise ProtocolError(
             f"The header's data length says the packet is {header.packet_len} bytes, "

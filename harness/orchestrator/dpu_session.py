@@ -5,10 +5,18 @@ it. Over a link (pty serial, or python-can's serial interface over a pty with IS
 frame goes through the shared-memory frame buffer (the stand-in for the HDMI cable), a
 ``TriggerExposure`` carrying the frame id goes over the link, and the answer is matched to
 the frame id; older answers are counted and dropped. Every wait has a timeout: a dead DPU
-raises :class:`~dpu_interfaces.links.supervision.DpuLostError`, never hangs the loop.
+(silent past the watchdog while the harness listens) raises
+:class:`~dpu_interfaces.links.supervision.DpuLostError`, quoting the DPU's log tail, never
+hangs the loop; a live DPU whose answer misses the per-frame response time-out makes the
+frame *late* (counted in ``late_frames``; ``exchange`` returns None), not a lost DPU.
+
+Start-up (``harness/orchestrator/startup.py``): the constructor only starts the process;
+``wait_ready`` is the handshake (the DPU's ``DpuStatus`` READY: processor built and warm)
+under a start-up time-out of its own, and ``exchange`` calls it if nobody did.
 
 Assumptions and limitations: the simulated DPU is started here; for a real DPU the same
-class talks to its port (no process is started when ``spawn=False``).
+class talks to its port. Time-outs not given are derived from the camera's frame rate
+(``default_response_timeout_s``, ``default_watchdog_timeout_s``).
 """
 
 from __future__ import annotations
@@ -30,6 +38,7 @@ from dpu_interfaces.links.serial_link import SerialLink
 from dpu_interfaces.links.supervision import DpuLostError, SupervisedLink
 from dpu_interfaces.protocol import (
     DpuMode,
+    LinkTimeoutError,
     SetMode,
     Telemetry,
     TimeSync,
@@ -40,15 +49,59 @@ from dpu_interfaces.protocol import (
 from dpu_interfaces.sim.framebuffer import SharedFrameBuffer
 from dpu_interfaces.sim.pipeline import CameraDpuPipeline, PipelineConfig, build_pipeline
 
-__all__ = ["DpuSession", "InProcessDpu", "LinkedDpu", "open_dpu_session"]
+__all__ = [
+    "DEFAULT_STARTUP_TIMEOUT_S",
+    "DpuSession",
+    "DpuStartupError",
+    "InProcessDpu",
+    "LinkedDpu",
+    "default_response_timeout_s",
+    "default_watchdog_timeout_s",
+    "open_dpu_session",
+]
 
 _ROOT = Path(__file__).resolve().parents[2]
+# Python, numpy/scipy/OpenCV imports and the catalogue on an empty cache and a busy machine:
+# measured ~25 s for three DPUs at once on two loaded cores; four times that.
+DEFAULT_STARTUP_TIMEOUT_S = 120.0
+_LOG_TAIL_LINES = 12
+
+
+def default_response_timeout_s(rate_hz: float) -> float:
+    """Per-frame wait for telemetry: 20 frame periods, at least 2 s (a frame takes ~0.1 s)."""
+    return max(2.0, 20.0 / rate_hz)
+
+
+def default_watchdog_timeout_s(rate_hz: float) -> float:
+    """Silence (while listening) after which the DPU is lost: 50 frame periods, at least 5 s;
+    its link thread answers pings every 0.25 s even while it processes a frame."""
+    return max(5.0, 50.0 / rate_hz)
+
+
+def _log_tail(path: Path | None) -> str:
+    if path is None or not path.exists():
+        return "(no DPU log kept)"
+    lines = path.read_text(errors="replace").splitlines()[-_LOG_TAIL_LINES:]
+    return "\n".join(f"    {ln}" for ln in lines) if lines else "(the DPU log is empty)"
+
+
+class DpuStartupError(DpuLostError):
+    """A DPU did not report ready within its start-up time-out (the message says what was
+    waited for, and quotes the DPU's log tail)."""
+
+    def __init__(self, message: str) -> None:
+        super().__init__(message, silence_s=0.0)
 
 
 class DpuSession(Protocol):
     stale_responses: int
+    late_frames: int
 
-    def exchange(self, frame_id: int, shown: NDArray[np.float32], t_mid_ns: int) -> Telemetry: ...
+    def wait_ready(self, timeout_s: float = DEFAULT_STARTUP_TIMEOUT_S) -> None: ...
+
+    def exchange(
+        self, frame_id: int, shown: NDArray[np.float32], t_mid_ns: int
+    ) -> Telemetry | None: ...
 
     def close(self) -> None: ...
 
@@ -59,6 +112,10 @@ class InProcessDpu:
     def __init__(self, config: PipelineConfig) -> None:
         self.pipeline: CameraDpuPipeline = build_pipeline(config)
         self.stale_responses = 0
+        self.late_frames = 0
+
+    def wait_ready(self, timeout_s: float = DEFAULT_STARTUP_TIMEOUT_S) -> None:
+        return None
 
     def exchange(self, frame_id: int, shown: NDArray[np.float32], t_mid_ns: int) -> Telemetry:
         # Through the wire encoding (float32 fields) so that in-process and linked runs
@@ -80,16 +137,28 @@ class LinkedDpu:
         config_path: Path,
         shape: tuple[int, int],
         link: str = "serial",
-        response_timeout_s: float = 5.0,
+        response_timeout_s: float | None = None,
         mode: str = "lockstep",
         rate_hz: float = 10.0,
         log_dir: Path | None = None,
+        watchdog_timeout_s: float | None = None,
+        name: str = "dpu",
     ) -> None:
         if link not in ("serial", "can"):
             raise ValueError(f"link must be 'serial' or 'can', got {link!r}")
         self.link_kind = link
-        self.timeout_s = response_timeout_s
+        self.name = name
+        self.timeout_s = (
+            default_response_timeout_s(rate_hz) if response_timeout_s is None
+            else response_timeout_s
+        )
+        watchdog_s = (
+            default_watchdog_timeout_s(rate_hz) if watchdog_timeout_s is None
+            else watchdog_timeout_s
+        )
         self.stale_responses = 0
+        self.late_frames = 0
+        self.ready = False
         self.fb = SharedFrameBuffer.create(None, shape, "float32")
         self.cable = PtyNullModem()
         can_log = None if log_dir is None else str(log_dir / "can_dpu.asc")
@@ -135,31 +204,66 @@ class LinkedDpu:
                 return SerialLink(port)
             return CanLink(interface="serial", channel=port, log_path=harness_log)
 
-        self.link = SupervisedLink(factory, silence_timeout_s=max(2.0, response_timeout_s))
         try:
-            self.link.wait_for_dpu(timeout=20.0)  # a loaded machine starts Python slowly
-            self.link.send(TimeSync(t_now_ns=time.monotonic_ns()))
-            self.link.send(SetMode(DpuMode.TRACK))
+            self.link = SupervisedLink(factory, silence_timeout_s=watchdog_s)
         except Exception:
             self.close()
             raise
 
-    def exchange(self, frame_id: int, shown: NDArray[np.float32], t_mid_ns: int) -> Telemetry:
+    def describe(self) -> str:
+        """Which DPU this is, for error messages."""
+        return f"sim-DPU {self.name!r} (pid {self.proc.pid}, {self.link_kind} {self.cable.port_a})"
+
+    def log_tail(self) -> str:
+        """The last lines of the DPU's log (stderr), indented, for error messages."""
+        if self.stderr_path is not None and not isinstance(self._stderr, int):
+            self._stderr.flush()
+        return _log_tail(self.stderr_path)
+
+    def _exit_note(self) -> str:
+        rc = self.proc.poll()
+        return "" if rc is None else f"; the process exited with status {rc}"
+
+    def wait_ready(self, timeout_s: float = DEFAULT_STARTUP_TIMEOUT_S) -> None:
+        """The start-up handshake (see ``SupervisedLink.wait_ready``), then clock and mode."""
+        if self.ready:
+            return
+        try:
+            self.link.wait_ready(timeout=timeout_s)
+        except LinkTimeoutError as err:
+            raise DpuStartupError(
+                f"{self.describe()} not ready: {err}{self._exit_note()}. Its log ends:\n"
+                f"{self.log_tail()}"
+            ) from err
+        self.link.send(TimeSync(t_now_ns=time.monotonic_ns()))
+        self.link.send(SetMode(DpuMode.TRACK))
+        self.ready = True
+
+    def exchange(
+        self, frame_id: int, shown: NDArray[np.float32], t_mid_ns: int
+    ) -> Telemetry | None:
+        """The DPU's telemetry for this frame, or None if it is late (the DPU is alive but
+        did not answer within the response time-out: counted in ``late_frames``)."""
+        self.wait_ready()
         self.fb.write(frame_id, np.ascontiguousarray(shown, dtype=np.float32), t_mid_ns)
         self.link.send(TriggerExposure(frame_id=frame_id, t_mid_ns=t_mid_ns))
         deadline = time.monotonic() + self.timeout_s
-        while True:
-            left = deadline - time.monotonic()
-            if left <= 0:
+        while (left := deadline - time.monotonic()) > 0:
+            try:
+                tm = self.link.recv(timeout=left, accept=(Telemetry,))
+            except DpuLostError as err:
                 raise DpuLostError(
-                    f"no telemetry for frame {frame_id} within {self.timeout_s} s", self.timeout_s
-                )
-            tm = self.link.recv(timeout=left, accept=(Telemetry,))
+                    f"{self.describe()} lost at frame {frame_id}: {err}{self._exit_note()}. "
+                    f"Its log ends:\n{self.log_tail()}",
+                    err.silence_s,
+                ) from err
             if tm is None:
                 continue
             if tm.frame_id == frame_id:
                 return tm
-            self.stale_responses += 1
+            self.stale_responses += 1  # a late frame's answer, or an older one
+        self.late_frames += 1
+        return None
 
     def poll(self, timeout_s: float = 0.0) -> list[Telemetry]:
         """Telemetry that has arrived (free-running mode), waiting at most ``timeout_s`` for the
@@ -203,13 +307,17 @@ def open_dpu_session(
     config: PipelineConfig,
     config_path: Path,
     shape: tuple[int, int],
-    response_timeout_s: float,
+    response_timeout_s: float | None,
     mode: str = "lockstep",
     rate_hz: float = 10.0,
     log_dir: Path | None = None,
+    watchdog_timeout_s: float | None = None,
+    name: str = "dpu",
 ) -> InProcessDpu | LinkedDpu:
-    """The DPU session a scenario asks for."""
+    """The DPU session a scenario asks for; a linked one is started, not yet ready (see
+    ``startup.start_dpus``)."""
     if link == "inprocess":
         return InProcessDpu(config)
     config.to_json(config_path)
-    return LinkedDpu(config_path, shape, link, response_timeout_s, mode, rate_hz, log_dir)
+    return LinkedDpu(config_path, shape, link, response_timeout_s, mode, rate_hz, log_dir,
+                     watchdog_timeout_s, name)

@@ -93,6 +93,7 @@ from harness.orchestrator.cameras import (
 from harness.orchestrator.chain import ImageChain
 from harness.orchestrator.dpu_session import InProcessDpu, LinkedDpu, open_dpu_session
 from harness.orchestrator.dust_swarm import DustInLoop
+from harness.orchestrator.startup import start_dpus
 from harness.orchestrator.telemetry import RowWriter
 from harness.scenario import Scenario
 from harness.sources import trajectory_source
@@ -526,7 +527,11 @@ class Orchestrator:
                     mode=mode,
                     rate_hz=u.cam.rate_hz,
                     log_dir=u.log_dir,
+                    watchdog_timeout_s=u.cam.dpu.watchdog_timeout_s,  # links (#16)
+                    name=u.name,  # links (#16)
                 )
+            start_dpus([(u.name, u.dpu) for u in self.units],  # links (#16): before tick 0
+                       max(u.cam.dpu.startup_timeout_s for u in self.units), self.progress)
             frames, deadline_misses = self._ticks(writer, timing, t_wall0)
         except (DpuLostError, OSError, ValueError, RuntimeError) as err:
             error = f"{type(err).__name__}: {err}"
@@ -555,6 +560,7 @@ class Orchestrator:
             extra={
                 "packets_lost": packets_lost,
                 "stale_responses": stale,
+                "late_frames": sum(u.dpu.late_frames for u in self.units if u.dpu),  # links #16
                 "deadline_misses": deadline_misses,
                 "wall_s": wall,
             },
@@ -1006,6 +1012,7 @@ class Orchestrator:
                 "n_cameras_up": sum(1 for u in units if u.down(t_ns) is None),
                 "los_err_rad": los_err,
                 "att_err_rad": att_err,
+                "dpu_late_frames": sum(u.dpu.late_frames for u in units if u.dpu),  # links #16
             }
             writer.write(row)
             tick_ms = 1e3 * (time.perf_counter() - tick_wall0)
