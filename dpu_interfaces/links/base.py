@@ -162,6 +162,8 @@ class DpuLink(ABC):
                 self.stats.foreign_apid += 1
             return False
         msg = packet.message
+        tracker = self._rx_seq
+        verdict: SeqVerdict | None = None
         if isinstance(msg, DpuStatus) and msg.boot_id != self._boot_id:
             if self._boot_id is not None:
                 self.stats.peer_restarts += 1
@@ -170,10 +172,11 @@ class DpuLink(ABC):
                     "%s: the peer restarted (boot id %08x → %08x); sequence count rebased at %d",
                     type(self).__name__, self._boot_id, msg.boot_id, packet.seq_count,
                 )
-                self._rx_seq.rebase(packet.seq_count)
+                tracker.rebase(packet.seq_count)
+                verdict = SeqVerdict.IN_ORDER
             self._boot_id = msg.boot_id
-        tracker = self._rx_seq
-        verdict = tracker.observe(packet.seq_count)
+        if verdict is None:
+            verdict = tracker.observe(packet.seq_count)
         s = self.stats
         s.dropped, s.out_of_order, s.duplicates = (
             tracker.dropped, tracker.out_of_order, tracker.duplicates

@@ -5,7 +5,12 @@ across processes). Frames in both directions can be logged to a python-can log f
 (``.asc``/``.blf``, by file suffix) that ``python -m can.player`` replays. Bus faults are
 reported, not swallowed: an error frame is counted and logged, a bus-off error frame (SocketCAN
 error class ``CAN_ERR_BUSOFF``) or a failing ``bus.send`` makes the next ``send``/``recv`` raise
-``LinkOperationError``.
+``LinkOperationError`` — and then the link recovers by itself: after a back-off (0.1 s,
+doubling to 2 s) it resets the ISO-TP stack and reopens the bus it opened (ISO 11898-1 bus-off
+recovery is the controller's; a restart of the channel is what the host can do), and records
+both as ``LinkStats.link_events``. A CAN FD frame on a classic link is refused (a classic
+controller cannot receive one; accepting it would hide a misconfigured peer). Malformed frames
+and ISO-TP errors are counted in ``LinkStats.transport_errors``, apart from lost packets.
 
 Assumptions and limitations: normal 11-bit addressing, one arbitration id each way (defaults
 ``HARNESS_TO_DPU_ID``/``DPU_TO_HARNESS_ID``); classic CAN (8-byte frames, ISO-TP up to 4095
@@ -38,6 +43,7 @@ __all__ = ["CAN_ERR_BUSOFF", "DPU_TO_HARNESS_ID", "HARNESS_TO_DPU_ID", "CanLink"
 HARNESS_TO_DPU_ID = 0x6D0
 DPU_TO_HARNESS_ID = 0x6D1
 CAN_ERR_BUSOFF = 0x00000040  # linux/can/error.h: error class "bus off" in the error frame id
+_BACKOFF_FIRST_S, _BACKOFF_MAX_S = 0.1, 2.0  # bus-off recovery back-off, doubling
 _log = logging.getLogger(__name__)
 
 
@@ -58,6 +64,7 @@ class CanLink(DpuLink):
     ) -> None:
         super().__init__()
         self._owns_bus = bus is None
+        self._bus_args = (interface, channel, dict(bus_kwargs or {}))
         if bus is None:
             if interface is None or channel is None:
                 raise LinkInitializationError(
@@ -65,14 +72,19 @@ class CanLink(DpuLink):
                     f"interface={interface!r}, channel={channel!r}"
                 )
             try:
-                bus = can.Bus(interface=interface, channel=channel, **(bus_kwargs or {}))
+                bus = self._open_bus()
             except (can.CanError, OSError, ValueError, ImportError) as err:
                 raise LinkInitializationError(
                     f"Could not open CAN interface {interface!r} channel {channel!r}: {err}"
                 ) from err
         self.bus = bus
+        self.fd = fd
         self.tx_id, self.rx_id = tx_id, rx_id
         self._fault: str | None = None
+        self._fault_reported = False
+        self._fault_t = 0.0
+        self._backoff_s = _BACKOFF_FIRST_S
+        self.fd_frames_refused = 0
         self._log_lock = threading.Lock()
         self._logger: can.Listener | None = None
         if log_path is not None:
@@ -103,6 +115,10 @@ class CanLink(DpuLink):
         )
         self._stack.start()
 
+    def _open_bus(self) -> can.BusABC:
+        interface, channel, kwargs = self._bus_args
+        return can.Bus(interface=interface, channel=channel, **kwargs)
+
     # -- CAN frame level (called from can-isotp's threads) --------------------------------
     def _log_frame(self, msg: can.Message) -> None:
         if self._logger is not None:
@@ -112,10 +128,10 @@ class CanLink(DpuLink):
     def _rx_frame(self, timeout: float) -> isotp.CanMessage | None:
         try:
             msg = self.bus.recv(timeout)
-        except (can.CanError, ValueError, struct.error) as err:
+        except (can.CanError, ValueError, struct.error, OSError) as err:
             # A malformed frame (e.g. a serial-CAN adapter resynchronising) is counted, not
             # fatal; bus-off arrives as an error frame or as the bus state.
-            self.stats.corrupt += 1
+            self.stats.transport_errors += 1
             _log.warning("CAN receive error on 0x%X: %s", self.rx_id, err)
             return None
         if msg is None:
@@ -124,10 +140,18 @@ class CanLink(DpuLink):
         if msg.is_error_frame:
             self.error_frames += 1
             if msg.arbitration_id & CAN_ERR_BUSOFF:
-                self._fault = f"CAN bus-off reported by an error frame (id {msg.arbitration_id:#x})"
+                self._set_fault(
+                    f"CAN bus-off reported by an error frame (id {msg.arbitration_id:#x})"
+                )
             _log.warning("CAN error frame, id 0x%X", msg.arbitration_id)
             return None
         if msg.arbitration_id != self.rx_id:
+            return None
+        if msg.is_fd and not self.fd:
+            self.fd_frames_refused += 1
+            self.stats.transport_errors += 1
+            _log.warning("Refused a CAN FD frame (%d bytes) on the classic-CAN link 0x%X",
+                         len(msg.data), self.rx_id)
             return None
         return isotp.CanMessage(
             arbitration_id=msg.arbitration_id,
@@ -154,22 +178,67 @@ class CanLink(DpuLink):
             self.bus.send(msg, timeout=0.1)
         except (can.CanError, OSError, ValueError) as err:
             # Raising here would kill can-isotp's thread; the next send/recv raises instead.
-            self._fault = f"CAN send failed: {err}"
+            self._set_fault(f"CAN send failed: {err}")
             return
         self._log_frame(msg)
 
     def _on_isotp_error(self, error: Exception) -> None:
         self.isotp_errors += 1
-        self.stats.corrupt += 1
+        self.stats.transport_errors += 1
         _log.warning("ISO-TP error on 0x%X: %s", self.rx_id, error)
 
     # -- DpuLink backend ------------------------------------------------------------------
+    def _set_fault(self, why: str) -> None:
+        if self._fault is None:
+            self._fault, self._fault_reported = why, False
+            self._fault_t = time.monotonic()
+            self.stats.link_events.append(f"fault: {why}")
+
     def _raise_fault(self) -> None:
-        state = getattr(self.bus, "state", can.BusState.ACTIVE)
+        try:
+            state = getattr(self.bus, "state", can.BusState.ACTIVE)
+        except (can.CanError, OSError, NotImplementedError):
+            state = can.BusState.ACTIVE
         if state == can.BusState.ERROR and self._fault is None:
-            self._fault = "CAN controller is in the bus-off (ERROR) state"
-        if self._fault is not None:
-            raise LinkOperationError(self._fault)
+            self._set_fault("CAN controller is in the bus-off (ERROR) state")
+        if self._fault is None:
+            return
+        if self._fault_reported and time.monotonic() >= self._fault_t + self._backoff_s:
+            if self._recover():
+                return
+        self._fault_reported = True
+        raise LinkOperationError(
+            f"{self._fault}; recovering (next try in {self._backoff_s:.1f} s)"
+        )
+
+    def _recover(self) -> bool:
+        """Reset the ISO-TP stack and reopen the bus we opened; False (and a longer back-off)
+        if the bus cannot be reopened or is still bus-off."""
+        waited = time.monotonic() - self._fault_t
+        self._stack.stop()
+        try:
+            if self._owns_bus:
+                try:
+                    self.bus.shutdown()
+                except (can.CanError, OSError):
+                    pass
+                self.bus = self._open_bus()
+            ok = getattr(self.bus, "state", can.BusState.ACTIVE) != can.BusState.ERROR
+        except (can.CanError, OSError, ValueError) as err:
+            _log.warning("CAN bus reopen failed: %s", err)
+            ok = False
+        self._stack.reset()
+        self._stack.start()
+        if not ok:
+            self._fault_t = time.monotonic()
+            self._backoff_s = min(2 * self._backoff_s, _BACKOFF_MAX_S)
+            return False
+        event = f"recovered: {self._fault} (after {waited:.2f} s)"
+        _log.warning("CAN link %s", event)
+        self.stats.link_events.append(event)
+        self._fault, self._fault_reported = None, False
+        self._backoff_s = _BACKOFF_FIRST_S
+        return True
 
     def _send_packet(self, packet: bytes, timeout: float) -> None:
         self._raise_fault()

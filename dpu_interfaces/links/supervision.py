@@ -30,6 +30,7 @@ from dpu_interfaces.protocol import (
     DpuState,
     DpuStatus,
     LinkError,
+    LinkOperationError,
     LinkTimeoutError,
     Message,
     Ping,
@@ -158,7 +159,14 @@ class SupervisedLink:
             remaining = deadline - time.monotonic()
             if remaining <= 0.0:
                 return None
-            msg = self.link.recv(min(slice_s, remaining))
+            try:
+                msg = self.link.recv(min(slice_s, remaining))
+            except LinkTimeoutError:
+                raise
+            except LinkOperationError as err:  # e.g. CAN bus-off: the link recovers by itself;
+                _log.warning("Link fault while waiting: %s", err)  # the watchdog decides
+                time.sleep(min(slice_s, max(0.0, remaining)))
+                continue
             if msg is None:
                 continue
             self.watchdog.kick(self._clock())
