@@ -33,3 +33,22 @@ class BrightestPixelProcessor:
 
 def make_processor() -> BrightestPixelProcessor:
     return BrightestPixelProcessor()
+
+
+class SlowProcessor(BrightestPixelProcessor):
+    """As BrightestPixelProcessor, but each frame takes ``delay_s`` (a busy DPU)."""
+
+    def __init__(self, delay_s: float) -> None:
+        super().__init__()
+        self.delay_s = delay_s
+
+    def process(self, frame_id: int, image: np.ndarray, t_mid_ns: int) -> Telemetry:
+        import time
+
+        time.sleep(self.delay_s)
+        return super().process(frame_id, image, t_mid_ns)
+
+
+def make_slow_processor() -> SlowProcessor:
+    """1.5 s per frame: three times the 0.5 s watchdog of the busy-DPU test."""
+    return SlowProcessor(1.5)

@@ -461,7 +461,6 @@ class ErrorCode(enum.IntEnum):
     FRAME_UNAVAILABLE = 2  # the triggered frame never appeared in the frame buffer
     HANDLER_FAILED = 3  # the DPU's handler raised: logged on the DPU, the DPU carries on
     NOT_A_TELECOMMAND = 4  # a telemetry-type message arrived at the DPU
-    NOT_READY = 5  # a trigger arrived while the DPU was STARTING
 
 
 @dataclass(frozen=True, slots=True)

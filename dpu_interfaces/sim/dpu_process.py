@@ -17,7 +17,8 @@ one; the process ends on SIGTERM/SIGINT or when its link fails (exit status 1), 
 message: a telecommand it cannot carry out is logged and answered with a ``CommandError``.
 Start-up: the link comes up first and sends ``DpuStatus`` STARTING heartbeats while the
 processor is built and warmed on one dummy frame; READY follows, and only then are triggers
-served. Argument errors (and a processor that cannot be built): one line, exit status 2.
+served (one that arrives earlier waits in the queue). Argument errors (and a processor that
+cannot be built): one line, exit status 2.
 """
 
 from __future__ import annotations
@@ -199,9 +200,6 @@ class SimDpu:
                 elif not msg.IS_TELECOMMAND:
                     self._reject(packet.seq_count, msg, ErrorCode.NOT_A_TELECOMMAND,
                                  "telemetry sent to the DPU")
-                elif isinstance(msg, TriggerExposure) and self.state == DpuState.STARTING:
-                    self._reject(packet.seq_count, msg, ErrorCode.NOT_READY,
-                                 "the processor is still starting")
                 else:
                     self._inbox.put((packet.seq_count, msg))
         except DpuInterfaceError as err:  # the link itself failed (port gone)
