@@ -63,3 +63,17 @@ def test_crc_against_the_crc_package(data: bytes) -> None:
     pure-Python `crc` package's Crc16.IBM_3740 (poly 0x1021, init 0xFFFF), exactly."""
     reference = crc.Calculator(crc.Crc16.IBM_3740)
     assert crc16_ccitt(data) == reference.checksum(data)
+
+
+def test_command_error_example_decodes() -> None:
+    """Validation Test Description: the CommandError example of PROTOCOL.md's error-status
+    section decodes to CommandError(rejected count 11, type 0x86 TimeSync, INVALID_VALUE),
+    DPU sequence count 5, CRC included."""
+    from dpu_interfaces.protocol import CommandError, ErrorCode
+
+    line = re.search(r"Example: the answer to a `TimeSync`.*?`([0-9A-F \n]+)`", DOC.read_text(),
+                     re.S)
+    assert line is not None
+    (packet,) = StreamDecoder().feed(bytes.fromhex(line.group(1)))
+    assert packet.message == CommandError(11, 0x86, ErrorCode.INVALID_VALUE)
+    assert packet.seq_count == 5

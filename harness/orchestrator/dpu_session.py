@@ -21,6 +21,7 @@ class talks to its port. Time-outs not given are derived from the camera's frame
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -143,6 +144,7 @@ class LinkedDpu:
         log_dir: Path | None = None,
         watchdog_timeout_s: float | None = None,
         name: str = "dpu",
+        events_path: Path | None = None,
     ) -> None:
         if link not in ("serial", "can"):
             raise ValueError(f"link must be 'serial' or 'can', got {link!r}")
@@ -159,6 +161,8 @@ class LinkedDpu:
         self.stale_responses = 0
         self.late_frames = 0
         self.ready = False
+        self.events_path = events_path
+        self._events_written = 0
         self.fb = SharedFrameBuffer.create(None, shape, "float32")
         self.cable = PtyNullModem()
         can_log = None if log_dir is None else str(log_dir / "can_dpu.asc")
@@ -257,6 +261,7 @@ class LinkedDpu:
                     f"Its log ends:\n{self.log_tail()}",
                     err.silence_s,
                 ) from err
+            self._write_link_events(t_mid_ns)
             if tm is None:
                 continue
             if tm.frame_id == frame_id:
@@ -264,6 +269,18 @@ class LinkedDpu:
             self.stale_responses += 1  # a late frame's answer, or an older one
         self.late_frames += 1
         return None
+
+    def _write_link_events(self, t_ns: int) -> None:
+        """Append the link's new events (e.g. a CAN bus-off and its recovery) to the run's
+        events.jsonl, as ``link`` events of this camera at loop time ``t_ns``."""
+        events = self.link.link_stats.link_events
+        if self.events_path is None or len(events) <= self._events_written:
+            return
+        with open(self.events_path, "a") as fh:
+            for what in events[self._events_written :]:
+                rec = {"t_s": t_ns / 1e9, "event": "link", "camera": self.name, "what": what}
+                fh.write(json.dumps(rec) + "\n")
+        self._events_written = len(events)
 
     def poll(self, timeout_s: float = 0.0) -> list[Telemetry]:
         """Telemetry that has arrived (free-running mode), waiting at most ``timeout_s`` for the
@@ -313,6 +330,7 @@ def open_dpu_session(
     log_dir: Path | None = None,
     watchdog_timeout_s: float | None = None,
     name: str = "dpu",
+    events_path: Path | None = None,
 ) -> InProcessDpu | LinkedDpu:
     """The DPU session a scenario asks for; a linked one is started, not yet ready (see
     ``startup.start_dpus``)."""
@@ -320,4 +338,4 @@ def open_dpu_session(
         return InProcessDpu(config)
     config.to_json(config_path)
     return LinkedDpu(config_path, shape, link, response_timeout_s, mode, rate_hz, log_dir,
-                     watchdog_timeout_s, name)
+                     watchdog_timeout_s, name, events_path)

@@ -529,6 +529,7 @@ class Orchestrator:
                     log_dir=u.log_dir,
                     watchdog_timeout_s=u.cam.dpu.watchdog_timeout_s,  # links (#16)
                     name=u.name,  # links (#16)
+                    events_path=out / "events.jsonl",  # links (#16): link events
                 )
             start_dpus([(u.name, u.dpu) for u in self.units],  # links (#16): before tick 0
                        max(u.cam.dpu.startup_timeout_s for u in self.units), self.progress)
