@@ -261,3 +261,22 @@ def test_can_link_recovers_from_bus_off_with_back_off_and_a_link_event() -> None
         link.close()
         peer.close()
         peer_bus.shutdown()
+
+
+def test_watchdog_counts_silence_only_while_listening_and_adds_it_up() -> None:
+    """Validation Test Description: a supervised link to a peer that never answers (a scripted
+    link with nothing to receive), watchdog 0.4 s, ping period 0.05 s. (1) After 0.6 s away
+    (not listening), a 0.1 s receive must return None, not raise: the time away is not the
+    peer's silence (before #16 it raised DpuLostError at once). (2) Receives of 0.15 s with
+    0.3 s away between them must still add up to a loss within five of them (0.75 s of
+    listening), so a dead DPU behind short per-frame waits is still declared lost."""
+    from dpu_interfaces.links.supervision import DpuLostError, SupervisedLink
+
+    link = SupervisedLink(lambda: _ScriptedLink([]), silence_timeout_s=0.4, ping_period_s=0.05)
+    time.sleep(0.6)
+    assert link.recv(0.1) is None
+    with pytest.raises(DpuLostError):
+        for _ in range(5):
+            time.sleep(0.3)
+            link.recv(0.15)
+    assert link.stats.losses == 1

@@ -8,9 +8,11 @@ for ``ping_period_s``, and raises ``DpuLostError`` once nothing at all has arriv
 
 The watchdog counts silence only while the harness listens: time spent elsewhere (rendering,
 starting another camera's DPU) between two ``recv`` calls is not the DPU's silence, so on
-coming back after more than a ping period the supervisor pings at once and the silence clock
-starts from then. ``wait_ready`` is the start-up handshake: ping until the DPU's
-``DpuStatus`` says READY (processor built and warm), under its own time-out.
+coming back after more than a ping period the supervisor pings at once and moves the silence
+clock on by the time it was away; silence while listening adds up over calls, so a dead DPU
+behind short per-frame waits is still declared lost. ``wait_ready`` is the start-up
+handshake: ping until the DPU's ``DpuStatus`` says READY (processor built and warm), under its
+own time-out.
 
 Assumptions and limitations: any packet from the DPU (telemetry, pong, status) counts as a sign
 of life; the watchdog's resolution is the receive slice (``ping_period_s`` / 4 at most); the
@@ -125,9 +127,12 @@ class SupervisedLink:
         deadline = time.monotonic() + timeout
         slice_s = self.ping_period_s / 4
         now = self._clock()
-        if now - self._last_listen_ns > self.ping_period_s * 1e9:
-            # We were away (not the DPU): its silence is counted from now, and pinged at once.
-            self.watchdog.kick(max(self.watchdog.last_kick_ns, now))
+        away_ns = now - self._last_listen_ns
+        if away_ns > self.ping_period_s * 1e9:
+            # We were away (rendering, starting another DPU): that time is not the DPU's
+            # silence, so the watchdog's reference moves on by it (silence while listening
+            # still adds up over several calls), and the DPU is pinged at once.
+            self.watchdog.kick(min(now, self.watchdog.last_kick_ns + away_ns))
             self._last_tx_ping_ns = min(self._last_tx_ping_ns, now - int(self.ping_period_s * 1e9))
         try:
             return self._recv_listening(deadline, slice_s, accept)
