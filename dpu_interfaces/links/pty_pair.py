@@ -22,6 +22,7 @@ from dpu_interfaces.protocol import LinkInitializationError
 __all__ = ["PtyNullModem"]
 
 _CHUNK = 65536
+_MAX_PENDING = 1 << 20  # bytes queued per direction before the reader side stops reading
 
 
 class PtyNullModem:
@@ -51,14 +52,31 @@ class PtyNullModem:
         self._connected.set()
 
     def _forward(self) -> None:
+        # Each direction has its own queue and the masters are non-blocking, so one end that
+        # is not being read cannot stop bytes flowing the other way (as with a real cable; a
+        # blocking write here once deadlocked a writer whose peer's answers were not read).
         peer = {self._ma: self._mb, self._mb: self._ma}
+        pending: dict[int, bytearray] = {self._ma: bytearray(), self._mb: bytearray()}
+        for fd in peer:
+            os.set_blocking(fd, False)
         while not self._stop.is_set():
             try:
-                ready, _, _ = select.select(list(peer), [], [], 0.05)
-                for fd in ready:
-                    data = os.read(fd, _CHUNK)
+                readable = [fd for fd in peer if len(pending[peer[fd]]) < _MAX_PENDING]
+                writable = [fd for fd in peer if pending[fd]]
+                ready_r, ready_w, _ = select.select(readable, writable, [], 0.05)
+                for fd in ready_r:
+                    try:
+                        data = os.read(fd, _CHUNK)
+                    except BlockingIOError:
+                        continue
                     if data and self._connected.is_set():
-                        os.write(peer[fd], data)
+                        pending[peer[fd]] += data
+                for fd in ready_w:
+                    try:
+                        n = os.write(fd, pending[fd])
+                    except BlockingIOError:
+                        continue
+                    del pending[fd][:n]
             except OSError:
                 if self._stop.is_set():
                     return
