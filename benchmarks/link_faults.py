@@ -6,7 +6,8 @@ of them holding a sync marker and a self-consistent Telemetry header that claims
 truncated packets (1 %: a TriggerExposure cut inside its body), and 1 % of all bytes replaced by
 a different random byte. They go through a pty null modem into a ``comet-hil sim-dpu`` process
 (the test double processor), which answers every Ping it decodes with a Pong; the harness side
-reads them with the real SerialLink under a SupervisedLink (its own heartbeat and 5 s watchdog).
+reads them with the real SerialLink under a SupervisedLink (5 s watchdog; the stream's Pings
+are the heartbeat).
 
 Figures (benchmarks/results/link_faults.json):
 - ``intact_recovered_fraction``: Pongs for the Pings whose bytes were not touched / those Pings;
@@ -158,8 +159,11 @@ def run(n: int, seed: int) -> dict[str, object]:
     fb = SharedFrameBuffer.create(None, (16, 16), "uint16")
     with PtyNullModem() as cable:
         proc = _spawn(cable.port_b, fb)
+        # The stream's own Pings are the heartbeat: the supervisor pings only after 4 s of
+        # quiet, so its packets (numbered by their own count) do not share the line with the
+        # stream's and get taken for duplicates by the DPU's sequence accounting.
         link = SupervisedLink(lambda: SerialLink(cable.port_a, baudrate=BAUD),
-                              silence_timeout_s=5.0)
+                              silence_timeout_s=5.0, ping_period_s=4.0)
         raw = serial.Serial(cable.port_a, baudrate=BAUD, timeout=0.1)
         try:
             link.wait_ready(timeout=60.0)

@@ -280,3 +280,15 @@ def test_watchdog_counts_silence_only_while_listening_and_adds_it_up() -> None:
             time.sleep(0.3)
             link.recv(0.15)
     assert link.stats.losses == 1
+
+
+def test_a_packet_completed_late_by_a_reader_that_was_away_is_not_dropped() -> None:
+    """Validation Test Description: a Pong whose first 10 bytes are fed at t = 0 and the rest
+    at t = 1 s (five inter-byte time-outs later: the bytes were there, the reader was not)
+    must be delivered, with no stale candidate counted: the time-out drops only a candidate
+    that the bytes fed since still leave incomplete."""
+    dec = StreamDecoder(inter_byte_timeout_s=TIMEOUT_S)
+    pkt = frame(encode_packet(_pong(4), seq_count=0))
+    assert dec.feed(pkt[:10], now_s=0.0) == []
+    assert [p.message for p in dec.feed(pkt[10:], now_s=1.0)] == [_pong(4)]
+    assert dec.stats.stale_partials == 0

@@ -8,7 +8,8 @@ the bad packet claimed, so a corrupted packet cannot swallow the good one that f
 
 A partial packet never stalls the stream: with ``inter_byte_timeout_s`` set, a candidate whose
 claimed length has not arrived within that time (plus the claimed length's own transmission
-time at ``byte_time_s`` per byte) since its marker is dropped as stale, and the search resumes
+time at ``byte_time_s`` per byte) since its marker, and that the bytes fed since still do not
+complete (a reader that was itself away loses nothing), is dropped as stale, and the search resumes
 one byte after its marker — so a truncated packet costs at most one time-out, not the ~2 kB of
 later traffic that its header claimed. A header that claims more than ``MAX_PACKET_LEN`` is
 refused from its six bytes. Packets of another APID (and idle packets, APID 0x7FF) are counted
@@ -128,11 +129,8 @@ class StreamDecoder:
         out: list[DecodedPacket] = []
         stats = self.stats
         pos = 0
-        if self._stale(now):
-            # The candidate at buf[0] waited too long: drop it, search on from its marker + 1.
-            stats.stale_partials += 1
-            pos = 1
-        waiting = self._wait_since if pos == 0 else None
+        stale = self._stale(now)  # judged only if the new bytes do not complete it
+        waiting = self._wait_since
         self._wait_since = None
         while True:
             i = buf.find(ASM, pos)
@@ -146,8 +144,15 @@ class StreamDecoder:
             start = i + _ASM_LEN
             need = expected_packet_length(buf, start, self.apid)
             if need == 0 or (need > 0 and start + need > len(buf)):
+                same = i == 0 and waiting is not None
+                if same and stale:
+                    # Still incomplete after its time-out: drop it, search on from marker + 1.
+                    stats.stale_partials += 1
+                    waiting = None
+                    pos = i + 1
+                    continue
                 # The same candidate keeps its start time; a new one starts waiting now.
-                self._wait_since = waiting if (i == 0 and waiting is not None) else now
+                self._wait_since = waiting if same else now
                 self._wait_need = max(need, 0)
                 del buf[:i]
                 return out
