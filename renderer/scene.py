@@ -163,6 +163,14 @@ def grid_rays_C(cam: CameraIntrinsics, ny: int, nx: int) -> NDArray[np.float64]:
 NAVCAM = CameraIntrinsics()
 
 
+@functools.lru_cache(maxsize=64)
+def _dcm_from_quat(q: tuple[float, ...]) -> NDArray[np.float64]:
+    # A frame asks a pose for its DCM a dozen times (renderer, planner bounds): once is enough.
+    dcm = Rotation.from_quat(q).as_matrix()
+    dcm.setflags(write=False)
+    return dcm
+
+
 @dataclass(frozen=True, slots=True, config=_CONFIG)
 class CameraPose:
     """Where the camera is and where it looks.
@@ -186,7 +194,8 @@ class CameraPose:
 
     @property
     def dcm_CN(self) -> NDArray[np.float64]:
-        return Rotation.from_quat(self.q_CN).as_matrix()
+        """The attitude as a DCM (read-only: one per quaternion, shared)."""
+        return _dcm_from_quat(tuple(self.q_CN))
 
     @property
     def r_C(self) -> NDArray[np.float64]:

@@ -59,31 +59,14 @@ the planner decides effects in registry order, so a model may read decisions mad
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Protocol
 
 import numpy as np
 
 from gnc.dust import coma_density_km3
-from harness.display.model import DisplayModel
-from harness.effects.budget import EffectContext, read_noise_radiance
-from harness.effects.scene_bounds import (
-    FieldGeometry,
-    brightest_star,
-    coma_peak_radiance,
-    field_geometry,
-    nucleus_peak_radiance,
-    shadow_radiance_bound,
-)
-from renderer.grains import expected_grains_in_frame, grain_peak_radiance
+from harness.effects.context import FrameContext, half_step_radiance
 from renderer.radiometry import C_LIGHT_KM_S
-from renderer.tail import (
-    TailConfig,
-    field_within_join_radius,
-    join_radius_km,
-    tail_peak_radiance,
-)
+from renderer.tail import TailConfig, join_radius_km
 
 __all__ = [
     "COMA_GRID_SHARE",
@@ -123,92 +106,30 @@ _UNRESOLVED_BELOW_PX = 1.5  # renderer.nucleus.render_nucleus's default
 COMA_GRID_SHARE = 0.5
 
 
-class EffectModel(Protocol):
-    """What the planner asks of every effect (``name`` is the Effects field or a sub-term
-    such as ``noise.dark``)."""
+class EffectModel:
+    """What the planner asks of every effect: its cost, its bounds and why.
 
-    name: str
+    ``name`` is the Effects field or a sub-term such as ``noise.dark``. A subclass sets
+    ``name`` and writes :meth:`bound_dn` and :meth:`basis`; :meth:`bound_px` is None (an
+    additive layer) unless it moves a centroid, and :meth:`cost_ms` is ``ms_per_64k``
+    scaled by the pixel count (``per_pixel``) or flat.
+    """
 
-    def cost_ms(self, ctx: FrameContext) -> float: ...
+    name: str = ""
+    ms_per_64k: float = math.nan
+    per_pixel: bool = False
 
-    def bound_dn(self, ctx: FrameContext) -> float: ...
+    def cost_ms(self, ctx: FrameContext) -> float:
+        return self.ms_per_64k * (ctx.pixel_scale if self.per_pixel else 1.0)
 
-    def bound_px(self, ctx: FrameContext) -> float | None: ...
+    def bound_dn(self, ctx: FrameContext) -> float:
+        raise NotImplementedError(f"{type(self).__name__} has no bound_dn")
 
-    def basis(self, ctx: FrameContext) -> str: ...
+    def bound_px(self, ctx: FrameContext) -> float | None:
+        return None
 
-
-class FrameContext:
-    """What a model is asked about: the :class:`EffectContext`'s fields (``scene``,
-    ``camera_model``, ``exposure_s``, ``budget``, ``dn_per_radiance``, ...) plus scene
-    quantities several models share, computed once per frame on first use, and the
-    decisions already made (``decided``: name → on)."""
-
-    def __init__(self, ctx: EffectContext) -> None:
-        self._ctx = ctx
-        self._cache: dict[str, object] = {}
-        self.decided: dict[str, bool] = {}
-
-    def __getattr__(self, name: str) -> Any:
-        if name.startswith("_"):
-            raise AttributeError(name)
-        return getattr(self._ctx, name)
-
-    @property
-    def inputs(self) -> EffectContext:
-        return self._ctx
-
-    def _get(self, key: str, fn: Callable[[], object]) -> object:
-        if key not in self._cache:
-            self._cache[key] = fn()
-        return self._cache[key]
-
-    @property
-    def pixel_scale(self) -> float:
-        cam = self._ctx.scene.camera
-        return cam.width_px * cam.height_px / 65536.0
-
-    @property
-    def geometry(self) -> FieldGeometry:
-        return self._get("geom", lambda: field_geometry(self._ctx.scene))  # type: ignore[return-value]
-
-    @property
-    def star_peak_dn(self) -> float:
-        return self._star()[1] * self._ctx.dn_per_radiance
-
-    @property
-    def brightest_vmag(self) -> float:
-        stars = self._star()[0]
-        return float(np.min(stars.vmag)) if len(stars) else math.inf
-
-    @property
-    def n_stars(self) -> int:
-        return len(self._star()[0])
-
-    def _star(self):  # noqa: ANN202 - (ProjectedStars, float)
-        scene = self._ctx.scene
-        if scene.effects.stars is False:
-            from renderer.stars import ProjectedStars
-
-            return ProjectedStars.empty(), 0.0
-        return self._get("stars", lambda: brightest_star(scene))
-
-    @property
-    def coma_peak_dn(self) -> float:
-        return self._get(  # type: ignore[return-value]
-            "coma", lambda: coma_peak_radiance(self._ctx.scene, self.geometry)
-        ) * self._ctx.dn_per_radiance
-
-    @property
-    def nucleus_peak_dn(self) -> float:
-        return self._get(  # type: ignore[return-value]
-            "nuc", lambda: nucleus_peak_radiance(self._ctx.scene, self.geometry)
-        ) * self._ctx.dn_per_radiance
-
-    @property
-    def image_peak_dn(self) -> float:
-        stars = self.star_peak_dn if self.decided.get("stars", True) else 0.0
-        return self.coma_peak_dn + self.nucleus_peak_dn + stars
+    def basis(self, ctx: FrameContext) -> str:
+        raise NotImplementedError(f"{type(self).__name__} has no basis")
 
 
 def _fmt(x: float) -> str:
@@ -216,17 +137,12 @@ def _fmt(x: float) -> str:
 
 
 @dataclass(frozen=True, slots=True)
-class StarsModel:
+class StarsModel(EffectModel):
     name: str = "stars"
-
-    def cost_ms(self, ctx: FrameContext) -> float:
-        return _MS_PER_64K["stars"]
+    ms_per_64k: float = _MS_PER_64K["stars"]
 
     def bound_dn(self, ctx: FrameContext) -> float:
         return ctx.star_peak_dn
-
-    def bound_px(self, ctx: FrameContext) -> float | None:
-        return None
 
     def basis(self, ctx: FrameContext) -> str:
         if ctx.n_stars == 0:
@@ -238,15 +154,13 @@ class StarsModel:
 
 
 @dataclass(frozen=True, slots=True)
-class AberrationModel:
+class AberrationModel(EffectModel):
     name: str = "aberration"
+    ms_per_64k: float = _MS_PER_64K["aberration"]
 
     def _shift_px(self, ctx: FrameContext) -> float:
         v = float(np.linalg.norm(ctx.scene.pose.v_CN_N_km_s))
         return v / C_LIGHT_KM_S / ctx.scene.camera.ifov_rad
-
-    def cost_ms(self, ctx: FrameContext) -> float:
-        return _MS_PER_64K["aberration"]
 
     def bound_dn(self, ctx: FrameContext) -> float:
         if not ctx.decided.get("stars", True):
@@ -268,7 +182,7 @@ class AberrationModel:
 
 
 @dataclass(frozen=True, slots=True)
-class NucleusMeshModel:
+class NucleusMeshModel(EffectModel):
     name: str = "nucleus_mesh"
 
     def cost_ms(self, ctx: FrameContext) -> float:
@@ -297,20 +211,13 @@ class NucleusMeshModel:
 
 
 @dataclass(frozen=True, slots=True)
-class ShadowModel:
+class ShadowModel(EffectModel):
     name: str = "shadow"
-
-    def cost_ms(self, ctx: FrameContext) -> float:
-        return _MS_PER_64K["shadow"] * ctx.pixel_scale
+    ms_per_64k: float = _MS_PER_64K["shadow"]
+    per_pixel: bool = True
 
     def bound_dn(self, ctx: FrameContext) -> float:
-        if not ctx.scene.effects.is_on("coma"):
-            return 0.0
-        peak = ctx._get("shadow", lambda: float(np.max(shadow_radiance_bound(ctx.scene))))
-        return float(peak) * ctx.dn_per_radiance  # type: ignore[arg-type]
-
-    def bound_px(self, ctx: FrameContext) -> float | None:
-        return None
+        return ctx.shadow_peak_dn if ctx.scene.effects.is_on("coma") else 0.0
 
     def basis(self, ctx: FrameContext) -> str:
         alpha = math.degrees(ctx.geometry.alpha_nucleus_rad)
@@ -321,22 +228,17 @@ class ShadowModel:
 
 
 @dataclass(frozen=True, slots=True)
-class JetsModel:
+class JetsModel(EffectModel):
     name: str = "jets"
+    ms_per_64k: float = _MS_PER_64K["jets"]
 
     def _strength(self, ctx: FrameContext) -> float:
         jets = ctx.scene.comet.jets
         return jets.strength if jets.sources else 0.0
 
-    def cost_ms(self, ctx: FrameContext) -> float:
-        return _MS_PER_64K["jets"]
-
     def bound_dn(self, ctx: FrameContext) -> float:
         s = self._strength(ctx)
         return 0.0 if s == 0 else (1.0 + s) * ctx.coma_peak_dn
-
-    def bound_px(self, ctx: FrameContext) -> float | None:
-        return None
 
     def basis(self, ctx: FrameContext) -> str:
         s = self._strength(ctx)
@@ -346,28 +248,27 @@ class JetsModel:
 
 
 @dataclass(frozen=True, slots=True)
-class ComaPerPixelModel:
+class ComaPerPixelModel(EffectModel):
     name: str = "coma_per_pixel"
+    ms_per_64k: float = _MS_PER_64K["coma_per_pixel"]
+    per_pixel: bool = True
 
     def _needs_every_pixel(self, ctx: FrameContext) -> bool:
         jets = ctx.scene.comet.jets
         return bool(ctx.decided.get("jets", False) and jets.strength > 0 and jets.sources)
 
-    def cost_ms(self, ctx: FrameContext) -> float:
-        return _MS_PER_64K["coma_per_pixel"] * ctx.pixel_scale
+    def _no_coma(self, ctx: FrameContext) -> bool:
+        return not ctx.scene.effects.is_on("coma") or not ctx.scene.comet.coma.bins
 
     def bound_dn(self, ctx: FrameContext) -> float:
-        if not ctx.scene.effects.is_on("coma") or not ctx.scene.comet.coma.bins:
+        if self._no_coma(ctx):
             return 0.0
         if self._needs_every_pixel(ctx) or ctx.budget.dn == 0.0:
             return math.inf
         return COMA_GRID_SHARE * ctx.budget.dn
 
-    def bound_px(self, ctx: FrameContext) -> float | None:
-        return None
-
     def basis(self, ctx: FrameContext) -> str:
-        if not ctx.scene.effects.is_on("coma") or not ctx.scene.comet.coma.bins:
+        if self._no_coma(ctx):
             return "there is no coma to integrate"
         if self._needs_every_pixel(ctx):
             return "the jets' cone edges are not smooth on any grid, so every pixel is integrated"
@@ -381,11 +282,10 @@ class ComaPerPixelModel:
 
 
 @dataclass(frozen=True, slots=True)
-class PsfModel:
+class PsfModel(EffectModel):
     name: str = "psf"
-
-    def cost_ms(self, ctx: FrameContext) -> float:
-        return _MS_PER_64K["psf"] * ctx.pixel_scale
+    ms_per_64k: float = _MS_PER_64K["psf"]
+    per_pixel: bool = True
 
     def _has_psf(self, ctx: FrameContext) -> bool:
         m = ctx.camera_model
@@ -393,9 +293,6 @@ class PsfModel:
 
     def bound_dn(self, ctx: FrameContext) -> float:
         return ctx.image_peak_dn if self._has_psf(ctx) else 0.0
-
-    def bound_px(self, ctx: FrameContext) -> float | None:
-        return None
 
     def basis(self, ctx: FrameContext) -> str:
         if not self._has_psf(ctx):
@@ -407,7 +304,7 @@ class PsfModel:
 
 
 @dataclass(frozen=True, slots=True)
-class SmearModel:
+class SmearModel(EffectModel):
     name: str = "smear"
 
     def _smear_px(self, ctx: FrameContext) -> float:
@@ -435,20 +332,16 @@ class SmearModel:
 
 
 @dataclass(frozen=True, slots=True)
-class NoiseModel:
+class NoiseModel(EffectModel):
     name: str = "noise"
-
-    def cost_ms(self, ctx: FrameContext) -> float:
-        return _MS_PER_64K["noise"] * ctx.pixel_scale
+    ms_per_64k: float = _MS_PER_64K["noise"]
+    per_pixel: bool = True
 
     def bound_dn(self, ctx: FrameContext) -> float:
         m = ctx.camera_model
         shot_e = ctx.image_peak_dn * m.gain_e_per_dn
         var_e = m.read_noise_e**2 + m.dark_current_e_s * ctx.exposure_s + shot_e
         return math.sqrt(var_e) / m.gain_e_per_dn
-
-    def bound_px(self, ctx: FrameContext) -> float | None:
-        return None
 
     def basis(self, ctx: FrameContext) -> str:
         m = ctx.camera_model
@@ -459,20 +352,16 @@ class NoiseModel:
 
 
 @dataclass(frozen=True, slots=True)
-class DarkCurrentModel:
+class DarkCurrentModel(EffectModel):
     """The mean dark signal (a bias); its shot noise is part of ``noise``."""
 
     name: str = "noise.dark"
-
-    def cost_ms(self, ctx: FrameContext) -> float:
-        return 0.2 * ctx.pixel_scale
+    ms_per_64k: float = 0.2
+    per_pixel: bool = True
 
     def bound_dn(self, ctx: FrameContext) -> float:
         m = ctx.camera_model
         return m.dark_current_e_s * ctx.exposure_s / m.gain_e_per_dn
-
-    def bound_px(self, ctx: FrameContext) -> float | None:
-        return None
 
     def basis(self, ctx: FrameContext) -> str:
         m = ctx.camera_model
@@ -480,20 +369,16 @@ class DarkCurrentModel:
 
 
 @dataclass(frozen=True, slots=True)
-class HotPixelModel:
+class HotPixelModel(EffectModel):
     name: str = "noise.hot_pixels"
-
-    def cost_ms(self, ctx: FrameContext) -> float:
-        return 0.2 * ctx.pixel_scale
+    ms_per_64k: float = 0.2
+    per_pixel: bool = True
 
     def bound_dn(self, ctx: FrameContext) -> float:
         m = ctx.camera_model
         if m.hot_pixel_fraction == 0:
             return 0.0
         return m.hot_pixel_dark_e_s * ctx.exposure_s / m.gain_e_per_dn
-
-    def bound_px(self, ctx: FrameContext) -> float | None:
-        return None
 
     def basis(self, ctx: FrameContext) -> str:
         m = ctx.camera_model
@@ -503,32 +388,20 @@ class HotPixelModel:
         )
 
 
-def _half_step_radiance(display: DisplayModel, up_to: float) -> float:
-    levels = np.arange(display.max_drive + 1)
-    emitted = display.emitted_radiance(levels)
-    steps = np.diff(emitted)
-    reach = int(np.searchsorted(emitted, up_to, side="right"))
-    return 0.5 * float(np.max(steps[: max(min(reach, steps.size), 1)]))
-
-
 @dataclass(frozen=True, slots=True)
-class DisplayQuantisationModel:
+class DisplayQuantisationModel(EffectModel):
     """The display in the loop emits the scene radiance (scene gain 1) quantised to its
     drive levels; the bound is half the largest step up to the frame's peak."""
 
     name: str = "display_quantisation"
-
-    def cost_ms(self, ctx: FrameContext) -> float:
-        return _MS_PER_64K["display_quantisation"] * ctx.pixel_scale
+    ms_per_64k: float = _MS_PER_64K["display_quantisation"]
+    per_pixel: bool = True
 
     def bound_dn(self, ctx: FrameContext) -> float:
         if ctx.display is None:
             return 0.0
         peak_radiance = ctx.image_peak_dn / ctx.dn_per_radiance
-        return _half_step_radiance(ctx.display, peak_radiance) * ctx.dn_per_radiance
-
-    def bound_px(self, ctx: FrameContext) -> float | None:
-        return None
+        return half_step_radiance(ctx.display, peak_radiance) * ctx.dn_per_radiance
 
     def basis(self, ctx: FrameContext) -> str:
         if ctx.display is None:
@@ -541,8 +414,9 @@ class DisplayQuantisationModel:
 
 
 @dataclass(frozen=True, slots=True)
-class DustImpactsModel:
+class DustImpactsModel(EffectModel):
     name: str = "dust_impacts"
+    ms_per_64k: float = _MS_PER_64K["dust_impacts"]
 
     def _expected(self, ctx: FrameContext) -> tuple[float, float]:
         """(expected impacts, expected pointing change [px]) over the frame interval."""
@@ -565,9 +439,6 @@ class DustImpactsModel:
         shift_px = d_omega * ctx.frame_interval_s * scene.camera.fx_px
         return float(np.sum(n_i)), float(np.sum(n_i * shift_px))
 
-    def cost_ms(self, ctx: FrameContext) -> float:
-        return _MS_PER_64K["dust_impacts"]
-
     def bound_dn(self, ctx: FrameContext) -> float:
         n, shift = self._expected(ctx)
         return 0.0 if n == 0 else ctx.image_peak_dn * min(1.0, shift)
@@ -586,30 +457,21 @@ class DustImpactsModel:
 
 
 @dataclass(frozen=True, slots=True)
-class TailModel:
+class TailModel(EffectModel):
     """The Finson–Probstein tail layer (renderer.tail)."""
 
     config: TailConfig = TailConfig()
     name: str = "tail"
-
-    def _peak_dn(self, ctx: FrameContext) -> float:
-        if not ctx.scene.effects.is_on("coma"):
-            return 0.0
-        peak = ctx._get("tail", lambda: tail_peak_radiance(ctx.scene, self.config))
-        return float(peak) * ctx.dn_per_radiance  # type: ignore[arg-type]
-
-    def cost_ms(self, ctx: FrameContext) -> float:
-        # A map refresh; a cached map costs one resampling (~ the smear step's cost).
-        return _TAIL_REFRESH_MS
+    # A map refresh; a cached map costs one resampling (~ the smear step's cost).
+    ms_per_64k: float = _TAIL_REFRESH_MS
 
     def bound_dn(self, ctx: FrameContext) -> float:
-        return self._peak_dn(ctx)
-
-    def bound_px(self, ctx: FrameContext) -> float | None:
-        return None
+        if not ctx.scene.effects.is_on("coma") or ctx.field_within_join_radius(self.config):
+            return 0.0  # exact: the layer is zero wherever the field meets the plane
+        return ctx.tail_peak_dn(self.config)
 
     def basis(self, ctx: FrameContext) -> str:
-        peak = self._peak_dn(ctx)
+        peak = self.bound_dn(ctx)
         if peak == 0.0:
             rho_j = join_radius_km(ctx.scene.sun.r_h_au, self.config)
             if ctx.geometry.range_km < 3.0 * rho_j:
@@ -617,7 +479,7 @@ class TailModel:
                     f"at {ctx.geometry.range_km:.3g} km the camera is within 3 join radii of "
                     "the nucleus, where the tail layer is zero (the coma is the solution there)"
                 )
-            if field_within_join_radius(ctx.scene, self.config):
+            if ctx.field_within_join_radius(self.config):
                 return (
                     f"the whole field lies within the join radius ({rho_j:.3g} km on the sky "
                     "plane), where the tail layer is zero (the coma is the solution there)"
@@ -627,39 +489,22 @@ class TailModel:
 
 
 @dataclass(frozen=True, slots=True)
-class GrainsModel:
+class GrainsModel(EffectModel):
     """Individual resolved grains (renderer.grains)."""
 
     p_exceed: float = 0.01  # per-frame probability that the claimed bound fails
     name: str = "grains"
-
-    def _expected(self, ctx: FrameContext) -> float:
-        return ctx._get(  # type: ignore[return-value]
-            "grains_n",
-            lambda: expected_grains_in_frame(
-                ctx.scene, ctx.exposure_s, read_noise_radiance(ctx.camera_model, ctx.exposure_s)
-            ),
-        )
-
-    def _peak_dn(self, ctx: FrameContext) -> float:
-        if not ctx.scene.comet.coma.bins or self._expected(ctx) <= self.p_exceed:
-            return 0.0
-        sigma = read_noise_radiance(ctx.camera_model, ctx.exposure_s)
-        peak = grain_peak_radiance(ctx.scene, ctx.exposure_s, sigma, self.p_exceed)
-        return peak * ctx.dn_per_radiance
-
-    def cost_ms(self, ctx: FrameContext) -> float:
-        return _GRAINS_MS_PER_64K * ctx.pixel_scale
+    ms_per_64k: float = _GRAINS_MS_PER_64K
+    per_pixel: bool = True
 
     def bound_dn(self, ctx: FrameContext) -> float:
-        return self._peak_dn(ctx)
-
-    def bound_px(self, ctx: FrameContext) -> float | None:
-        return None
+        if not ctx.scene.comet.coma.bins or ctx.expected_grains(self.p_exceed) <= self.p_exceed:
+            return 0.0
+        return ctx.grain_peak_dn(self.p_exceed)
 
     def basis(self, ctx: FrameContext) -> str:
-        n = self._expected(ctx)
-        sigma_dn = read_noise_radiance(ctx.camera_model, ctx.exposure_s) * ctx.dn_per_radiance
+        n = ctx.expected_grains(self.p_exceed)
+        sigma_dn = ctx.read_noise_radiance * ctx.dn_per_radiance
         return (
             f"{n:.3g} grains above the pixel noise ({sigma_dn:.3g} DN) expected in this "
             f"frame (bound at {100 * (1 - self.p_exceed):g} % confidence)"
@@ -667,13 +512,10 @@ class GrainsModel:
 
 
 @dataclass(frozen=True, slots=True)
-class NoBoundModel:
+class NoBoundModel(EffectModel):
     """An effect nobody has bounded yet: it cannot be shown negligible, so it runs."""
 
-    name: str
-
-    def cost_ms(self, ctx: FrameContext) -> float:
-        return math.nan
+    name: str = ""
 
     def bound_dn(self, ctx: FrameContext) -> float:
         return math.inf

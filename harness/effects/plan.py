@@ -10,8 +10,11 @@ terms removed, and a flat record for per-frame telemetry.
 
 Switches without a model (``coma``, ``nucleus``) resolve ``None`` to on.
 
-Assumptions and limitations: decisions are per frame and independent of the previous frame
-(no hysteresis); a forced effect's bounds are not evaluated (it runs whatever they are).
+Assumptions and limitations: a decision is the frame's own; with
+:class:`harness.effects.planner.EffectPlanner` the bounds behind it may come from an
+earlier frame where they are proven to hold (or, for an effect that runs, where they
+can only keep it running); a forced effect's bounds are not evaluated (it runs whatever
+they are).
 """
 
 from __future__ import annotations
@@ -25,11 +28,12 @@ from typing import Any
 
 from dpu_interfaces.sim.camera import CameraModel
 from harness.effects.budget import EffectContext, ErrorBudget
-from harness.effects.models import COMA_GRID_SHARE, EffectModel, FrameContext
+from harness.effects.context import FrameContext
+from harness.effects.models import COMA_GRID_SHARE, EffectModel
 from harness.effects.registry import registered_models
 from renderer.scene import Effects, Scene
 
-__all__ = ["EffectDecision", "EffectPlan", "plan_effects"]
+__all__ = ["EffectDecision", "EffectPlan", "decide_frame", "plan_effects"]
 
 _EFFECT_FIELDS = tuple(f.name for f in dataclasses.fields(Effects))
 
@@ -160,11 +164,22 @@ def plan_effects(
 
     ``context`` takes the optional :class:`EffectContext` fields: ``omega_CN_C_rad_s``
     (attitude rate during the exposure), ``display`` (the display in the loop),
-    ``frame_interval_s`` and ``dust`` (dust-impact fluence), ``spacecraft``.
+    ``frame_interval_s`` and ``dust`` (dust-impact fluence), ``spacecraft``. One frame on
+    its own; a loop plans with :class:`harness.effects.planner.EffectPlanner`, which keeps
+    the expensive bounds between frames.
     """
     t0 = time.perf_counter()
     ctx = EffectContext(scene, camera_model, exposure_s, budget or ErrorBudget(), **context)
-    frame = FrameContext(ctx)
+    return decide_frame(FrameContext(ctx), models, t0)
+
+
+def decide_frame(
+    frame: FrameContext, models: Iterable[EffectModel] | None, t0: float
+) -> EffectPlan:
+    """Every decision for ``frame`` (registry order unless ``models``); ``t0`` is when
+    planning this frame began (perf_counter), for the plan's ``planning_ms``."""
+    ctx = frame.inputs
+    scene = ctx.scene
     decisions: list[EffectDecision] = []
     for model in registered_models() if models is None else tuple(models):
         head = model.name.split(".")[0]

@@ -28,6 +28,7 @@ ideal radiance image (the camera model's PSF and smear only lower a maximum).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -38,16 +39,30 @@ from scipy.special import erf
 from renderer.coma_model import bin_weights
 from renderer.nucleus import bounding_radius_km, equivalent_radius_km
 from renderer.phase import phase_function
-from renderer.radiometry import radiance_from_i_over_f
-from renderer.scene import Coma, Scene, min_angular_factor
-from renderer.stars import ProjectedStars, project_stars
+from renderer.radiometry import (
+    C_LIGHT_KM_S,
+    radiance_from_i_over_f,
+    solar_irradiance_W_m2_nm,
+    vmag_to_irradiance_W_m2_nm,
+)
+from renderer.scene import CameraIntrinsics, Coma, Scene, StarField, min_angular_factor
+from renderer.stars import (
+    ProjectedStars,
+    catalogue_for,
+    project_stars,
+    space_motion_directions_N,
+)
 
 __all__ = [
     "FieldGeometry",
+    "StarBound",
+    "StarTable",
+    "brightest_star_in_cone",
     "coma_peak_radiance",
     "field_geometry",
     "nucleus_peak_radiance",
     "shadow_radiance_bound",
+    "expected_grains_upper_bound",
     "star_peak_radiance",
 ]
 
@@ -69,7 +84,12 @@ class FieldGeometry:
 
 
 def _border_rays_C(scene: Scene, n: int = 64) -> F64:
-    cam = scene.camera
+    return _border_rays_of(scene.camera, n)
+
+
+@functools.lru_cache(maxsize=8)
+def _border_rays_of(cam: CameraIntrinsics, n: int) -> F64:
+    """Unit rays through pixel centres along the image border (static per camera)."""
     w, h = cam.width_px, cam.height_px
     t = np.linspace(0.0, 1.0, n)
     u = np.concatenate([t * (w - 1), t * (w - 1), np.zeros(n), np.full(n, w - 1.0)]) - 0.5
@@ -77,7 +97,9 @@ def _border_rays_C(scene: Scene, n: int = 64) -> F64:
     u = u + 0.5  # pixel centres; the half-pixel beyond is covered by the margin below
     cx, cy = cam.principal_point_px
     d = np.stack([(u - cx) / cam.fx_px, (v - cy) / cam.fy_px, np.ones_like(u)], axis=1)
-    return d / np.linalg.norm(d, axis=1, keepdims=True)
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    d.setflags(write=False)
+    return d
 
 
 def _project(scene: Scene, d_C: F64) -> tuple[float, float] | None:
@@ -98,6 +120,17 @@ def _inside(scene: Scene, xy: tuple[float, float] | None, margin_px: float = 0.5
     )
 
 
+def _angle_to_field(scene: Scene, u_C: F64, border: F64 | None = None) -> float:
+    """A lower bound of the angle [rad] from the unit direction ``u_C`` to the nearest
+    field ray (0 when it projects into the image)."""
+    if _inside(scene, _project(scene, u_C)):
+        return 0.0
+    border = _border_rays_C(scene) if border is None else border
+    # One pixel of margin: a field ray is at most a pixel's diagonal from a border sample.
+    angle = float(np.min(np.arccos(np.clip(border @ u_C, -1, 1))))
+    return max(angle - 1.5 * scene.camera.ifov_rad, 0.0)
+
+
 def field_geometry(scene: Scene) -> FieldGeometry:
     """The nucleus's place and size in the image and the field's largest phase function."""
     cam = scene.camera
@@ -107,11 +140,7 @@ def field_geometry(scene: Scene) -> FieldGeometry:
     centre_C = dcm_CN @ (-r / range_km)
     xy = _project(scene, centre_C)
     border = _border_rays_C(scene)
-    # One pixel of margin: a field ray is at most a pixel's diagonal from a border sample.
-    margin_rad = 1.5 * cam.ifov_rad
-    inside = _inside(scene, xy)
-    angle = 0.0 if inside else float(np.min(np.arccos(np.clip(border @ centre_C, -1, 1))))
-    angle = max(angle - margin_rad, 0.0)
+    angle = _angle_to_field(scene, centre_C, border)
     r_b = bounding_radius_km(scene.comet.nucleus)
     r_eq = equivalent_radius_km(scene.comet.nucleus)
     theta_b = math.pi if range_km <= r_b else math.asin(r_b / range_km)
@@ -185,9 +214,66 @@ def brightest_star(scene: Scene) -> tuple[ProjectedStars, float]:
     if not len(stars):
         return stars, 0.0
     cam = scene.camera
-    frac = erf(0.5 / (math.sqrt(2.0) * scene.stars.psf_sigma_px)) ** 2
-    peak = float(np.max(stars.irradiance_W_m2_nm)) / cam.ifov_rad**2 * frac
+    peak = float(np.max(stars.irradiance_W_m2_nm)) / cam.ifov_rad**2 * _centred_fraction(scene)
     return stars, peak
+
+
+def _centred_fraction(scene: Scene) -> float:
+    """The largest share of a star's flux one pixel can get: its Gaussian centred on it."""
+    return float(erf(0.5 / (math.sqrt(2.0) * scene.stars.psf_sigma_px)) ** 2)
+
+
+@dataclass(frozen=True, slots=True)
+class StarTable:
+    """A star field's catalogue brightest first: directions at the epoch (N, before
+    aberration) and irradiances, for :func:`brightest_star_in_cone`."""
+
+    u_N: F64  # (3, n): a row per axis (one (3,)·(3, n) product is the fast layout)
+    vmag: F64  # (n,) ascending
+    irradiance_W_m2_nm: F64  # (n,) descending
+
+    @staticmethod
+    def of(stars: StarField) -> StarTable:
+        cat = catalogue_for(stars).brighter_than(stars.mag_limit)
+        order = np.argsort(cat.vmag, kind="stable")
+        u = np.ascontiguousarray(space_motion_directions_N(cat, stars.epoch_jyear)[order].T)
+        vmag = np.asarray(cat.vmag, dtype=np.float64)[order]
+        return StarTable(u, vmag, vmag_to_irradiance_W_m2_nm(vmag, stars.wavelength_nm))
+
+
+@dataclass(frozen=True, slots=True)
+class StarBound:
+    """The stars a bound counts: how many, the brightest's V and its peak pixel radiance."""
+
+    n_stars: int
+    brightest_vmag: float
+    peak_radiance: float  # [W m⁻² sr⁻¹ nm⁻¹]
+
+
+def brightest_star_in_cone(scene: Scene, table: StarTable) -> StarBound:
+    """An upper bound of :func:`brightest_star`'s peak from one pass over ``table``.
+
+    The cone about the boresight through the image's farthest corner holds every ray of
+    the field; project_stars also keeps stars within 4 σ px outside it, which is ≤ 4σ/f
+    rad (the gnomonic projection stretches angles by ≥ 1); aberration moves a star by at
+    most |v|/c (to first order: 1 % spare). A star in that widened cone is counted, so
+    the brightest of them is at least as bright as the field's.
+    """
+    cam = scene.camera
+    cx, cy = cam.principal_point_px
+    t_corner = math.hypot(max(cx + 0.5, cam.width_px - 0.5 - cx) / cam.fx_px,
+                          max(cy + 0.5, cam.height_px - 0.5 - cy) / cam.fy_px)
+    v = float(np.linalg.norm(scene.pose.v_CN_N_km_s)) if scene.effects.is_on("aberration") \
+        else 0.0
+    half = (math.atan(t_corner) + (4.0 * scene.stars.psf_sigma_px + 1.0) / min(cam.fx_px,
+            cam.fy_px) + 1.01 * v / C_LIGHT_KM_S)
+    inside = scene.pose.dcm_CN[2] @ table.u_N >= math.cos(min(half, math.pi))
+    n = int(np.count_nonzero(inside))
+    if n == 0:
+        return StarBound(0, math.inf, 0.0)
+    first = int(np.argmax(inside))  # the table is brightest first
+    peak = float(table.irradiance_W_m2_nm[first]) / cam.ifov_rad**2 * _centred_fraction(scene)
+    return StarBound(n, float(table.vmag[first]), peak)
 
 
 def star_peak_radiance(scene: Scene) -> float:
@@ -217,8 +303,74 @@ def _clipped_column(x_a: F64, x_b: F64, b: F64, R: float) -> F64:
     return f(x_b) - f(x_a)
 
 
-def shadow_radiance_bound(scene: Scene) -> F64:
-    """Per pixel, an upper bound of the coma radiance the nucleus shadow removes (h, w)."""
+def _near_axis_pixels(
+    scene: Scene, w_C: F64, s_C: F64, r_pad: float, eps: float
+) -> NDArray[np.intp]:
+    """Flat indices of the pixels whose ray may pass within ``r_pad`` of the shadow axis,
+    found row by row without touching the other pixels.
+
+    The test (d·w)² ≤ r²(|d|² − (d·ŝ)²) + ε|d|² is homogeneous of degree 2 in d, so with
+    the unnormalised ray e = (x, y, 1) of a row y it is a quadratic in x, A x² + B x + C ≤
+    0: its solution (an interval, or the line minus one) is found per row in closed form
+    and widened by two pixels on each side, which covers the roots' rounding; the caller's
+    exact chord then gives 0 to every ray that does not cross.
+    """
+    cam = scene.camera
+    w, h = cam.width_px, cam.height_px
+    cx, cy = cam.principal_point_px
+    y = (np.arange(h, dtype=np.float64) - cy) / cam.fy_px
+    r2 = r_pad * r_pad
+    a1 = w_C[1] * y + w_C[2]
+    b1 = s_C[1] * y + s_C[2]
+    A = w_C[0] ** 2 - r2 * (1.0 - s_C[0] ** 2) - eps
+    B = 2.0 * (w_C[0] * a1 + r2 * s_C[0] * b1)
+    C = a1 * a1 - r2 * (y * y + 1.0 - b1 * b1) - eps * (y * y + 1.0)
+    x_lo = (-0.5 - cx) / cam.fx_px
+    x_hi = (w - 0.5 - cx) / cam.fx_px
+    pad = 2.0 / cam.fx_px
+    # Per row, [lo1, hi1] ∪ [lo2, hi2] in x (empty when hi < lo).
+    inf = np.inf
+    lo1 = np.full(h, inf)
+    hi1 = np.full(h, -inf)
+    lo2 = np.full(h, inf)
+    hi2 = np.full(h, -inf)
+    disc = B * B - 4.0 * A * C
+    with np.errstate(invalid="ignore", divide="ignore"):
+        sq = np.sqrt(np.clip(disc, 0.0, None))
+        q = -0.5 * (B + np.where(B >= 0.0, sq, -sq))
+        scale = abs(A) + np.abs(B) + np.abs(C)
+        if abs(A) > 1e-12 * float(np.max(scale)):
+            r_a = q / A
+            r_b = np.where(q != 0.0, C / q, r_a)
+            lo, hi = np.minimum(r_a, r_b), np.maximum(r_a, r_b)
+            real = disc >= 0.0
+            if A > 0:  # inside the roots
+                lo1 = np.where(real, lo - pad, inf)
+                hi1 = np.where(real, hi + pad, -inf)
+            else:  # outside the roots (everywhere without real ones)
+                lo1 = np.full(h, -inf)
+                hi1 = np.where(real, lo + pad, inf)
+                lo2 = np.where(real, hi - pad, inf)
+                hi2 = np.full(h, inf)
+        else:  # (nearly) linear in x: the roots are ill-conditioned, take whole rows
+            lo1 = np.full(h, -inf)
+            hi1 = np.full(h, inf)
+    mark = np.zeros((h, w), dtype=bool)
+    for lo, hi in ((lo1, hi1), (lo2, hi2)):
+        lo = np.clip(lo, x_lo, x_hi)
+        hi = np.clip(hi, x_lo, x_hi)
+        u0 = np.clip(np.floor(cx + cam.fx_px * lo), 0, w).astype(np.intp)
+        u1 = np.clip(np.ceil(cx + cam.fx_px * hi) + 1, 0, w).astype(np.intp)
+        for row in np.flatnonzero(hi >= lo):
+            mark[row, u0[row]:u1[row]] = True
+    return np.flatnonzero(mark)
+
+
+def shadow_radiance_bound(scene: Scene, preselect: bool = True) -> F64:
+    """Per pixel, an upper bound of the coma radiance the nucleus shadow removes (h, w).
+
+    ``preselect`` finds the rays that can come within R of the shadow axis row by row
+    (:func:`_near_axis_pixels`); False tests every pixel (the check of that shortcut)."""
     cam = scene.camera
     coma = scene.comet.coma
     shape = (cam.height_px, cam.width_px)
@@ -229,17 +381,20 @@ def shadow_radiance_bound(scene: Scene) -> F64:
     R = equivalent_radius_km(scene.comet.nucleus)
     out = np.zeros(shape[0] * shape[1])
     # Only rays whose line passes within R of the shadow axis (the line through the
-    # nucleus along ŝ) can cross the cylinder: |d·(ŝ × o)| ≤ R |d × ŝ|, tested in the
-    # camera frame with the cached pixel rays (two dot products per pixel). Padded by
-    # 1e-6 relative so no crossing ray is dropped; the others contribute exactly 0.
-    d_C = cam.ray_directions_C().reshape(-1, 3)
+    # nucleus along ŝ) can cross the cylinder: |d·(ŝ × o)| ≤ R |d × ŝ|, padded by 1e-6
+    # relative so no crossing ray is dropped; the others contribute exactly 0.
     dcm_CN = scene.pose.dcm_CN
-    # (einsum: OpenBLAS's matrix–vector product is ~10× slower on these (n, 3) arrays)
-    dw = np.einsum("ij,j->i", d_C, dcm_CN @ np.cross(s_hat, o))
-    ds_C = np.einsum("ij,j->i", d_C, dcm_CN @ s_hat)
+    w_C = dcm_CN @ np.cross(s_hat, o)
+    s_C = dcm_CN @ s_hat
     r_pad = R * (1.0 + 1e-6) + 1e-12 * float(np.linalg.norm(o))
-    near_axis = np.flatnonzero(dw**2 <= r_pad**2 * np.clip(1.0 - ds_C**2, 0.0, None)
-                               + 1e-24 * float(o @ o))
+    eps = 1e-24 * float(o @ o)
+    d_all = cam.ray_directions_C().reshape(-1, 3)
+    if preselect:
+        near_axis = _near_axis_pixels(scene, w_C, s_C, r_pad, eps)
+    else:
+        dw, ds_C = d_all @ w_C, d_all @ s_C
+        near_axis = np.flatnonzero(dw**2 <= r_pad**2 * np.clip(1.0 - ds_C**2, 0.0, None) + eps)
+    d_C = d_all
     if near_axis.size == 0:
         return out.reshape(shape)
     d = d_C[near_axis] @ dcm_CN
@@ -279,3 +434,46 @@ def shadow_radiance_bound(scene: Scene) -> F64:
     i_f = phase_function(coma.phase, alpha) * coma_weight_bound(coma) * i0
     out[near_axis] = radiance_from_i_over_f(i_f, scene.sun.r_h_au)
     return out.reshape(shape)
+
+
+def expected_grains_upper_bound(
+    scene: Scene, exposure_s: float, noise_radiance: float, geom: FieldGeometry
+) -> float:
+    """A closed-form upper bound of the expected resolved grains in the frame
+    (``renderer.grains.expected_grains_per_bin``'s Λ = Σ_i ∫dΩ ∫ ρ_i s² ds), from the range
+    alone.
+
+    Every factor is bounded: a grain's brightest pixel is ≤ its unsmeared one, so its
+    resolved range is ≤ s_A,i = √(a_i / (Ω_px L_n)) with a_i = E☉ Φ_max p_i σ_i / π, and
+    a streak longer than a pixel lowers it to s_A² / s_streak where s_streak = v⊥ t / ifov
+    exceeds s_A (renderer.grains.resolved_range_km), with v⊥ ≥ |v| sin θ, θ the angle
+    from the velocity (or its opposite) to the field (the range only falls as v⊥ grows,
+    so the least v⊥ bounds it); the sampler stops at half the range r: S_i = min(s_i,
+    r/2); along the ray |p| ≥ r − s, so ρ_i ≤ C_i a'_i / (r − s)² (a'_i the angular
+    factor's maximum) and ∫₀^S s²/(r − s)² ds ≤ S³ / (3 (r − S)²); the field's solid
+    angle is ≤ its tangent-plane area (dΩ = dx dy / (1 + x² + y²)^{3/2}).
+    """
+    coma = scene.comet.coma
+    if not coma.bins or coma.activity == 0:
+        return 0.0
+    cam = scene.camera
+    area = (cam.width_px / cam.fx_px) * (cam.height_px / cam.fy_px)  # tangent-plane [sr]
+    r = geom.range_km
+    omega_px = cam.ifov_rad**2
+    e = solar_irradiance_W_m2_nm(scene.sun.r_h_au) / math.pi
+    v_N = np.asarray(scene.pose.v_CN_N_km_s, dtype=np.float64)
+    speed = float(np.linalg.norm(v_N))
+    theta = 0.0
+    if speed > 0:  # v⊥ vanishes towards +v and −v
+        v_C = scene.pose.dcm_CN @ (v_N / speed)
+        theta = min(_angle_to_field(scene, v_C), _angle_to_field(scene, -v_C))
+    s_streak = speed * math.sin(min(theta, math.pi / 2)) * exposure_s / cam.ifov_rad
+    total = 0.0
+    for b in coma.bins:
+        a = e * geom.phase_max * b.albedo * b.cross_section_km2
+        s_a = math.sqrt(a / (omega_px * noise_radiance))
+        s_res = s_a if s_a >= s_streak else s_a * s_a / s_streak
+        s_max = min(s_res, 0.5 * r)
+        rho_c = coma.activity * b.C_km_inv * _max_angular_factor(b.K1, b.K2)
+        total += area * rho_c * s_max**3 / (3.0 * (r - s_max) ** 2)
+    return total

@@ -159,7 +159,8 @@ class ImageChain:
             sample = sample_grains(scene, grain_config, np.random.default_rng(grain_config.seed))
             grains = grain_streaks(scene, sample, grain_config)
         frame = self._gl.render(
-            scene, stars=stars, read_geometry=False, tail_map=tail_map, grains=grains
+            scene, stars=stars, read_geometry=False, tail_map=tail_map, grains=grains,
+            coma_tolerance=coma_tolerance,
         )
         return np.clip(frame.radiance.astype(np.float64), 0.0, None)
 
@@ -176,7 +177,7 @@ class ImageChain:
 
         ``smear``/``quantise`` False skip the smear and the display (the effect planner's
         choice when they are below the frame's error budget); ``coma_tolerance`` is the
-        adaptive coma's (reference backend, ``effects.coma_per_pixel`` off)."""
+        adaptive coma's (``effects.coma_per_pixel`` off; the GL renderer's reduced rate)."""
         if (scene.camera.width_px, scene.camera.height_px) != (
             self.camera.width_px,
             self.camera.height_px,

@@ -80,7 +80,7 @@ from gnc.filter import AttitudeEstimator, AttitudeMeasurement, FusedNavFilter, L
 from gnc.frames import quat_from_dcm
 from gnc.guidance import pointing_reference
 from gnc.sensors import Gyro, GyroParams, LatencyLine
-from harness.effects import ErrorBudget, plan_effects
+from harness.effects import EffectPlanner, ErrorBudget
 from harness.orchestrator.cameras import (
     ResolvedCamera,
     aperture_hit,
@@ -98,7 +98,7 @@ from harness.scenario import Scenario
 from harness.sources import trajectory_source
 from renderer.coma_model import default_bins
 from renderer.nucleus import equivalent_radius_km
-from renderer.scene import CameraIntrinsics, CameraPose, Effects, Scene
+from renderer.scene import CameraIntrinsics, CameraPose, Scene
 from renderer.scene_yaml import load_scene
 from renderer.stars import StarCatalogue, load_catalogue
 
@@ -227,15 +227,6 @@ class _Shot:
     dpu_ms: float = 0.0
 
 
-def _backend_effects(effects: Effects, backend: str) -> Effects:
-    """The scene's switches as this backend can honour them: the GL renderer integrates the
-    coma in a fragment shader per pixel, so an undecided ``coma_per_pixel`` is on there (the
-    telemetry then says what ran)."""
-    if backend == "gl" and effects.coma_per_pixel is None:
-        return dataclasses.replace(effects, coma_per_pixel=True)
-    return effects
-
-
 class Orchestrator:
     """One closed-loop run of a scenario into ``out_dir``."""
 
@@ -339,10 +330,8 @@ class Orchestrator:
                     ),
                     model=model,
                     config=self._pipeline_config(cam, pipe_seed, npz),
-                    scene=dataclasses.replace(
-                        self.base_scene, camera=cam.intrinsics,
-                        effects=_backend_effects(self.base_scene.effects, sc.render.backend),
-                    ),
+                    # (the GL renderer honours coma_per_pixel too: renderer.gl.coma_reduced)
+                    scene=dataclasses.replace(self.base_scene, camera=cam.intrinsics),
                     latency=LatencyLine(round(cam.dpu.latency_ms * 1e6)),
                     config_path=self.out_dir / f"pipeline{suffix}.json",
                     log_dir=log_dir,
@@ -354,6 +343,7 @@ class Orchestrator:
         self.pipeline_config = self.units[0].config
         self.latency = self.units[0].latency
         self.budget = ErrorBudget(dn=sc.effects_budget_dn, px=sc.effects_budget_px)
+        self.planner = EffectPlanner(self.budget)  # keeps the expensive bounds across ticks
         self.events: list[dict[str, Any]] = []
         (self.out_dir / "scenario.json").write_text(
             json.dumps(_jsonable(dataclasses.asdict(sc)), indent=2)
@@ -646,11 +636,10 @@ class Orchestrator:
         if down != "camera":
             scene = self._scene_at(t_ns, r, v, state.q_BN, u)
             omega_C = cam.dcm_CB @ np.asarray(state.omega_BN_B)
-            plan = plan_effects(
+            plan = self.planner.plan(
                 scene,
                 u.model,
                 u.exposure_s,
-                self.budget,
                 omega_CN_C_rad_s=tuple(float(c) for c in omega_C),
                 display=u.chain.display,
                 frame_interval_s=cam.period_ns / _NS,

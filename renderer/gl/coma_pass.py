@@ -32,6 +32,14 @@ from __future__ import annotations
 import moderngl
 import numpy as np
 
+from renderer.gl.coma_reduced import (
+    CELLS_VS,
+    HALF_STEP,
+    ReducedTargets,
+    cells_fragment_shader,
+    interp_fragment_shader,
+    zone_uniforms,
+)
 from renderer.gl.glsl import COLUMN, COMMON, PHASE, RAY
 from renderer.gl.tail_layer import TAIL_GLSL, TailLayer
 from renderer.gl.view import FrameGeometry
@@ -41,6 +49,7 @@ from renderer.scene import PhaseFunctionSpec
 __all__ = ["ComaPass", "FULLSCREEN_VS", "MAX_JETS", "coma_fragment_shader"]
 
 MAX_JETS = 8
+_LATTICE_UNIT, _CELLS_UNIT = 5, 6  # texture units of the reduced-rate samples
 
 FULLSCREEN_VS = """
 #version 430
@@ -131,6 +140,13 @@ uniform float u_R_max;
 uniform vec3 u_w;           // W0..W2 * E_sun/pi
 uniform sampler2D u_geom;   // (x_hit [km], s_hit [km], hit, nucleus radiance)
 out vec4 frag;
+
+#ifdef LATTICE
+uniform float u_step;       // the lattice's spacing [px]: fragment (i, j) is pixel (i, j)·step
+vec2 frag_px() { return (gl_FragCoord.xy - 0.5) * u_step; }
+#else
+vec2 frag_px() { return pixel_coords(); }
+#endif
 
 #ifdef SHADOW
 // Port of renderer.ray_segments._shadow_interval.
@@ -267,15 +283,11 @@ void add_lit(inout vec3 I, float b, float inv_b, float a, float z, float g, floa
     add_piece(I, b, inv_b, a, z, g, dl);
 }
 
-void main() {
-#ifdef NO_GEOM
-    vec4 geom = vec4(0.0);   // outside the nucleus's box: no surface, no nucleus light
-#else
-    vec4 geom = texelFetch(u_geom, ivec2(gl_FragCoord.xy), 0);
-#endif
+// The coma (and the nucleus light in geom.w) of this fragment, every pixel exact.
+void coma_exact(vec4 geom) {
 #ifdef COMA_OFF
 #ifdef TAIL
-    vec2 px_t = pixel_coords();
+    vec2 px_t = frag_px();
     vec3 w_t = ray_uv1(px_t);
     float tail = phase_along(w_t * inversesqrt(dot(w_t, w_t)), u_s) * u_tail_scale
                  * tail_column(px_t);
@@ -285,9 +297,9 @@ void main() {
 #endif
 #else
     vec3 d, q, c; float t0, b, inv_b, g, dl;
-    ray_geometry(pixel_coords(), d, t0, b, inv_b, g, dl, q, c);
+    ray_geometry(frag_px(), d, t0, b, inv_b, g, dl, q, c);
 #ifdef JETS
-    jet_setup(pixel_coords(), b, d, q, c);
+    jet_setup(frag_px(), b, d, q, c);
 #endif
     float xa = t0, xz = f_inf();
 #ifdef BOUNDED
@@ -324,13 +336,22 @@ void main() {
 #endif
 #ifdef TAIL
     // Coma + tail clamped at >= 0 (the tail is signed), before the nucleus's light.
-    column += u_tail_scale * tail_column(pixel_coords());
+    column += u_tail_scale * tail_column(frag_px());
     float rad = max(phase_along(d, u_s) * column, 0.0);
 #else
     float rad = phase_along(d, u_s) * column;
 #endif
     frag = vec4(rad + geom.w, 0.0, 0.0, 0.0);
 #endif
+}
+
+void main() {
+#ifdef NO_GEOM
+    vec4 geom = vec4(0.0);   // outside the nucleus's box: no surface, no nucleus light
+#else
+    vec4 geom = texelFetch(u_geom, ivec2(gl_FragCoord.xy), 0);
+#endif
+    coma_exact(geom);
 }
 """
 
@@ -343,18 +364,25 @@ def coma_fragment_shader(
     n_jets: int = 0,
     geom: bool = True,
     tail: bool = False,
+    rate: str = "pixel",
 ) -> str:
     """The coma pass's fragment shader specialised to one frame's case.
 
     Specialised by ``#define`` rather than by uniforms: llvmpipe runs every side of a
     branch that any lane of a SIMD group takes, and the untaken cases (outer radius,
     surface stop, shadow, jets, tail) cost nearly as much as the taken one; without the
-    tail the shader is the tail-free one, token for token.
+    tail the shader is the tail-free one, token for token. ``rate``: "pixel" (every pixel
+    exact), "lattice" (the exact samples of :mod:`renderer.gl.coma_reduced`, at a pixel
+    spacing ``u_step``) or "reduced" (as "pixel", drawn only over the cells that failed
+    their test: the vertex shader is coma_reduced's instanced cell quads).
     """
+    if rate not in ("pixel", "lattice", "reduced"):
+        raise ValueError(f"rate must be 'pixel', 'lattice' or 'reduced', got {rate!r}")
     if not 0 <= n_jets <= MAX_JETS:
         raise ValueError(f"the GL coma pass renders 0 to {MAX_JETS} jets, got {n_jets}")
     flags = {"BOUNDED": bounded, "USE_STOP": use_stop, "SHADOW": shadow, "COMA_OFF": not coma_on,
-             "JETS": n_jets > 0, "NO_GEOM": not geom, "TAIL": tail}
+             "JETS": n_jets > 0, "NO_GEOM": not geom, "TAIL": tail,
+             "LATTICE": rate == "lattice"}
     defines = "".join(f"#define {k}\n" for k, on in flags.items() if on)
     if n_jets:
         defines += f"#define N_JETS {n_jets}\n"
@@ -411,14 +439,17 @@ class ComaPass:
     def __init__(self, ctx: moderngl.Context) -> None:
         self.ctx = ctx
         self._programs: dict[tuple, tuple[moderngl.Program, moderngl.VertexArray]] = {}
+        self._cells_prog: moderngl.Program | None = None
+        self._interp_prog: moderngl.Program | None = None
+        self._cells_size = (1, 1)
+        self._reduced: dict[tuple[int, int], ReducedTargets] = {}
 
     def program(self, key: tuple) -> moderngl.Program:
-        """The variant for (bounded, use_stop, shadow, coma_on, n_jets, geom[, tail]), built
-        once."""
+        """The variant for (bounded, use_stop, shadow, coma_on, n_jets, geom[, tail[,
+        rate]]), built once."""
         if key not in self._programs:
-            prog = self.ctx.program(
-                vertex_shader=FULLSCREEN_VS, fragment_shader=coma_fragment_shader(*key)
-            )
+            vs = CELLS_VS if len(key) > 7 and key[7] == "reduced" else FULLSCREEN_VS
+            prog = self.ctx.program(vertex_shader=vs, fragment_shader=coma_fragment_shader(*key))
             self._programs[key] = (prog, self.ctx.vertex_array(prog, []))
         return self._programs[key][0]
 
@@ -432,12 +463,17 @@ class ComaPass:
         coma_on: bool,
         box: tuple[int, int, int, int] | None = None,
         tail: TailLayer | None = None,
+        tolerance: float | None = None,
+        r_bound_km: float = 0.0,
     ) -> None:
         """Draw into the currently bound framebuffer (size ``g.width_px × g.height_px``).
 
         ``box`` (x0, y0, x1, y1): where ``geom_tex`` holds this frame's nucleus pass
         (None: everywhere); elsewhere no surface and no nucleus light. ``tail``: a
         prepared :class:`~renderer.gl.tail_layer.TailLayer` to add (the ``TAIL`` variant).
+        ``tolerance`` [W m⁻² sr⁻¹ nm⁻¹]: the coma at a reduced rate within it
+        (:mod:`renderer.gl.coma_reduced`; ``r_bound_km`` the nucleus's bounding radius),
+        except with jets or the tail, which take every pixel; None: every pixel.
         """
         coma_on = coma_on and any(w != 0.0 for w in g.weights)
         n_jets = g.jet_axes_C.shape[0] if coma_on else 0
@@ -445,17 +481,66 @@ class ComaPass:
         w, h = g.width_px, g.height_px
         x0, y0, x1, y1 = box if box is not None else (0, 0, w, h)
         on = tail is not None
+        rate = "pixel"
+        if tolerance is not None and coma_on and n_jets == 0 and not on:
+            self._reduced_samples(case, g, phase, geom_tex, tolerance, r_bound_km)
+            rate = "reduced"
         if (x0, y0, x1, y1) == (0, 0, w, h):
-            self._draw((*case, True, on), g, phase, geom_tex, tail)
+            self._draw((*case, True, on, rate), g, phase, geom_tex, tail)
             return
         # Outside the box there is no surface: a variant without the geometry fetch (an
         # RGBA32F fetch is a third of the pass on llvmpipe) covers the frame, then the
         # fetching one redraws the box.
-        self._draw((*case, False, on), g, phase, geom_tex, tail)
+        self._draw((*case, False, on, rate), g, phase, geom_tex, tail)
         if x1 > x0 and y1 > y0:
             self.ctx.scissor = (x0, y0, x1 - x0, y1 - y0)
-            self._draw((*case, True, on), g, phase, geom_tex, tail)
+            self._draw((*case, True, on, rate), g, phase, geom_tex, tail)
             self.ctx.scissor = None
+
+    def _reduced_samples(
+        self,
+        case: tuple,
+        g: FrameGeometry,
+        phase: PhaseFunctionSpec,
+        geom_tex: moderngl.Texture,
+        tolerance: float,
+        r_bound_km: float,
+    ) -> None:
+        """The lattice and the cell test (renderer.gl.coma_reduced), left bound for the
+        ``REDUCED`` variant; the caller's framebuffer and viewport are restored."""
+        ctx = self.ctx
+        fbo, viewport = ctx.fbo, ctx.viewport
+        size = (g.width_px, g.height_px)
+        if self._cells_prog is None or self._interp_prog is None:
+            self._cells_prog = ctx.program(vertex_shader=FULLSCREEN_VS,
+                                           fragment_shader=cells_fragment_shader())
+            self._interp_prog = ctx.program(vertex_shader=FULLSCREEN_VS,
+                                            fragment_shader=interp_fragment_shader())
+        if size not in self._reduced:
+            self._reduced[size] = ReducedTargets(ctx, *size, self._cells_prog,
+                                                 self._interp_prog)
+        rt = self._reduced[size]
+        rt.lattice_fbo.use()
+        ctx.viewport = (0, 0, *rt.lattice_size)
+        self._draw((*case, False, False, "lattice"), g, phase, geom_tex)
+        rt.cells_fbo.use()
+        ctx.viewport = (0, 0, *rt.cells_size)
+        p = self._cells_prog
+        set_frame_uniforms(p, g)
+        for name, value in {**zone_uniforms(g, r_bound_km), "u_tol": tolerance}.items():
+            if name in p:
+                p[name].value = value
+        rt.lattice.use(_LATTICE_UNIT)
+        p["u_lattice"].value = _LATTICE_UNIT
+        rt.cells_vao.render(moderngl.TRIANGLES, vertices=3)
+        rt.cells.use(_CELLS_UNIT)
+        self._cells_size = rt.cells_size
+        fbo.use()
+        ctx.viewport = viewport
+        # Every pixel interpolated first; the failed cells are then drawn over exactly.
+        p = self._interp_prog
+        p["u_lattice"].value = _LATTICE_UNIT
+        rt.interp_vao.render(moderngl.TRIANGLES, vertices=3)
 
     def _draw(
         self,
@@ -493,14 +578,31 @@ class ComaPass:
             if name in p:
                 p[name].value = value
         geom_tex.use(1)
+        extra = {"u_step": float(HALF_STEP), "u_cells": _CELLS_UNIT,
+                 "u_cells_size": self._cells_size,
+                 "u_image_size": (float(g.width_px), float(g.height_px))}
+        for name, value in extra.items():
+            if name in p:  # the lattice / reduced variants only
+                p[name].value = value
         if tail is not None:
             tail.bind(p)
         if coma_on or tail is not None:
             set_phase_uniforms(p, phase)
-        self._programs[key][1].render(moderngl.TRIANGLES, vertices=3)
+        if len(key) > 7 and key[7] == "reduced":
+            n = self._cells_size[0] * self._cells_size[1]
+            self._programs[key][1].render(moderngl.TRIANGLE_STRIP, vertices=4, instances=n)
+        else:
+            self._programs[key][1].render(moderngl.TRIANGLES, vertices=3)
 
     def release(self) -> None:
         for prog, vao in self._programs.values():
             vao.release()
             prog.release()
         self._programs.clear()
+        for rt in self._reduced.values():
+            rt.release()
+        self._reduced.clear()
+        for prog in (self._cells_prog, self._interp_prog):
+            if prog is not None:
+                prog.release()
+        self._cells_prog = self._interp_prog = None

@@ -12,8 +12,12 @@ Assumptions and limitations: a sphere nucleus ends the coma rays at the exact in
 sphere (as the float64 reference does with ``s_stop_km=None``) while its image is the
 rasterised icosphere, snapped onto the exact sphere per fragment; ellipsoids end the rays
 at their exact surface, meshes at the rasterised facets. A
-nucleus smaller than ``UNRESOLVED_RADIUS_PX`` is drawn as a flux-equivalent splat (its
-disc-integrated irradiance, summed over the mesh's facets in float64) instead of a mesh.
+nucleus smaller than ``UNRESOLVED_RADIUS_PX`` — or any nucleus with ``effects.nucleus_mesh``
+off — is drawn as a flux-equivalent splat (its disc-integrated irradiance, summed over the
+mesh's facets in float64) instead of a mesh; with the switch off the coma rays end at the
+inner sphere (as for a sphere nucleus) and neither the mesh nor its Sun depth map is drawn.
+Every other switch that is off costs no GL work either: no star or grain splats, no tail
+texture, no shadow or jet code in the coma shader (its variants are compiled per case).
 Jets (up to ``MAX_JETS`` cones) are rendered by the coma pass when the ``jets`` effect is
 on, as in the float64 reference. The tail and grain layers are drawn from what the caller
 computed with :mod:`renderer.tail` (its :class:`~renderer.tail.TailCache` lives with the
@@ -40,6 +44,7 @@ from renderer.gl.shadow_map import SunShadowMap
 from renderer.gl.star_pass import StarPass, StarSplats
 from renderer.gl.tail_layer import TailLayer
 from renderer.gl.view import FrameGeometry, frame_geometry
+from renderer.nucleus import bounding_radius_km
 from renderer.psf import default_radius_px
 from renderer.radiometry import solar_irradiance_W_m2_nm
 from renderer.scene import Nucleus, Scene
@@ -219,10 +224,12 @@ class GLRenderer:
         pass_ms: dict[str, float] | None = None,
         tail_map: TailMap | None = None,
         grains: GrainStreaks | None = None,
+        coma_tolerance: float | None = None,
     ) -> GLFrame:
         """Render ``scene`` with this renderer's context current (see :meth:`_render`)."""
         with self.ctx:
-            return self._render(scene, stars, read_geometry, pass_ms, tail_map, grains)
+            return self._render(scene, stars, read_geometry, pass_ms, tail_map, grains,
+                                coma_tolerance)
 
     def _render(
         self,
@@ -232,8 +239,14 @@ class GLRenderer:
         pass_ms: dict[str, float] | None = None,
         tail_map: TailMap | None = None,
         grains: GrainStreaks | None = None,
+        coma_tolerance: float | None = None,
     ) -> GLFrame:
         """Render ``scene`` (plus ``stars`` if given and the stars effect is on).
+
+        ``coma_tolerance`` [W m⁻² sr⁻¹ nm⁻¹] with ``effects.coma_per_pixel`` off: the coma
+        at a reduced rate, interpolated where the measured error is within it
+        (:mod:`renderer.gl.coma_reduced`; per pixel with jets or the tail); without a
+        tolerance every pixel is integrated.
 
         ``tail_map`` (from :func:`renderer.tail.tail_map` or a
         :class:`~renderer.tail.TailCache`): drawn when ``effects.tail`` is on, uploaded only
@@ -263,12 +276,17 @@ class GLRenderer:
         nucleus_on = fx.is_on("nucleus")
         splats = stars if (stars is not None and fx.is_on("stars")) else None
         nuc = scene.comet.nucleus
-        use_stop = nuc.shape != "sphere"
+        # effects.nucleus_mesh off: the flux-equivalent disc, and the coma rays end at the
+        # inner sphere as for a sphere nucleus (no mesh pass, no Sun depth map)
+        as_disc = nucleus_on and fx.nucleus_mesh is False
+        use_stop = nuc.shape != "sphere" and not as_disc
         if nucleus_on or use_stop:
-            npass = self._nucleus_pass(nuc, self._level(nuc, g))
-            resolved = self._projected_radius_px(g, npass.mesh) >= UNRESOLVED_RADIUS_PX
-            if resolved or not nucleus_on:
-                drawn = npass.upload(scene, g, self.self_shadowing)
+            npass = None if as_disc else self._nucleus_pass(nuc, self._level(nuc, g))
+            resolved = (npass is not None
+                        and self._projected_radius_px(g, npass.mesh) >= UNRESOLVED_RADIUS_PX)
+            if npass is not None and (resolved or not nucleus_on):
+                # the Sun depth map only shades the nucleus's light: not drawn when it is off
+                drawn = npass.upload(scene, g, self.self_shadowing and nucleus_on)
                 if not read_geometry and drawn[2] > drawn[0]:
                     box = drawn
                     x0, y0, x1, y1 = box
@@ -295,6 +313,8 @@ class GLRenderer:
         self.coma.render(
             g, scene.comet.coma.phase, t.geom, use_stop,
             fx.is_on("shadow", False), fx.is_on("coma"), box, tail=tail,
+            tolerance=None if fx.is_on("coma_per_pixel") else coma_tolerance,
+            r_bound_km=bounding_radius_km(nuc),
         )
         clock.mark("coma")
         if splats is not None:
