@@ -40,6 +40,7 @@ import argparse
 import dataclasses
 import json
 import math
+import os
 import sys
 import time
 from collections.abc import Callable
@@ -108,9 +109,11 @@ def _arms(
     budget: ErrorBudget,
     caches: dict[str, TailCache],
     omega: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    gl: object | None = None,
 ) -> tuple[float, Callable[[], FrameOutput], Callable[[], tuple[EffectPlan, FrameOutput]]]:
     """The frame's exposure and its two arms: every effect on, and the planner's choice (its
-    own time included), each with its own tail cache."""
+    own time included), each with its own tail cache; ``gl``: a GLRenderer to render with
+    instead of the reference."""
     model = CameraModel(intrinsics=base.camera)
     exp_s = exposure_for(base, model)
     display = display_for_exposure(model, exp_s)
@@ -119,13 +122,14 @@ def _arms(
 
     def all_on(ideal: bool = False) -> FrameOutput:
         return run_frame(full_scene, model, exp_s, ALL_ON, omega, display,
-                         tail_cache=caches["all"], ideal=ideal)
+                         tail_cache=caches["all"], ideal=ideal, gl_renderer=gl)
 
     def planned(ideal: bool = False) -> tuple[EffectPlan, FrameOutput]:
         plan = plan_effects(scene, model, exp_s, budget, omega_CN_C_rad_s=omega, display=display)
         out = run_frame(plan.apply(scene), plan.camera_model(model), exp_s, plan.effects,
                         omega, display, tail_cache=caches["plan"],
-                        coma_tolerance=plan.coma_tolerance_radiance, ideal=ideal)
+                        coma_tolerance=plan.coma_tolerance_radiance, ideal=ideal,
+                        gl_renderer=gl)
         return plan, out
 
     return exp_s, all_on, planned
@@ -191,10 +195,12 @@ def run(size: int, stride: int, budget: ErrorBudget, repeats: int) -> dict:
 
 
 def closed_loop(size: int, repeats: int, window_s: float = 1.0,
-                backend: str = "reference") -> dict:
+                backend: str = "reference", t_start_s: float = -142.5,
+                quiet: bool = False) -> dict:
     """Median tick time [ms] of the closed loop (Orchestrator, ``backend`` renderer — the
-    demo's is "gl" — in-process DPU) over ``window_s`` at the fly-by's start (10⁴ km), all
-    effects on vs planned (the planner's own time counts: it runs inside the tick)."""
+    demo's is "gl" — in-process DPU) over ``window_s`` from ``t_start_s`` (default: the
+    fly-by's start, 10⁴ km), all effects on vs planned (the planner's own time counts: it
+    runs inside the tick; ``planning_ms`` is its median from effects.jsonl)."""
     import tempfile
 
     import yaml
@@ -205,6 +211,7 @@ def closed_loop(size: int, repeats: int, window_s: float = 1.0,
     scene_yaml = yaml.safe_load((ROOT / "campaigns/scenes/close.yaml").read_text())
     out: dict[str, list[float]] = {"all_on": [], "planned": []}
     stages: dict[str, dict[str, float]] = {}
+    planning: list[float] = []
     with tempfile.TemporaryDirectory() as tmp:
         for arm, fx in (("all_on", ALL_ON), ("planned", PLANNED)):
             d = dict(scene_yaml, effects={f.name: getattr(fx, f.name)
@@ -215,7 +222,7 @@ def closed_loop(size: int, repeats: int, window_s: float = 1.0,
             for arm in arms:
                 ov = {"scene": str(Path(tmp) / f"{arm}.yaml"), "render.backend": backend,
                       "render.size_px": size, "dpu.link": "inprocess",
-                      "time.t_start_s": -142.5, "time.t_end_s": -142.5 + window_s}
+                      "time.t_start_s": t_start_s, "time.t_end_s": t_start_s + window_s}
                 sc = load_scenario(ROOT / "campaigns/scenarios/flyby_navcam.yaml", ov)
                 run_dir = Path(tmp) / f"run_{arm}_{k}"
                 Orchestrator(sc, run_dir).run()
@@ -225,13 +232,90 @@ def closed_loop(size: int, repeats: int, window_s: float = 1.0,
                 out[arm].append(float(np.median([float(r["tick_ms"]) for r in rows])))
                 stages[arm] = {c: float(np.median([float(r[c]) for r in rows]))
                                for c in ("render_ms", "display_ms", "dpu_ms", "gnc_ms")}
-    res = {arm: float(np.median(v)) for arm, v in out.items()}
+                if arm == "planned":
+                    log = (run_dir / "effects.jsonl").read_text().splitlines()
+                    planning += [json.loads(ln)["planning_ms"] for ln in log[1:]]
+    res: dict = {arm: float(np.median(v)) for arm, v in out.items()}
     res["speedup"] = res["all_on"] / res["planned"]
     res["stages_ms"] = stages
     res["backend"] = backend
+    res["planning_ms"] = float(np.median(planning)) if planning else None
+    if quiet:
+        return res
     print(f"closed loop at 10⁴ km ({size}², {backend}): all-on {res['all_on']:.0f} ms/tick, "
           f"planned {res['planned']:.0f} ms/tick, speed-up {res['speedup']:.2f}")
     return res
+
+
+# Window starts along the fly-by [s from closest approach]: five beyond 5000 km (r(t) =
+# √((70 t)² + 1000²) > 5000 km for t < −70 s), five nearer.
+FLYBY_WINDOWS_S = (-142.5, -125.0, -107.5, -90.0, -75.0, -55.0, -35.0, -18.0, -6.0, 2.0)
+
+
+def _flyby_range_km(t_s: float) -> float:
+    return math.hypot(70.0 * t_s, 1000.0)  # campaigns/scenarios/flyby_navcam.yaml
+
+
+def closed_loop_flyby(size: int, repeats: int, window_s: float = 1.0,
+                      backend: str = "gl") -> dict:
+    """The closed loop over the fly-by: ``closed_loop`` in each window of
+    ``FLYBY_WINDOWS_S`` (both arms alternating in each), summed: ``speedup`` (all-on /
+    planned tick time over every window) and ``speedup_far`` (the windows beyond 5000 km).
+    """
+    rows = []
+    for t0 in FLYBY_WINDOWS_S:
+        res = closed_loop(size, repeats, window_s, backend, t_start_s=t0, quiet=True)
+        rows.append({"t_start_s": t0, "range_km": _flyby_range_km(t0 + window_s / 2),
+                     "all_on_ms": res["all_on"], "planned_ms": res["planned"],
+                     "planning_ms": res["planning_ms"], "stages_ms": res["stages_ms"]})
+        print(f"closed loop ({backend}, {size}²) t={t0:7.1f} s {rows[-1]['range_km']:7.0f} km:"
+              f" all-on {res['all_on']:5.1f} ms/tick, planned {res['planned']:5.1f} ms/tick "
+              f"(planner {res['planning_ms']:.2f} ms)", flush=True)
+    far = [r for r in rows if r["range_km"] > FAR_KM]
+
+    def speedup(sel: list[dict]) -> float:
+        return sum(r["all_on_ms"] for r in sel) / sum(r["planned_ms"] for r in sel)
+
+    out = {"speedup": speedup(rows), "speedup_far": speedup(far),
+           "planning_ms_median": float(np.median([r["planning_ms"] for r in rows])),
+           "window_s": window_s, "backend": backend, "windows": rows}
+    print(f"closed loop over the fly-by ({backend}): speed-up {out['speedup']:.2f}, beyond "
+          f"{FAR_KM:.0f} km {out['speedup_far']:.2f}, planner {out['planning_ms_median']:.2f}"
+          " ms/tick (median)")
+    return out
+
+
+def gl_frames_within_budget(size: int, budget: ErrorBudget) -> dict:
+    """Open-loop GL frames at each window's start (``FLYBY_WINDOWS_S``): the planned frame
+    (EffectPlanner's choice, the reduced-rate coma included) against the all-on frame
+    through an ideal display, as ``run`` does with the reference renderer."""
+    from renderer.gl.frame import GLRenderer
+
+    gl = GLRenderer()
+    template = load_scene(ROOT / "campaigns/scenes/close.yaml")
+    rows = []
+    try:
+        for t0 in FLYBY_WINDOWS_S:
+            r = np.array([70.0 * t0, 1000.0, 0.0])
+            v = np.array([70.0, 0.0, 0.0])
+            base = frame_scene(template, r, v, size)
+            caches = {"all": TailCache(), "plan": TailCache()}
+            _, all_on, planned = _arms(base, budget, caches, los_rate_C(base, r, v), gl=gl)
+            full, (plan, got) = all_on(ideal=True), planned(ideal=True)
+            diff = _differences(full, got, budget)
+            rows.append({"t_s": t0, "range_km": float(np.linalg.norm(r)), **diff,
+                         "centroid_diff_px": centroid_shift_px(full.expected_dn,
+                                                               got.expected_dn),
+                         "skipped": list(plan.skipped)})
+            print(f"GL frame t={t0:7.1f} s: |ΔDN| {diff['max_diff_dn']:.3g} (budget "
+                  f"{budget.dn}), ΔCoB {rows[-1]['centroid_diff_px']:.3g} px, skipped "
+                  f"{','.join(plan.skipped)}", flush=True)
+    finally:
+        gl.release()
+    centroid = [r["centroid_diff_px"] for r in rows if math.isfinite(r["centroid_diff_px"])]
+    return {"max_diff_dn": max(r["max_diff_dn"] for r in rows),
+            "max_centroid_diff_px": max(centroid) if centroid else None,
+            "budget_dn": budget.dn, "budget_px": budget.px, "frames": rows}
 
 
 def far_scene(size: int, budget: ErrorBudget, repeats: int) -> dict:
@@ -289,17 +373,40 @@ def summarise(rows: list[dict], budget: ErrorBudget, size: int, stride: int) -> 
     return out
 
 
+def _gl_results(size: int, loop_repeats: int) -> dict:
+    """The GL keys of effects.json: the fly-by's closed loop and its frames."""
+    flyby = closed_loop_flyby(size, loop_repeats)
+    return {
+        "closed_loop_gl_speedup": flyby["speedup"],
+        "closed_loop_gl_speedup_far": flyby["speedup_far"],
+        "closed_loop_gl_planning_ms": flyby["planning_ms_median"],
+        "closed_loop_gl_flyby": flyby,
+        "gl_frames": gl_frames_within_budget(size, ErrorBudget()),
+        "load_average_1min": os.getloadavg()[0],
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--size", type=int, default=512)
     ap.add_argument("--stride", type=int, default=10)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--loop-repeats", type=int, default=2)
+    ap.add_argument("--gl-only", action="store_true",
+                    help="re-run only the GL closed loop over the fly-by and the GL frames, "
+                         "updating those keys of the existing effects.json")
     args = ap.parse_args(argv)
+    if args.gl_only:
+        path = RESULTS / "effects.json"
+        out = json.loads(path.read_text()) if path.exists() else {}
+        out.update(_gl_results(args.size, args.loop_repeats))
+        path.write_text(json.dumps(out, indent=1))
+        return 0
     out = run(args.size, args.stride, ErrorBudget(), args.repeats)
     out["closed_loop"] = closed_loop(args.size, args.loop_repeats)
     out["closed_loop_gl"] = closed_loop(args.size, args.loop_repeats, 2.0, backend="gl")
     out["far_scene"] = far_scene(args.size, ErrorBudget(), args.repeats)
+    out.update(_gl_results(args.size, args.loop_repeats))
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "effects.json").write_text(json.dumps(out, indent=1))
     return 0

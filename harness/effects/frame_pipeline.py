@@ -3,7 +3,8 @@
 Used by the ablation tests and by ``benchmarks/effects.py`` to run the same frame with the
 planned effects and with everything on. Stages and the switches they obey:
 
-- reference renderer (``renderer.reference.render``): stars, aberration, nucleus_mesh,
+- reference renderer (``renderer.reference.render``; or the GL one through
+  ``renderer.gl.layers``, ``gl_renderer``): stars, aberration, nucleus_mesh,
   shadow, jets, tail, grains — read from ``scene.effects``;
   the grains sampled above the camera model's pixel noise at this exposure (the planner's
   threshold, :func:`harness.effects.budget.read_noise_radiance`), the tail from a
@@ -27,6 +28,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
@@ -43,6 +45,9 @@ from renderer.grains import GrainConfig
 from renderer.reference import render
 from renderer.scene import Effects, Scene
 from renderer.tail import TailCache
+
+if TYPE_CHECKING:  # typing only: the GL renderer needs a context
+    from renderer.gl.frame import GLRenderer
 
 __all__ = [
     "FrameOutput",
@@ -107,18 +112,27 @@ def run_frame(
     tail_cache: TailCache | None = None,
     coma_tolerance: float | None = None,
     ideal: bool = False,
+    gl_renderer: GLRenderer | None = None,
 ) -> FrameOutput:
     """Run one frame with resolved ``effects`` (every switch True/False) and the camera
     model the plan gives (:meth:`EffectPlan.camera_model`); ``coma_tolerance`` as
     :func:`renderer.reference.render` takes it (:attr:`EffectPlan.coma_tolerance_radiance`).
     ``ideal`` also computes ``ideal_dn`` (the expected image without the display's
-    quantisation), outside the timings."""
+    quantisation), outside the timings. ``gl_renderer`` (a
+    :class:`renderer.gl.frame.GLRenderer`): render with it instead of the reference."""
     times: dict[str, float] = {}
     t = time.perf_counter()
     sigma = read_noise_radiance(camera_model, exposure_s)
     grains = GrainConfig(exposure_s=exposure_s, noise_radiance=sigma, seed=seed)
-    image = render(_with(scene, effects), tail_cache=tail_cache, grain_config=grains,
-                   coma_tolerance=coma_tolerance).radiance
+    cache = tail_cache if tail_cache is not None else TailCache()
+    if gl_renderer is None:
+        image = render(_with(scene, effects), tail_cache=cache, grain_config=grains,
+                       coma_tolerance=coma_tolerance).radiance
+    else:
+        from renderer.gl.layers import render_gl_radiance
+
+        image = render_gl_radiance(gl_renderer, _with(scene, effects), tail_cache=cache,
+                                   grain_config=grains, coma_tolerance=coma_tolerance)
     times["render"] = (time.perf_counter() - t) * 1e3
     rendered = image
     t = time.perf_counter()

@@ -141,28 +141,12 @@ class ImageChain:
             from renderer.gl.frame import GLRenderer
 
             self._gl = GLRenderer()
-        from renderer.gl.star_pass import StarSplats
-        from renderer.grains import grain_streaks, sample_grains
-        from renderer.stars import project_stars
+        from renderer.gl.layers import render_gl_radiance
 
-        fx = scene.effects
-        stars = (
-            StarSplats.from_projected(project_stars(scene, catalogue=self.catalogue))
-            if fx.is_on("stars")
-            else None
+        return render_gl_radiance(
+            self._gl, scene, tail_cache=self._tail_cache, grain_config=grain_config,
+            coma_tolerance=coma_tolerance, catalogue=self.catalogue,
         )
-        has_bins = bool(scene.comet.coma.bins)
-        tail_map = self._tail_cache.get(scene) if fx.is_on("tail", False) and has_bins else None
-        grains = None
-        if fx.is_on("grains", False) and has_bins:
-            # seeded as renderer.reference.render seeds them: the same grains on both backends
-            sample = sample_grains(scene, grain_config, np.random.default_rng(grain_config.seed))
-            grains = grain_streaks(scene, sample, grain_config)
-        frame = self._gl.render(
-            scene, stars=stars, read_geometry=False, tail_map=tail_map, grains=grains,
-            coma_tolerance=coma_tolerance,
-        )
-        return np.clip(frame.radiance.astype(np.float64), 0.0, None)
 
     def frame(
         self,
