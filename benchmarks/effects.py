@@ -373,10 +373,90 @@ def summarise(rows: list[dict], budget: ErrorBudget, size: int, stride: int) -> 
     return out
 
 
-def _gl_results(size: int, loop_repeats: int) -> dict:
+_PLANNER_FRAMES = """
+import dataclasses, time, numpy as np
+from dpu_interfaces.sim.camera import CameraModel
+from harness.effects.frame_pipeline import display_for_exposure, saturation_radiance
+from harness.effects.scene_bounds import coma_peak_radiance, field_geometry, nucleus_peak_radiance
+from renderer.scene import CameraPose, Effects
+from renderer.scene_yaml import load_scene
+
+def planner_frames(root, size, starts, ticks):
+    template = load_scene(root + "/campaigns/scenes/close.yaml")
+    fx = Effects(**{f.name: None for f in dataclasses.fields(Effects)} | {"coma": True,
+                                                                        "nucleus": True})
+    out = []
+    for t0 in starts:
+        for k in range(ticks):
+            t = t0 + 0.1 * k
+            r, v = np.array([70.0 * t, 1000.0, 0.0]), np.array([70.0, 0.0, 0.0])
+            pose = CameraPose.looking_at(r, (0.0, 0.0, 0.0), v_CN_N_km_s=tuple(v))
+            scene = dataclasses.replace(template, pose=pose, effects=fx,
+                                        camera=template.camera.with_size(size, size))
+            model = CameraModel(intrinsics=scene.camera)
+            geom = field_geometry(scene)
+            peak = coma_peak_radiance(scene, geom) + nucleus_peak_radiance(scene, geom)
+            exp = float(np.clip(0.7 * saturation_radiance(model, 1.0) / peak, 1e-4, 0.5))
+            omega = tuple(scene.pose.dcm_CN @ (np.cross(r, v) / float(r @ r)))
+            out.append((scene, model, exp, {"omega_CN_C_rad_s": omega,
+                                            "display": display_for_exposure(model, exp)}))
+    return out
+
+def time_plans(plan, frames):
+    ms = []
+    for scene, model, exp, ctx in frames:
+        t0 = time.perf_counter()
+        plan(scene, model, exp, **ctx)
+        ms.append((time.perf_counter() - t0) * 1e3)
+    return ms
+"""
+
+
+def planner_cost(size: int, ticks: int = 20, old_tree: Path | None = None) -> dict:
+    """The planner's cost per tick [ms] over ``ticks`` ticks of 0.1 s in each fly-by window:
+    from scratch (``plan_effects``) and with the bounds kept (``EffectPlanner.plan``), and
+    — with ``old_tree`` — the from-scratch planner of that checkout, in a subprocess on the
+    same frames in the same run (the first tick of each arm, which loads the catalogue,
+    is dropped)."""
+    import subprocess
+
+    from harness.effects import EffectPlanner
+
+    ns: dict = {}
+    exec(_PLANNER_FRAMES, ns)  # noqa: S102 - the same frame code runs in the old tree too
+    frames = ns["planner_frames"](str(ROOT), size, FLYBY_WINDOWS_S, ticks)
+    fresh = ns["time_plans"](lambda *a, **k: plan_effects(*a, ErrorBudget(), **k), frames)
+    kept = ns["time_plans"](EffectPlanner(ErrorBudget()).plan, frames)
+    out = {"fresh_ms_median": float(np.median(fresh[1:])),
+           "fresh_ms_mean": float(np.mean(fresh[1:])),
+           "kept_ms_median": float(np.median(kept[1:])),
+           "kept_ms_mean": float(np.mean(kept[1:])), "ticks": len(frames)}
+    if old_tree is not None:
+        code = (_PLANNER_FRAMES + "\nimport json, sys\n"
+                "from harness.effects import ErrorBudget, plan_effects\n"
+                f"frames = planner_frames({str(old_tree)!r}, {size}, {FLYBY_WINDOWS_S!r}, "
+                f"{ticks})\n"
+                "ms = time_plans(lambda *a, **k: plan_effects(*a, ErrorBudget(), **k), frames)\n"
+                "print(json.dumps(ms))\n")
+        env = dict(os.environ, PYTHONPATH=str(old_tree))
+        res = subprocess.run([sys.executable, "-c", code], env=env, cwd=old_tree,
+                             capture_output=True, text=True, check=True)
+        old = json.loads(res.stdout.strip().splitlines()[-1])
+        out["old_tree"] = str(old_tree)
+        out["old_ms_median"] = float(np.median(old[1:]))
+        out["old_ms_mean"] = float(np.mean(old[1:]))
+    print("planner per tick [ms] (median / mean): " + ", ".join(
+        f"{k} {out[k + '_ms_median']:.2f} / {out[k + '_ms_mean']:.2f}"
+        for k in ("old", "fresh", "kept") if k + "_ms_median" in out), flush=True)
+    return out
+
+
+def _gl_results(size: int, loop_repeats: int, old_tree: Path | None = None) -> dict:
     """The GL keys of effects.json: the fly-by's closed loop and its frames."""
+    cost = planner_cost(size, old_tree=old_tree)
     flyby = closed_loop_flyby(size, loop_repeats)
     return {
+        "planner_cost": cost,
         "closed_loop_gl_speedup": flyby["speedup"],
         "closed_loop_gl_speedup_far": flyby["speedup_far"],
         "closed_loop_gl_planning_ms": flyby["planning_ms_median"],
@@ -395,18 +475,21 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--gl-only", action="store_true",
                     help="re-run only the GL closed loop over the fly-by and the GL frames, "
                          "updating those keys of the existing effects.json")
+    ap.add_argument("--old-tree", type=Path, default=None,
+                    help="a checkout of the code before the EffectPlanner, whose from-scratch "
+                         "planner is timed on the same frames in the same run")
     args = ap.parse_args(argv)
     if args.gl_only:
         path = RESULTS / "effects.json"
         out = json.loads(path.read_text()) if path.exists() else {}
-        out.update(_gl_results(args.size, args.loop_repeats))
+        out.update(_gl_results(args.size, args.loop_repeats, args.old_tree))
         path.write_text(json.dumps(out, indent=1))
         return 0
     out = run(args.size, args.stride, ErrorBudget(), args.repeats)
     out["closed_loop"] = closed_loop(args.size, args.loop_repeats)
     out["closed_loop_gl"] = closed_loop(args.size, args.loop_repeats, 2.0, backend="gl")
     out["far_scene"] = far_scene(args.size, ErrorBudget(), args.repeats)
-    out.update(_gl_results(args.size, args.loop_repeats))
+    out.update(_gl_results(args.size, args.loop_repeats, args.old_tree))
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "effects.json").write_text(json.dumps(out, indent=1))
     return 0
