@@ -212,6 +212,7 @@ def closed_loop(size: int, repeats: int, window_s: float = 1.0,
     out: dict[str, list[float]] = {"all_on": [], "planned": []}
     stages: dict[str, dict[str, float]] = {}
     planning: list[float] = []
+    planning_cpu: list[float] = []
     with tempfile.TemporaryDirectory() as tmp:
         for arm, fx in (("all_on", ALL_ON), ("planned", PLANNED)):
             d = dict(scene_yaml, effects={f.name: getattr(fx, f.name)
@@ -234,12 +235,16 @@ def closed_loop(size: int, repeats: int, window_s: float = 1.0,
                                for c in ("render_ms", "display_ms", "dpu_ms", "gnc_ms")}
                 if arm == "planned":
                     log = (run_dir / "effects.jsonl").read_text().splitlines()
-                    planning += [json.loads(ln)["planning_ms"] for ln in log[1:]]
+                    recs = [json.loads(ln) for ln in log[1:]]
+                    planning += [r["planning_ms"] for r in recs]
+                    planning_cpu += [r["planning_cpu_ms"] for r in recs
+                                     if r.get("planning_cpu_ms") is not None]
     res: dict = {arm: float(np.median(v)) for arm, v in out.items()}
     res["speedup"] = res["all_on"] / res["planned"]
     res["stages_ms"] = stages
     res["backend"] = backend
     res["planning_ms"] = float(np.median(planning)) if planning else None
+    res["planning_cpu_ms"] = float(np.median(planning_cpu)) if planning_cpu else None
     if quiet:
         return res
     print(f"closed loop at 10⁴ km ({size}², {backend}): all-on {res['all_on']:.0f} ms/tick, "
@@ -267,10 +272,12 @@ def closed_loop_flyby(size: int, repeats: int, window_s: float = 1.0,
         res = closed_loop(size, repeats, window_s, backend, t_start_s=t0, quiet=True)
         rows.append({"t_start_s": t0, "range_km": _flyby_range_km(t0 + window_s / 2),
                      "all_on_ms": res["all_on"], "planned_ms": res["planned"],
-                     "planning_ms": res["planning_ms"], "stages_ms": res["stages_ms"]})
+                     "planning_ms": res["planning_ms"],
+                     "planning_cpu_ms": res["planning_cpu_ms"], "stages_ms": res["stages_ms"]})
         print(f"closed loop ({backend}, {size}²) t={t0:7.1f} s {rows[-1]['range_km']:7.0f} km:"
               f" all-on {res['all_on']:5.1f} ms/tick, planned {res['planned']:5.1f} ms/tick "
-              f"(planner {res['planning_ms']:.2f} ms)", flush=True)
+              f"(planner {res['planning_ms']:.2f} ms, its CPU {res['planning_cpu_ms']:.2f} ms)",
+              flush=True)
     far = [r for r in rows if r["range_km"] > FAR_KM]
 
     def speedup(sel: list[dict]) -> float:
@@ -278,10 +285,11 @@ def closed_loop_flyby(size: int, repeats: int, window_s: float = 1.0,
 
     out = {"speedup": speedup(rows), "speedup_far": speedup(far),
            "planning_ms_median": float(np.median([r["planning_ms"] for r in rows])),
+           "planning_cpu_ms_median": float(np.median([r["planning_cpu_ms"] for r in rows])),
            "window_s": window_s, "backend": backend, "windows": rows}
     print(f"closed loop over the fly-by ({backend}): speed-up {out['speedup']:.2f}, beyond "
           f"{FAR_KM:.0f} km {out['speedup_far']:.2f}, planner {out['planning_ms_median']:.2f}"
-          " ms/tick (median)")
+          f" ms/tick (median; its CPU {out['planning_cpu_ms_median']:.2f} ms)")
     return out
 
 
@@ -403,17 +411,19 @@ def planner_frames(root, size, starts, ticks):
     return out
 
 def time_plans(plan, frames):
+    # the planning thread's CPU time: on a loaded machine the wall time counts the waits
     ms = []
     for scene, model, exp, ctx in frames:
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         plan(scene, model, exp, **ctx)
-        ms.append((time.perf_counter() - t0) * 1e3)
+        ms.append((time.thread_time() - t0) * 1e3)
     return ms
 """
 
 
 def planner_cost(size: int, ticks: int = 20, old_tree: Path | None = None) -> dict:
-    """The planner's cost per tick [ms] over ``ticks`` ticks of 0.1 s in each fly-by window:
+    """The planner's CPU time per tick [ms] over ``ticks`` ticks of 0.1 s in each fly-by
+    window:
     from scratch (``plan_effects``) and with the bounds kept (``EffectPlanner.plan``), and
     — with ``old_tree`` — the from-scratch planner of that checkout, in a subprocess on the
     same frames in the same run (the first tick of each arm, which loads the catalogue,
@@ -460,6 +470,7 @@ def _gl_results(size: int, loop_repeats: int, old_tree: Path | None = None) -> d
         "closed_loop_gl_speedup": flyby["speedup"],
         "closed_loop_gl_speedup_far": flyby["speedup_far"],
         "closed_loop_gl_planning_ms": flyby["planning_ms_median"],
+        "closed_loop_gl_planning_cpu_ms": flyby["planning_cpu_ms_median"],
         "closed_loop_gl_flyby": flyby,
         "gl_frames": gl_frames_within_budget(size, ErrorBudget()),
         "load_average_1min": os.getloadavg()[0],

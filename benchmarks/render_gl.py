@@ -6,7 +6,9 @@ relative error over the hard-case suite of tests/test_gl_coma.py. At 1024² it a
 each stage's wall time (GL queue drained between stages, GLRenderer.render's pass_ms), the
 process CPU time per frame (llvmpipe's threads included: on a shared machine this, over
 the cores free, bounds the frame rate), and the frame rate with three jets and with the
-67P-like mesh (self-shadowed). Writes benchmarks/results/render_gl.json.
+67P-like mesh (self-shadowed), and — with ``coma_per_pixel`` off, the coma at a reduced
+rate within 1e-4 of the frame's peak (renderer.gl.coma_reduced) — the plain and 67P frame
+rates again. Writes benchmarks/results/render_gl.json.
 
 Scene: camera 1000 km from a 3 × 2 × 1.5 km ellipsoid nucleus (rasterised mesh, rays
 ended at its surface), default five-bin coma, 300 stars.
@@ -66,11 +68,13 @@ def bench_stars(size: int, rng: np.random.Generator) -> StarSplats:
                          10.0 ** rng.uniform(-15, -12, n))
 
 
-def fps(renderer: GLRenderer, scene: Scene, stars: StarSplats) -> float:
-    renderer.render(scene, stars=stars, read_geometry=False)  # warm-up: shader compile
+def fps(renderer: GLRenderer, scene: Scene, stars: StarSplats,
+        coma_tolerance: float | None = None) -> float:
+    kw = {"read_geometry": False, "coma_tolerance": coma_tolerance}
+    renderer.render(scene, stars=stars, **kw)  # warm-up: shader compile
     n, t0 = 0, time.perf_counter()
     while True:
-        renderer.render(scene, stars=stars, read_geometry=False)
+        renderer.render(scene, stars=stars, **kw)
         n += 1
         dt = time.perf_counter() - t0
         if dt >= MIN_SECONDS and n >= 3:
@@ -128,6 +132,22 @@ def main() -> None:
     result["fps_1024_67p_shadowed"] = fps(renderer, mesh_scene, stars)
     print(f"1024² with 3 jets: {result['fps_1024_jets3']:.1f} fps; 67P-like mesh at 60 km, "
           f"self-shadowed: {result['fps_1024_67p_shadowed']:.1f} fps")
+    # The coma at a reduced rate (coma_per_pixel off, renderer.gl.coma_reduced) within 1e-4
+    # of each frame's peak: the planner's choice wherever its budget allows.
+    errs_reduced = []
+    for key, sc in (("fps_1024_reduced", scene), ("fps_1024_67p_shadowed_reduced", mesh_scene)):
+        per_pixel = renderer.render(sc, stars=stars, read_geometry=False).radiance
+        tol = 1e-4 * float(per_pixel.max())
+        reduced = dataclasses.replace(sc, effects=dataclasses.replace(sc.effects,
+                                                                      coma_per_pixel=False))
+        got = renderer.render(reduced, stars=stars, read_geometry=False,
+                              coma_tolerance=tol).radiance
+        errs_reduced.append(float(np.max(np.abs(got.astype(np.float64) - per_pixel))) / tol)
+        result[key] = fps(renderer, reduced, stars, coma_tolerance=tol)
+    result["max_err_reduced_over_tolerance"] = max(errs_reduced)
+    print(f"1024², coma at a reduced rate (tolerance 1e-4 of the peak, largest error "
+          f"{max(errs_reduced):.2f} of it): {result['fps_1024_reduced']:.1f} fps; 67P-like "
+          f"mesh: {result['fps_1024_67p_shadowed_reduced']:.1f} fps")
     d_N = scene.camera.ray_directions_C().reshape(-1, 3) @ scene.pose.dcm_CN
     t0 = time.perf_counter()
     coma_radiance(scene.comet.coma, scene.sun, scene.pose.r_C, d_N, 1.4)

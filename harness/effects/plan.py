@@ -72,6 +72,9 @@ class EffectPlan:
     # [W m⁻² sr⁻¹ nm⁻¹] the adaptive coma grid's tolerance (renderer.reference.render's
     # coma_tolerance) when coma_per_pixel is off: its share of the budget at this exposure
     coma_tolerance_radiance: float | None = None
+    # [ms] the planning thread's own CPU time (on a loaded machine, or beside the loop's
+    # other threads, the wall time above also counts the waits for a core)
+    planning_cpu_ms: float | None = None
 
     def decision(self, name: str) -> EffectDecision:
         for d in self.decisions:
@@ -117,6 +120,7 @@ class EffectPlan:
             "budget_dn": self.budget.dn,
             "budget_px": self.budget.px,
             "planning_ms": self.planning_ms,
+            "planning_cpu_ms": self.planning_cpu_ms,
             "effects": {d.name: d.to_record() for d in self.decisions},
         }
 
@@ -168,16 +172,17 @@ def plan_effects(
     its own; a loop plans with :class:`harness.effects.planner.EffectPlanner`, which keeps
     the expensive bounds between frames.
     """
-    t0 = time.perf_counter()
+    t0 = (time.perf_counter(), time.thread_time())
     ctx = EffectContext(scene, camera_model, exposure_s, budget or ErrorBudget(), **context)
     return decide_frame(FrameContext(ctx), models, t0)
 
 
 def decide_frame(
-    frame: FrameContext, models: Iterable[EffectModel] | None, t0: float
+    frame: FrameContext, models: Iterable[EffectModel] | None, t0: tuple[float, float]
 ) -> EffectPlan:
     """Every decision for ``frame`` (registry order unless ``models``); ``t0`` is when
-    planning this frame began (perf_counter), for the plan's ``planning_ms``."""
+    planning this frame began (perf_counter, thread_time), for the plan's ``planning_ms``
+    and ``planning_cpu_ms``."""
     ctx = frame.inputs
     scene = ctx.scene
     decisions: list[EffectDecision] = []
@@ -201,4 +206,6 @@ def decide_frame(
             why = "no model decides it, so it runs." if switch is None else "forced by the scene."
             decisions.append(EffectDecision(name, on, switch is not None, None, None, None, why))
     tol = COMA_GRID_SHARE * ctx.budget.dn / ctx.dn_per_radiance
-    return EffectPlan(tuple(decisions), ctx.budget, (time.perf_counter() - t0) * 1e3, tol)
+    wall_ms = (time.perf_counter() - t0[0]) * 1e3
+    cpu_ms = (time.thread_time() - t0[1]) * 1e3
+    return EffectPlan(tuple(decisions), ctx.budget, wall_ms, tol, cpu_ms)

@@ -128,7 +128,7 @@ class EffectPlanner:
     ) -> EffectPlan:
         """Decide every effect of this tick's frame (``context``: as
         :func:`harness.effects.plan_effects`)."""
-        t0 = time.perf_counter()
+        t0 = (time.perf_counter(), time.thread_time())
         ctx = EffectContext(scene, camera_model, exposure_s, self.budget, **context)
         plan = decide_frame(FrameContext(ctx, self._source), self.models, t0)
         self.ticks += 1

@@ -170,13 +170,15 @@ def _sections(res: dict[str, Any]) -> list[str]:
                      ["far scene max ΔDN", fs["max_diff_dn"]]]
         gl_rows = (("closed_loop_gl_speedup", "closed loop (GL) over the fly-by speed-up"),
                    ("closed_loop_gl_speedup_far", "closed loop (GL) beyond 5000 km speed-up"),
-                   ("closed_loop_gl_planning_ms", "closed loop (GL) planner ms/tick (median)"))
+                   ("closed_loop_gl_planning_ms", "closed loop (GL) planner ms/tick (median)"),
+                   ("closed_loop_gl_planning_cpu_ms",
+                    "closed loop (GL) planner CPU ms/tick (median)"))
         rows += [[name, e[key]] for key, name in gl_rows if key in e]
         if (gf := e.get("gl_frames")) is not None:
             rows += [["GL frames over the fly-by max ΔDN", gf["max_diff_dn"]],
                      ["GL frames over the fly-by max ΔCoB [px]", gf["max_centroid_diff_px"]]]
         if (pc := e.get("planner_cost")) is not None:
-            rows += [[f"planner ms/tick ({k}, median)", pc[f"{k}_ms_median"]]
+            rows += [[f"planner CPU ms/tick ({k}, median)", pc[f"{k}_ms_median"]]
                      for k in ("old", "fresh", "kept") if f"{k}_ms_median" in pc]
         md += ["### Effect planner over the demo fly-by", "", _md_table(["quantity", "value"],
                                                                       rows), ""]
