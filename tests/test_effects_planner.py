@@ -169,3 +169,25 @@ def test_a_kept_shadow_bound_never_skips_the_shadow() -> None:
     assert second.is_on("shadow") == fresh.is_on("shadow")
     assert math.isclose(second.decision("shadow").bound_dn or 0.0,
                         fresh.decision("shadow").bound_dn or 0.0, rel_tol=1e-12)
+
+
+def test_kept_star_cone_against_the_whole_table() -> None:
+    """Validation Test Description: along a camera sweeping 30° in 0.25° steps (the
+    planner keeps a cone of the star table 5° wider than the field's and re-cuts it as the
+    field leaves it), the planner's star bound equals the whole table's cone bound
+    exactly, and is ≥ the projected field's brightest star."""
+    from harness.effects.budget import EffectContext
+
+    template = _template(256)
+    table = StarTable.of(template.stars)
+    planner = EffectPlanner(ErrorBudget())
+    for a in np.radians(np.arange(0.0, 30.0, 0.25)):
+        pose = CameraPose.looking_at((0.0, 1000.0, 0.0), (800.0 * np.sin(a), 0.0, 300.0),
+                                     v_CN_N_km_s=(70.0, 0.0, 0.0))
+        scene = dataclasses.replace(template, pose=pose, effects=PLANNED)
+        model = CameraModel(intrinsics=scene.camera)
+        plan = planner.plan(scene, model, 0.01)
+        dpr = EffectContext(scene, model, 0.01).dn_per_radiance
+        whole = brightest_star_in_cone(scene, table).peak_radiance * dpr
+        assert plan.decision("stars").bound_dn == whole
+        assert whole >= brightest_star(scene)[1] * dpr

@@ -10,7 +10,8 @@ bounds come from (each a :class:`~harness.effects.context.BoundSource` method):
   epoch, and each tick one pass over it finds the brightest star inside the cone that
   circumscribes the field, widened by the PSF margin and by |v|/c for aberration
   (``scene_bounds.brightest_star_in_cone``): an upper bound of the field's brightest, so
-  a skip it allows is proven.
+  a skip it allows is proven. The pass runs over a cone of the table 5° wider than the
+  field's, kept while the field's cone stays inside it (so it counts the same stars).
 - **shadow** (the shadow cylinder's column per pixel, 3–5 ms near the nucleus): a value
   from an earlier tick is reused only to keep the shadow running — while it still exceeds
   the budget at this frame's exposure, for ``recheck_ticks`` ticks and within
@@ -30,22 +31,31 @@ several cameras may share one); not thread-safe.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from dpu_interfaces.sim.camera import CameraModel
 from harness.effects.budget import EffectContext, ErrorBudget
 from harness.effects.context import BoundSource, FrameContext
 from harness.effects.models import EffectModel
 from harness.effects.plan import EffectPlan, decide_frame
-from harness.effects.scene_bounds import StarBound, StarTable, brightest_star_in_cone
+from harness.effects.scene_bounds import (
+    StarBound,
+    StarTable,
+    brightest_star_in_cone,
+    field_cone_rad,
+)
 from renderer.scene import Scene, StarField
 
 __all__ = ["EffectPlanner"]
+
+_STAR_PAD_RAD = math.radians(5.0)  # the kept star cone's margin about the field's
 
 
 @dataclass
@@ -63,15 +73,28 @@ class _CachingSource(BoundSource):
         self.stars_computed = 0
         self.shadows_computed = 0
         self._tables: dict[StarField, StarTable] = {}
+        self._local: dict[StarField, tuple[NDArray[np.float64], float, StarTable]] = {}
         self._shadow: dict[object, _ShadowEntry] = {}
 
     def stars(self, frame: FrameContext) -> StarBound:
-        key = frame.scene.stars
+        scene = frame.scene
+        key = scene.stars
         table = self._tables.get(key)
         if table is None:
             self.stars_computed += 1
             table = self._tables[key] = StarTable.of(key)
-        return brightest_star_in_cone(frame.scene, table)
+        # A cone of the table about an earlier boresight, kept while the field's cone
+        # stays inside it (then it holds every star the whole table would count).
+        axis = np.asarray(scene.pose.dcm_CN[2], dtype=np.float64)
+        reach = field_cone_rad(scene)
+        local = self._local.get(key)
+        if local is not None:
+            off = math.acos(max(-1.0, min(1.0, float(axis @ local[0]))))
+            if off + reach <= local[1]:
+                return brightest_star_in_cone(scene, local[2])
+        radius = reach + _STAR_PAD_RAD
+        self._local[key] = (axis, radius, table.within(axis, radius))
+        return brightest_star_in_cone(scene, self._local[key][2])
 
     def shadow_peak_radiance(self, frame: FrameContext) -> float:
         scene = frame.scene

@@ -58,6 +58,7 @@ __all__ = [
     "StarBound",
     "StarTable",
     "brightest_star_in_cone",
+    "field_cone_rad",
     "coma_peak_radiance",
     "field_geometry",
     "nucleus_peak_radiance",
@@ -232,6 +233,12 @@ class StarTable:
     vmag: F64  # (n,) ascending
     irradiance_W_m2_nm: F64  # (n,) descending
 
+    def within(self, axis_N: F64, radius_rad: float) -> StarTable:
+        """The stars within ``radius_rad`` of ``axis_N`` (the same order)."""
+        keep = axis_N @ self.u_N >= math.cos(min(radius_rad, math.pi))
+        return StarTable(np.ascontiguousarray(self.u_N[:, keep]), self.vmag[keep],
+                         self.irradiance_W_m2_nm[keep])
+
     @staticmethod
     def of(stars: StarField) -> StarTable:
         cat = catalogue_for(stars).brighter_than(stars.mag_limit)
@@ -250,23 +257,27 @@ class StarBound:
     peak_radiance: float  # [W m⁻² sr⁻¹ nm⁻¹]
 
 
-def brightest_star_in_cone(scene: Scene, table: StarTable) -> StarBound:
-    """An upper bound of :func:`brightest_star`'s peak from one pass over ``table``.
-
-    The cone about the boresight through the image's farthest corner holds every ray of
-    the field; project_stars also keeps stars within 4 σ px outside it, which is ≤ 4σ/f
-    rad (the gnomonic projection stretches angles by ≥ 1); aberration moves a star by at
-    most |v|/c (to first order: 1 % spare). A star in that widened cone is counted, so
-    the brightest of them is at least as bright as the field's.
-    """
+def field_cone_rad(scene: Scene) -> float:
+    """Half-angle of the cone about the boresight that holds every star the field (and
+    project_stars' PSF margin) can show: through the image's farthest corner, plus the
+    4 σ px margin (≤ 4σ/f rad: the gnomonic projection stretches angles by ≥ 1) and the
+    aberration |v|/c (to first order: 1 % spare)."""
     cam = scene.camera
     cx, cy = cam.principal_point_px
     t_corner = math.hypot(max(cx + 0.5, cam.width_px - 0.5 - cx) / cam.fx_px,
                           max(cy + 0.5, cam.height_px - 0.5 - cy) / cam.fy_px)
     v = float(np.linalg.norm(scene.pose.v_CN_N_km_s)) if scene.effects.is_on("aberration") \
         else 0.0
-    half = (math.atan(t_corner) + (4.0 * scene.stars.psf_sigma_px + 1.0) / min(cam.fx_px,
-            cam.fy_px) + 1.01 * v / C_LIGHT_KM_S)
+    margin = (4.0 * scene.stars.psf_sigma_px + 1.0) / min(cam.fx_px, cam.fy_px)
+    return math.atan(t_corner) + margin + 1.01 * v / C_LIGHT_KM_S
+
+
+def brightest_star_in_cone(scene: Scene, table: StarTable) -> StarBound:
+    """An upper bound of :func:`brightest_star`'s peak from one pass over ``table``: the
+    brightest star within :func:`field_cone_rad` of the boresight (a star the field shows
+    is in that cone, so the brightest of them is at least as bright as the field's)."""
+    cam = scene.camera
+    half = field_cone_rad(scene)
     inside = scene.pose.dcm_CN[2] @ table.u_N >= math.cos(min(half, math.pi))
     n = int(np.count_nonzero(inside))
     if n == 0:
