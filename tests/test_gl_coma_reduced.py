@@ -72,3 +72,19 @@ def test_nucleus_mesh_off_draws_the_flux_equivalent_disc() -> None:
     flux = float(image.sum()) * ifov * ifov
     disc = disc_irradiance_W_m2_nm(scene, nucleus_mesh(scene.comet.nucleus, 5))
     assert flux == pytest.approx(disc, rel=1e-4)
+
+
+def test_reduced_rate_is_skipped_where_the_nucleus_fills_the_frame() -> None:
+    """Validation Test Description: the reduced rate is used where the nucleus's exact
+    zone is a small part of the image (the 10⁴ km far scene) and not where it covers most
+    of it (the 67P-like nucleus from 60 km, which overfills the 5° field) or where the camera is
+    inside its bounding sphere's zone (renderer.gl.coma_reduced.worth_it)."""
+    from renderer.gl.coma_reduced import worth_it
+    from renderer.gl.view import frame_geometry
+    from renderer.nucleus import bounding_radius_km
+
+    far = _scene("far", 256)
+    assert worth_it(frame_geometry(far), bounding_radius_km(far.comet.nucleus))
+    near = dataclasses.replace(_scene("close", 256),
+                               pose=CameraPose.looking_at((0.0, 60.0, 0.0)))
+    assert not worth_it(frame_geometry(near), bounding_radius_km(near.comet.nucleus))

@@ -38,6 +38,7 @@ from renderer.gl.coma_reduced import (
     ReducedTargets,
     cells_fragment_shader,
     interp_fragment_shader,
+    worth_it,
     zone_uniforms,
 )
 from renderer.gl.glsl import COLUMN, COMMON, PHASE, RAY
@@ -473,7 +474,8 @@ class ComaPass:
         prepared :class:`~renderer.gl.tail_layer.TailLayer` to add (the ``TAIL`` variant).
         ``tolerance`` [W m⁻² sr⁻¹ nm⁻¹]: the coma at a reduced rate within it
         (:mod:`renderer.gl.coma_reduced`; ``r_bound_km`` the nucleus's bounding radius),
-        except with jets or the tail, which take every pixel; None: every pixel.
+        except with jets or the tail, which take every pixel, and where the nucleus's
+        exact zone covers most of the image (``coma_reduced.worth_it``); None: every pixel.
         """
         coma_on = coma_on and any(w != 0.0 for w in g.weights)
         n_jets = g.jet_axes_C.shape[0] if coma_on else 0
@@ -482,7 +484,8 @@ class ComaPass:
         x0, y0, x1, y1 = box if box is not None else (0, 0, w, h)
         on = tail is not None
         rate = "pixel"
-        if tolerance is not None and coma_on and n_jets == 0 and not on:
+        if (tolerance is not None and coma_on and n_jets == 0 and not on
+                and worth_it(g, r_bound_km)):
             self._reduced_samples(case, g, phase, geom_tex, tolerance, r_bound_km)
             rate = "reduced"
         if (x0, y0, x1, y1) == (0, 0, w, h):

@@ -44,6 +44,7 @@ __all__ = [
     "ReducedTargets",
     "cells_fragment_shader",
     "interp_fragment_shader",
+    "worth_it",
     "zone_uniforms",
 ]
 
@@ -153,11 +154,9 @@ def zone_uniforms(g: FrameGeometry, r_bound_km: float) -> dict[str, float]:
     half-diagonal and two pixels (one pixel is ≤ 1/f rad anywhere in a pinhole image)."""
     r = float(np.linalg.norm(g.n_C_km))
     pad = (CELL_PX / math.sqrt(2.0) + _ZONE_PAD_PX) / min(g.f_px)
-    if r <= r_bound_km:
-        b_nuc = -1.0  # inside the bounding sphere: every cell
-    else:
-        theta = math.asin(r_bound_km / r) + pad
-        b_nuc = r * math.sin(theta) if theta < math.pi / 2 else math.inf
+    theta = math.asin(r_bound_km / r) + pad if r > r_bound_km else math.pi
+    # (a zone reaching 90° from the nucleus: every cell, as inside the bounding sphere)
+    b_nuc = r * math.sin(theta) if theta < math.pi / 2 else -1.0
     r_shadow = g.R_inner_km + pad * r
     limb = -1.0
     limb_pad = 0.0
@@ -165,6 +164,18 @@ def zone_uniforms(g: FrameGeometry, r_bound_km: float) -> dict[str, float]:
         limb, limb_pad = g.R_max_km, pad * r
     return {"u_b_nucleus": b_nuc, "u_R_shadow": r_shadow, "u_R_max": limb,
             "u_limb_pad": limb_pad}
+
+
+def worth_it(g: FrameGeometry, r_bound_km: float, max_fraction: float = 0.3) -> bool:
+    """Whether the reduced rate can pay: not when the nucleus's exact zone alone covers
+    more than ``max_fraction`` of the image (a failed cell drawn as its own quad costs
+    llvmpipe ~2.5× the full-screen pass per pixel)."""
+    b_nuc = zone_uniforms(g, r_bound_km)["u_b_nucleus"]
+    if b_nuc < 0:
+        return False
+    r = float(np.linalg.norm(g.n_C_km))
+    radius_px = math.tan(math.asin(min(b_nuc / r, 1.0))) * max(g.f_px)
+    return math.pi * radius_px**2 <= max_fraction * g.width_px * g.height_px
 
 
 def lattice_size(w: int, h: int) -> tuple[tuple[int, int], tuple[int, int]]:
