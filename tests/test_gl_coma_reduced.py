@@ -54,18 +54,25 @@ def test_reduced_rate_needs_a_tolerance(gl_renderer: GLRenderer) -> None:  # noq
     np.testing.assert_array_equal(got, full)
 
 
-def test_nucleus_mesh_off_draws_the_flux_equivalent_disc() -> None:
+def test_nucleus_mesh_off_draws_the_flux_equivalent_disc(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     """Validation Test Description: with ``nucleus_mesh`` off and the coma off, the frame's
     flux (Σ radiance · pixel solid angle) is the mesh's disc-integrated irradiance
     (renderer.gl.frame.disc_irradiance_W_m2_nm, float64) within 1e-4, although the
-    67P-like nucleus spans ~30 px here; and no mesh pass is built for it (a fresh
-    renderer holds none afterwards)."""
+    67P-like nucleus spans ~30 px here; and no mesh pass is built for it (building one
+    fails the test)."""
     scene = _scene("close", 128, coma=False, nucleus_mesh=False)
     scene = dataclasses.replace(scene, pose=CameraPose.looking_at((0.0, 500.0, 50.0)))
+    import renderer.gl.frame as gl_frame
+
+    def no_mesh_pass(*args: object, **kwargs: object) -> None:
+        raise AssertionError("a mesh pass was built with nucleus_mesh off")
+
+    monkeypatch.setattr(gl_frame, "NucleusPass", no_mesh_pass)
     r = GLRenderer()
     try:
         image = r.render(scene, read_geometry=False).radiance.astype(np.float64)
-        assert not r._nucleus  # noqa: SLF001 - the renderer's own cache, checked empty
     finally:
         r.release()
     ifov = scene.camera.ifov_rad
