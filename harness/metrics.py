@@ -33,6 +33,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.signal import welch
 
+from harness.orchestrator.records import current_columns
+
 __all__ = [
     "RunMetrics",
     "camera_metrics",
@@ -47,9 +49,11 @@ _URAD = 1e6
 
 
 def table_arrays(cols: dict[str, list[str]]) -> dict[str, NDArray]:
-    """CSV columns (strings) → numpy arrays (float where possible)."""
+    """CSV columns (strings) → numpy arrays (float where possible), under the current column
+    names (a table written before the frame-named columns is renamed,
+    harness.orchestrator.records.current_columns)."""
     out: dict[str, NDArray] = {}
-    for k, v in cols.items():
+    for k, v in current_columns(cols).items():
         try:
             out[k] = np.array([float(x) for x in v], dtype=np.float64)
         except ValueError:
@@ -101,7 +105,9 @@ def compute_metrics(
     kick_times_s: Sequence[float] = (),
     packets_lost: int = 0,
 ) -> RunMetrics:
-    """All run metrics from the telemetry arrays (see :func:`table_arrays`)."""
+    """All run metrics from the telemetry arrays (see :func:`table_arrays`; old or current
+    column names)."""
+    tel = current_columns(tel)
     t = tel["t_s"]
     if t.size == 0:
         return RunMetrics({"frames": 0.0})
@@ -147,8 +153,8 @@ def compute_metrics(
     if "att_err_rad" in loop and np.isfinite(loop["att_err_rad"]).any():
         att = loop["att_err_rad"][np.isfinite(loop["att_err_rad"])]
         v["attitude_error_rms_arcsec"] = math.degrees(_rms(att)) * 3600.0
-    sig = np.stack([loop[f"nav_sigma_{c}_km"] for c in "xyz"], 1)
-    e = np.stack([loop[f"nav_err_{c}_km"] for c in "xyz"], 1)
+    sig = np.stack([loop[f"nav_sigma_N_{c}_km"] for c in "xyz"], 1)
+    e = np.stack([loop[f"nav_err_N_{c}_km"] for c in "xyz"], 1)
     v["nav_err_over_sigma_max"] = float(np.max(np.abs(e) / sig))
     f, pa, pb = welch_psd(tel, camera_rate_hz)
     v["cob_error_psd_peak_urad2_hz"] = float(np.max((pa + pb)[1:])) if f.size > 1 else math.nan

@@ -158,9 +158,9 @@ def _fig_nav(tel: dict[str, Any], path: Path) -> None:
     t = tel["t_s"]
     fig, axes = plt.subplots(3, 1, figsize=(9, 6), sharex=True)
     for ax, c in zip(axes, "xyz", strict=True):
-        s3 = 3 * tel[f"nav_sigma_{c}_km"]
+        s3 = 3 * tel[f"nav_sigma_N_{c}_km"]
         ax.fill_between(t, -s3, s3, color="C0", alpha=0.2, label="±3σ")
-        ax.plot(t, tel[f"nav_err_{c}_km"], color="C0", lw=1, label="error")
+        ax.plot(t, tel[f"nav_err_N_{c}_km"], color="C0", lw=1, label="error")
         ax.set_ylabel(f"{c} [km]")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
@@ -282,7 +282,7 @@ def _fig_cameras(
 
 def _nucleus_radius_km(scenario: dict[str, Any]) -> float | None:
     """The run's nucleus equal-volume radius [km], from its resolved scenario (None: unknown)."""
-    from harness.orchestrator.loop import scene_for_scenario
+    from harness.orchestrator.components import scene_for_scenario
     from harness.scenario import scenario_from_dict
     from renderer.config_yaml import ConfigError
     from renderer.nucleus import equivalent_radius_km

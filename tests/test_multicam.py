@@ -98,7 +98,9 @@ def test_three_cameras_complete_with_telemetry_tied_to_frame_ids(tmp_path: Path)
     tel = table_arrays(read_rows(tmp_path / "telemetry.csv"))
     fired = tel["cam_fired"] > 0.5
     np.testing.assert_array_equal(np.flatnonzero(fired), np.arange(0, 40, 2))
-    np.testing.assert_array_equal(tel["cam_frame_id"][fired], np.arange(20))
+    np.testing.assert_array_equal(tel["frame_id"][fired], np.arange(20))
+    np.testing.assert_array_equal(tel["frame_id"][~fired], -1)
+    np.testing.assert_array_equal(tel["tick"], np.arange(40))
     info = json.loads((tmp_path / "cameras.json").read_text())
     by = {c["name"]: c for c in info["cameras"]}
     assert by["navcam"]["accepted"] > 10 and by["wac"]["accepted"] > 10

@@ -109,7 +109,7 @@ def test_cob_error_stays_inside_the_nucleus_through_closest_approach(tmp_path: P
 @pytest.mark.slow
 def test_killed_run_keeps_its_rows_and_reports_incomplete(tmp_path: Path) -> None:
     """Validation Test Description: `comet-hil run` SIGKILLed once telemetry.csv holds ≥ 5
-    rows: the table reads back with every complete row (frame ids 0, 1, 2, … in order), and
+    rows: the table reads back with every complete row (ticks 0, 1, 2, … in order), and
     `comet-hil report` writes a report marked INCOMPLETE with its figures."""
     sc = _scenario(tmp_path, "kill", SHORT.replace("t_end_s: -18.8", "t_end_s: 10.0"))
     out = tmp_path / "run"
@@ -134,7 +134,7 @@ def test_killed_run_keeps_its_rows_and_reports_incomplete(tmp_path: Path) -> Non
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(timeout=10)
     cols = read_rows(out / "telemetry.csv")
-    ids = [int(v) for v in cols["frame_id"]]
+    ids = [int(v) for v in cols["tick"]]
     assert len(ids) >= 5 and ids == list(range(len(ids)))
     report = write_report(out)
     html = report.read_text()

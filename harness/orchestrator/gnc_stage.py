@@ -1,0 +1,234 @@
+"""The GNC stage: the measurements due at a tick → navigation filter → guidance → control.
+
+1. the latency lines release the measurements whose delivery time has come (LOS from the
+   navigation cameras, attitudes from the star trackers);
+2. the attitude estimator takes the star-tracker attitudes; the fused navigation filter the
+   LOS (gnc.filter.FusedNavFilter) — or, with ``perfect_navigation``, the truth;
+3. guidance points the boresight of the first healthy navigation camera (NAVCAMs before
+   wide-angle ones) at the nucleus predicted for the next tick, with the search offset of
+   the pointing mode manager; the controller turns it into wheel torques;
+4. after the truth stage, :meth:`GncStage.propagate` carries the attitude estimator over the
+   tick on the gyro.
+
+Inputs: the tick time, the truth position/velocity (only for perfect navigation), the truth
+attitude (for the tracking error and the gyro). Output: a :class:`GncOutput`.
+
+Events: a guide-camera switch; navigation carried on by another camera after a failure; a
+recovered camera's first valid LOS.
+
+Assumptions and limitations: without star trackers the attitude a LOS is referred to (when
+the DPU has no star solution) is the truth with the configured knowledge noise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation
+
+from gnc import MPCController, NavEstimate, PDController, PointingGuidance, PointingModeManager
+from gnc.control import ModeStatus, tracking_error
+from gnc.dynamics import AttitudeState, WheelTorqueCmd
+from gnc.filter import AttitudeEstimator, AttitudeMeasurement, FusedNavFilter, LosMeasurement
+from gnc.sensors import Gyro
+from gnc.timebase import NS_PER_S
+from harness.orchestrator.events import EventLog
+from harness.orchestrator.units import CameraUnit
+from harness.scenario import Scenario
+
+__all__ = ["GncOutput", "GncStage", "guide_index"]
+
+_PERFECT_VAR = 1e-12  # [km², km²/s²] the covariance of a perfect navigation estimate
+
+
+@dataclass(frozen=True, slots=True)
+class GncOutput:
+    """What the GNC stage decided at a tick."""
+
+    est: NavEstimate
+    cmd: WheelTorqueCmd
+    status: ModeStatus
+    tracking_error_rad: float  # [rad] truth attitude to the guidance reference
+    n_los_delivered: int
+    n_los_valid: int
+    meas_valid: bool | None  # None: no LOS delivered this tick
+    att_err_rad: float  # [rad] attitude estimate to the truth (NaN: no estimator)
+
+
+def _navigation_order(units: list[CameraUnit]) -> list[int]:
+    """Indices of the navigation cameras, NAVCAMs before wide-angle ones."""
+    return [i for i, u in enumerate(units) if u.cam.role == "navcam"] + [
+        i for i, u in enumerate(units) if u.cam.role == "wide"
+    ]
+
+
+def guide_index(units: list[CameraUnit], t_ns: int, current: int | None) -> int:
+    """The first healthy navigation camera, NAVCAMs before wide-angle ones (``current``, or
+    the first NAVCAM, when none is healthy)."""
+    order = _navigation_order(units)
+    for i in order:
+        if units[i].down(t_ns) is None:
+            return i
+    return order[0] if current is None else current
+
+
+class GncStage:
+    """Navigation, guidance and control, with the attitude knowledge they rely on."""
+
+    def __init__(
+        self,
+        sc: Scenario,
+        units: list[CameraUnit],
+        nav: FusedNavFilter,
+        guidance: PointingGuidance,
+        ctrl: PDController | MPCController,
+        modes: PointingModeManager,
+        att: AttitudeEstimator | None,
+        gyro: Gyro,
+        rng_attitude: np.random.Generator,
+        events: EventLog,
+    ) -> None:
+        self.sc = sc
+        self.units = units
+        self.nav = nav
+        self.guidance = guidance
+        self.ctrl = ctrl
+        self.modes = modes
+        self.att = att
+        self.gyro = gyro
+        self.rng_attitude = rng_attitude
+        self.events = events
+        self.guide = _navigation_order(units)[0]  # until start-up checks their health
+        self.err_prev = 0.0
+        self.awaiting: list[tuple[str, int]] = []  # (failed camera, failure time)
+
+    # ------------------------------------------------------------------ attitude knowledge
+    def q_est_BN(self, q_BN: Any) -> NDArray[np.float64]:
+        """The truth attitude with the configured knowledge noise (no star trackers)."""
+        sigma = self.sc.gnc.attitude_knowledge_sigma_rad
+        noise = Rotation.from_rotvec(sigma * self.rng_attitude.normal(size=3))
+        return (noise * Rotation.from_quat(q_BN)).as_quat()
+
+    def attitude_at(self, t_ns: int, q_BN_true: Any) -> NDArray[np.float64]:
+        """The body attitude a LOS without its own star solution is referred to."""
+        if self.att is None:
+            return self.q_est_BN(q_BN_true)
+        try:
+            return self.att.q_BN_at(t_ns)
+        except KeyError:
+            return self.att.q_BN_at(None)
+
+    # ------------------------------------------------------------------ lifecycle
+    def select_guide(self, t_ns: int) -> None:
+        """The guide camera at the start (no event)."""
+        self.guide = guide_index(self.units, t_ns, None)
+        self.guidance.dcm_CB = self.units[self.guide].cam.dcm_CB
+
+    def reset(
+        self, t0_ns: int, r0: NDArray[np.float64], v0: NDArray[np.float64], q_BN: Any,
+        rng_nav: np.random.Generator,
+    ) -> None:
+        """Filter (with its initial error drawn from ``rng_nav``), modes, attitude estimator."""
+        g = self.sc.gnc
+        if g.perfect_navigation:
+            self.nav.reset(t0_ns, r0, v0, np.diag([_PERFECT_VAR] * 6))
+        else:
+            P0 = np.diag([g.nav_sigma_r_km**2] * 3 + [g.nav_sigma_v_km_s**2] * 3)
+            x0 = np.concatenate([r0, v0]) + rng_nav.multivariate_normal(np.zeros(6), P0)
+            self.nav.reset(t0_ns, x0[:3], x0[3:], P0)
+        self.modes.reset(t0_ns)
+        self.modes.update(t0_ns, True)
+        if self.att is not None:
+            self.att.reset(t0_ns, self.q_est_BN(q_BN), g.attitude_knowledge_sigma_rad)
+            self.gyro.reset(t0_ns)
+        self.err_prev = 0.0
+        self.awaiting = []
+
+    def note_failures(self, t_ns: int, new_events: list[dict[str, Any]]) -> None:
+        """Cameras that failed this tick: who carries navigation on is an event to come."""
+        for e in new_events:
+            if e["event"] == "failed":
+                self.awaiting.append((e["camera"], t_ns))
+
+    # ------------------------------------------------------------------ the stage
+    def _ready(self, t_ns: int) -> tuple[list[LosMeasurement], list[AttitudeMeasurement]]:
+        ready_los: list[LosMeasurement] = []
+        ready_att: list[AttitudeMeasurement] = []
+        for u in self.units:
+            for m in u.latency.pop_ready(t_ns):
+                (ready_att if isinstance(m, AttitudeMeasurement) else ready_los).append(m)
+        return ready_los, ready_att
+
+    def _estimate(
+        self, t_ns: int, ready_los: list[LosMeasurement], r: NDArray, v: NDArray
+    ) -> NavEstimate:
+        est = self.nav.update(t_ns, ready_los)
+        if self.sc.gnc.perfect_navigation:
+            cov = tuple(map(tuple, np.diag([_PERFECT_VAR] * 6)))
+            est = NavEstimate(t_ns, tuple(r.tolist()), tuple(v.tolist()), cov, 0, 0, 0, 0.0)
+        return est
+
+    def _switch_guide(self, t_ns: int) -> None:
+        guide = guide_index(self.units, t_ns, self.guide)
+        if guide != self.guide:
+            self.events.add(
+                t_ns, "guide_switch", self.units[guide].name, previous=self.units[self.guide].name
+            )
+            self.guide = guide
+            self.guidance.dcm_CB = self.units[guide].cam.dcm_CB
+
+    def update(
+        self, t_ns: int, dt_ns: int, r: NDArray, v: NDArray, state: AttitudeState
+    ) -> GncOutput:
+        """Measurements due at ``t_ns`` → estimate → reference for ``t_ns + dt_ns`` → torque."""
+        ready_los, ready_att = self._ready(t_ns)
+        if self.att is not None:
+            self.att.update(t_ns, ready_att)
+        valid_los = [m for m in ready_los if m.valid]
+        meas_valid: bool | None = None if not ready_los else bool(valid_los)
+        self._note_reacquisitions(t_ns, valid_los)
+        est = self._estimate(t_ns, ready_los, r, v)
+        self._switch_guide(t_ns)
+        status = self.modes.update(t_ns, meas_valid, self.err_prev)
+        ref = self.guidance.update(t_ns, est, t_ns + dt_ns, status.offset_C_rad)
+        phi, _, _ = tracking_error(state, ref)
+        self.err_prev = float(np.linalg.norm(phi))
+        cmd = self.ctrl.update(t_ns, state, ref, dt_ns / NS_PER_S)
+        att_err = math.nan
+        if self.att is not None:
+            dq = Rotation.from_quat(self.att.q_BN_at(None)) * Rotation.from_quat(state.q_BN).inv()
+            att_err = float(dq.magnitude())
+        return GncOutput(
+            est, cmd, status, self.err_prev, len(ready_los), len(valid_los), meas_valid, att_err
+        )
+
+    def propagate(self, t1_ns: int, before: AttitudeState, after: AttitudeState) -> None:
+        """The attitude estimator carried to ``t1_ns`` on the gyro (mean truth rate)."""
+        if self.att is not None:
+            w_mean = 0.5 * (np.asarray(before.omega_BN_B) + np.asarray(after.omega_BN_B))
+            g = self.gyro.update(t1_ns, w_mean)
+            self.att.propagate(t1_ns, g.omega_B_rad_s)
+
+    def _note_reacquisitions(self, t_ns: int, valid: list[LosMeasurement]) -> None:
+        """Events: navigation carried on by another camera after a failure; a recovered
+        camera's first valid LOS."""
+        for m in valid:
+            for item in list(self.awaiting):
+                failed, t_fail = item
+                if m.source != failed and m.t_ns >= t_fail:
+                    self.events.add(
+                        t_ns,
+                        "navigation_on",
+                        m.source,
+                        after_failure_of=failed,
+                        delay_s=(t_ns - t_fail) / NS_PER_S,
+                    )
+                    self.awaiting.remove(item)
+            for u in self.units:
+                if u.await_reacquisition and m.source == u.name:
+                    u.await_reacquisition = False
+                    self.events.add(t_ns, "reacquired", u.name)

@@ -1,0 +1,126 @@
+"""The measurement step of an exposure: a DPU report turned into what navigation consumes.
+
+A navigation camera's comet centre of brightness becomes a line-of-sight measurement in N
+(gnc.los_measurement_from_centroid), referred to the DPU's own star attitude when it has
+one and there are no star trackers, else to the attitude estimator's (the star trackers'
+fused attitude, whose error every camera shares); a report without a comet is an invalid
+LOS, so that the pointing mode manager sees the loss. A star tracker's valid attitude
+becomes an attitude measurement with the Liebe (2002) σ of its star count. Both are pushed
+into the camera's latency line, stamped with the exposure mid-time.
+
+Inputs: the unit, the report, the truth attitude and position of the frame it is for.
+Output: a :class:`Measured` — the CoB and the errors against the truth (for telemetry).
+
+Assumptions and limitations: only the first NSO is used (the DPU sorts by flux).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation
+
+from dpu_interfaces.protocol import Telemetry
+from gnc import los_measurement_from_centroid
+from gnc.filter import AttitudeEstimator, AttitudeMeasurement, LosMeasurement
+from harness.orchestrator.cameras import star_tracker_sigma_rad
+from harness.orchestrator.units import CameraUnit
+
+__all__ = ["Measured", "measure"]
+
+_NAN = math.nan
+#: the body attitude a LOS without its own star solution is referred to, at a time
+AttitudeAt = Callable[[int, Any], NDArray[np.float64]]
+
+
+@dataclass(frozen=True, slots=True)
+class Measured:
+    """What one report gave, and its errors against the truth."""
+
+    cob: tuple[float, float, float, float] = (_NAN, _NAN, _NAN, _NAN)  # x, y [px], flux, SNR
+    los_err_rad: float = _NAN  # [rad] LOS measurement to the truth
+    dpu_att_err_rad: float = _NAN  # [rad] the DPU's star attitude to the truth
+
+
+def _dpu_attitude_error(dcm_CB: NDArray[np.float64], tm: Telemetry, q_BN_true: Any) -> float:
+    dcm_CN_true = dcm_CB @ Rotation.from_quat(q_BN_true).as_matrix()
+    dq = Rotation.from_matrix(dcm_CN_true) * Rotation.from_quat(tm.q_CN).inv()
+    return float(dq.magnitude())
+
+
+def _push_attitude(u: CameraUnit, tm: Telemetry, t_meas: int) -> None:
+    cam = u.cam
+    dcm_BN_m = cam.dcm_CB.T @ Rotation.from_quat(tm.q_CN).as_matrix()
+    sigma = star_tracker_sigma_rad(
+        cam.dpu.star_centroid_sigma_px,
+        cam.intrinsics.width_px,
+        cam.intrinsics.fov_x_rad,
+        len(tm.stars),
+    )
+    q_BN_m = tuple(float(c) for c in Rotation.from_matrix(dcm_BN_m).as_quat())
+    u.latency.push(t_meas, AttitudeMeasurement(t_meas, q_BN_m, sigma, u.name))
+
+
+def _push_los(
+    u: CameraUnit,
+    tm: Telemetry,
+    t_meas: int,
+    q_BN_true: Any,
+    r: NDArray[np.float64],
+    att: AttitudeEstimator | None,
+    attitude_at: AttitudeAt,
+) -> tuple[tuple[float, float, float, float], float]:
+    cam = u.cam
+    nso = tm.nsos[0]
+    if tm.q_valid and att is None:
+        q_CN_meas = np.asarray(tm.q_CN)
+    else:
+        # with star trackers the LOS is referred to their fused attitude: a navigation
+        # camera's own star solution in the coma is the weaker one
+        q_BN_est = attitude_at(t_meas, q_BN_true)
+        dcm_est = cam.dcm_CB @ Rotation.from_quat(q_BN_est).as_matrix()
+        q_CN_meas = Rotation.from_matrix(dcm_est).as_quat()
+    meas = los_measurement_from_centroid(
+        t_meas, nso.x_px, nso.y_px, cam.intrinsics.K, q_CN_meas, cam.dpu.centroid_sigma_px
+    )
+    meas = dataclasses.replace(
+        meas,
+        source=u.name,
+        # the star trackers' attitude error is shared by every camera
+        common_sigma_rad=0.0 if att is None else att.sigma_rad,
+    )
+    u.latency.push(t_meas, meas)
+    u_true_N = -r / np.linalg.norm(r)
+    los_err = float(math.acos(float(np.clip(np.dot(meas.u_N, u_true_N), -1.0, 1.0))))
+    return (nso.x_px, nso.y_px, nso.flux_dn, nso.snr), los_err
+
+
+def measure(
+    u: CameraUnit,
+    tm: Telemetry,
+    t_meas: int,
+    q_BN_true: Any,
+    r: NDArray[np.float64],
+    att: AttitudeEstimator | None,
+    attitude_at: AttitudeAt,
+) -> Measured:
+    """Push the measurement of report ``tm`` (exposed at ``t_meas``) into ``u``'s latency
+    line; ``q_BN_true`` and ``r`` are the truth of the frame the report is for."""
+    att_err = _NAN
+    if tm.q_valid:
+        att_err = _dpu_attitude_error(u.cam.dcm_CB, tm, q_BN_true)
+    if u.cam.role == "star_tracker":
+        if tm.q_valid:
+            _push_attitude(u, tm, t_meas)
+        return Measured(dpu_att_err_rad=att_err)
+    if tm.nsos:
+        cob, los_err = _push_los(u, tm, t_meas, q_BN_true, r, att, attitude_at)
+        return Measured(cob, los_err, att_err)
+    u.latency.push(t_meas, LosMeasurement(t_meas, (0.0, 0.0, 1.0), 1.0, False, u.name))
+    return Measured(dpu_att_err_rad=att_err)

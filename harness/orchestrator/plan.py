@@ -1,0 +1,130 @@
+"""The plan stage: the scene one camera sees at a tick, and the effects that frame calls for.
+
+Inputs: the camera unit, the truth position, velocity and attitude at the tick. Output: a
+:class:`FramePlan` — the scene with the planner's switches applied (harness.effects), the
+plan itself (smear, display quantisation, coma tolerance) and the body rate in C. Each
+decision goes to ``effects.jsonl``, one line per camera frame.
+
+Geometry: the camera's attitude is ``dcm_CN = dcm_CB · dcm_BN``; the observer's velocity for
+stellar aberration is the spacecraft's relative to the Sun (v_BN_N + v_N☉); a rotating
+nucleus turns about ``comet.spin_axis_N`` by θ = 2π t / P from its catalogue attitude.
+
+Assumptions and limitations: the nucleus spin is uniform about a fixed axis (no precession).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass
+from typing import Any, TextIO
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation
+
+from gnc import DustImpactParams, SpacecraftParams
+from gnc.dynamics import AttitudeState
+from gnc.timebase import NS_PER_S
+from harness.effects import ErrorBudget, plan_effects
+from harness.effects.plan import EffectPlan
+from harness.orchestrator.units import CameraUnit
+from harness.scenario import Scenario
+from renderer.scene import CameraPose, Scene
+
+__all__ = ["FramePlan", "PlanStage", "scene_at"]
+
+_S_PER_H = 3600.0
+
+
+def scene_at(
+    sc: Scenario,
+    base: Scene,
+    dcm_CB: NDArray[np.float64],
+    t_ns: int,
+    r: NDArray[np.float64],
+    v: NDArray[np.float64],
+    q_BN: Any,
+) -> Scene:
+    """``base`` posed for a camera mounted by ``dcm_CB`` at truth (r, v, q_BN), with the
+    nucleus turned to its attitude at ``t_ns``."""
+    dcm_CN = dcm_CB @ Rotation.from_quat(q_BN).as_matrix()
+    v_obs = v + np.asarray(sc.v_sun_km_s)
+    pose = CameraPose(
+        r_CN_N_km=tuple(float(c) for c in r),
+        q_CN=tuple(float(c) for c in Rotation.from_matrix(dcm_CN).as_quat(canonical=True)),
+        v_CN_N_km_s=tuple(float(c) for c in v_obs),
+    )
+    scene = dataclasses.replace(base, pose=pose)
+    period_h = sc.comet.rotation_period_h
+    if period_h is not None:
+        theta = 2 * math.pi * (t_ns / NS_PER_S) / (period_h * _S_PER_H)
+        spin = Rotation.from_rotvec(
+            theta * np.asarray(sc.comet.spin_axis_N) / np.linalg.norm(sc.comet.spin_axis_N)
+        )
+        nuc = scene.comet.nucleus
+        dcm_PN = Rotation.from_quat(nuc.q_PN).as_matrix() @ spin.as_matrix().T
+        q_PN = tuple(float(c) for c in Rotation.from_matrix(dcm_PN).as_quat(canonical=True))
+        scene = dataclasses.replace(
+            scene,
+            comet=dataclasses.replace(scene.comet, nucleus=dataclasses.replace(nuc, q_PN=q_PN)),
+        )
+    return scene
+
+
+@dataclass(frozen=True, slots=True)
+class FramePlan:
+    """What one camera frame renders."""
+
+    scene: Scene  # posed, with the planner's switches applied
+    plan: EffectPlan
+    omega_CN_C: NDArray[np.float64]  # [rad/s] body rate in C (for smear)
+
+
+class PlanStage:
+    """Scene posing and effect planning, with the decision log."""
+
+    def __init__(
+        self,
+        sc: Scenario,
+        budget: ErrorBudget,
+        dust: DustImpactParams | None,
+        spacecraft: SpacecraftParams,
+        log: TextIO,
+    ) -> None:
+        self.sc = sc
+        self.budget = budget
+        self.dust = dust
+        self.spacecraft = spacecraft
+        self.log = log
+
+    def frame(
+        self,
+        u: CameraUnit,
+        k: int,
+        fid: int,
+        t_ns: int,
+        r: NDArray[np.float64],
+        v: NDArray[np.float64],
+        state: AttitudeState,
+    ) -> FramePlan:
+        """The plan of camera ``u``'s frame ``fid`` on tick ``k`` (logged)."""
+        cam = u.cam
+        scene = scene_at(self.sc, u.scene, cam.dcm_CB, t_ns, r, v, state.q_BN)
+        omega_C = cam.dcm_CB @ np.asarray(state.omega_BN_B)
+        plan = plan_effects(
+            scene,
+            u.model,
+            u.exposure_s,
+            self.budget,
+            omega_CN_C_rad_s=tuple(float(c) for c in omega_C),
+            display=u.chain.display,
+            frame_interval_s=cam.period_ns / NS_PER_S,
+            dust=self.dust,
+            spacecraft=self.spacecraft,
+        )
+        rec = {"frame_id": fid, "camera": u.name, "tick": k, **plan.to_record()}
+        self.log.write(json.dumps(rec) + "\n")
+        self.log.flush()
+        return FramePlan(plan.apply(scene), plan, omega_C)

@@ -1,0 +1,131 @@
+"""Validates the orchestrator's stages one at a time (harness.orchestrator.schedule, truth,
+records, components.validate, loop.Orchestrator.tick).
+
+References: the schedule contract (a camera of period T exposes at t0 + n·T exactly, on a
+tick of gcd(T_i)); Euler's equations for a body at rest given an angular impulse
+(Δω = I⁻¹ΔL, Wertz 1978 §16.1: the gyroscopic term ω×Iω is second order in the small
+rate); the configure-then-run lifecycle (a scenario the loop cannot run is refused before
+its status says "running"); the column names of DESIGN.md §3 (frames and units).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from gnc import AngularImpulse, AttitudeDynamics, IntegratorSettings, SpacecraftParams
+from gnc.dynamics import WheelTorqueCmd
+from gnc.timebase import NS_PER_S
+from harness.orchestrator.loop import Orchestrator
+from harness.orchestrator.records import TickRecord
+from harness.orchestrator.schedule import CameraSchedule, ConfigurationError
+from harness.orchestrator.telemetry import read_rows
+from harness.orchestrator.truth import TruthStage
+from harness.scenario import scenario_from_dict
+from harness.sources import trajectory_source
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENE = ROOT / "campaigns" / "scenes" / "close.yaml"
+
+
+def _scenario(tmp: Path, **extra: Any) -> Any:
+    data = {
+        "scene": str(SCENE),
+        "seed": 7,
+        "time": {"t_start_s": -20.0, "t_end_s": -19.7, "camera_rate_hz": 10.0},
+        "render": {"backend": "gl", "size_px": 64},
+        "dpu": {"link": "inprocess"},
+        **extra,
+    }
+    return scenario_from_dict(data, str(tmp / "scenario.yaml"))
+
+
+def test_schedule_exposes_each_camera_on_its_own_period() -> None:
+    """Validation Test Description: a 10 Hz and a 4 Hz camera over 1 s from t0 = −5 s tick
+    at 20 Hz (gcd 50 ms); the first exposes on every second tick, the second on every fifth,
+    each at t0 + n·T exactly (integer ns)."""
+    t0 = -5 * NS_PER_S
+    s = CameraSchedule.between(t0, t0 + NS_PER_S, (100_000_000, 250_000_000))
+    assert (s.dt_ns, s.n_ticks) == (50_000_000, 20)
+    for cam, period in enumerate((100_000_000, 250_000_000)):
+        ticks = [k for k in range(s.n_ticks) if cam in s.due(k)]
+        assert [s.t_ns(k) for k in ticks] == [t0 + n * period for n in range(len(ticks))]
+        assert len(ticks) == NS_PER_S // period
+
+
+def test_window_shorter_than_a_tick_is_a_configuration_error() -> None:
+    """Validation Test Description: a run window of 40 ms at 10 Hz holds no tick: refused
+    with an error that names the keys and both times."""
+    with pytest.raises(ConfigurationError, match=r"time\.t_end_s .* t_start_s = 0\.0"):
+        CameraSchedule.between(0, 40_000_000, (100_000_000,))
+
+
+def test_free_running_in_process_dpu_refused_before_running(tmp_path: Path) -> None:
+    """Validation Test Description: mode sil-free with an in-process DPU cannot run (it has
+    no clock of its own): ``run`` raises a ConfigurationError naming the camera and the key,
+    ``status.json`` says "invalid" with that error — never "running" — and no telemetry
+    table is started."""
+    sc = _scenario(tmp_path, mode="sil-free")
+    out = tmp_path / "run"
+    with pytest.raises(ConfigurationError, match="camera 'navcam' has dpu.link: inprocess"):
+        Orchestrator(sc, out).run()
+    status = json.loads((out / "status.json").read_text())
+    assert status["state"] == "invalid" and "sil-free" in status["error"]
+    assert not (out / "telemetry.csv").exists()
+
+
+def test_truth_stage_kick_against_impulse_over_inertia(tmp_path: Path) -> None:
+    """Validation Test Description: the truth stage alone, a body at rest with no wheel
+    torque and a 0.01 N m s kick about x inside the tick: the step reports that impulse and
+    its impact point, and the body rate after it is I⁻¹ΔL to 1e-9 relative (Euler's
+    equations; the gyroscopic term is ~|ω|²·I·dt ≈ 1e-12 of it here)."""
+    sc = _scenario(tmp_path)
+    params = SpacecraftParams()
+    dyn = AttitudeDynamics(params, IntegratorSettings("rk", rk_max_step_s=0.025))
+    dL = (0.01, 0.0, 0.0)
+    kick = AngularImpulse(20_000_000, dL)
+
+    class _Spec:
+        point_B_m = (-1.0, 0.3, 0.2)
+        mass_kg = 1e-6
+
+    hits: list[tuple[int, Any, float | None]] = []
+    truth = TruthStage(
+        trajectory_source(sc, (1.0, 0.0, 0.0)), dyn, [kick], [_Spec()], None,
+        lambda t, p, m: hits.append((t, p, m)),
+    )
+    state = truth.reset(0, (0.0, 0.0, 0.0, 1.0), np.zeros(3))
+    step = truth.advance(0, 50_000_000, state, WheelTorqueCmd())
+    np.testing.assert_array_equal(step.dL_B_N_m_s, dL)
+    assert hits == [(20_000_000, _Spec.point_B_m, 1e-6)] and step.n_impacts == 0
+    want = np.linalg.solve(np.asarray(params.inertia_kg_m2), dL)
+    np.testing.assert_allclose(step.state.omega_BN_B, want, rtol=1e-9, atol=1e-15)
+    assert step.state.t_ns == 50_000_000
+
+
+@pytest.mark.gl
+def test_tick_is_callable_and_returns_frame_named_records(tmp_path: Path) -> None:
+    """Validation Test Description: after ``start`` the loop runs one tick per ``tick(k)``
+    call: tick 0 and 1 of a 10 Hz single-camera run return TickRecords whose tick index,
+    time (t0 + k·dt) and camera frame id are k, whose rows carry the frame-named columns
+    (q_BN_x … q_BN_w, omega_BN_B_x_rad_s, r_BN_N_x_km) with the record's values, and
+    ``finish`` leaves exactly those two rows in telemetry.csv (an incomplete run)."""
+    orch = Orchestrator(_scenario(tmp_path), tmp_path / "run")
+    orch.start()
+    recs = [orch.tick(0), orch.tick(1)]
+    summary = orch.finish(2)
+    assert not summary.complete and summary.frames == 2 and summary.error is None
+    for k, rec in enumerate(recs):
+        assert isinstance(rec, TickRecord) and isinstance(rec.dpu.tm_frame_id, int)
+        assert (rec.tick, rec.frame_id, rec.dpu.tm_frame_id) == (k, k, k)
+        assert rec.t_s == (orch.t0_ns + k * orch.dt_ns) / NS_PER_S
+        row = rec.row()
+        assert [row[f"q_BN_{a}"] for a in "xyzw"] == list(rec.q_BN)
+        assert row["omega_BN_B_y_rad_s"] == rec.omega_BN_B_rad_s[1]
+        assert row["r_BN_N_z_km"] == rec.r_BN_N_km[2]
+    cols = read_rows(tmp_path / "run" / "telemetry.csv")
+    assert cols["tick"] == ["0", "1"] and cols["frame_id"] == ["0", "1"]

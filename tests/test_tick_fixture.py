@@ -1,0 +1,116 @@
+"""Validates that the orchestrator's stages behave as the single-method loop did, and that the
+report reads tables written with the old column names.
+
+Reference: ``tests/data/tick_fixture.npz``, written by ``tests/data/make_tick_fixture.py``
+against the code before the stage refactor (commit recorded in the file): the demo scenario's
+first 10 s (200 ticks at 20 Hz, three cameras, GL renderer, sampled dust, DPUs in process).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from harness.orchestrator.records import current_columns
+from harness.report import write_report
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests" / "data"))
+from make_tick_fixture import run_window, table_texts  # noqa: E402
+
+FIXTURE = ROOT / "tests" / "data" / "tick_fixture.npz"
+#: wall-clock fields (differ between runs of the same seed)
+_WALL_CLOCK_KEYS = ("planning_ms",)
+#: grows with the scenario schema; read by the report, not compared
+_NOT_COMPARED = ("scenario.json",)
+
+
+def _fixture() -> dict[str, str]:
+    with np.load(FIXTURE) as f:
+        return {k: f[k].tobytes().decode() for k in f.files if not k.startswith("_")}
+
+
+def _csv_columns(text: str) -> dict[str, list[str]]:
+    rows = list(csv.reader(io.StringIO(text)))
+    return {h: [r[i] for r in rows[1:]] for i, h in enumerate(rows[0])}
+
+
+def _jsonl(text: str) -> list[dict]:
+    recs = [json.loads(line) for line in text.splitlines()]
+    for r in recs:
+        for k in _WALL_CLOCK_KEYS:
+            r.pop(k, None)
+    return recs
+
+
+@pytest.mark.slow
+@pytest.mark.gl
+def test_demo_first_10_s_telemetry_and_metrics_against_pre_refactor_fixture(
+    tmp_path: Path,
+) -> None:
+    """Validation Test Description: the demo's first 10 s run by the staged orchestrator give
+    the same telemetry as the code before the refactor: every cell of ``telemetry.csv`` and
+    of each ``cameras/<name>.csv`` is the same string (floats are written with ``repr``, so
+    equal strings are equal float64 values: tolerance 0; old column names mapped to the new
+    ones by records.current_columns), the effect decisions (less their wall-clock planning
+    time), the events, ``cameras.json`` and every metric in ``metrics.json`` are identical.
+    SIL lock-step is bit-deterministic for the same seed, hence the exact comparison."""
+    ref = _fixture()
+    new = table_texts(run_window(ROOT, tmp_path / "run"))
+    assert set(new) == set(ref)
+    for name, text in new.items():
+        if name in _NOT_COMPARED:
+            continue
+        old = ref[name]
+        if name.endswith(".csv"):
+            want, got = current_columns(_csv_columns(old)), _csv_columns(text)
+            assert set(got) == set(want), f"{name}: columns {sorted(set(got) ^ set(want))}"
+            for col, values in want.items():
+                assert got[col] == values, f"{name}: column {col} differs"
+        elif name.endswith(".jsonl"):
+            assert _jsonl(text) == _jsonl(old), name
+        else:
+            assert json.loads(text) == json.loads(old) or text == old, name
+
+
+def test_report_metrics_from_old_column_names_against_fixture(tmp_path: Path) -> None:
+    """Validation Test Description: a run folder holding the pre-refactor tables (``q_x``,
+    ``r_x_km``, ``nav_err_x_km``, ``frame_id`` as the tick, ``cam_frame_id``) is reported by
+    today's ``comet-hil report``: every metric equals the one the old code wrote (exactly:
+    the same strings parsed by the same arithmetic; NaN where the old one was NaN)."""
+    ref = _fixture()
+    run = tmp_path / "old_run"
+    (run / "cameras").mkdir(parents=True)
+    for name, text in ref.items():
+        if name != "metrics.json":
+            (run / name).write_text(text)
+    (run / "status.json").write_text(json.dumps({"state": "complete", "packets_lost": 0}))
+    assert "cam_frame_id" in ref["telemetry.csv"].split("\n", 1)[0]  # the old header
+    write_report(run)
+    got = json.loads((run / "metrics.json").read_text())
+    want = json.loads(ref["metrics.json"])
+    assert set(got) == set(want)
+    for key, value in want.items():
+        np.testing.assert_equal(got[key], value, err_msg=key)
+
+
+def test_current_columns_maps_every_old_telemetry_name() -> None:
+    """Validation Test Description: the old telemetry header maps to the new one: the frame
+    letters and units appear (q_x → q_BN_x, omega_x_rad_s → omega_BN_B_x_rad_s, r_x_km →
+    r_BN_N_x_km), the tick index is ``tick`` and ``frame_id`` is the camera's own id (from
+    ``cam_frame_id``); a current header is left as it is."""
+    old = _csv_columns(_fixture()["telemetry.csv"])
+    new = current_columns(old)
+    for a in "xyz":
+        assert new[f"q_BN_{a}"] == old[f"q_{a}"]
+        assert new[f"omega_BN_B_{a}_rad_s"] == old[f"omega_{a}_rad_s"]
+        assert new[f"r_BN_N_{a}_km"] == old[f"r_{a}_km"]
+    assert new["q_BN_w"] == old["q_w"]
+    assert new["tick"] == old["frame_id"] and new["frame_id"] == old["cam_frame_id"]
+    assert current_columns(new) == new
