@@ -52,7 +52,8 @@ def _record(t_start_s: float, t_end_s: float, tmp: Path) -> tuple[list[dict[str,
     orch = Orchestrator(sc, tmp)
     orch.configure()
     ticks: list[dict[str, Any]] = []
-    chain_frame = orch.chain.frame
+    chain = orch.units[0].chain  # the NAVCAM's image chain
+    chain_frame = chain.frame
 
     def frame(scene, omega, exposure_s, smear=True, quantise=True):  # noqa: ANN001, ANN202
         out = chain_frame(scene, omega, exposure_s, smear=smear, quantise=quantise)
@@ -78,7 +79,7 @@ def _record(t_start_s: float, t_end_s: float, tmp: Path) -> tuple[list[dict[str,
         configs.append(config)
         return _Recording(config)
 
-    orch.chain.frame = frame  # type: ignore[method-assign]
+    chain.frame = frame  # type: ignore[method-assign]
     original = loop_mod.open_dpu_session
     loop_mod.open_dpu_session = session
     try:

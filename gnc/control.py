@@ -37,6 +37,7 @@ from numpy.typing import NDArray
 from gnc.dynamics import AttitudeState, SpacecraftParams, WheelTorqueCmd, clip_wheel_torque
 from gnc.frames import dcm_from_quat, quat_error_vector
 from gnc.guidance import AttitudeReference
+from gnc.timebase import NS_PER_S as _NS_PER_S
 
 __all__ = [
     "tracking_error",
@@ -48,8 +49,6 @@ __all__ = [
     "ModeStatus",
     "tracking_authority_required",
 ]
-
-_NS_PER_S = 1_000_000_000
 
 
 def tracking_error(

@@ -1,7 +1,7 @@
 """Dust impacts on the spacecraft: Poisson arrivals, shield geometry, angular impulses.
 
 Rate of impacts of bin *i* (DESIGN.md §7): λ_i(t) = A_eff(t) · ρ_i(r(t)) · |v_rel|, with the
-coma density of the renderer's model (DESIGN.md §4)
+coma density of the renderer's model (DESIGN.md §4; one definition, renderer.dust_density)
 
     ρ_i(p) = C_i / |p|² · (1 + K1_i cosθ + K2_i cos²θ),  cosθ = p̂·ŝ,  R_nucleus ≤ |p| ≤ R_max
 
@@ -35,7 +35,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from gnc.dynamics import AngularImpulse, SpacecraftParams
 from gnc.frames import dcm_from_quat
+from gnc.timebase import NS_PER_S
 from gnc.trajectory import StraightLineFlyby
+from renderer.dust_density import BinLaw, edcm_density_km3, min_angular_factor
+from renderer.scene import Coma
 
 __all__ = [
     "GrainBin",
@@ -45,6 +48,7 @@ __all__ = [
     "DustImpact",
     "DustImpactGenerator",
     "coma_density_km3",
+    "grain_bins",
     "effective_area_m2",
     "impact_rate_per_s",
     "angular_impulse_N_m_s",
@@ -54,7 +58,6 @@ __all__ = [
     "scripted_kick",
 ]
 
-_NS_PER_S = 1_000_000_000
 _M2_TO_KM2 = 1e-6
 
 Vec3 = tuple[float, float, float]
@@ -62,9 +65,9 @@ Vec3 = tuple[float, float, float]
 
 @dataclass(frozen=True, slots=True)
 class GrainBin:
-    """One grain-size bin: the coma density law and the grain mass (harness converts the
-    renderer's ``DustBin``: ``C_km_inv`` scaled by the activity, ``mass_kg`` from radius
-    and bulk density)."""
+    """One grain-size bin: the coma density law and the grain mass (:func:`grain_bins` makes
+    them from the renderer's ``DustBin``: ``C_km_inv`` scaled by the activity, ``mass_kg``
+    from radius and bulk density)."""
 
     C_km_inv: float  # [grains km⁻¹]: ρ = C/|p|² grains km⁻³ with |p| in km
     K1: float
@@ -79,8 +82,7 @@ class GrainBin:
                 f"a grain bin needs C_km_inv ≥ 0, mass_kg > 0, spread ≥ 0; got "
                 f"{self.C_km_inv}, {self.mass_kg}, {self.mass_spread_dex}"
             )
-        c = np.linspace(-1.0, 1.0, 201)
-        if np.min(1.0 + self.K1 * c + self.K2 * c * c) < -1e-12:
+        if min_angular_factor(self.K1, self.K2) < -1e-12:
             raise ValueError(
                 f"1 + K1 cosθ + K2 cos²θ must be ≥ 0 for all θ; got K1={self.K1}, K2={self.K2}"
             )
@@ -158,19 +160,24 @@ def coma_density_km3(
     bins: Sequence[GrainBin], r_N_km: ArrayLike, s_hat_N: ArrayLike,
     R_nucleus_km: float = 0.0, R_max_km: float | None = None,
 ) -> NDArray[np.float64]:
-    """ρ_i at positions (…, 3) [grains km⁻³] → (…, n_bins) (DESIGN.md §4)."""
-    r = np.asarray(r_N_km, dtype=np.float64)
-    rr = np.sum(r * r, axis=-1)
-    cos_t = (r @ np.asarray(s_hat_N, dtype=np.float64)) / np.sqrt(rr)
-    C = np.array([b.C_km_inv for b in bins])
-    K1 = np.array([b.K1 for b in bins])
-    K2 = np.array([b.K2 for b in bins])
-    c = cos_t[..., None]
-    rho = C / rr[..., None] * (1.0 + K1 * c + K2 * c * c)
-    inside = rr < R_nucleus_km**2
-    if R_max_km is not None:
-        inside = inside | (rr > R_max_km**2)
-    return np.where(inside[..., None], 0.0, rho)
+    """ρ_i at positions (…, 3) [grains km⁻³] → (…, n_bins): the coma's density law
+    (renderer.dust_density, DESIGN.md §4) for the impact model's bins."""
+    return edcm_density_km3(BinLaw.of(bins), r_N_km, s_hat_N, R_nucleus_km, R_max_km)
+
+
+def grain_bins(coma: Coma) -> tuple[GrainBin, ...]:
+    """The renderer coma's bins as impact-model bins: C scaled by the coma's activity, the
+    mass from the radius and the bulk density (``DustBin.mass_kg``)."""
+    return tuple(
+        GrainBin(
+            C_km_inv=b.C_km_inv * coma.activity,
+            K1=b.K1,
+            K2=b.K2,
+            mass_kg=b.mass_kg,
+            radius_um=b.radius_um,
+        )
+        for b in coma.bins
+    )
 
 
 def effective_area_m2(panels: Sequence[ShieldPanel], v_hat_B: ArrayLike) -> NDArray[np.float64]:
@@ -290,7 +297,7 @@ class DustImpactGenerator:
             raise ValueError(f"time must not go backwards: at {self._t_ns} ns, asked {t_ns} ns")
         lam1 = self._rate(r_BN_N, v_BN_N, q_BN)
         lam0, self._lam = self._lam, lam1
-        dt_s = (t_ns - self._t_ns) / _NS_PER_S
+        dt_s = (t_ns - self._t_ns) / NS_PER_S
         t0_ns, self._t_ns = self._t_ns, t_ns
         counts = self.rng.poisson(0.5 * (lam0 + lam1) * dt_s)
         if counts.sum() == 0:

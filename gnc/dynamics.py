@@ -33,6 +33,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from gnc.frames import dcm_from_quat
+from gnc.timebase import NS_PER_S
 
 __all__ = [
     "SpacecraftParams",
@@ -48,7 +49,6 @@ __all__ = [
     "inertial_momentum_N",
 ]
 
-_NS_PER_S = 1_000_000_000
 # λ of the norm-restoring term [1/s]: mild so CVODES stays non-stiff, and at most 1/(2h) for
 # RK4 so that λh stays inside RK4's stability interval (|λh| < 2.78)
 _QUAT_STAB_PER_S = 1.0
@@ -284,7 +284,7 @@ class AttitudeDynamics:
         t_ns = int(t_ns)
         if t_ns < self._t_ns:
             raise ValueError(f"time must not go backwards: at {self._t_ns} ns, asked {t_ns} ns")
-        dt_total = (t_ns - self._t_ns) / _NS_PER_S
+        dt_total = (t_ns - self._t_ns) / NS_PER_S
         u = clip_wheel_torque(self.params, cmd.u_B_N_m, self._x[7:10], dt_total)
         pending = sorted(
             (imp for imp in impulses if self._t_ns < imp.t_ns <= t_ns), key=lambda i: i.t_ns
@@ -292,12 +292,12 @@ class AttitudeDynamics:
         t_cur = self._t_ns
         x = self._x
         for imp in pending:
-            x = self.propagate(x, u, tau_ext_B, (imp.t_ns - t_cur) / _NS_PER_S)
+            x = self.propagate(x, u, tau_ext_B, (imp.t_ns - t_cur) / NS_PER_S)
             x = x.copy()
             dL_B = np.asarray(imp.dL_B_N_m_s, dtype=np.float64)
             x[4:7] += self._inertia_inv @ dL_B
             self.impulse_sum_N = self.impulse_sum_N + dcm_from_quat(x[0:4]).T @ dL_B
             t_cur = imp.t_ns
-        self._x = self.propagate(x, u, tau_ext_B, (t_ns - t_cur) / _NS_PER_S)
+        self._x = self.propagate(x, u, tau_ext_B, (t_ns - t_cur) / NS_PER_S)
         self._t_ns = t_ns
         return self.state

@@ -79,6 +79,7 @@ from scipy.spatial.transform import Rotation
 from scipy.stats import chi2
 
 from gnc.frames import tangent_basis
+from gnc.timebase import NS_PER_S
 
 __all__ = [
     "AttitudeEstimator",
@@ -98,7 +99,6 @@ __all__ = [
     "nees",
 ]
 
-_NS_PER_S = 1_000_000_000
 DEFAULT_GATE_CHI2 = float(chi2.ppf(1.0 - 1e-4, 2))  # 18.4: a 1-in-10⁴ false rejection
 
 
@@ -326,13 +326,13 @@ class NavFilter:
             if meas.t_ns < self._t_ns:
                 self._counts[2] += 1
             else:
-                dt = (meas.t_ns - self._t_ns) / _NS_PER_S
+                dt = (meas.t_ns - self._t_ns) / NS_PER_S
                 x, P = ekf_predict(self._x, self._P, dt, self.q_km2_s3)
                 x, P, ok, nis = ekf_update_los(x, P, meas.u_N, meas.sigma_rad, self.gate_chi2)
                 self._x, self._P, self._t_ns = x, P, meas.t_ns
                 self._nis = float(nis)
                 self._counts[0 if bool(ok) else 1] += 1
-        dt = (int(t_ns) - self._t_ns) / _NS_PER_S
+        dt = (int(t_ns) - self._t_ns) / NS_PER_S
         x, P = ekf_predict(self._x, self._P, dt, self.q_km2_s3) if dt != 0 else (self._x, self._P)
         return self._estimate(x, P, int(t_ns))
 
@@ -384,7 +384,7 @@ class FusedNavFilter:
               ) -> tuple[NDArray, NDArray, list[bool], float]:
         """Predict to the group's exposure time; gate each LOS on its own; update with the
         accepted ones together when they share an attitude error, else one by one."""
-        x, P = ekf_predict(x, P, (group[0].t_ns - t_ns) / _NS_PER_S, self.q_km2_s3)
+        x, P = ekf_predict(x, P, (group[0].t_ns - t_ns) / NS_PER_S, self.q_km2_s3)
         sig_c = max(m.common_sigma_rad for m in group)
         oks, nis = [], float("nan")
         if len(group) == 1 or sig_c == 0.0:
@@ -442,7 +442,7 @@ class FusedNavFilter:
         for group in self._groups(self._pending):
             x, P, _, self._nis = self._step(x, P, t, group)
             t = group[0].t_ns
-        dt = (t_ns - t) / _NS_PER_S
+        dt = (t_ns - t) / NS_PER_S
         if dt != 0:
             x, P = ekf_predict(x, P, dt, self.q_km2_s3)
         totals = [sum(getattr(c, k) for c in self.counts.values())
@@ -497,7 +497,7 @@ class AttitudeEstimator:
 
     def propagate(self, t_ns: int, omega_B_rad_s: ArrayLike) -> None:
         t_ns = int(t_ns)
-        dt = (t_ns - self._t_ns) / _NS_PER_S
+        dt = (t_ns - self._t_ns) / NS_PER_S
         if dt <= 0:
             raise ValueError(f"propagate must advance in time: at {self._t_ns}, asked {t_ns}")
         step = Rotation.from_rotvec(-dt * np.asarray(omega_B_rad_s, dtype=np.float64))
@@ -506,7 +506,7 @@ class AttitudeEstimator:
         self._dcm_BN = R @ self._dcm_BN
         self._t_ns = t_ns
         self._gyro[t_ns] = self._G
-        oldest = t_ns - round(self.history_s * _NS_PER_S)
+        oldest = t_ns - round(self.history_s * NS_PER_S)
         for t in [t for t in self._gyro if t < oldest]:
             del self._gyro[t]
 

@@ -25,10 +25,9 @@ from scipy.spatial.transform import Rotation
 
 from gnc.filter import NavEstimate
 from gnc.frames import dcm_boresight, quat_from_dcm
+from gnc.timebase import NS_PER_S as _NS_PER_S
 
 __all__ = ["AttitudeReference", "pointing_reference", "PointingGuidance"]
-
-_NS_PER_S = 1_000_000_000
 
 
 @dataclass(frozen=True, slots=True)

@@ -34,11 +34,10 @@ from gnc.filter import NavEstimate, NavFilter
 from gnc.frames import dcm_from_quat, quat_from_dcm
 from gnc.guidance import PointingGuidance, pointing_reference
 from gnc.sensors import LosSensor
+from gnc.timebase import NS_PER_S
 from gnc.trajectory import StraightLineFlyby
 
 __all__ = ["LoopConfig", "LoopRecord", "run_kinematic_loop"]
-
-_NS_PER_S = 1_000_000_000
 
 
 @dataclass(frozen=True, slots=True)
@@ -86,9 +85,9 @@ def _truth_nav(t_ns: int, flyby: StraightLineFlyby) -> NavEstimate:
 def run_kinematic_loop(cfg: LoopConfig) -> LoopRecord:
     rng = np.random.default_rng(cfg.seed)
     fb = cfg.flyby
-    t0 = round(cfg.t_start_s * _NS_PER_S)
-    n_ticks = int(round((cfg.t_end_s - cfg.t_start_s) * _NS_PER_S / cfg.dt_ns))
-    dt_s = cfg.dt_ns / _NS_PER_S
+    t0 = round(cfg.t_start_s * NS_PER_S)
+    n_ticks = int(round((cfg.t_end_s - cfg.t_start_s) * NS_PER_S / cfg.dt_ns))
+    dt_s = cfg.dt_ns / NS_PER_S
     r0, v0 = fb.state_at_ns(t0)
     dcm_RN, w_RN_N, _ = pointing_reference(r0, v0)
     dyn = AttitudeDynamics(cfg.params, cfg.integrator)
@@ -142,7 +141,7 @@ def run_kinematic_loop(cfg: LoopConfig) -> LoopRecord:
         state = dyn.update(t_ns + cfg.dt_ns, cmd, impulses=impulses)
         bore_N = dcm_from_quat(state.q_BN)[2]
         cos_e = float(np.clip(-bore_N @ r1 / np.linalg.norm(r1), -1.0, 1.0))
-        rec_t.append((t_ns + cfg.dt_ns) / _NS_PER_S)
+        rec_t.append((t_ns + cfg.dt_ns) / NS_PER_S)
         rec_err.append(math.acos(cos_e))
         rec_mode.append(status.mode)
         rec_w.append(state.omega_BN_B)

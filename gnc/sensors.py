@@ -29,6 +29,7 @@ from scipy.spatial.transform import Rotation
 
 from gnc.filter import LosMeasurement
 from gnc.frames import dcm_from_quat, tangent_basis
+from gnc.timebase import NS_PER_S
 
 __all__ = [
     "GyroParams",
@@ -42,7 +43,6 @@ __all__ = [
     "LosSensor",
 ]
 
-_NS_PER_S = 1_000_000_000
 T = TypeVar("T")
 
 
@@ -71,7 +71,7 @@ class Gyro:
         self.bias_B_rad_s = self.params.bias_instability_rad_s * self.rng.normal(size=3)
 
     def update(self, t_ns: int, omega_BN_B: ArrayLike) -> GyroMeasurement:
-        dt = (int(t_ns) - self._t_ns) / _NS_PER_S
+        dt = (int(t_ns) - self._t_ns) / NS_PER_S
         if dt <= 0:
             raise ValueError(f"gyro samples must advance in time: at {self._t_ns}, asked {t_ns}")
         p = self.params

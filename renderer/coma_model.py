@@ -1,7 +1,8 @@
 """The dust coma's density model, its default size bins and their Afρ anchor.
 
 Density per bin (the Engineering Dust Coma Model's global fit, DESIGN.md §4):
-ρ_i(p) = C_i / |p|² · (1 + K1_i cosθ + K2_i cos²θ), cosθ = p̂·ŝ, |p| ≥ R_nucleus.
+ρ_i(p) = C_i / |p|² · (1 + K1_i cosθ + K2_i cos²θ), cosθ = p̂·ŝ, |p| ≥ R_nucleus — defined
+once in renderer.dust_density, which gnc's dust-impact model uses too.
 
 **Afρ anchor** (A'Hearn et al. 1984, AJ 89, 579). For an isotropic 1/r² coma the column
 at projected distance ρ is N(ρ) = πC/ρ, so I/F(ρ) = Φ(α)·Σ p_i σ_i π C_i / ρ and the
@@ -33,6 +34,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from renderer.dust_density import BinLaw, edcm_density_km3
 from renderer.scene import Coma, DustBin
 
 __all__ = [
@@ -54,11 +56,10 @@ _KM_TO_CM = 1e5
 def density(
     bin_: DustBin, p_N_km: ArrayLike, s_hat_N: ArrayLike, activity: float = 1.0
 ) -> NDArray[np.float64]:
-    """Number density [grains km⁻³] of one bin at points ``p_N_km`` (..., 3)."""
-    p = np.asarray(p_N_km, dtype=np.float64)
-    r2 = np.sum(p * p, axis=-1)
-    cos_t = (p @ np.asarray(s_hat_N, dtype=np.float64)) / np.sqrt(r2)
-    return activity * bin_.C_km_inv / r2 * (1.0 + bin_.K1 * cos_t + bin_.K2 * cos_t * cos_t)
+    """Number density [grains km⁻³] of one bin at points ``p_N_km`` (..., 3), the activity
+    scaling its C (renderer.dust_density; no nucleus or outer cut-off here)."""
+    rho = edcm_density_km3(BinLaw.of((bin_,), activity), p_N_km, s_hat_N)
+    return rho[..., 0]
 
 
 def bin_weights(coma: Coma) -> tuple[float, float, float]:

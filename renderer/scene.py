@@ -33,6 +33,8 @@ from pydantic import ConfigDict, Field, field_validator, model_validator
 from pydantic.dataclasses import dataclass
 from scipy.spatial.transform import Rotation
 
+from renderer.dust_density import min_angular_factor  # re-exported: the bins' check
+
 __all__ = [
     "CameraIntrinsics",
     "CameraPose",
@@ -271,16 +273,6 @@ class DustBin:
     def mass_kg(self) -> float:
         r_m = self.radius_um * 1e-6
         return 4.0 / 3.0 * math.pi * r_m**3 * self.bulk_density_kg_m3
-
-
-def min_angular_factor(K1: float, K2: float) -> float:
-    """Minimum over cosθ ∈ [-1, 1] of 1 + K1 c + K2 c²."""
-    candidates = [1.0 - K1 + K2, 1.0 + K1 + K2]
-    if K2 > 0:
-        c = -K1 / (2 * K2)
-        if -1.0 <= c <= 1.0:
-            candidates.append(1.0 + K1 * c + K2 * c * c)
-    return min(candidates)
 
 
 @dataclass(frozen=True, slots=True, config=_CONFIG)

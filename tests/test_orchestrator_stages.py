@@ -99,7 +99,7 @@ def test_truth_stage_kick_against_impulse_over_inertia(tmp_path: Path) -> None:
         lambda t, p, m: hits.append((t, p, m)),
     )
     state = truth.reset(0, (0.0, 0.0, 0.0, 1.0), np.zeros(3))
-    step = truth.advance(0, 50_000_000, state, WheelTorqueCmd())
+    step = truth.advance(truth.at(0, state), 50_000_000, WheelTorqueCmd())
     np.testing.assert_array_equal(step.dL_B_N_m_s, dL)
     assert hits == [(20_000_000, _Spec.point_B_m, 1e-6)] and step.n_impacts == 0
     want = np.linalg.solve(np.asarray(params.inertia_kg_m2), dL)

@@ -35,6 +35,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation
 
+from gnc.timebase import NS_PER_S
 from harness.scenario import (
     Aperture,
     CameraFailure,
@@ -60,7 +61,6 @@ __all__ = [
     "with_fov",
 ]
 
-_NS = 1_000_000_000
 _MIN_TICK_NS = 1_000_000
 _ARCSEC = math.pi / (180.0 * 3600.0)
 
@@ -86,7 +86,7 @@ class ResolvedCamera:
 
     @property
     def rate_hz(self) -> float:
-        return _NS / self.period_ns
+        return NS_PER_S / self.period_ns
 
 
 def mounting_dcm_CB(
@@ -194,7 +194,7 @@ def _resolve(sc: Scenario, spec: CameraSpec, scene_camera: CameraIntrinsics) -> 
         role=spec.role,
         intrinsics=cam,
         dcm_CB=mounting_dcm_CB(spec.boresight_B, math.radians(spec.roll_deg), spec.dcm_CB),
-        period_ns=round(_NS / rate),
+        period_ns=round(NS_PER_S / rate),
         display=spec.display if spec.display is not None else sc.display,
         camera=spec.camera if spec.camera is not None else sc.camera,
         dpu=spec.dpu if spec.dpu is not None else sc.dpu,

@@ -21,7 +21,8 @@ import numpy as np
 
 from dpu_interfaces.sim.camera import CameraModel
 from dpu_interfaces.sim.pipeline import PipelineConfig
-from gnc import AngularImpulse, DustImpactParams, GrainBin, SpacecraftParams, scripted_kick
+from gnc import AngularImpulse, DustImpactParams, SpacecraftParams, scripted_kick
+from gnc.dust import grain_bins
 from gnc.sensors import LatencyLine
 from gnc.timebase import NS_PER_S
 from harness.orchestrator.cameras import ResolvedCamera, onboard_catalogue_arrays
@@ -133,19 +134,9 @@ def dust_in_loop(sc: Scenario, scene: Scene, rng: np.random.Generator) -> DustIn
     coma = scene.comet.coma
     if not (sc.dust.sampled and coma.bins and coma.activity > 0):
         return None
-    grains = tuple(
-        GrainBin(
-            C_km_inv=b.C_km_inv * coma.activity,
-            K1=b.K1,
-            K2=b.K2,
-            mass_kg=b.mass_kg,
-            radius_um=b.radius_um,
-        )
-        for b in coma.bins
-    )
     return DustInLoop(
         DustImpactParams(
-            grains,
+            grain_bins(coma),
             beta=sc.dust.beta,
             R_nucleus_km=equivalent_radius_km(scene.comet.nucleus),
             R_max_km=coma.R_max_km,

@@ -22,10 +22,9 @@ from numpy.typing import ArrayLike, NDArray
 from gnc import AngularImpulse, DustImpact, DustImpactGenerator, DustImpactParams
 from gnc.dust import angular_impulse_N_m_s, effective_area_m2, impact_rate_per_s
 from gnc.frames import dcm_from_quat
+from gnc.timebase import NS_PER_S
 
 __all__ = ["DustInLoop"]
-
-_NS = 1_000_000_000
 
 
 @dataclass
@@ -80,7 +79,7 @@ class DustInLoop:
         impacts = self.sampled.update(t_ns, r, v, q_BN) if self.sampled is not None else ()
         swarm = None
         if self.swarm is not None and t_ns > self._t_ns:
-            dL = self._swarm_impulse(r, v, q_BN, (t_ns - self._t_ns) / _NS)
+            dL = self._swarm_impulse(r, v, q_BN, (t_ns - self._t_ns) / NS_PER_S)
             swarm = AngularImpulse((self._t_ns + t_ns) // 2, tuple(float(c) for c in dL))
         self._t_ns = int(t_ns)
         return impacts, swarm

@@ -26,7 +26,6 @@ from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from dpu_interfaces.protocol import Telemetry
-from gnc.dynamics import AttitudeState
 from gnc.filter import AttitudeEstimator
 from gnc.timebase import NS_PER_S
 from harness.orchestrator.chain import ChainOutput
@@ -35,6 +34,7 @@ from harness.orchestrator.events import EventLog
 from harness.orchestrator.measure import AttitudeAt, Measured, measure
 from harness.orchestrator.plan import PlanStage
 from harness.orchestrator.records import Centroid, DpuCells, ShotRecord
+from harness.orchestrator.truth import TruthAt
 from harness.orchestrator.units import CameraUnit
 from renderer.scene import CameraIntrinsics
 
@@ -85,24 +85,16 @@ class _Report:
     dpu_ms: float
 
 
+@dataclass
 class ExposeStage:
     """One frame of one camera."""
 
-    def __init__(
-        self,
-        plan: PlanStage,
-        events: EventLog,
-        free_running: bool,
-        t0_ns: int,
-        att: AttitudeEstimator | None,
-        attitude_at: AttitudeAt,
-    ) -> None:
-        self.plan = plan
-        self.events = events
-        self.free_running = free_running
-        self.t0_ns = t0_ns
-        self.att = att
-        self.attitude_at = attitude_at
+    plan: PlanStage
+    events: EventLog
+    free_running: bool  # sil-free: the DPU exposes on its own clock
+    t0_ns: int  # [ns] the first tick (free-running reports are stamped from it)
+    att: AttitudeEstimator | None  # the star trackers' fused attitude (None: none)
+    attitude_at: AttitudeAt  # the attitude a LOS without a star solution is referred to
 
     def _failure_state(self, u: CameraUnit, t_ns: int, fid: int) -> str | None:
         down = u.down(t_ns)
@@ -140,17 +132,9 @@ class ExposeStage:
         )
         return _Report(tm, seen, dpu_ms)
 
-    def expose(
-        self,
-        u: CameraUnit,
-        k: int,
-        t_ns: int,
-        r: NDArray[np.float64],
-        v: NDArray[np.float64],
-        state: AttitudeState,
-    ) -> Shot:
-        """Camera ``u``'s frame on tick ``k`` at truth (r, v, state)."""
-        cam = u.cam
+    def expose(self, u: CameraUnit, k: int, now: TruthAt) -> Shot:
+        """Camera ``u``'s frame on tick ``k`` at the truth ``now``."""
+        cam, t_ns, r, state = u.cam, now.t_ns, now.r, now.state
         fid = u.frame
         u.frame += 1
         down = self._failure_state(u, t_ns, fid)
@@ -164,7 +148,7 @@ class ExposeStage:
         if down == "camera":
             u.no_report += 1
         else:
-            fp = self.plan.frame(u, k, fid, t_ns, r, v, state)
+            fp = self.plan.frame(u, k, fid, now)
             out = u.chain.frame(
                 fp.scene,
                 fp.omega_CN_C,

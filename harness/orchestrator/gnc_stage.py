@@ -23,7 +23,7 @@ the DPU has no star solution) is the truth with the configured knowledge noise.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -37,6 +37,7 @@ from gnc.filter import AttitudeEstimator, AttitudeMeasurement, FusedNavFilter, L
 from gnc.sensors import Gyro
 from gnc.timebase import NS_PER_S
 from harness.orchestrator.events import EventLog
+from harness.orchestrator.truth import TruthAt
 from harness.orchestrator.units import CameraUnit
 from harness.scenario import Scenario
 
@@ -76,35 +77,27 @@ def guide_index(units: list[CameraUnit], t_ns: int, current: int | None) -> int:
     return order[0] if current is None else current
 
 
+@dataclass
 class GncStage:
     """Navigation, guidance and control, with the attitude knowledge they rely on."""
 
-    def __init__(
-        self,
-        sc: Scenario,
-        units: list[CameraUnit],
-        nav: FusedNavFilter,
-        guidance: PointingGuidance,
-        ctrl: PDController | MPCController,
-        modes: PointingModeManager,
-        att: AttitudeEstimator | None,
-        gyro: Gyro,
-        rng_attitude: np.random.Generator,
-        events: EventLog,
-    ) -> None:
-        self.sc = sc
-        self.units = units
-        self.nav = nav
-        self.guidance = guidance
-        self.ctrl = ctrl
-        self.modes = modes
-        self.att = att
-        self.gyro = gyro
-        self.rng_attitude = rng_attitude
-        self.events = events
-        self.guide = _navigation_order(units)[0]  # until start-up checks their health
-        self.err_prev = 0.0
-        self.awaiting: list[tuple[str, int]] = []  # (failed camera, failure time)
+    sc: Scenario
+    units: list[CameraUnit]
+    nav: FusedNavFilter
+    guidance: PointingGuidance
+    ctrl: PDController | MPCController
+    modes: PointingModeManager
+    att: AttitudeEstimator | None  # the star trackers' fused attitude (None: no tracker)
+    gyro: Gyro
+    rng_attitude: np.random.Generator  # attitude knowledge noise without star trackers
+    events: EventLog
+    guide: int = field(init=False)  # index of the camera guidance points
+    err_prev: float = field(init=False, default=0.0)  # [rad] last tracking error
+    awaiting: list[tuple[str, int]] = field(init=False, default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.guide = _navigation_order(self.units)[0]  # until start-up checks their health
+        self.guidance.dcm_CB = self.units[self.guide].cam.dcm_CB
 
     # ------------------------------------------------------------------ attitude knowledge
     def q_est_BN(self, q_BN: Any) -> NDArray[np.float64]:
@@ -181,17 +174,17 @@ class GncStage:
             self.guide = guide
             self.guidance.dcm_CB = self.units[guide].cam.dcm_CB
 
-    def update(
-        self, t_ns: int, dt_ns: int, r: NDArray, v: NDArray, state: AttitudeState
-    ) -> GncOutput:
-        """Measurements due at ``t_ns`` → estimate → reference for ``t_ns + dt_ns`` → torque."""
+    def update(self, now: TruthAt, dt_ns: int) -> GncOutput:
+        """Measurements due at ``now`` → estimate → reference for ``now + dt_ns`` → torque
+        (the truth is used only for perfect navigation and the tracking error)."""
+        t_ns, state = now.t_ns, now.state
         ready_los, ready_att = self._ready(t_ns)
         if self.att is not None:
             self.att.update(t_ns, ready_att)
         valid_los = [m for m in ready_los if m.valid]
         meas_valid: bool | None = None if not ready_los else bool(valid_los)
         self._note_reacquisitions(t_ns, valid_los)
-        est = self._estimate(t_ns, ready_los, r, v)
+        est = self._estimate(t_ns, ready_los, now.r, now.v)
         self._switch_guide(t_ns)
         status = self.modes.update(t_ns, meas_valid, self.err_prev)
         ref = self.guidance.update(t_ns, est, t_ns + dt_ns, status.offset_C_rad)

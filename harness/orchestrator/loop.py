@@ -183,7 +183,7 @@ class Orchestrator:
             else MPCController(self.params, dt_s=self.schedule.dt_s)
         )
         has_star_trackers = any(c.role == "star_tracker" for c in self.cams)
-        gnc = GncStage(
+        return GncStage(
             sc,
             self.units,
             FusedNavFilter(horizon_ns=horizon),
@@ -195,8 +195,6 @@ class Orchestrator:
             rng_attitude,
             self.event_log,
         )
-        gnc.guidance.dcm_CB = self.units[gnc.guide].cam.dcm_CB
-        return gnc
 
     # ------------------------------------------------------------------ accessors
     @property
@@ -299,24 +297,24 @@ class Orchestrator:
     def tick(self, k: int) -> TickRecord:
         """Tick ``k``: truth → per-camera exposure → GNC → truth step → record."""
         tick_wall0 = time.perf_counter()
-        t_ns, dt_ns = self.schedule.t_ns(k), self.schedule.dt_ns
-        r, v = self.truth.position(t_ns)
+        dt_ns = self.schedule.dt_ns
+        now = self.truth.at(self.schedule.t_ns(k), self.state)
         n_events = len(self.event_log)
         shots: dict[str, Shot] = {}
         for i in self.schedule.due(k):
             u = self.units[i]
-            shots[u.name] = self.expose.expose(u, k, t_ns, r, v, self.state)
+            shots[u.name] = self.expose.expose(u, k, now)
             self.record.shot(u, shots[u.name])
-        self.gnc.note_failures(t_ns, self.event_log.since(n_events))
+        self.gnc.note_failures(now.t_ns, self.event_log.since(n_events))
         t_g0 = time.perf_counter()
-        g = self.gnc.update(t_ns, dt_ns, r, v, self.state)
-        step = self.truth.advance(t_ns, dt_ns, self.state, g.cmd)
-        self.gnc.propagate(t_ns + dt_ns, self.state, step.state)
+        g = self.gnc.update(now, dt_ns)
+        step = self.truth.advance(now, dt_ns, g.cmd)
+        self.gnc.propagate(now.t_ns + dt_ns, now.state, step.state)
         gnc_ms = 1e3 * (time.perf_counter() - t_g0)
         s0 = shots.get(self.units[0].name)
         rec = tick_record(
-            k, t_ns, r, self.state, self.units[0], self.units[self.gnc.guide], s0, g, step,
-            sum(1 for u in self.units if u.down(t_ns) is None),
+            k, now, self.units[0], self.units[self.gnc.guide], s0, g, step,
+            sum(1 for u in self.units if u.down(now.t_ns) is None),
         )
         self.state = step.state
         missed = self.pacer.missed(k)

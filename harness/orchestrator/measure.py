@@ -67,38 +67,34 @@ def _push_attitude(u: CameraUnit, tm: Telemetry, t_meas: int) -> None:
     u.latency.push(t_meas, AttitudeMeasurement(t_meas, q_BN_m, sigma, u.name))
 
 
+def _los_attitude(
+    u: CameraUnit, tm: Telemetry, t_meas: int, q_BN_true: Any,
+    att: AttitudeEstimator | None, attitude_at: AttitudeAt,
+) -> NDArray[np.float64]:
+    """q_CN the LOS is referred to: the DPU's own star solution when valid and there are no
+    star trackers; else the body attitude the estimator (or knowledge noise) gives."""
+    if tm.q_valid and att is None:
+        return np.asarray(tm.q_CN)
+    # with star trackers the LOS is referred to their fused attitude: a navigation camera's
+    # own star solution in the coma is the weaker one
+    q_BN_est = attitude_at(t_meas, q_BN_true)
+    dcm_est = u.cam.dcm_CB @ Rotation.from_quat(q_BN_est).as_matrix()
+    return Rotation.from_matrix(dcm_est).as_quat()
+
+
 def _push_los(
-    u: CameraUnit,
-    tm: Telemetry,
-    t_meas: int,
-    q_BN_true: Any,
-    r: NDArray[np.float64],
-    att: AttitudeEstimator | None,
-    attitude_at: AttitudeAt,
-) -> tuple[tuple[float, float, float, float], float]:
+    u: CameraUnit, tm: Telemetry, t_meas: int, q_CN_meas: NDArray[np.float64],
+    common_sigma_rad: float,
+) -> LosMeasurement:
     cam = u.cam
     nso = tm.nsos[0]
-    if tm.q_valid and att is None:
-        q_CN_meas = np.asarray(tm.q_CN)
-    else:
-        # with star trackers the LOS is referred to their fused attitude: a navigation
-        # camera's own star solution in the coma is the weaker one
-        q_BN_est = attitude_at(t_meas, q_BN_true)
-        dcm_est = cam.dcm_CB @ Rotation.from_quat(q_BN_est).as_matrix()
-        q_CN_meas = Rotation.from_matrix(dcm_est).as_quat()
     meas = los_measurement_from_centroid(
         t_meas, nso.x_px, nso.y_px, cam.intrinsics.K, q_CN_meas, cam.dpu.centroid_sigma_px
     )
-    meas = dataclasses.replace(
-        meas,
-        source=u.name,
-        # the star trackers' attitude error is shared by every camera
-        common_sigma_rad=0.0 if att is None else att.sigma_rad,
-    )
+    # the star trackers' attitude error is shared by every camera (common_sigma_rad)
+    meas = dataclasses.replace(meas, source=u.name, common_sigma_rad=common_sigma_rad)
     u.latency.push(t_meas, meas)
-    u_true_N = -r / np.linalg.norm(r)
-    los_err = float(math.acos(float(np.clip(np.dot(meas.u_N, u_true_N), -1.0, 1.0))))
-    return (nso.x_px, nso.y_px, nso.flux_dn, nso.snr), los_err
+    return meas
 
 
 def measure(
@@ -120,7 +116,11 @@ def measure(
             _push_attitude(u, tm, t_meas)
         return Measured(dpu_att_err_rad=att_err)
     if tm.nsos:
-        cob, los_err = _push_los(u, tm, t_meas, q_BN_true, r, att, attitude_at)
-        return Measured(cob, los_err, att_err)
+        q_CN_meas = _los_attitude(u, tm, t_meas, q_BN_true, att, attitude_at)
+        meas = _push_los(u, tm, t_meas, q_CN_meas, 0.0 if att is None else att.sigma_rad)
+        u_true_N = -r / np.linalg.norm(r)
+        los_err = float(math.acos(float(np.clip(np.dot(meas.u_N, u_true_N), -1.0, 1.0))))
+        nso = tm.nsos[0]
+        return Measured((nso.x_px, nso.y_px, nso.flux_dn, nso.snr), los_err, att_err)
     u.latency.push(t_meas, LosMeasurement(t_meas, (0.0, 0.0, 1.0), 1.0, False, u.name))
     return Measured(dpu_att_err_rad=att_err)

@@ -18,17 +18,17 @@ import dataclasses
 import json
 import math
 from dataclasses import dataclass
-from typing import Any, TextIO
+from typing import TextIO
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from gnc import DustImpactParams, SpacecraftParams
-from gnc.dynamics import AttitudeState
 from gnc.timebase import NS_PER_S
 from harness.effects import ErrorBudget, plan_effects
 from harness.effects.plan import EffectPlan
+from harness.orchestrator.truth import TruthAt
 from harness.orchestrator.units import CameraUnit
 from harness.scenario import Scenario
 from renderer.scene import CameraPose, Scene
@@ -38,28 +38,20 @@ __all__ = ["FramePlan", "PlanStage", "scene_at"]
 _S_PER_H = 3600.0
 
 
-def scene_at(
-    sc: Scenario,
-    base: Scene,
-    dcm_CB: NDArray[np.float64],
-    t_ns: int,
-    r: NDArray[np.float64],
-    v: NDArray[np.float64],
-    q_BN: Any,
-) -> Scene:
-    """``base`` posed for a camera mounted by ``dcm_CB`` at truth (r, v, q_BN), with the
-    nucleus turned to its attitude at ``t_ns``."""
-    dcm_CN = dcm_CB @ Rotation.from_quat(q_BN).as_matrix()
-    v_obs = v + np.asarray(sc.v_sun_km_s)
+def scene_at(sc: Scenario, base: Scene, dcm_CB: NDArray[np.float64], now: TruthAt) -> Scene:
+    """``base`` posed for a camera mounted by ``dcm_CB`` at the truth ``now``, with the
+    nucleus turned to its attitude at that time."""
+    dcm_CN = dcm_CB @ Rotation.from_quat(now.state.q_BN).as_matrix()
+    v_obs = now.v + np.asarray(sc.v_sun_km_s)
     pose = CameraPose(
-        r_CN_N_km=tuple(float(c) for c in r),
+        r_CN_N_km=tuple(float(c) for c in now.r),
         q_CN=tuple(float(c) for c in Rotation.from_matrix(dcm_CN).as_quat(canonical=True)),
         v_CN_N_km_s=tuple(float(c) for c in v_obs),
     )
     scene = dataclasses.replace(base, pose=pose)
     period_h = sc.comet.rotation_period_h
     if period_h is not None:
-        theta = 2 * math.pi * (t_ns / NS_PER_S) / (period_h * _S_PER_H)
+        theta = 2 * math.pi * (now.t_ns / NS_PER_S) / (period_h * _S_PER_H)
         spin = Rotation.from_rotvec(
             theta * np.asarray(sc.comet.spin_axis_N) / np.linalg.norm(sc.comet.spin_axis_N)
         )
@@ -82,37 +74,21 @@ class FramePlan:
     omega_CN_C: NDArray[np.float64]  # [rad/s] body rate in C (for smear)
 
 
+@dataclass
 class PlanStage:
     """Scene posing and effect planning, with the decision log."""
 
-    def __init__(
-        self,
-        sc: Scenario,
-        budget: ErrorBudget,
-        dust: DustImpactParams | None,
-        spacecraft: SpacecraftParams,
-        log: TextIO,
-    ) -> None:
-        self.sc = sc
-        self.budget = budget
-        self.dust = dust
-        self.spacecraft = spacecraft
-        self.log = log
+    sc: Scenario
+    budget: ErrorBudget
+    dust: DustImpactParams | None  # the sampled dust (its fluence is an effect's bound)
+    spacecraft: SpacecraftParams
+    log: TextIO  # effects.jsonl
 
-    def frame(
-        self,
-        u: CameraUnit,
-        k: int,
-        fid: int,
-        t_ns: int,
-        r: NDArray[np.float64],
-        v: NDArray[np.float64],
-        state: AttitudeState,
-    ) -> FramePlan:
+    def frame(self, u: CameraUnit, k: int, fid: int, now: TruthAt) -> FramePlan:
         """The plan of camera ``u``'s frame ``fid`` on tick ``k`` (logged)."""
         cam = u.cam
-        scene = scene_at(self.sc, u.scene, cam.dcm_CB, t_ns, r, v, state.q_BN)
-        omega_C = cam.dcm_CB @ np.asarray(state.omega_BN_B)
+        scene = scene_at(self.sc, u.scene, cam.dcm_CB, now)
+        omega_C = cam.dcm_CB @ np.asarray(now.state.omega_BN_B)
         plan = plan_effects(
             scene,
             u.model,

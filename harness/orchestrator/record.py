@@ -18,13 +18,12 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
-from gnc.dynamics import AttitudeState
 from gnc.timebase import NS_PER_S
 from harness.orchestrator.expose import Shot, pixel_of
 from harness.orchestrator.gnc_stage import GncOutput
 from harness.orchestrator.records import Centroid, DpuCells, TickRecord, TimingRecord
 from harness.orchestrator.telemetry import RowWriter
-from harness.orchestrator.truth import TruthStep
+from harness.orchestrator.truth import TruthAt, TruthStep
 from harness.orchestrator.units import CameraUnit
 
 __all__ = ["RecordStage", "tick_record"]
@@ -39,9 +38,7 @@ def _xyz(a: NDArray[np.float64]) -> tuple[float, float, float]:
 
 def tick_record(
     k: int,
-    t_ns: int,
-    r: NDArray[np.float64],
-    state: AttitudeState,
+    now: TruthAt,
     first: CameraUnit,
     guide: CameraUnit,
     s0: Shot | None,
@@ -49,9 +46,9 @@ def tick_record(
     step: TruthStep,
     n_cameras_up: int,
 ) -> TickRecord:
-    """The loop at tick ``k``: truth ``state`` at ``t_ns`` (before the step), the first
-    camera's shot ``s0`` (None: it did not expose), the GNC stage's and the truth step's
-    outputs."""
+    """The loop at tick ``k``: the truth ``now`` (before the step), the first camera's shot
+    ``s0`` (None: it did not expose), the GNC stage's and the truth step's outputs."""
+    r, state = now.r, now.state
     dcm_BN = Rotation.from_quat(state.q_BN).as_matrix()
     u_N_true = -r / np.linalg.norm(r)
     u_C_first = first.cam.dcm_CB @ dcm_BN @ u_N_true
@@ -65,7 +62,7 @@ def tick_record(
     )
     return TickRecord(
         tick=k,
-        t_s=t_ns / NS_PER_S,
+        t_s=now.t_ns / NS_PER_S,
         range_km=float(np.linalg.norm(r)),
         r_BN_N_km=_xyz(r),
         q_BN=tuple(state.q_BN),

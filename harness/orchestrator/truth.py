@@ -25,10 +25,20 @@ from gnc.dynamics import AttitudeState, WheelTorqueCmd
 from harness.orchestrator.dust_swarm import DustInLoop
 from harness.sources import TrajectorySource
 
-__all__ = ["TruthStage", "TruthStep"]
+__all__ = ["TruthAt", "TruthStage", "TruthStep"]
 
 #: (t_ns, point_B_m, mass_kg) of an impact whose point is known
 HitCallback = Callable[[int, Any, "float | None"], None]
+
+
+@dataclass(frozen=True, slots=True)
+class TruthAt:
+    """The truth at a tick: what the exposure, GNC and record stages are given."""
+
+    t_ns: int  # [ns] from the scenario epoch
+    r: NDArray[np.float64]  # [km] r_BN_N, the spacecraft relative to the nucleus
+    v: NDArray[np.float64]  # [km/s] v_BN_N
+    state: AttitudeState  # truth attitude, rate and wheel momentum
 
 
 @dataclass(frozen=True, slots=True)
@@ -41,28 +51,25 @@ class TruthStep:
     swarm_dL_B_N_m_s: NDArray[np.float64]  # [N m s] the small-grain swarm's mean impulse
 
 
+@dataclass
 class TruthStage:
     """Trajectory, attitude dynamics and dust impacts."""
 
-    def __init__(
-        self,
-        traj: TrajectorySource,
-        dyn: AttitudeDynamics,
-        kicks: Sequence[AngularImpulse],
-        kick_specs: Sequence[Any],
-        dust: DustInLoop | None,
-        on_hit: HitCallback,
-    ) -> None:
-        self.traj = traj
-        self.dyn = dyn
-        self.kicks = tuple(kicks)
-        self.kick_specs = tuple(kick_specs)  # the scenario's kicks (impact points, masses)
-        self.dust = dust
-        self.on_hit = on_hit
+    traj: TrajectorySource
+    dyn: AttitudeDynamics
+    kicks: Sequence[AngularImpulse]
+    kick_specs: Sequence[Any]  # the scenario's kicks (impact points, masses), as ``kicks``
+    dust: DustInLoop | None
+    on_hit: HitCallback
 
     def position(self, t_ns: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """[km, km/s] truth r_BN_N and v_BN_N at ``t_ns``."""
         return self.traj.state(t_ns)
+
+    def at(self, t_ns: int, state: AttitudeState) -> TruthAt:
+        """The truth at ``t_ns`` with the attitude ``state`` integrated to it."""
+        r, v = self.traj.state(t_ns)
+        return TruthAt(t_ns, r, v, state)
 
     def reset(
         self, t0_ns: int, q_BN: Any, omega_BN_B: NDArray[np.float64]
@@ -74,11 +81,9 @@ class TruthStage:
             self.dust.reset(t0_ns, r0, v0, state.q_BN)
         return state
 
-    def advance(
-        self, t_ns: int, dt_ns: int, state: AttitudeState, cmd: WheelTorqueCmd
-    ) -> TruthStep:
-        """Integrate the attitude from ``t_ns`` to ``t_ns + dt_ns`` under ``cmd``, kicks and
-        dust."""
+    def advance(self, now: TruthAt, dt_ns: int, cmd: WheelTorqueCmd) -> TruthStep:
+        """Integrate the attitude from ``now`` over ``dt_ns`` under ``cmd``, kicks and dust."""
+        t_ns, state = now.t_ns, now.state
         t1 = t_ns + dt_ns
         r1, v1 = self.traj.state(t1)
         impulses = [kk for kk in self.kicks if t_ns < kk.t_ns <= t1]

@@ -8,10 +8,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gnc import StraightLineFlyby
+from gnc.timebase import NS_PER_S
 from harness.scenario import Scenario
 from harness.trajectory_csv import read_trajectory_csv
-
-_NS = 1_000_000_000
 
 
 class TrajectorySource(Protocol):
@@ -33,7 +32,7 @@ class _TableSource:
         self.table = table
 
     def state(self, t_ns: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        return self.table.state_at(t_ns / _NS)  # type: ignore[attr-defined]
+        return self.table.state_at(t_ns / NS_PER_S)  # type: ignore[attr-defined]
 
 
 def trajectory_source(sc: Scenario, s_hat_N: tuple[float, float, float]) -> TrajectorySource:
