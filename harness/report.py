@@ -398,63 +398,62 @@ def _cameras_html(info: dict[str, Any], values: dict[str, float],
     )
 
 
-def write_report(run: Path) -> Path:
-    """(Re)write ``run/report.html`` and its figures from what the run folder holds."""
-    run = Path(run)
-    status = (
-        json.loads((run / "status.json").read_text())
-        if (run / "status.json").exists()
-        else {"state": "unknown"}
-    )
-    scenario = (
-        json.loads((run / "scenario.json").read_text()) if (run / "scenario.json").exists() else {}
-    )
-    rate = float(scenario.get("time", {}).get("camera_rate_hz", 10.0))
-    kicks = [float(k["t_s"]) for k in scenario.get("dust", {}).get("kicks", [])]
-    cols = read_rows(run / "telemetry.csv") if (run / "telemetry.csv").exists() else {}
-    tel = table_arrays(cols) if cols else {}
+def _read_json(path: Path, default: dict[str, Any]) -> dict[str, Any]:
+    return json.loads(path.read_text()) if path.exists() else default
+
+
+def _loop_figures(
+    run: Path, tel: dict[str, Any], rate: float, kicks: list[float]
+) -> list[tuple[str, str]]:
+    """The loop table's figures, each (file name, caption)."""
     figs: list[tuple[str, str]] = []
-    metrics = RunMetrics({})
-    if tel and tel["t_s"].size > 0:
-        metrics = compute_metrics(tel, rate, kicks, int(status.get("packets_lost", 0)))
-        _fig_errors(tel, run / "fig_errors.png")
-        figs.append(
-            ("fig_errors.png", "CoB and brightest-pixel angular errors (seed paper Fig. 12)")
-        )
-        if _fig_psd(tel, rate, run / "fig_psd.png"):
-            figs.append(("fig_psd.png", "PSD of the CoB error"))
-        _fig_shutter(tel, run / "fig_shutter.png")
-        figs.append(("fig_shutter.png", "Shutter response"))
-        if _fig_roi_strip(run, run / "fig_roi_strip.png"):
-            figs.append(("fig_roi_strip.png", "ROI strip (seed paper Fig. 11)"))
-        _fig_pointing(tel, kicks, run / "fig_pointing.png")
-        figs.append(("fig_pointing.png", "Pointing and reacquisition"))
-        _fig_nav(tel, run / "fig_nav.png")
-        figs.append(("fig_nav.png", "Navigation errors with 3σ bounds"))
-    events = _read_events(run)
-    cameras_html = ""
-    cam_frames: dict[str, int] = {}
-    if (run / "cameras.json").exists() and (run / "cameras").is_dir() and tel:
-        info = json.loads((run / "cameras.json").read_text())
-        r_nuc = _nucleus_radius_km(scenario)
-        cam_frames = {c["name"]: int(c["frames"]) for c in info.get("cameras", [])}
-        cams = {}
-        for c in info.get("cameras", []):
-            path = run / "cameras" / f"{c['name']}.csv"
-            if path.exists():
-                cols_c = read_rows(path)
-                if cols_c:
-                    cams[c["name"]] = table_arrays(cols_c)
-                    metrics.values.update(camera_metrics(cams[c["name"]], c["name"], r_nuc))
-        fig_cams = None
-        if cams and "los_err_rad" in tel:
-            roles = {c["name"]: c["role"] for c in info.get("cameras", [])}
-            _fig_cameras(tel, cams, roles, events, run / "fig_cameras.png")
-            fig_cams = "fig_cameras.png"  # shown in the summary at the top
-        cameras_html = _summary_html(info, metrics.values, r_nuc, fig_cams) + _cameras_html(
-            info, metrics.values, events
-        )
-    (run / "metrics.json").write_text(json.dumps(metrics.values, indent=2))
+    _fig_errors(tel, run / "fig_errors.png")
+    figs.append(("fig_errors.png", "CoB and brightest-pixel angular errors (seed paper Fig. 12)"))
+    if _fig_psd(tel, rate, run / "fig_psd.png"):
+        figs.append(("fig_psd.png", "PSD of the CoB error"))
+    _fig_shutter(tel, run / "fig_shutter.png")
+    figs.append(("fig_shutter.png", "Shutter response"))
+    if _fig_roi_strip(run, run / "fig_roi_strip.png"):
+        figs.append(("fig_roi_strip.png", "ROI strip (seed paper Fig. 11)"))
+    _fig_pointing(tel, kicks, run / "fig_pointing.png")
+    figs.append(("fig_pointing.png", "Pointing and reacquisition"))
+    _fig_nav(tel, run / "fig_nav.png")
+    figs.append(("fig_nav.png", "Navigation errors with 3σ bounds"))
+    return figs
+
+
+def _cameras_section(
+    run: Path, scenario: dict[str, Any], tel: dict[str, Any], metrics: RunMetrics,
+    events: list[dict[str, Any]],
+) -> tuple[str, dict[str, int]]:
+    """Several cameras: their metrics (added to ``metrics``), summary and tables as HTML,
+    and each camera's frame count."""
+    info = json.loads((run / "cameras.json").read_text())
+    r_nuc = _nucleus_radius_km(scenario)
+    cam_frames = {c["name"]: int(c["frames"]) for c in info.get("cameras", [])}
+    cams = {}
+    for c in info.get("cameras", []):
+        path = run / "cameras" / f"{c['name']}.csv"
+        if path.exists():
+            cols_c = read_rows(path)
+            if cols_c:
+                cams[c["name"]] = table_arrays(cols_c)
+                metrics.values.update(camera_metrics(cams[c["name"]], c["name"], r_nuc))
+    fig_cams = None
+    if cams and "los_err_rad" in tel:
+        roles = {c["name"]: c["role"] for c in info.get("cameras", [])}
+        _fig_cameras(tel, cams, roles, events, run / "fig_cameras.png")
+        fig_cams = "fig_cameras.png"  # shown in the summary at the top
+    section = _summary_html(info, metrics.values, r_nuc, fig_cams) + _cameras_html(
+        info, metrics.values, events
+    )
+    return section, cam_frames
+
+
+def _page(
+    run: Path, scenario: dict[str, Any], status: dict[str, Any], metrics: RunMetrics,
+    figs: list[tuple[str, str]], cameras_html: str, cam_frames: dict[str, int],
+) -> str:
     complete = status.get("state") == "complete"
     frames_text = f"{status.get('frames', 0)} frames"
     if cam_frames:  # several cameras: the status counts loop ticks
@@ -478,7 +477,7 @@ def write_report(run: Path) -> Path:
         for name, cap in figs
     )
     name = html.escape(str(scenario.get("name", run.name)))
-    page = (
+    return (
         "<!doctype html><html><head><meta charset='utf-8'>"
         f"<title>comet-hil run {name}</title></head>"
         f"<body style='font-family:sans-serif;max-width:1000px;margin:auto'>"
@@ -494,6 +493,29 @@ def write_report(run: Path) -> Path:
         f"{rows}</table>"
         f"{fig_html}</body></html>"
     )
+
+
+def write_report(run: Path) -> Path:
+    """(Re)write ``run/report.html`` and its figures from what the run folder holds (tables
+    with the current or the old column names, harness.orchestrator.records)."""
+    run = Path(run)
+    status = _read_json(run / "status.json", {"state": "unknown"})
+    scenario = _read_json(run / "scenario.json", {})
+    rate = float(scenario.get("time", {}).get("camera_rate_hz", 10.0))
+    kicks = [float(k["t_s"]) for k in scenario.get("dust", {}).get("kicks", [])]
+    cols = read_rows(run / "telemetry.csv") if (run / "telemetry.csv").exists() else {}
+    tel = table_arrays(cols) if cols else {}
+    figs: list[tuple[str, str]] = []
+    metrics = RunMetrics({})
+    if tel and tel["t_s"].size > 0:
+        metrics = compute_metrics(tel, rate, kicks, int(status.get("packets_lost", 0)))
+        figs = _loop_figures(run, tel, rate, kicks)
+    events = _read_events(run)
+    cameras_html = ""
+    cam_frames: dict[str, int] = {}
+    if (run / "cameras.json").exists() and (run / "cameras").is_dir() and tel:
+        cameras_html, cam_frames = _cameras_section(run, scenario, tel, metrics, events)
+    (run / "metrics.json").write_text(json.dumps(metrics.values, indent=2))
     out = run / "report.html"
-    out.write_text(page)
+    out.write_text(_page(run, scenario, status, metrics, figs, cameras_html, cam_frames))
     return out
