@@ -24,7 +24,7 @@ from dpu_interfaces.sim.pipeline import PipelineConfig
 from gnc import AngularImpulse, DustImpactParams, SpacecraftParams, scripted_kick
 from gnc.dust import grain_bins
 from gnc.sensors import LatencyLine
-from gnc.timebase import NS_PER_S
+from gnc.timebase import NS_PER_MS, NS_PER_S
 from harness.orchestrator.cameras import ResolvedCamera, onboard_catalogue_arrays
 from harness.orchestrator.chain import ImageChain
 from harness.orchestrator.dust_swarm import DustInLoop
@@ -231,7 +231,7 @@ def build_units(
                     sc, cam, pipe_seed, npz, base_scene.stars.epoch_jyear, v_obc
                 ),
                 scene=scene,
-                latency=LatencyLine(round(cam.dpu.latency_ms * 1e6)),
+                latency=LatencyLine(round(cam.dpu.latency_ms * NS_PER_MS)),
                 config_path=out_dir / f"pipeline{suffix}.json",
                 log_dir=out_dir if not multi else out_dir / f"dpu_{cam.name}",
                 exposure_s=cam.dpu.initial_exposure_s,

@@ -14,6 +14,7 @@ dropped; it is below 1e-5 N m s per tick for the default bins at 70 km/s.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,15 +38,12 @@ class DustInLoop:
     def __post_init__(self) -> None:
         big = tuple(b for b in self.params.bins if b.mass_kg >= self.sample_above_kg)
         small = tuple(b for b in self.params.bins if b.mass_kg < self.sample_above_kg)
-        mk = lambda bins: DustImpactParams(  # noqa: E731
-            bins,
-            self.params.panels,
-            self.params.beta,
-            self.params.R_nucleus_km,
-            self.params.R_max_km,
+        self.sampled = (
+            DustImpactGenerator(dataclasses.replace(self.params, bins=big), self.s_hat_N, self.rng)
+            if big
+            else None
         )
-        self.sampled = DustImpactGenerator(mk(big), self.s_hat_N, self.rng) if big else None
-        self.swarm = mk(small) if small else None
+        self.swarm = dataclasses.replace(self.params, bins=small) if small else None
         self._t_ns = 0
 
     def reset(self, t_ns: int, r: ArrayLike, v: ArrayLike, q_BN: ArrayLike) -> None:
@@ -54,21 +52,21 @@ class DustInLoop:
             self.sampled.reset(t_ns, r, v, q_BN)
 
     def _swarm_impulse(
-        self, r: ArrayLike, v: ArrayLike, q_BN: ArrayLike, dt_s: float
+        self, swarm: DustImpactParams, r: ArrayLike, v: ArrayLike, q_BN: ArrayLike, dt_s: float
     ) -> NDArray[np.float64]:
-        assert self.swarm is not None
+        """The swarm's expected angular impulse over ``dt_s`` at the area-weighted centre."""
         dcm_BN = dcm_from_quat(q_BN)
-        rates = impact_rate_per_s(self.swarm, r, v, dcm_BN, self.s_hat_N)
+        rates = impact_rate_per_s(swarm, r, v, dcm_BN, self.s_hat_N)
         v_B = dcm_BN @ np.asarray(v, dtype=np.float64)
-        area = effective_area_m2(self.swarm.panels, v_B / np.linalg.norm(v_B))
+        area = effective_area_m2(swarm.panels, v_B / np.linalg.norm(v_B))
         if area.sum() <= 0:
             return np.zeros(3)
-        centre = (area[:, None] * np.array([p.centre_B_m for p in self.swarm.panels])).sum(
+        centre = (area[:, None] * np.array([p.centre_B_m for p in swarm.panels])).sum(
             0
         ) / area.sum()
-        masses = np.array([b.mean_mass_kg for b in self.swarm.bins])
+        masses = np.array([b.mean_mass_kg for b in swarm.bins])
         per_impact = angular_impulse_N_m_s(
-            np.broadcast_to(centre, (len(masses), 3)), v_B, masses, self.swarm.beta
+            np.broadcast_to(centre, (len(masses), 3)), v_B, masses, swarm.beta
         )
         return (rates[:, None] * dt_s * per_impact).sum(0)
 
@@ -79,7 +77,7 @@ class DustInLoop:
         impacts = self.sampled.update(t_ns, r, v, q_BN) if self.sampled is not None else ()
         swarm = None
         if self.swarm is not None and t_ns > self._t_ns:
-            dL = self._swarm_impulse(r, v, q_BN, (t_ns - self._t_ns) / NS_PER_S)
+            dL = self._swarm_impulse(self.swarm, r, v, q_BN, (t_ns - self._t_ns) / NS_PER_S)
             swarm = AngularImpulse((self._t_ns + t_ns) // 2, tuple(float(c) for c in dL))
         self._t_ns = int(t_ns)
         return impacts, swarm

@@ -27,7 +27,7 @@ from scipy.spatial.transform import Rotation
 
 from dpu_interfaces.protocol import Telemetry
 from gnc.filter import AttitudeEstimator
-from gnc.timebase import NS_PER_S
+from gnc.timebase import NS_PER_S, S_PER_US
 from harness.orchestrator.chain import ChainOutput
 from harness.orchestrator.dpu_session import InProcessDpu, LinkedDpu
 from harness.orchestrator.events import EventLog
@@ -168,7 +168,7 @@ class ExposeStage:
             if tm is None:
                 u.no_report += 1
             else:
-                u.exposure_s = tm.exposure_time_us * 1e-6
+                u.exposure_s = tm.exposure_time_us * S_PER_US
                 t_meas = (
                     tm.t_mid_ns
                     if not self.free_running

@@ -1,16 +1,15 @@
-"""The closed loop (DESIGN.md §2) as a sequence of stages; one call of
-:meth:`Orchestrator.tick` is one tick::
+"""The closed loop (DESIGN.md §2) as a sequence of stages; :meth:`Orchestrator.tick` is::
 
-    t = schedule.t_ns(k)
-    r, v = truth.position(t)                                  # truth.py
-    shots = {u: expose.expose(u, k, t, r, v, state)           # expose.py: plan.py → chain.py
-             for u in schedule.due(k)}                        #   → DPU → measure.py
-    g = gnc.update(t, dt, r, v, state)                        # gnc_stage.py: filter, guidance,
-                                                              #   control
-    step = truth.advance(t, dt, state, g.cmd)                 # dynamics + kicks + dust
-    gnc.propagate(t + dt, state, step.state)                  # attitude estimator on the gyro
-    rec = tick_record(k, t, r, state, ..., shots, g, step)    # record.py → records.py
-    state = step.state; record.tick(rec, ...)                 # telemetry.csv, cameras/*.csv
+    now = truth.at(schedule.t_ns(k), state)                  # truth.py: r_BN_N, v_BN_N, q_BN
+    shots = {u: expose.expose(u, k, now)                     # expose.py: plan.py, chain.py
+             for u in schedule.due(k)}                       #   (render → display), DPU,
+                                                             #   measure.py
+    g = gnc.update(now, dt)                                  # gnc_stage.py: filter, guidance,
+                                                             #   control → wheel torque
+    step = truth.advance(now, dt, g.cmd)                     # dynamics + kicks + dust
+    gnc.propagate(now.t_ns + dt, now.state, step.state)      # attitude estimator on the gyro
+    rec = tick_record(k, now, ..., shots[first], g, step)    # record.py → records.TickRecord
+    state = step.state; record.tick(rec, timing, shot)       # telemetry.csv, timing.csv
 
 The lifecycle is explicit, as in Basilisk: :meth:`Orchestrator.configure` validates the
 scenario and builds every component (harness.orchestrator.components) before anything runs;
@@ -66,7 +65,7 @@ from gnc.filter import AttitudeEstimator, FusedNavFilter
 from gnc.frames import quat_from_dcm
 from gnc.guidance import pointing_reference
 from gnc.sensors import Gyro, GyroParams
-from gnc.timebase import NS_PER_S
+from gnc.timebase import NS_PER_MS, NS_PER_S
 from harness.effects import ErrorBudget
 from harness.orchestrator import run_files
 from harness.orchestrator.cameras import aperture_hit, resolve_cameras
@@ -176,7 +175,7 @@ class Orchestrator:
         self, rng_attitude: np.random.Generator, rng_gyro: np.random.Generator
     ) -> GncStage:
         sc = self.sc
-        horizon = max(round(c.dpu.latency_ms * 1e6) for c in self.cams if c.navigates)
+        horizon = max(round(c.dpu.latency_ms * NS_PER_MS) for c in self.cams if c.navigates)
         ctrl = (
             PDController(self.params)
             if sc.gnc.controller == "pd"
@@ -225,14 +224,17 @@ class Orchestrator:
 
     # ------------------------------------------------------------------ start-up
     def _begin(self) -> None:
-        """Configure (if not yet: a :class:`ConfigurationError` leaves ``status.json``
-        "invalid"), then mark the run as running and open its tables."""
+        """Configure (if not yet: a scenario that cannot be built — a
+        :class:`ConfigurationError`, a scene or trajectory file that does not read — leaves
+        ``status.json`` "invalid" with the error and is raised), then mark the run as
+        running and open its tables."""
         if not self._configured:
             try:
                 self.configure()
-            except ConfigurationError as err:
+            except (ValueError, OSError) as err:
                 self.out_dir.mkdir(parents=True, exist_ok=True)
-                run_files.write_status(self.out_dir, "invalid", 0, error=str(err))
+                error = f"{type(err).__name__}: {err}"
+                run_files.write_status(self.out_dir, "invalid", 0, error=error)
                 raise
         out = self.out_dir
         run_files.write_status(out, "running", 0)
