@@ -129,3 +129,29 @@ def test_tick_is_callable_and_returns_frame_named_records(tmp_path: Path) -> Non
         assert row["r_BN_N_z_km"] == rec.r_BN_N_km[2]
     cols = read_rows(tmp_path / "run" / "telemetry.csv")
     assert cols["tick"] == ["0", "1"] and cols["frame_id"] == ["0", "1"]
+
+
+def test_plan_stage_pose_and_nucleus_spin_against_rotation_about_the_axis(tmp_path: Path) -> None:
+    """Validation Test Description: the plan stage's scene alone (plan.scene_at), a nucleus
+    of 12 h period spinning about z_N, 3 h after the epoch: the nucleus attitude has turned
+    by exactly a quarter turn about z_N from its catalogue attitude (to 1e-12 rad), the
+    camera sits at the truth position, and the aberration velocity is v_BN_N + v_N☉."""
+    from scipy.spatial.transform import Rotation
+
+    from gnc.dynamics import AttitudeState
+    from harness.orchestrator.components import scene_for_scenario
+    from harness.orchestrator.plan import scene_at
+    from harness.orchestrator.truth import TruthAt
+
+    sc = _scenario(tmp_path, comet={"rotation_period_h": 12.0, "spin_axis_N": [0.0, 0.0, 2.0]})
+    base = scene_for_scenario(sc)
+    state = AttitudeState(0, (0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    r, v = np.array([-500.0, 1000.0, 0.0]), np.array([70.0, 0.0, 0.0])
+    now = TruthAt(3 * 3600 * NS_PER_S, r, v, state)
+    scene = scene_at(sc, base, np.eye(3), now)
+    turn = Rotation.from_quat(scene.comet.nucleus.q_PN).inv() * Rotation.from_quat(
+        base.comet.nucleus.q_PN
+    )
+    np.testing.assert_allclose(turn.as_rotvec(), [0.0, 0.0, np.pi / 2], atol=1e-12)
+    np.testing.assert_array_equal(scene.pose.r_CN_N_km, r)
+    np.testing.assert_allclose(scene.pose.v_CN_N_km_s, v + np.asarray(sc.v_sun_km_s))

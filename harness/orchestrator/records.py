@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any, TypeVar
 
 __all__ = [
@@ -41,6 +41,11 @@ def _vector(prefix: str, unit: str, values: Sequence[float], axes: Sequence[str]
     """``{prefix_x_unit: v[0], …}`` (no unit suffix when ``unit`` is empty)."""
     tail = f"_{unit}" if unit else ""
     return {f"{prefix}_{a}{tail}": v for a, v in zip(axes, values, strict=True)}
+
+
+def _flat(record: Any) -> dict[str, Any]:
+    """A flat record's fields, in order, as columns."""
+    return {f.name: getattr(record, f.name) for f in fields(record)}
 
 
 @dataclass(frozen=True, slots=True)
@@ -71,7 +76,7 @@ class DpuCells:
         )
 
     def columns(self) -> dict[str, Any]:
-        return {f: getattr(self, f) for f in self.__slots__}  # type: ignore[attr-defined]
+        return _flat(self)
 
 
 @dataclass(frozen=True, slots=True)
@@ -91,7 +96,7 @@ class Centroid:
     bright_beta_rad: float = _NAN
 
     def columns(self) -> dict[str, Any]:
-        return {f: getattr(self, f) for f in self.__slots__}  # type: ignore[attr-defined]
+        return _flat(self)
 
 
 @dataclass(frozen=True, slots=True)
@@ -226,7 +231,7 @@ class TimingRecord:
     camera_frames: int
 
     def row(self) -> dict[str, Any]:
-        return {f: getattr(self, f) for f in self.__slots__}  # type: ignore[attr-defined]
+        return _flat(self)
 
 
 def legacy_renames() -> dict[str, str]:
