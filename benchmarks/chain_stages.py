@@ -55,8 +55,8 @@ def _record(t_start_s: float, t_end_s: float, tmp: Path) -> tuple[list[dict[str,
     chain = orch.units[0].chain  # the NAVCAM's image chain
     chain_frame = chain.frame
 
-    def frame(scene, omega, exposure_s, smear=True, quantise=True):  # noqa: ANN001, ANN202
-        out = chain_frame(scene, omega, exposure_s, smear=smear, quantise=quantise)
+    def frame(scene, omega, exposure_s, smear=True, quantise=True, **kw):  # noqa: ANN001, ANN003, ANN202
+        out = chain_frame(scene, omega, exposure_s, smear=smear, quantise=quantise, **kw)
         ticks.append(
             {
                 "radiance": out.radiance.astype(np.float32),
