@@ -276,7 +276,7 @@ class GLRenderer:
                                     viewport=(x0, y0, x1 - x0, y1 - y0))
                 # Off: its geometry still ends the rays; its light is off.
                 npass.render(scene, g, light=nucleus_on)
-            else:
+            elif g.in_front:  # behind the camera its projection is the mirror point
                 # The flux of the finest mesh, whatever level would have been drawn.
                 disc = disc_irradiance_W_m2_nm(scene, _finest_mesh(nuc, self.subdivisions))
                 px = g.px_n_int[0] + g.px_n_frac[0], g.px_n_int[1] + g.px_n_frac[1]

@@ -34,10 +34,13 @@ from renderer.nucleus import equivalent_radius_km
 from renderer.radiometry import solar_irradiance_W_m2_nm
 from renderer.scene import Nucleus, Scene
 
-__all__ = ["FrameGeometry", "frame_geometry", "inner_radius_km"]
+__all__ = ["FrameGeometry", "frame_geometry", "inner_radius_km", "IN_FRONT_COS"]
 
 F64 = NDArray[np.float64]
 _DIRECT_NZ_FRACTION = 0.1
+# A body is in front of the camera when the cosine between its direction and the boresight
+# exceeds this: the reference renderer's test (renderer.nucleus, ``centre_C[2] <= 1e-6``).
+IN_FRONT_COS = 1e-6
 
 
 def inner_radius_km(nucleus: Nucleus) -> float:
@@ -62,6 +65,9 @@ class FrameGeometry:
     uv_n: tuple[float, float]  # n_x/n_z, n_y/n_z (0 in direct mode)
     px_n_int: tuple[float, float]  # floor of the nucleus's projected pixel
     px_n_frac: tuple[float, float]  # the rest, in [0, 1)
+    # The nucleus centre is in front of the camera (n̂_z > IN_FRONT_COS): only then is the
+    # projected pixel a place on the image; behind the camera it is the mirror point.
+    in_front: bool
     weights: tuple[float, float, float]  # W0, W1, W2 · E_sun/π [W m⁻² sr⁻¹ nm⁻¹ km]
     R_inner_km: float
     R_max_km: float | None
@@ -115,6 +121,7 @@ def frame_geometry(scene: Scene) -> FrameGeometry:
         uv_n=(float(u_n), float(v_n)),
         px_n_int=(float(px_int[0]), float(px_int[1])),
         px_n_frac=(float(px_frac[0]), float(px_frac[1])),
+        in_front=bool(n_C[2] > IN_FRONT_COS * r_cam),
         weights=(w[0] * scale, w[1] * scale, w[2] * scale),
         R_inner_km=R_in,
         R_max_km=coma.R_max_km,
