@@ -106,6 +106,21 @@ def _cmd_sim_dpu(args: list[str]) -> int:
     return sim_dpu_main(args)
 
 
+def _image_side(text: str) -> int:
+    """``--size``: a positive image side within the configured maximum, checked before any
+    scene is loaded or frame allocated."""
+    from renderer.scene import check_image_side
+
+    try:
+        n = int(text)
+        if n < 8:
+            raise ValueError(f"an image side must be ≥ 8 px, got {n}")
+        check_image_side("--size", n)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from err
+    return n
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="comet-hil", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -115,7 +130,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--backend", choices=("reference", "gl", "planes"), default="reference")
     r.add_argument("--out", type=Path, required=True, help="output file: .npy, .png or .fits")
     r.add_argument(
-        "--size", type=int, default=None, help="render at N×N pixels, same field of view"
+        "--size", type=_image_side, default=None,
+        help="render at N×N pixels, same field of view",
     )
     r.set_defaults(func=_cmd_render)
 

@@ -26,6 +26,7 @@ motion enters only through ``sun`` and the aberration velocity ``v_sun_km_s``).
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any, Literal
 
@@ -34,7 +35,14 @@ from pydantic.dataclasses import dataclass
 
 from harness.campaigns.overrides import OverrideError, apply_overrides
 from renderer.config_yaml import ConfigError, LineMap, load_yaml_with_lines, validate_with_lines
-from renderer.scene import CameraIntrinsics, JetSource, Nucleus
+from renderer.scene import (
+    CameraIntrinsics,
+    Count,
+    JetSource,
+    Nucleus,
+    Real,
+    check_image_side,
+)
 
 __all__ = [
     "Aperture",
@@ -58,8 +66,10 @@ __all__ = [
     "scenario_from_dict",
 ]
 
-_CONFIG = ConfigDict(extra="forbid")
-Vec3 = tuple[float, float, float]
+# Numbers are finite and booleans are not numbers (renderer.scene.Real): a NaN or an .inf
+# would otherwise fail seconds into the run without a file, line or key.
+_CONFIG = ConfigDict(extra="forbid", allow_inf_nan=False)
+Vec3 = tuple[Real, Real, Real]
 
 
 @dataclass(frozen=True, slots=True, config=_CONFIG)
@@ -67,25 +77,47 @@ class TrajectorySettings:
     """``kind: flyby`` generates a straight-line fly-by; ``csv``/``oem`` read ``file``."""
 
     kind: Literal["flyby", "csv", "oem"] = "flyby"
-    v_rel_km_s: float = Field(default=70.0, gt=0)
-    miss_km: float = Field(default=1000.0, gt=0)
-    t_ca_s: float = 0.0
+    v_rel_km_s: Real = Field(default=70.0, gt=0)
+    miss_km: Real = Field(default=1000.0, gt=0)
+    t_ca_s: Real = 0.0
     v_hat_N: Vec3 = (1.0, 0.0, 0.0)  # direction of the relative velocity
     b_hat_N: Vec3 = (0.0, 1.0, 0.0)  # direction nucleus → closest-approach point
     file: str | None = None
 
+    @model_validator(mode="after")
+    def _needs(self) -> TrajectorySettings:
+        if self.kind != "flyby" and self.file is None:
+            raise ValueError(f"trajectory kind {self.kind!r} needs a file")
+        for name in ("v_hat_N", "b_hat_N"):
+            if math.hypot(*getattr(self, name)) == 0.0:
+                raise ValueError(f"{name} must be a non-zero direction, got (0, 0, 0)")
+        return self
+
 
 @dataclass(frozen=True, slots=True, config=_CONFIG)
 class TimeSettings:
-    t_start_s: float = -142.5
-    t_end_s: float = 14.3
-    camera_rate_hz: float = Field(default=10.0, gt=0, le=1000)
+    t_start_s: Real = -142.5
+    t_end_s: Real = 14.3
+    camera_rate_hz: Real = Field(default=10.0, gt=0, le=1000)
+
+    @model_validator(mode="after")
+    def _order(self) -> TimeSettings:
+        if not self.t_end_s > self.t_start_s:
+            raise ValueError(
+                f"t_end_s must be after t_start_s; got {self.t_start_s} … {self.t_end_s} s"
+            )
+        return self
 
 
 @dataclass(frozen=True, slots=True, config=_CONFIG)
 class RenderSettings:
     backend: Literal["gl", "reference"] = "gl"
-    size_px: int | None = Field(default=512, gt=7)  # N×N at the scene camera's FOV; None: native
+    size_px: Count | None = Field(default=512, gt=7)  # N×N at the scene camera's FOV; None: native
+
+    @field_validator("size_px")
+    @classmethod
+    def _bounded(cls, n: int | None) -> int | None:
+        return check_image_side("size_px", n)
 
 
 @dataclass(frozen=True, slots=True, config=_CONFIG)
@@ -99,26 +131,26 @@ class DisplaySettings:
 
     bit_depth: Literal[8, 10, 12] = 10
     dither: Literal["none", "temporal", "spatial"] = "temporal"
-    gamma: float = Field(default=2.2, gt=0)
-    max_radiance: float = Field(default=1.0, gt=0)
-    black_radiance: float = Field(default=1e-7, ge=0)
+    gamma: Real = Field(default=2.2, gt=0)
+    max_radiance: Real = Field(default=1.0, gt=0)
+    black_radiance: Real = Field(default=1e-7, ge=0)
     auto_gain: bool = True
-    headroom: float = Field(default=0.9, gt=0, le=1)
+    headroom: Real = Field(default=0.9, gt=0, le=1)
 
 
 @dataclass(frozen=True, slots=True, config=_CONFIG)
 class CameraSettings:
     """Overrides of dpu_interfaces.sim.camera.CameraModel's scalar fields."""
 
-    read_noise_e: float = Field(default=10.0, ge=0)
-    dark_current_e_s: float = Field(default=5.0, ge=0)
-    full_well_e: float = Field(default=1.0e5, gt=0)
-    gain_e_per_dn: float = Field(default=25.0, gt=0)
-    psf_sigma_px: float = Field(default=0.8, ge=0)
-    hot_pixel_fraction: float = Field(default=1e-4, ge=0, le=1)
-    qe: float = Field(default=0.6, gt=0, le=1)
-    transmission: float = Field(default=0.8, gt=0, le=1)
-    band_nm: float = Field(default=100.0, gt=0)
+    read_noise_e: Real = Field(default=10.0, ge=0)
+    dark_current_e_s: Real = Field(default=5.0, ge=0)
+    full_well_e: Real = Field(default=1.0e5, gt=0)
+    gain_e_per_dn: Real = Field(default=25.0, gt=0)
+    psf_sigma_px: Real = Field(default=0.8, ge=0)
+    hot_pixel_fraction: Real = Field(default=1e-4, ge=0, le=1)
+    qe: Real = Field(default=0.6, gt=0, le=1)
+    transmission: Real = Field(default=0.8, gt=0, le=1)
+    band_nm: Real = Field(default=100.0, gt=0)
 
 
 @dataclass(frozen=True, slots=True, config=_CONFIG)
@@ -130,8 +162,8 @@ class CatalogueSettings:
 
     catalogue: Literal["hipparcos", "gaia", "csv"] | None = None
     path: str | None = None  # relative to the scenario file
-    epoch_jyear: float = 2000.0  # epoch of a CSV catalogue's positions
-    mag_limit: float | None = None
+    epoch_jyear: Real = 2000.0  # epoch of a CSV catalogue's positions
+    mag_limit: Real | None = None
 
     @model_validator(mode="after")
     def _path(self) -> CatalogueSettings:
@@ -152,9 +184,9 @@ class OnboardCatalogue:
 
     catalogue: Literal["hipparcos", "gaia", "csv"] = "hipparcos"
     path: str | None = None
-    epoch_jyear: float = 2000.0
-    mag_limit: float | None = None
-    propagate_to_jyear: float | None = None
+    epoch_jyear: Real = 2000.0
+    mag_limit: Real | None = None
+    propagate_to_jyear: Real | None = None
     rotation_arcsec: Vec3 = (0.0, 0.0, 0.0)
     aberration: bool = True
 
@@ -165,14 +197,14 @@ class DpuSettings:
     ``comet-hil sim-dpu`` process) or ``can`` (python-can's serial interface over a pty)."""
 
     link: Literal["inprocess", "serial", "can"] = "serial"
-    onboard_mag_limit: float = 7.5
+    onboard_mag_limit: Real = 7.5
     onboard: OnboardCatalogue = OnboardCatalogue()
-    latency_ms: float = Field(default=50.0, ge=0)
-    centroid_sigma_px: float = Field(default=2.0, gt=0)  # CoB bias included
-    response_timeout_s: float = Field(default=5.0, gt=0)
-    initial_exposure_s: float = Field(default=0.01, gt=0)
-    nso_peak_fraction: float = Field(default=0.25, ge=0, lt=1)  # CoB threshold vs the peak
-    star_centroid_sigma_px: float = Field(default=0.1, gt=0)  # weights star-tracker solutions
+    latency_ms: Real = Field(default=50.0, ge=0)
+    centroid_sigma_px: Real = Field(default=2.0, gt=0)  # CoB bias included
+    response_timeout_s: Real = Field(default=5.0, gt=0)
+    initial_exposure_s: Real = Field(default=0.01, gt=0)
+    nso_peak_fraction: Real = Field(default=0.25, ge=0, lt=1)  # CoB threshold vs the peak
+    star_centroid_sigma_px: Real = Field(default=0.1, gt=0)  # weights star-tracker solutions
 
 
 @dataclass(frozen=True, slots=True, config=_CONFIG)
@@ -180,10 +212,10 @@ class GncSettings:
     controller: Literal["pd", "mpc"] = "pd"
     spacecraft: Literal["default", "agile"] = "agile"
     perfect_navigation: bool = False
-    nav_sigma_r_km: float = Field(default=20.0, gt=0)
-    nav_sigma_v_km_s: float = Field(default=0.005, gt=0)
+    nav_sigma_r_km: Real = Field(default=20.0, gt=0)
+    nav_sigma_v_km_s: Real = Field(default=0.005, gt=0)
     integrator: Literal["rk", "cvodes"] = "rk"
-    attitude_knowledge_sigma_rad: float = Field(default=2e-5, ge=0)
+    attitude_knowledge_sigma_rad: Real = Field(default=2e-5, ge=0)
 
 
 @dataclass(frozen=True, slots=True, config=_CONFIG)
@@ -192,11 +224,11 @@ class Kick:
     angular impulse ``dL_Nms`` (body frame), exactly one of them. ``point_B_m``: where the
     grain struck (body frame, m); a camera whose aperture disc holds it is lost."""
 
-    t_s: float
+    t_s: Real
     delta_omega_deg_s: Vec3 | None = None
     dL_Nms: Vec3 | None = None
     point_B_m: Vec3 | None = None
-    mass_kg: float | None = None
+    mass_kg: Real | None = None
 
     @model_validator(mode="after")
     def _one_of(self) -> Kick:
@@ -208,13 +240,13 @@ class Kick:
 @dataclass(frozen=True, slots=True, config=_CONFIG)
 class DustSettings:
     sampled: bool = True
-    beta: float = Field(default=1.0, ge=1)  # momentum enhancement
+    beta: Real = Field(default=1.0, ge=1)  # momentum enhancement
     kicks: tuple[Kick, ...] = ()
 
 
 @dataclass(frozen=True, slots=True, config=_CONFIG)
 class JetOverrides:
-    strength: float | None = Field(default=None, ge=0)
+    strength: Real | None = Field(default=None, ge=0)
     sources: tuple[JetSource, ...] | None = None
 
 
@@ -222,11 +254,11 @@ class JetOverrides:
 class CometOverrides:
     """Scenario-level changes to the scene's comet."""
 
-    activity: float | None = Field(default=None, ge=0)
-    afrho_cm: float | None = Field(default=None, ge=0)
+    activity: Real | None = Field(default=None, ge=0)
+    afrho_cm: Real | None = Field(default=None, ge=0)
     jets: JetOverrides = JetOverrides()
     nucleus: Nucleus | None = None
-    rotation_period_h: float | None = Field(default=None, gt=0)
+    rotation_period_h: Real | None = Field(default=None, gt=0)
     spin_axis_N: Vec3 = (0.0, 0.0, 1.0)
 
 
@@ -236,7 +268,7 @@ class Aperture:
     around ``centre_B_m`` (body frame, from the centre of mass, on the shield geometry)."""
 
     centre_B_m: Vec3
-    radius_m: float = Field(gt=0)
+    radius_m: Real = Field(gt=0)
 
 
 @dataclass(frozen=True, slots=True, config=_CONFIG)
@@ -245,9 +277,9 @@ class CameraFailure:
     exposure, the DPU re-acquires from scratch when it returns) or ``link`` (the frame is
     shown and processed, its telemetry lost)."""
 
-    t_s: float
+    t_s: Real
     what: Literal["camera", "link"] = "camera"
-    until_s: float | None = None
+    until_s: Real | None = None
 
     @model_validator(mode="after")
     def _order(self) -> CameraFailure:
@@ -271,24 +303,29 @@ class CameraSpec:
     name: str = Field(min_length=1, pattern=r"^[A-Za-z0-9_-]+$")
     role: Literal["navcam", "wide", "star_tracker"] = "navcam"
     intrinsics: CameraIntrinsics | None = None
-    fov_deg: float | None = Field(default=None, gt=0, lt=120)
-    size_px: int | None = Field(default=None, gt=7)
+    fov_deg: Real | None = Field(default=None, gt=0, lt=120)
+    size_px: Count | None = Field(default=None, gt=7)
     dcm_CB: tuple[Vec3, Vec3, Vec3] | None = None
     boresight_B: Vec3 = (0.0, 0.0, 1.0)
-    roll_deg: float = 0.0
-    rate_hz: float | None = Field(default=None, gt=0, le=1000)
+    roll_deg: Real = 0.0
+    rate_hz: Real | None = Field(default=None, gt=0, le=1000)
     display: DisplaySettings | None = None
     camera: CameraSettings | None = None
     dpu: DpuSettings | None = None
     aperture: Aperture | None = None
     failures: tuple[CameraFailure, ...] = ()
 
+    @field_validator("size_px")
+    @classmethod
+    def _bounded(cls, n: int | None) -> int | None:
+        return check_image_side("size_px", n)
+
 
 @dataclass(frozen=True, slots=True, config=_CONFIG)
 class Scenario:
     scene: str  # path of the scene file, relative to the scenario file
     name: str = "scenario"
-    seed: int = Field(default=0, ge=0)
+    seed: Count = Field(default=0, ge=0)
     mode: Literal["sil-lockstep", "sil-free", "hil-realtime"] = "sil-lockstep"
     trajectory: TrajectorySettings = TrajectorySettings()
     time: TimeSettings = TimeSettings()
@@ -302,8 +339,8 @@ class Scenario:
     cameras: tuple[CameraSpec, ...] = ()  # empty: the single NAVCAM of the top-level keys
     stars: CatalogueSettings = CatalogueSettings()  # the rendered catalogue
     v_sun_km_s: Vec3 = (0.0, 0.0, 0.0)  # nucleus velocity wrt the barycentre, for aberration
-    effects_budget_dn: float = Field(default=0.1, gt=0)  # the effect planner's image budget
-    effects_budget_px: float = Field(default=0.01, gt=0)  # … and centroid budget
+    effects_budget_dn: Real = Field(default=0.1, gt=0)  # the effect planner's image budget
+    effects_budget_px: Real = Field(default=0.01, gt=0)  # … and centroid budget
     source_dir: str = "."  # set by the loader: where relative paths start
 
     @field_validator("source_dir")
@@ -343,7 +380,39 @@ def scenario_from_dict(
         )
     d = dict(data)
     d.setdefault("source_dir", str(Path(source).resolve().parent))
-    return validate_with_lines(Scenario, d, lines or LineMap({(): 1}), source)
+    line_map = lines or LineMap({(): 1})
+    sc = validate_with_lines(Scenario, d, line_map, source)
+    _check_files(sc, line_map, source)
+    return sc
+
+
+def _referenced_files(sc: Scenario) -> list[tuple[tuple[str | int, ...], str]]:
+    """(key path, path as written) of every file the scenario names."""
+    out: list[tuple[tuple[str | int, ...], str]] = [(("scene",), sc.scene)]
+    if sc.trajectory.file is not None:
+        out.append((("trajectory", "file"), sc.trajectory.file))
+    if sc.stars.path is not None:
+        out.append((("stars", "path"), sc.stars.path))
+    if sc.dpu.onboard.path is not None:
+        out.append((("dpu", "onboard", "path"), sc.dpu.onboard.path))
+    for i, cam in enumerate(sc.cameras):
+        if cam.dpu is not None and cam.dpu.onboard.path is not None:
+            out.append((("cameras", i, "dpu", "onboard", "path"), cam.dpu.onboard.path))
+    return out
+
+
+def _check_files(sc: Scenario, lines: LineMap, source: str) -> None:
+    """Every file the scenario names exists (relative to the scenario), found at load and
+    reported at the line that names it — not seconds into the run."""
+    problems = []
+    for key, path in _referenced_files(sc):
+        resolved = sc.resolve(path)
+        if not resolved.is_file():
+            dotted = ".".join(f"[{k}]" if isinstance(k, int) else str(k) for k in key)
+            dotted = dotted.replace(".[", "[")
+            problems.append((lines.line_of(key), dotted, f"no such file: {resolved}"))
+    if problems:
+        raise ConfigError(source, problems)
 
 
 def load_scenario(path: str | Path, overrides: dict[str, Any] | None = None) -> Scenario:

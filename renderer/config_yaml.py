@@ -53,16 +53,30 @@ class LineMap:
         return self._lines.get((), None)
 
 
-def _walk(node: yaml.Node, path: KeyPath, out: dict[KeyPath, int]) -> None:
+def _walk(
+    node: yaml.Node, path: KeyPath, out: dict[KeyPath, int], source: str = "<string>"
+) -> None:
+    """Record the line of every key and item; a key repeated in one mapping is an error
+    (PyYAML keeps the last silently: a second ``time:`` block would reset the first)."""
     if isinstance(node, yaml.MappingNode):
+        seen: dict[Hashable, int] = {}
         for key_node, value_node in node.value:
             key = key_node.value
-            out[(*path, key)] = key_node.start_mark.line + 1
-            _walk(value_node, (*path, key), out)
+            line = key_node.start_mark.line + 1
+            if isinstance(key, str) and key_node.tag != "tag:yaml.org,2002:merge":
+                if key in seen:
+                    raise ConfigError(
+                        source,
+                        [(line, _dotted((*path, key)),
+                          f"duplicate key (first given at line {seen[key]})")],
+                    )
+                seen[key] = line
+            out[(*path, key)] = line
+            _walk(value_node, (*path, key), out, source)
     elif isinstance(node, yaml.SequenceNode):
         for i, item in enumerate(node.value):
             out[(*path, i)] = item.start_mark.line + 1
-            _walk(item, (*path, i), out)
+            _walk(item, (*path, i), out, source)
 
 
 def load_yaml_with_lines(text: str, source: str = "<string>") -> tuple[Any, LineMap]:
@@ -76,7 +90,7 @@ def load_yaml_with_lines(text: str, source: str = "<string>") -> tuple[Any, Line
         raise ConfigError(source, [(line, "", f"not valid YAML: {err}")]) from err
     lines: dict[KeyPath, int] = {(): 1}
     if node is not None:
-        _walk(node, (), lines)
+        _walk(node, (), lines, source)
     return data, LineMap(lines)
 
 

@@ -25,11 +25,12 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-from typing import Literal
+import os
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import ConfigDict, Field, field_validator, model_validator
+from pydantic import BeforeValidator, ConfigDict, Field, field_validator, model_validator
 from pydantic.dataclasses import dataclass
 from scipy.spatial.transform import Rotation
 
@@ -48,18 +49,66 @@ __all__ = [
     "StarField",
     "Sun",
     "NAVCAM",
+    "Count",
+    "Real",
+    "check_image_side",
+    "max_image_px",
 ]
 
-_CONFIG = ConfigDict(extra="forbid", arbitrary_types_allowed=False)
+# Every number is finite (NaN or ±inf in a file is an error at load, not a traceback later).
+_CONFIG = ConfigDict(extra="forbid", arbitrary_types_allowed=False, allow_inf_nan=False)
 _UNIT_TOL = 1e-6
+_MAX_IMAGE_ENV = "COMET_HIL_MAX_IMAGE_PX"
+_MAX_IMAGE_DEFAULT = 8192
 
-Vec3 = tuple[float, float, float]
-Quat = tuple[float, float, float, float]
+
+def _not_bool(v: Any) -> Any:
+    """YAML's ``true`` is not the number 1: pydantic's lax mode would take it as one."""
+    if isinstance(v, bool | np.bool_):
+        raise ValueError(f"expected a number, got the boolean {bool(v)!r}")
+    return v
+
+
+# A float or an int that refuses booleans (lax otherwise: numpy scalars, ints for floats).
+Real = Annotated[float, BeforeValidator(_not_bool)]
+Count = Annotated[int, BeforeValidator(_not_bool)]
+Vec3 = tuple[Real, Real, Real]
+Quat = tuple[Real, Real, Real, Real]
+
+
+def max_image_px() -> int:
+    """The largest image side accepted [px]: ``$COMET_HIL_MAX_IMAGE_PX``, default 8192.
+
+    Checked when a camera (or a scenario's ``size_px``) is validated, before any image is
+    allocated: 10⁵ px on a side would ask for 75 GiB per float64 frame.
+    """
+    raw = os.environ.get(_MAX_IMAGE_ENV)
+    if raw is None:
+        return _MAX_IMAGE_DEFAULT
+    try:
+        value = int(raw)
+    except ValueError as err:
+        raise ValueError(f"${_MAX_IMAGE_ENV} must be an integer, got {raw!r}") from err
+    if value < 8:
+        raise ValueError(f"${_MAX_IMAGE_ENV} must be ≥ 8, got {value}")
+    return value
+
+
+def check_image_side(name: str, n: int | None) -> int | None:
+    """``n`` if it is at most :func:`max_image_px`; the error says how to raise the limit."""
+    limit = max_image_px()
+    if n is not None and n > limit:
+        raise ValueError(
+            f"{name} = {n} px exceeds the maximum image side of {limit} px "
+            f"(a {n}×{n} float64 frame is {n * n * 8 / 2**30:.3g} GiB; set ${_MAX_IMAGE_ENV} "
+            "to allow more)"
+        )
+    return n
 
 
 def _check_unit(name: str, v: tuple[float, ...]) -> tuple[float, ...]:
     norm = math.sqrt(sum(c * c for c in v))
-    if abs(norm - 1.0) > _UNIT_TOL:
+    if not abs(norm - 1.0) <= _UNIT_TOL:  # NaN fails this comparison too
         raise ValueError(
             f"{name} must be a unit vector (|{name}| = 1 ± {_UNIT_TOL}), got norm {norm:.9g}"
         )
@@ -74,15 +123,21 @@ class CameraIntrinsics:
     f/2.2, 12-bit. ``distortion`` is OpenCV's ``(k1, k2, p1, p2, k3)``.
     """
 
-    width_px: int = Field(default=1024, gt=0)
-    height_px: int = Field(default=1024, gt=0)
-    focal_length_mm: float = Field(default=152.5, gt=0)
-    pixel_pitch_um: float = Field(default=13.0, gt=0)
-    f_number: float = Field(default=2.2, gt=0)
-    cx_px: float | None = None  # [px] principal point; None = image centre
-    cy_px: float | None = None  # [px]
-    distortion: tuple[float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0)
-    adc_bits: int = Field(default=12, ge=1, le=32)
+    width_px: Count = Field(default=1024, gt=0)
+    height_px: Count = Field(default=1024, gt=0)
+    focal_length_mm: Real = Field(default=152.5, gt=0)
+    pixel_pitch_um: Real = Field(default=13.0, gt=0)
+    f_number: Real = Field(default=2.2, gt=0)
+    cx_px: Real | None = None  # [px] principal point; None = image centre
+    cy_px: Real | None = None  # [px]
+    distortion: tuple[Real, Real, Real, Real, Real] = (0.0, 0.0, 0.0, 0.0, 0.0)
+    adc_bits: Count = Field(default=12, ge=1, le=32)
+
+    @field_validator("width_px", "height_px")
+    @classmethod
+    def _bounded_side(cls, n: int, info: Any) -> int:
+        check_image_side(info.field_name, n)
+        return n
 
     @property
     def fx_px(self) -> float:
@@ -224,7 +279,7 @@ class Sun:
     """Sun direction (unit vector nucleus → Sun, N frame) and heliocentric distance [au]."""
 
     s_hat_N: Vec3 = (1.0, 0.0, 0.0)
-    r_h_au: float = Field(default=1.0, gt=0)
+    r_h_au: Real = Field(default=1.0, gt=0)
 
     @field_validator("s_hat_N")
     @classmethod
@@ -246,12 +301,12 @@ class DustBin:
     factor must stay non-negative for every θ (checked).
     """
 
-    radius_um: float = Field(gt=0)
-    C_km_inv: float = Field(ge=0)
-    K1: float = 0.0
-    K2: float = 0.0
-    albedo: float = Field(default=0.04, ge=0, le=1)  # geometric albedo p
-    bulk_density_kg_m3: float = Field(default=1000.0, gt=0)
+    radius_um: Real = Field(gt=0)
+    C_km_inv: Real = Field(ge=0)
+    K1: Real = 0.0
+    K2: Real = 0.0
+    albedo: Real = Field(default=0.04, ge=0, le=1)  # geometric albedo p
+    bulk_density_kg_m3: Real = Field(default=1000.0, gt=0)
 
     @model_validator(mode="after")
     def _density_non_negative(self) -> DustBin:
@@ -288,7 +343,7 @@ class PhaseFunctionSpec:
     """Dust phase function: the Halley–Marcus table or Henyey–Greenstein with asymmetry g."""
 
     kind: Literal["halley-marcus", "henyey-greenstein"] = "halley-marcus"
-    g: float = Field(default=0.0, gt=-1, lt=1)
+    g: Real = Field(default=0.0, gt=-1, lt=1)
 
 
 @dataclass(frozen=True, slots=True, config=_CONFIG)
@@ -301,8 +356,8 @@ class Coma:
     """
 
     bins: tuple[DustBin, ...] = ()
-    activity: float = Field(default=1.0, ge=0)
-    R_max_km: float | None = Field(default=None, gt=0)
+    activity: Real = Field(default=1.0, ge=0)
+    R_max_km: Real | None = Field(default=None, gt=0)
     phase: PhaseFunctionSpec = PhaseFunctionSpec()
 
 
@@ -321,14 +376,14 @@ class Nucleus:
     """
 
     shape: Literal["sphere", "ellipsoid", "mesh"] = "sphere"
-    radius_km: float | None = Field(default=2.0, gt=0)
+    radius_km: Real | None = Field(default=2.0, gt=0)
     semi_axes_km: Vec3 | None = None
     mesh: str | None = None
     q_PN: Quat = (0.0, 0.0, 0.0, 1.0)
-    albedo: float = Field(default=0.05, ge=0, le=1)
+    albedo: Real = Field(default=0.05, ge=0, le=1)
     shading: Literal["lommel-seeliger", "lunar-lambert"] = "lommel-seeliger"
-    lunar_lambert_L: float = Field(default=0.5, ge=0, le=1)
-    phase_coeff_mag_deg: float = Field(default=0.04, ge=0)
+    lunar_lambert_L: Real = Field(default=0.5, ge=0, le=1)
+    phase_coeff_mag_deg: Real = Field(default=0.04, ge=0)
 
     @field_validator("semi_axes_km")
     @classmethod
@@ -367,9 +422,9 @@ class JetSource:
     nucleus centre, its axis the source direction, its half-angle ``half_angle_deg``.
     """
 
-    lat_deg: float = Field(default=30.0, ge=-90, le=90)
-    lon_deg: float = 0.0
-    half_angle_deg: float = Field(default=15.0, gt=0, lt=90)
+    lat_deg: Real = Field(default=30.0, ge=-90, le=90)
+    lon_deg: Real = 0.0
+    half_angle_deg: Real = Field(default=15.0, gt=0, lt=90)
 
     @property
     def axis_P(self) -> NDArray[np.float64]:
@@ -384,7 +439,7 @@ class Jets:
     times the ambient coma's isotropic part (the seed paper's J10 is strength 10; 0 = off).
     """
 
-    strength: float = Field(default=0.0, ge=0)
+    strength: Real = Field(default=0.0, ge=0)
     sources: tuple[JetSource, ...] = (JetSource(),)
 
 
@@ -404,10 +459,10 @@ class StarField:
     """
 
     catalogue: Literal["hipparcos"] = "hipparcos"
-    mag_limit: float = 8.0
-    epoch_jyear: float = 2029.0
-    psf_sigma_px: float = Field(default=0.8, gt=0)
-    wavelength_nm: float = Field(default=550.0, gt=0)
+    mag_limit: Real = 8.0
+    epoch_jyear: Real = 2029.0
+    psf_sigma_px: Real = Field(default=0.8, gt=0)
+    wavelength_nm: Real = Field(default=550.0, gt=0)
 
 
 @dataclass(frozen=True, slots=True, config=_CONFIG)
