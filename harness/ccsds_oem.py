@@ -354,11 +354,13 @@ def parse_ccsds_epochs(
     ``where`` is the file name for messages; ``lines`` the line of each epoch and
     ``ts_line`` the TIME_SYSTEM line.
     """
-    system = time_system.strip().upper()
+    system = time_system.strip()
     if system not in _SCALES and system != "GPS":
+        case = " (prescribed values are upper case)" if system.upper() in (
+            *_SCALES, "GPS") else ""
         raise CcsdsFileError(
             f"{where}:{ts_line}: TIME_SYSTEM must be one of "
-            f"{', '.join([*_SCALES, 'GPS'])}, got {time_system!r}"
+            f"{', '.join([*_SCALES, 'GPS'])}, got {time_system!r}{case}"
         )
     ydays = [_to_yday(e, where, n) for e, n in zip(epochs, lines, strict=True)]
     scale = "tai" if system == "GPS" else _SCALES[system]
@@ -459,7 +461,7 @@ def _parse(lines: list[str], src: str, max_step_ratio: float | None) -> Oem:
         if not line:
             continue
         word = line.split(None, 1)[0]
-        if word == "COMMENT":
+        if word == "COMMENT" and state != "start":  # before the version line: refused below
             if cur is not None:
                 cur.comments.append(line[7:].strip())
             continue
@@ -595,12 +597,20 @@ def _require(
 def _check_meta(b: _Builder, src: str, n: int) -> None:
     _require(b.meta, b.meta_lines, _META_MANDATORY, src, n,
              f"the metadata block opened at line {b.meta_line}")
+    frame = b.meta["REF_FRAME"]
+    if frame != frame.upper():
+        raise CcsdsFileError(
+            f"{src}:{b.meta_lines['REF_FRAME']}: REF_FRAME {frame!r} must be upper case "
+            "(values from the SANA frame registry are prescribed upper case)"
+        )
     if "INTERPOLATION" in b.meta:
         ln = b.meta_lines["INTERPOLATION"]
-        if b.meta["INTERPOLATION"].upper() not in _METHODS:
+        if b.meta["INTERPOLATION"] not in _METHODS:
+            case = " (prescribed values are upper case)" if (
+                b.meta["INTERPOLATION"].upper() in _METHODS) else ""
             raise CcsdsFileError(
                 f"{src}:{ln}: INTERPOLATION must be one of {', '.join(_METHODS)}, "
-                f"got {b.meta['INTERPOLATION']!r}"
+                f"got {b.meta['INTERPOLATION']!r}{case}"
             )
         if "INTERPOLATION_DEGREE" not in b.meta:
             raise CcsdsFileError(
@@ -665,6 +675,7 @@ def _cov_line(
     if m:
         key, value = m.groups()
         if key == "EPOCH":
+            _to_yday(value, src, n)  # a CCSDS time, or an error naming this line
             cov.update(epoch=value, mline=n)
         elif key == "COV_REF_FRAME":
             cov["frame"] = value
@@ -679,6 +690,11 @@ def _cov_line(
     if len(row) != k:
         raise CcsdsFileError(
             f"{src}:{n}: covariance row {k} must hold {k} values (lower triangle), got {len(row)}"
+        )
+    if not row[-1] >= 0:  # the diagonal element of row k is its last (lower triangle)
+        raise CcsdsFileError(
+            f"{src}:{n}: covariance row {k} ends with a negative variance {row[-1]!r}; a "
+            "covariance matrix is positive semi-definite"
         )
     cov["rows"].append(row)
     return cov

@@ -265,6 +265,24 @@ def test_bad_input_names_the_line(name: str, pattern: str) -> None:
         (("2030-01-01T00:03:00 0.0", "2030-01-01T00:04:00 0.0"),
          r":16: epoch 2030-01-01T00:04:00 lies outside"),
         (("TIME_SYSTEM = UTC", "TIME_SYSTEM = MET"), r":9: TIME_SYSTEM must be one of"),
+        # strict checks the old reader let through
+        (("CCSDS_OEM_VERS = 2.0", "COMMENT before the version\nCCSDS_OEM_VERS = 2.0"),
+         r":1: an OEM must begin with 'CCSDS_OEM_VERS = x.y', got 'COMMENT"),
+        (("TIME_SYSTEM = UTC", "TIME_SYSTEM = utc"),
+         r":9: TIME_SYSTEM must be one of .* got 'utc' \(prescribed values are upper case\)"),
+        (("META_STOP", "INTERPOLATION = hermite\nINTERPOLATION_DEGREE = 3\nMETA_STOP"),
+         r":12: INTERPOLATION must be one of .* \(prescribed values are upper case\)"),
+        (("REF_FRAME = EME2000", "REF_FRAME = eme2000"), r":8: REF_FRAME 'eme2000' must be upper"),
+        (("00:03:00 0.0 1000.0 0.0 70.0 0.0 0.0",
+          "00:03:00 0.0 1000.0 0.0 70.0 0.0 0.0\nCOVARIANCE_START\n"
+          "EPOCH = not-a-time\n1.0\n0 1\n0 0 1\n0 0 0 1\n0 0 0 0 1\n0 0 0 0 0 1\n"
+          "COVARIANCE_STOP"),
+         r":18: epoch 'not-a-time' is not a CCSDS time"),
+        (("00:03:00 0.0 1000.0 0.0 70.0 0.0 0.0",
+          "00:03:00 0.0 1000.0 0.0 70.0 0.0 0.0\nCOVARIANCE_START\n"
+          "EPOCH = 2030-01-01T00:03:00\n1.0\n0 1\n0 0 -1\n0 0 0 1\n0 0 0 0 1\n"
+          "0 0 0 0 0 1\nCOVARIANCE_STOP"),
+         r":21: covariance row 3 ends with a negative variance -1.0"),
     ],
 )
 def test_other_breaches_name_the_line(
@@ -273,7 +291,9 @@ def test_other_breaches_name_the_line(
     """Validation Test Description: an unknown keyword, an unknown interpolation method,
     INTERPOLATION without its degree, an unknown version, a missing header keyword, a short
     data line, an epoch outside [START_TIME, STOP_TIME] and an unsupported time system each
-    raise a CcsdsFileError naming the line."""
+    raise a CcsdsFileError naming the line; so do (refused since issue #18) a COMMENT before
+    the version line, lower-case prescribed values (TIME_SYSTEM, INTERPOLATION,
+    REF_FRAME), a covariance EPOCH that is not a time and a negative variance."""
     good = (DATA / "bad_nonmonotonic_epochs.oem").read_text()
     good = good.replace("00:02:00 -4200", "00:0X").replace("00:01:00 -8400", "00:02:00 -4200")
     good = good.replace("00:0X", "00:01:00 -8400")
