@@ -50,6 +50,7 @@ from harness.ccsds_oem import (
     segment_meta_times,
     utc_to_tt,
 )
+from harness.text_file import read_text_lines
 
 __all__ = [
     "Aem",
@@ -181,11 +182,7 @@ def q_BN_from_ccsds(q_A2B: ArrayLike, inertial_is_a: bool) -> NDArray[np.float64
 def read_aem(path: str | Path) -> Aem:
     """Read and check a KVN AEM; breaches of the standard raise :class:`CcsdsFileError`."""
     p = Path(path)
-    try:
-        text = p.read_text()
-    except (OSError, UnicodeDecodeError) as err:
-        raise CcsdsFileError(f"{p}: cannot read the AEM: {err}") from err
-    return _parse(text.splitlines(), str(p))
+    return _parse(read_text_lines(p, CcsdsFileError, "AEM"), str(p))
 
 
 def _norm(name: str) -> str:

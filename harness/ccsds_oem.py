@@ -64,6 +64,7 @@ from numpy.typing import NDArray
 from scipy.interpolate import BarycentricInterpolator, KroghInterpolator
 
 from gnc.trajectory import hermite_interpolate
+from harness.text_file import read_text_lines
 from harness.trajectory_csv import Trajectory
 
 __all__ = [
@@ -339,11 +340,7 @@ def read_oem(path: str | Path, max_step_ratio: float | None = 10.0) -> Oem:
     ``max_step_ratio``: the gap rule of the module docstring; None switches it off.
     """
     p = Path(path)
-    try:
-        text = p.read_text()
-    except (OSError, UnicodeDecodeError) as err:
-        raise CcsdsFileError(f"{p}: cannot read the OEM: {err}") from err
-    return _parse(text.splitlines(), str(p), max_step_ratio)
+    return _parse(read_text_lines(p, CcsdsFileError, "OEM"), str(p), max_step_ratio)
 
 
 def parse_ccsds_epochs(

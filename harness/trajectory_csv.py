@@ -5,7 +5,8 @@ Format (header line required, comments with ``#``)::
     t_s,x_km,y_km,z_km,vx_km_s,vy_km_s,vz_km_s
 
 ``t_s`` is seconds from the scenario epoch, strictly increasing; positions are N-frame
-(comet-centred inertial) components. Errors name the file, the line and the column.
+(comet-centred inertial) components. UTF-8, a byte-order mark allowed. Errors name the
+file, the line and the column (or the byte that is not UTF-8).
 
 Assumptions and limitations: no gaps are inferred; interpolation between rows is the
 caller's (cubic Hermite from positions and velocities, :func:`gnc.hermite_interpolate`).
@@ -21,6 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gnc.trajectory import hermite_interpolate
+from harness.text_file import read_text_lines
 
 __all__ = [
     "COLUMNS",
@@ -64,10 +66,7 @@ class Trajectory:
 def read_trajectory_csv(path: str | Path) -> Trajectory:
     """Read a trajectory CSV; malformed rows raise :class:`TrajectoryFileError`."""
     p = Path(path)
-    try:
-        lines = p.read_text().splitlines()
-    except OSError as err:
-        raise TrajectoryFileError(f"{p}: cannot read the trajectory file: {err.strerror}") from err
+    lines = read_text_lines(p, TrajectoryFileError, "trajectory file")
     header: list[str] | None = None
     rows: list[list[float]] = []
     last_t = -math.inf
