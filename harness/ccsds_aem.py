@@ -38,13 +38,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from astropy import units as u
 from astropy.time import Time
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation, Slerp
 
 from harness.ccsds_oem import (
     CcsdsFileError,
+    exact_offsets_s,
     segment_at,
     segment_epochs,
     segment_meta_times,
@@ -159,8 +159,9 @@ class Aem:
                     f"segment, got {len(seg.epochs)}"
                 )
             q = q_BN_from_ccsds(seg.q_A2B, inertial_is_a=a_inertial)
-            t = np.asarray((seg.time - t0).to_value(u.s), dtype=np.float64)
-            t_lo, t_hi = (float((x - t0).to_value(u.s)) for x in seg.useable)
+            system = seg.metadata["TIME_SYSTEM"]
+            t = exact_offsets_s(seg.time, t0, system)
+            t_lo, t_hi = (float(exact_offsets_s(x, t0, system)) for x in seg.useable)
             pieces.append(_Piece(t_lo, t_hi, Slerp(t, Rotation.from_quat(q))))
             ts.append(t)
             qs.append(q)

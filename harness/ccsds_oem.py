@@ -74,6 +74,7 @@ __all__ = [
     "OemSegment",
     "OemTrajectory",
     "parse_ccsds_epochs",
+    "exact_offsets_s",
     "future_utc_ok",
     "read_oem",
     "utc_to_tt",
@@ -243,8 +244,25 @@ def segment_at(pieces: Sequence[_S], t_s: float, source: str) -> _S:
     for piece in reversed(pieces):
         if piece.t0_s <= t_s <= piece.t1_s:
             return piece
-    spans = ", ".join(f"[{p.t0_s:.6g}, {p.t1_s:.6g}]" for p in pieces)
-    raise ValueError(f"t = {t_s} s is outside every useable segment span of {source} ({spans} s)")
+    spans = ", ".join(f"[{p.t0_s!r}, {p.t1_s!r}]" for p in pieces)  # exact, not rounded
+    raise ValueError(f"t = {t_s!r} s is outside every useable segment span of {source} ({spans} s)")
+
+
+def exact_offsets_s(times: Time, t0: Time, time_system: str) -> NDArray[np.float64]:
+    """Seconds of ``times`` after ``t0``, counted in the message's own TIME_SYSTEM and
+    rounded to whole nanoseconds.
+
+    In the file's scale a 1 200 s TDB segment is 1 200 s long (in TT it is 1199.9999996 s,
+    so its last epoch could not be sampled), and rounding the float difference to the
+    nanosecond makes an epoch written to ≤ 9 decimals land on the loop's integer-ns clock
+    exactly (1199.9999999999957 s → 1200 s). Exact for spans under ~10⁶ s, where a
+    float64 second has ulps below 0.2 ns.
+    """
+    system = time_system.strip().upper()
+    scale = "tai" if system == "GPS" else _SCALES.get(system, "tt")
+    with future_utc_ok():
+        dt = getattr(times, scale) - getattr(t0, scale)
+    return np.rint(np.asarray(dt.to_value(u.s), dtype=np.float64) * 1e9) / 1e9
 
 
 @dataclass(frozen=True, slots=True)
@@ -303,9 +321,10 @@ class Oem:
             else utc_to_tt(epoch)
         )
         pieces = []
+        system = self.segments[0].time_system
         for seg in self.segments:
             start, stop = seg.useable_span()
-            t = np.asarray((seg.time - t0).to_value(u.s), dtype=np.float64)
+            t = exact_offsets_s(seg.time, t0, system)
             method = seg.interpolation or "HERMITE"
             nodes = _nodes_needed(method, seg.interpolation_degree)
             if len(seg.epochs) < nodes:
@@ -316,8 +335,8 @@ class Oem:
                 )
             pieces.append(
                 _Piece(
-                    t0_s=float((start - t0).to_value(u.s)),
-                    t1_s=float((stop - t0).to_value(u.s)),
+                    t0_s=float(exact_offsets_s(start, t0, system)),
+                    t1_s=float(exact_offsets_s(stop, t0, system)),
                     t_s=t,
                     r_km=seg.r_km,
                     v_km_s=seg.v_km_s,

@@ -343,3 +343,23 @@ def test_scenario_with_a_good_oem_gives_nucleus_relative_states(tmp_path: Path) 
     r, _ = trajectory_source(sc, (0.0, 0.0, 1.0)).state(90_000_000_000)
     expect = [radius * math.cos(omega * 90), radius * math.sin(omega * 90), 0]
     assert_allclose(r, expect, atol=MM_KM)
+
+
+@pytest.mark.parametrize("time_system", ["UTC", "TDB"])
+def test_span_ends_are_reachable(tmp_path: Path, time_system: str) -> None:
+    """Validation Test Description: a 1 200 s OEM's useable span is [0, 1200] s exactly
+    in its own time system (it ended at 1199.9999999999957 s in UTC and 1199.9999996 s in
+    TDB, counted as TT seconds), so the loop's integer-ns clock samples the last epoch and
+    gets the file's last state to 1 mm; a time past the end is refused with the exact
+    span, not one rounded to 6 digits."""
+    radius, omega = _circular_oem(tmp_path / "c.oem", "HERMITE", 7, time_system=time_system)
+    traj = read_oem(tmp_path / "c.oem").as_trajectory()
+    assert (traj.pieces[0].t0_s, traj.pieces[0].t1_s) == (0.0, 1200.0)
+    settings = TrajectorySettings(kind="oem", file=str(tmp_path / "c.oem"))
+    src = trajectory_source(Scenario(scene="scene.yaml", trajectory=settings), (0.0, 0.0, 1.0))
+    r, _ = src.state(1_200_000_000_000)
+    assert_allclose(r, [radius * math.cos(omega * 1200), radius * math.sin(omega * 1200), 0],
+                    atol=MM_KM)
+    past = r"t = 1200\.000000001 s is outside .* \(\[0\.0, 1200\.0\] s\)"
+    with pytest.raises(ValueError, match=past):
+        src.state(1_200_000_000_001)
