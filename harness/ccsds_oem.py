@@ -388,9 +388,21 @@ def parse_ccsds_epochs(
 
 
 def utc_to_tt(epoch_utc: str) -> Time:
-    """A UTC ISO-8601 time on the TT scale (future UTC: see :func:`future_utc_ok`)."""
+    """A UTC ISO-8601 time (``YYYY-MM-DDThh:mm:ss[.f]`` or day-of-year
+    ``YYYY-DDDThh:mm:ss[.f]``, optional ``Z``) on the TT scale (future UTC: see
+    :func:`future_utc_ok`); anything else is a ValueError that says which forms are read."""
+    text = str(epoch_utc).strip()
+    if not (_EPOCH_YMD.match(text) or _EPOCH_DOY.match(text)):
+        raise ValueError(
+            f"{epoch_utc!r} is not a UTC time of the form YYYY-MM-DDThh:mm:ss[.f] or "
+            "YYYY-DDDThh:mm:ss[.f]"
+        )
+    try:
+        yday = _to_yday(text, "<utc>", 0)
+    except CcsdsFileError as err:
+        raise ValueError(str(err).split(": ", 1)[1]) from None
     with future_utc_ok():
-        return Time(epoch_utc, format="isot", scale="utc").tt
+        return Time(yday, format="yday", scale="utc", precision=9).tt
 
 
 @contextmanager

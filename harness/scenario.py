@@ -46,6 +46,7 @@ from renderer.scene import (
 
 __all__ = [
     "Aperture",
+    "AttitudeSettings",
     "CameraFailure",
     "CameraSettings",
     "CameraSpec",
@@ -72,25 +73,81 @@ _CONFIG = ConfigDict(extra="forbid", allow_inf_nan=False)
 Vec3 = tuple[Real, Real, Real]
 
 
+def _utc(v: str | None) -> str | None:
+    """A UTC epoch the readers accept (calendar or day-of-year ISO-8601), checked at load."""
+    if v is not None:
+        from harness.ccsds_oem import utc_to_tt
+
+        utc_to_tt(v)
+    return v
+
+
 @dataclass(frozen=True, slots=True, config=_CONFIG)
 class TrajectorySettings:
-    """``kind: flyby`` generates a straight-line fly-by; ``csv``/``oem`` read ``file``."""
+    """The truth trajectory, by source name (:mod:`harness.sources.trajectory`).
 
-    kind: Literal["flyby", "csv", "oem"] = "flyby"
+    ``flyby`` generates a straight-line fly-by; ``csv`` and ``oem`` (CCSDS OEM, KVN or
+    NDM/XML) read ``file``; ``spk`` samples the SPICE kernel ``file`` for ``target`` wrt
+    ``observer`` (NAIF names or ids) every ``step_s`` and interpolates (cubic Hermite),
+    with UTC → ET through SPICE when ``lsk`` (a leap-seconds kernel) is given.
+    ``epoch_utc``: the UTC of loop time 0 (needed by ``spk``; an OEM defaults to its first
+    epoch). Paths are relative to the scenario file.
+    """
+
+    kind: Literal["flyby", "csv", "oem", "spk"] = "flyby"
     v_rel_km_s: Real = Field(default=70.0, gt=0)
     miss_km: Real = Field(default=1000.0, gt=0)
     t_ca_s: Real = 0.0
     v_hat_N: Vec3 = (1.0, 0.0, 0.0)  # direction of the relative velocity
     b_hat_N: Vec3 = (0.0, 1.0, 0.0)  # direction nucleus → closest-approach point
     file: str | None = None
+    epoch_utc: str | None = None
+    lsk: str | None = None  # SPK: leap-seconds kernel (SPICE's own UTC → ET)
+    target: Count | str | None = None  # SPK: the spacecraft (NAIF id or name)
+    observer: Count | str | None = None  # SPK: the comet (NAIF id or name)
+    frame: str = "J2000"  # SPK: SPICE frame with the N frame's (EME2000) axes
+    step_s: Real = Field(default=1.0, gt=0)  # SPK: sampling step [s]
+
+    @field_validator("epoch_utc")
+    @classmethod
+    def _epoch(cls, v: str | None) -> str | None:
+        return _utc(v)
 
     @model_validator(mode="after")
     def _needs(self) -> TrajectorySettings:
         if self.kind != "flyby" and self.file is None:
             raise ValueError(f"trajectory kind {self.kind!r} needs a file")
+        if self.kind == "spk":
+            missing = [k for k in ("epoch_utc", "target", "observer") if getattr(self, k) is None]
+            if missing:
+                raise ValueError(f"trajectory kind 'spk' needs {', '.join(missing)}")
         for name in ("v_hat_N", "b_hat_N"):
             if math.hypot(*getattr(self, name)) == 0.0:
                 raise ValueError(f"{name} must be a non-zero direction, got (0, 0, 0)")
+        return self
+
+
+@dataclass(frozen=True, slots=True, config=_CONFIG)
+class AttitudeSettings:
+    """Where the truth attitude comes from (:mod:`harness.sources.attitude`):
+    ``closed-loop`` (the dynamics driven by the controller and the dust) or ``aem`` (a
+    CCSDS AEM ``file`` replayed: the spacecraft flies the file's attitude whatever the
+    controller commands; dust impulses are not applied). ``epoch_utc``: the UTC of loop
+    time 0 (default: the AEM's first epoch)."""
+
+    kind: Literal["closed-loop", "aem"] = "closed-loop"
+    file: str | None = None
+    epoch_utc: str | None = None
+
+    @field_validator("epoch_utc")
+    @classmethod
+    def _epoch(cls, v: str | None) -> str | None:
+        return _utc(v)
+
+    @model_validator(mode="after")
+    def _needs(self) -> AttitudeSettings:
+        if self.kind == "aem" and self.file is None:
+            raise ValueError("attitude kind 'aem' needs a file")
         return self
 
 
@@ -328,6 +385,7 @@ class Scenario:
     seed: Count = Field(default=0, ge=0)
     mode: Literal["sil-lockstep", "sil-free", "hil-realtime"] = "sil-lockstep"
     trajectory: TrajectorySettings = TrajectorySettings()
+    attitude: AttitudeSettings = AttitudeSettings()
     time: TimeSettings = TimeSettings()
     render: RenderSettings = RenderSettings()
     display: DisplaySettings = DisplaySettings()
@@ -389,8 +447,11 @@ def scenario_from_dict(
 def _referenced_files(sc: Scenario) -> list[tuple[tuple[str | int, ...], str]]:
     """(key path, path as written) of every file the scenario names."""
     out: list[tuple[tuple[str | int, ...], str]] = [(("scene",), sc.scene)]
-    if sc.trajectory.file is not None:
-        out.append((("trajectory", "file"), sc.trajectory.file))
+    for key in ("file", "lsk"):
+        if getattr(sc.trajectory, key) is not None:
+            out.append((("trajectory", key), getattr(sc.trajectory, key)))
+    if sc.attitude.file is not None:
+        out.append((("attitude", "file"), sc.attitude.file))
     if sc.stars.path is not None:
         out.append((("stars", "path"), sc.stars.path))
     if sc.dpu.onboard.path is not None:

@@ -95,7 +95,7 @@ from harness.orchestrator.dpu_session import InProcessDpu, LinkedDpu, open_dpu_s
 from harness.orchestrator.dust_swarm import DustInLoop
 from harness.orchestrator.telemetry import RowWriter
 from harness.scenario import Scenario
-from harness.sources import trajectory_source
+from harness.sources import attitude_source, trajectory_source
 from renderer.coma_model import default_bins
 from renderer.nucleus import equivalent_radius_km
 from renderer.scene import CameraIntrinsics, CameraPose, Effects, Scene
@@ -262,6 +262,7 @@ class Orchestrator:
         self.camera = self.cams[0].intrinsics
         self.dcm_CB = self.cams[0].dcm_CB
         self.traj = trajectory_source(sc, self.base_scene.sun.s_hat_N)
+        self.attitude = attitude_source(sc)  # closed loop, or an AEM replayed (sources)
         self.dt_ns = base_tick_ns([c.period_ns for c in self.cams])
         self.t0_ns = round(sc.time.t_start_s * _NS)
         self.n_ticks = int((round(sc.time.t_end_s * _NS) - self.t0_ns) // self.dt_ns)
@@ -821,6 +822,7 @@ class Orchestrator:
         self.guidance.dcm_CB = self.cams[self.guide].dcm_CB
         dcm_RN, w_RN_N, _ = pointing_reference(r0, v0, self.guidance.dcm_CB)
         state = self.dyn.reset(t0, quat_from_dcm(dcm_RN), dcm_RN @ w_RN_N)
+        state = self.attitude.apply(self.dyn, state)  # attitude source (identity: closed loop)
         if sc.gnc.perfect_navigation:
             P0 = np.diag([1e-12] * 6)
             self.nav.reset(t0, r0, v0, P0)
@@ -928,6 +930,7 @@ class Orchestrator:
                 )
                 att_err = float(dq.magnitude())
             state = self.dyn.update(t_ns + dt_ns, cmd, impulses=impulses)
+            state = self.attitude.apply(self.dyn, state)  # attitude source (identity: closed loop)
             if self.att is not None:
                 w_mean = 0.5 * (np.asarray(row_state.omega_BN_B) + np.asarray(state.omega_BN_B))
                 g = self.gyro.update(t_ns + dt_ns, w_mean)
