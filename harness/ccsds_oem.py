@@ -35,7 +35,10 @@ errors name neither the line nor, for data, the value ("Malformed data section."
 harness must point a user at the offending line. This parser is hand-written for that; the
 tests cross-check its values against ``oem``.
 
-Assumptions and limitations: KVN only (no XML). Time systems UTC, TAI, TT, TDB, TCB, TCG
+NDM/XML messages (CCSDS 505.0-B) are read as the KVN lines they stand for
+(:mod:`harness.ccsds_oem_xml`), so the same rules apply and errors name the XML line.
+
+Assumptions and limitations: Time systems UTC, TAI, TT, TDB, TCB, TCG
 and GPS (astropy.time; GPS = TAI − 19 s); UT1, MET, MRT and SCLK are refused. UTC
 after the last known leap second assumes no new one (ERFA's "dubious year" is silenced). Trajectory
 seconds are TT (SI) seconds from the epoch. Covariances are parsed and kept, not used.
@@ -64,6 +67,7 @@ from numpy.typing import NDArray
 from scipy.interpolate import BarycentricInterpolator, KroghInterpolator
 
 from gnc.trajectory import hermite_interpolate
+from harness.ccsds_oem_xml import is_xml, xml_oem_lines
 from harness.text_file import read_text_lines
 from harness.trajectory_csv import Trajectory
 
@@ -354,12 +358,18 @@ class Oem:
 
 
 def read_oem(path: str | Path, max_step_ratio: float | None = 10.0) -> Oem:
-    """Read and check a KVN OEM; breaches of the standard raise :class:`CcsdsFileError`.
+    """Read and check an OEM, KVN or NDM/XML (told apart by the first character);
+    breaches of the standard raise :class:`CcsdsFileError`.
 
     ``max_step_ratio``: the gap rule of the module docstring; None switches it off.
     """
     p = Path(path)
-    return _parse(read_text_lines(p, CcsdsFileError, "OEM"), str(p), max_step_ratio)
+    lines = read_text_lines(p, CcsdsFileError, "OEM")
+    if is_xml(lines):  # NDM/XML: the same checks on the KVN lines it stands for
+        numbered = xml_oem_lines("\n".join(lines), str(p), CcsdsFileError)
+    else:
+        numbered = list(enumerate(lines, start=1))
+    return _parse(numbered, str(p), max_step_ratio)
 
 
 def parse_ccsds_epochs(
@@ -476,7 +486,7 @@ class _Builder:
         self.covs: list[OemCovariance] = []
 
 
-def _parse(lines: list[str], src: str, max_step_ratio: float | None) -> Oem:
+def _parse(lines: Sequence[tuple[int, str]], src: str, max_step_ratio: float | None) -> Oem:
     state = "start"
     version = ""
     header: dict[str, str] = {}
@@ -484,7 +494,7 @@ def _parse(lines: list[str], src: str, max_step_ratio: float | None) -> Oem:
     segs: list[_Builder] = []
     cur: _Builder | None = None
     cov: dict[str, Any] | None = None
-    for n, raw in enumerate(lines, start=1):
+    for n, raw in lines:
         line = raw.strip()
         if not line:
             continue

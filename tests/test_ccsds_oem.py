@@ -363,3 +363,47 @@ def test_span_ends_are_reachable(tmp_path: Path, time_system: str) -> None:
     past = r"t = 1200\.000000001 s is outside .* \(\[0\.0, 1200\.0\] s\)"
     with pytest.raises(ValueError, match=past):
         src.state(1_200_000_000_001)
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_ndm_xml_against_kvn(name: str, tmp_path: Path) -> None:
+    """Validation Test Description: each annex example written as NDM/XML by the
+    independent ``oem`` package (B. Sease) reads to the same epochs, states and
+    covariances as the KVN original, bit for bit (the old reader refused XML with "must
+    begin with 'CCSDS_OEM_VERS'")."""
+    text = (DATA / name).read_text().splitlines(keepends=True)
+    kvn = tmp_path / name
+    kvn.write_text("".join(x for x in text if not x.startswith("MESSAGE_ID")))
+    xml = tmp_path / (name + ".xml")
+    OrbitEphemerisMessage.open(str(kvn)).save_as(str(xml), file_format="xml")
+    a, b = read_oem(kvn, max_step_ratio=None), read_oem(xml, max_step_ratio=None)
+    assert len(a.segments) == len(b.segments)
+    for sa, sb in zip(a.segments, b.segments, strict=True):
+        assert np.all((sa.time - sb.time).to_value("s") == 0.0)
+        assert np.array_equal(sa.r_km, sb.r_km) and np.array_equal(sa.v_km_s, sb.v_km_s)
+        assert np.array_equal(sa.a_km_s2, sb.a_km_s2, equal_nan=True)
+        assert len(sa.covariances) == len(sb.covariances)
+        for ca, cb in zip(sa.covariances, sb.covariances, strict=True):
+            assert np.array_equal(ca.matrix, cb.matrix)
+
+
+def test_ndm_xml_errors_name_the_xml_line(tmp_path: Path) -> None:
+    """Validation Test Description: a breach in an XML OEM (lower-case TIME_SYSTEM, a
+    missing state component, broken XML) is reported at the XML line of the element."""
+    kvn = DATA / "oem_v2_covariance.oem"
+    xml = tmp_path / "c.xml"
+    OrbitEphemerisMessage.open(str(kvn)).save_as(str(xml), file_format="xml")
+    good = xml.read_text()
+    lines = good.splitlines()
+    ts_line = 1 + next(i for i, ln in enumerate(lines) if "<TIME_SYSTEM>" in ln)
+    xml.write_text(good.replace("<TIME_SYSTEM>UTC<", "<TIME_SYSTEM>utc<", 1))
+    with pytest.raises(CcsdsFileError, match=rf"c\.xml:{ts_line}: TIME_SYSTEM must be"):
+        read_oem(xml, max_step_ratio=None)
+    sv_line = 1 + next(i for i, ln in enumerate(lines) if "<stateVector>" in ln)
+    z_dot = next(ln for ln in lines if "<Z_DOT>" in ln)
+    xml.write_text(good.replace(z_dot + "\n", "", 1))
+    with pytest.raises(CcsdsFileError, match=rf"c\.xml:{sv_line}: a <stateVector> holds"):
+        read_oem(xml, max_step_ratio=None)
+    xml.write_text(good.replace("</header>", "</heder>", 1))
+    with pytest.raises(CcsdsFileError, match=r"c\.xml:\d+: not well-formed XML"):
+        read_oem(xml, max_step_ratio=None)
