@@ -11,6 +11,17 @@ bins are scaled so that A(0°)fρ equals a given value (1000 cm by default, a mo
 active comet near 1 au; Comet Interceptor's target is unknown, so this is a knob, and the
 activity scale of the seed paper — D0/D50/D100/D150 — multiplies it).
 
+**What ``afrho_cm`` means.** The anchor is A(0°)fρ of the *isotropic part* of the density
+(the C_i alone). An observer's aperture also collects the K terms. For parallel lines of
+sight at phase angle α (δ = d·ŝ = −cos α) through an unbounded coma, the column at
+projected distance ρ and sky-plane direction ê is (πC/ρ) [1 + (2K1/π) ê·ŝ +
+(K2/2)((ê·ŝ)² + δ²)]; averaged over the aperture's azimuth, ⟨ê·ŝ⟩ = 0 and
+⟨(ê·ŝ)²⟩ = (1 − δ²)/2, so the measured A(0°)fρ is the isotropic one times
+**1 + K2 (1 + cos²α)/4** (:func:`observed_afrho_factor`; K1 drops out). With the default
+K2 = 0.2 that is 5 % (α = 90°) to 10 % (α = 0° or 180°) brighter than ``afrho_cm``. A scene
+that states what an observer measured gives ``afrho_observed_cm`` and the phase angle of
+the measurement, ``afrho_phase_deg`` (:func:`isotropic_afrho_cm` converts).
+
 **Default bin set** (documented, not the EDCM's, which is not public here): five decade
 bins centred on 1 µm … 1 cm radius, differential size distribution dn/da ∝ a^−3.5
 (the classic collisional index; Fulle 2004 finds −3 to −4 for comets), so number per
@@ -43,6 +54,8 @@ __all__ = [
     "default_bins",
     "default_coma",
     "density",
+    "isotropic_afrho_cm",
+    "observed_afrho_factor",
     "single_bin_equivalent",
 ]
 
@@ -73,6 +86,22 @@ def bin_weights(coma: Coma) -> tuple[float, float, float]:
         w1 += w * b.K1
         w2 += w * b.K2
     return w0, w1, w2
+
+
+def observed_afrho_factor(K2: float, phase_deg: float) -> float:
+    """Measured A(0°)fρ over the isotropic part's: 1 + K2 (1 + cos²α)/4 (module docstring).
+
+    >>> round(observed_afrho_factor(0.2, 90.0), 6), round(observed_afrho_factor(0.2, 0.0), 6)
+    (1.05, 1.1)
+    """
+    c = math.cos(math.radians(phase_deg))
+    return 1.0 + K2 * (1.0 + c * c) / 4.0
+
+
+def isotropic_afrho_cm(observed_cm: float, K2: float, phase_deg: float) -> float:
+    """The isotropic part's A(0°)fρ [cm] of a coma whose measured A(0°)fρ at phase angle
+    ``phase_deg`` is ``observed_cm`` (the value :func:`default_bins` scales to)."""
+    return observed_cm / observed_afrho_factor(K2, phase_deg)
 
 
 def afrho_cm(coma: Coma) -> float:

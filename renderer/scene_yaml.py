@@ -2,7 +2,11 @@
 
 - ``pose.look_at_N_km: [x, y, z]`` (with optional ``pose.up_N``) instead of ``q_CN``;
 - ``comet.coma.afrho_cm: 1000`` instead of ``bins``: the documented default bin set scaled
-  to that A(0°)fρ (:func:`renderer.coma_model.default_bins`; ``K1``/``K2`` may sit beside it).
+  so that the A(0°)fρ of the density's isotropic part is 1000 cm
+  (:func:`renderer.coma_model.default_bins`; ``K1``/``K2`` may sit beside it). What an
+  observer measures includes the K terms, 1 + K2(1 + cos²α)/4 times more (5–10 % with the
+  default K2 = 0.2); to give that instead, write ``afrho_observed_cm`` and the phase angle
+  of the measurement ``afrho_phase_deg`` (:func:`renderer.coma_model.isotropic_afrho_cm`).
 
 A relative ``comet.nucleus.mesh`` path is resolved against the scene file's folder.
 
@@ -12,10 +16,12 @@ negative radius or a non-unit quaternion is a :class:`ConfigError` naming file, 
 
 from __future__ import annotations
 
+import inspect
+import math
 from pathlib import Path
 from typing import Any
 
-from renderer.coma_model import default_bins
+from renderer.coma_model import default_bins, isotropic_afrho_cm
 from renderer.config_yaml import ConfigError, LineMap, load_config, load_yaml_with_lines
 from renderer.config_yaml import validate_with_lines as _validate
 from renderer.nucleus import SHIPPED_MESHES
@@ -61,32 +67,8 @@ def expand_scene_shorthands(data: dict[str, Any], lines: LineMap, source: str) -
         data["pose"] = pose
     comet = data.get("comet")
     coma = comet.get("coma") if isinstance(comet, dict) else None
-    if isinstance(coma, dict) and "afrho_cm" in coma:
-        coma = dict(coma)
-        key = ("comet", "coma", "afrho_cm")
-        if "bins" in coma:
-            raise ConfigError(
-                source,
-                [(lines.line_of(key), "comet.coma.afrho_cm", "give bins or afrho_cm, not both")],
-            )
-        afrho = coma.pop("afrho_cm")
-        shape = {k: coma.pop(k) for k in ("K1", "K2") if k in coma}
-        if not isinstance(afrho, int | float) or isinstance(afrho, bool) or afrho < 0:
-            raise ConfigError(
-                source,
-                [
-                    (
-                        lines.line_of(key),
-                        "comet.coma.afrho_cm",
-                        f"expected a number ≥ 0 cm, got {afrho!r}",
-                    )
-                ],
-            )
-        try:
-            coma["bins"] = [b for b in default_bins(float(afrho), **shape)]
-        except (ValueError, TypeError) as err:
-            raise ConfigError(source, [(lines.line_of(key), "comet.coma", str(err))]) from err
-        data["comet"] = {**comet, "coma": coma}
+    if isinstance(coma, dict) and ("afrho_cm" in coma or "afrho_observed_cm" in coma):
+        data["comet"] = {**comet, "coma": _afrho_bins(coma, lines, source)}
     nucleus = comet.get("nucleus") if isinstance(comet, dict) else None
     mesh = nucleus.get("mesh") if isinstance(nucleus, dict) else None
     if isinstance(mesh, str) and mesh not in SHIPPED_MESHES and not Path(mesh).is_absolute():
@@ -94,6 +76,55 @@ def expand_scene_shorthands(data: dict[str, Any], lines: LineMap, source: str) -
         resolved = str((Path(source).parent / mesh).resolve())
         data["comet"] = {**data["comet"], "nucleus": {**nucleus, "mesh": resolved}}
     return data
+
+
+def _number(value: Any, key: str, lines: LineMap, source: str, what: str) -> float:
+    ok = isinstance(value, int | float) and not isinstance(value, bool)
+    if not (ok and math.isfinite(value) and value >= 0):
+        path = ("comet", "coma", key)
+        raise ConfigError(
+            source, [(lines.line_of(path), f"comet.coma.{key}", f"expected {what}, got {value!r}")]
+        )
+    return float(value)
+
+
+def _afrho_bins(coma: dict[str, Any], lines: LineMap, source: str) -> dict[str, Any]:
+    """The coma block with its Afρ shorthand replaced by the default bins it stands for."""
+    coma = dict(coma)
+    given = [k for k in ("bins", "afrho_cm", "afrho_observed_cm") if k in coma]
+    if len(given) > 1:
+        key = given[1]
+        raise ConfigError(source, [(lines.line_of(("comet", "coma", key)), f"comet.coma.{key}",
+                                    f"give one of bins, afrho_cm, afrho_observed_cm; got {given}")])
+    shape = {k: coma.pop(k) for k in ("K1", "K2") if k in coma}
+    if "afrho_cm" in coma:
+        afrho = _number(coma.pop("afrho_cm"), "afrho_cm", lines, source, "a number ≥ 0 cm")
+        if "afrho_phase_deg" in coma:
+            raise ConfigError(source, [(lines.line_of(("comet", "coma", "afrho_phase_deg")),
+                                        "comet.coma.afrho_phase_deg",
+                                        "afrho_phase_deg goes with afrho_observed_cm")])
+    else:
+        observed = _number(coma.pop("afrho_observed_cm"), "afrho_observed_cm", lines, source,
+                           "a number ≥ 0 cm")
+        if "afrho_phase_deg" not in coma:
+            raise ConfigError(source, [(lines.line_of(("comet", "coma", "afrho_observed_cm")),
+                                        "comet.coma.afrho_observed_cm",
+                                        "afrho_observed_cm needs afrho_phase_deg, the phase "
+                                        "angle it was measured at")])
+        phase = _number(coma.pop("afrho_phase_deg"), "afrho_phase_deg", lines, source,
+                        "a phase angle in [0, 180]°")
+        if phase > 180:
+            raise ConfigError(source, [(lines.line_of(("comet", "coma", "afrho_phase_deg")),
+                                        "comet.coma.afrho_phase_deg",
+                                        f"expected a phase angle in [0, 180]°, got {phase}")])
+        k2 = shape.get("K2", inspect.signature(default_bins).parameters["K2"].default)
+        afrho = isotropic_afrho_cm(observed, float(k2), phase)
+    key = ("comet", "coma")
+    try:
+        coma["bins"] = list(default_bins(afrho, **shape))
+    except (ValueError, TypeError) as err:
+        raise ConfigError(source, [(lines.line_of(key), "comet.coma", str(err))]) from err
+    return coma
 
 
 def load_scene(path: str | Path) -> Scene:

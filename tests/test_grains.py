@@ -25,7 +25,7 @@ from renderer.grains import (
 from renderer.phase import halley_marcus
 from renderer.scene import NAVCAM, CameraPose, Coma, Comet, Effects, Scene, Sun
 
-E_SUN = 1.8  # [W m⁻² nm⁻¹] at 1 au (DESIGN.md §4)
+E_SUN = 3.63e-11 * 10 ** (0.4 * 26.76)  # [W m⁻² nm⁻¹] at 1 au: V_sun = −26.76 (Willmer 2018)
 NOISE = 3e-7
 V_KM_S = 70.0
 
