@@ -25,6 +25,7 @@ nucleus; the image is the ideal pinhole image (distortion belongs to the camera 
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -94,11 +95,17 @@ def render(
     shape = (cam.height_px, cam.width_px)
     fx = scene.effects
     nucleus = render_nucleus(scene) if fx.is_on("nucleus") else None
+    # The body that ends coma rays (Nucleus.rays_end_at_surface), drawn even when its light
+    # is off, as the GL renderer does.
+    body = nucleus
+    if body is None and scene.comet.nucleus.rays_end_at_surface:
+        body = render_nucleus(dataclasses.replace(scene, effects=dataclasses.replace(
+            fx, nucleus=True)))
     coma = np.zeros(shape)
     if fx.is_on("coma") and scene.comet.coma.bins:
         s_stop = None
-        if scene.comet.nucleus.shape != "sphere" and nucleus is not None:
-            s_stop = nucleus.depth_km.reshape(-1)
+        if scene.comet.nucleus.rays_end_at_surface and body is not None:
+            s_stop = body.depth_km.reshape(-1)
         jets_on = fx.is_on("jets", default=False) and scene.comet.jets.strength > 0
         if not fx.is_on("coma_per_pixel") and not (jets_on and scene.comet.jets.sources):
             coma = coma_radiance_adaptive(
@@ -122,10 +129,9 @@ def render(
         cache = tail_cache if tail_cache is not None else TailCache(tail_config or TailConfig())
         tail = tail_radiance(scene, cache.get(scene))
         np.maximum(image + tail, 0.0, out=image)
-    mask = None
+    mask = None if body is None else body.mask
     if nucleus is not None:
         image += nucleus.radiance
-        mask = nucleus.mask
     stars = render_stars(scene, image, occlusion_mask=mask)
     streaks = None
     if fx.is_on("grains", default=False) and scene.comet.coma.bins:

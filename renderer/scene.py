@@ -412,6 +412,14 @@ class Nucleus:
     def dcm_PN(self) -> NDArray[np.float64]:
         return Rotation.from_quat(self.q_PN).as_matrix()
 
+    @property
+    def rays_end_at_surface(self) -> bool:
+        """Where coma rays end, one definition for every backend: at the first surface hit
+        for an ellipsoid or a mesh — whether the nucleus's light (``effects.nucleus``) is
+        on or not, its body is there — and at the inner sphere for a sphere (which is its
+        surface). A body that ends the rays also hides the stars behind it."""
+        return self.shape != "sphere"
+
 
 @dataclass(frozen=True, slots=True, config=_CONFIG)
 class JetSource:

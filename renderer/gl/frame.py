@@ -263,7 +263,7 @@ class GLRenderer:
         nucleus_on = fx.is_on("nucleus")
         splats = stars if (stars is not None and fx.is_on("stars")) else None
         nuc = scene.comet.nucleus
-        use_stop = nuc.shape != "sphere"
+        use_stop = nuc.rays_end_at_surface  # one definition with the reference (scene.py)
         if nucleus_on or use_stop:
             npass = self._nucleus_pass(nuc, self._level(nuc, g))
             resolved = self._projected_radius_px(g, npass.mesh) >= UNRESOLVED_RADIUS_PX
