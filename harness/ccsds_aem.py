@@ -22,6 +22,9 @@ So the book's five-decimal examples pass (their norms are off by up to 3.4e-6) w
 quaternion written to 9 decimals must be unit to 1e-6. Anything beyond is refused naming
 the line; nothing is silently normalised.
 
+The scaffolding shared with the OEM reader (errors, keyword bookkeeping, epochs and time
+systems, segment spans) is :mod:`harness.ccsds_kvn`.
+
 Assumptions and limitations: KVN only; ATTITUDE_TYPE QUATERNION, QUATERNION/DERIVATIVE,
 QUATERNION/RATE (v1) and QUATERNION/ANGVEL (v2) — the derivative/rate columns are checked
 for count and finiteness but not used; Euler-angle and spin types are refused.
@@ -42,12 +45,18 @@ from astropy.time import Time
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation, Slerp
 
-from harness.ccsds_oem import (
+from harness.ccsds_kvn import (
+    INERTIAL_FRAMES,
+    KV,
     CcsdsFileError,
+    SegmentBuilder,
     exact_offsets_s,
+    norm_name,
+    require_keywords,
     segment_at,
     segment_epochs,
     segment_meta_times,
+    store_keyword,
     utc_to_tt,
 )
 from harness.text_file import read_text_lines
@@ -80,9 +89,7 @@ _COLUMNS = {
     "1.0": {"QUATERNION": 4, "QUATERNION/DERIVATIVE": 8, "QUATERNION/RATE": 7},
     "2.0": {"QUATERNION": 4, "QUATERNION/DERIVATIVE": 8, "QUATERNION/ANGVEL": 7},
 }
-_INERTIAL_FRAMES = ("ICRF", "ICRF1", "ICRF2", "ICRF3", "EME2000", "J2000", "GCRF")
 _NORM_TOL_FLOOR = 1e-6
-_KV = re.compile(r"^([A-Z_0-9]+)\s*=\s*(.*?)\s*$")
 _NUMBER = re.compile(r"^[+-]?(\d*)(?:\.(\d*))?(?:[eE]([+-]?\d+))?$")
 
 
@@ -145,13 +152,13 @@ class Aem:
         t0 = self.segments[0].time[0] if epoch is None else utc_to_tt(epoch)
         ts, qs, pieces = [], [], []
         for seg in self.segments:
-            a_inertial = _norm(seg.ref_frame_a) in _INERTIAL_FRAMES
-            b_inertial = _norm(seg.ref_frame_b) in _INERTIAL_FRAMES
+            a_inertial = norm_name(seg.ref_frame_a) in INERTIAL_FRAMES
+            b_inertial = norm_name(seg.ref_frame_b) in INERTIAL_FRAMES
             if a_inertial == b_inertial:
                 raise CcsdsFileError(
                     f"{self.source}:{seg.meta_line}: exactly one of REF_FRAME_A "
                     f"({seg.ref_frame_a!r}) and REF_FRAME_B ({seg.ref_frame_b!r}) must be "
-                    f"inertial ({', '.join(_INERTIAL_FRAMES)})"
+                    f"inertial ({', '.join(INERTIAL_FRAMES)})"
                 )
             if len(seg.epochs) < 2:
                 raise CcsdsFileError(
@@ -186,10 +193,6 @@ def read_aem(path: str | Path) -> Aem:
     return _parse(read_text_lines(p, CcsdsFileError, "AEM"), str(p))
 
 
-def _norm(name: str) -> str:
-    return " ".join(name.upper().replace("_", " ").split())
-
-
 def _half_unit(cell: str) -> float:
     """Half a unit in the last written digit of a decimal number (``0.56748`` → 5e-6)."""
     m = _NUMBER.match(cell)
@@ -199,21 +202,17 @@ def _half_unit(cell: str) -> float:
     return 0.5 * 10.0 ** (int(m.group(3) or 0) - decimals)
 
 
-class _Builder:
+class _Builder(SegmentBuilder):
     def __init__(self, meta_line: int) -> None:
-        self.meta_line = meta_line
-        self.meta: dict[str, str] = {}
-        self.meta_lines: dict[str, int] = {}
-        self.comments: list[str] = []
-        self.epochs: list[str] = []
+        super().__init__(meta_line)
         self.q: list[list[float]] = []
-        self.lines: list[int] = []
 
 
 def _parse(lines: list[str], src: str) -> Aem:
     state = "start"
     version = ""
     header: dict[str, str] = {}
+    header_lines: dict[str, int] = {}
     builders: list[_Builder] = []
     cur: _Builder | None = None
     for n, raw in enumerate(lines, start=1):
@@ -229,7 +228,7 @@ def _parse(lines: list[str], src: str) -> Aem:
             if cur is not None:
                 cur.comments.append(line[7:].strip())
             continue
-        m = _KV.match(line)
+        m = KV.match(line)
         if state == "start":
             if not m or m.group(1) != "CCSDS_AEM_VERS" or m.group(2) not in _VERSIONS:
                 raise CcsdsFileError(
@@ -240,12 +239,8 @@ def _parse(lines: list[str], src: str) -> Aem:
             state = "header"
         elif line == "META_START":
             if state == "header":
-                missing = [k for k in _HEADER[version][:2] if k not in header]
-                if missing:
-                    raise CcsdsFileError(
-                        f"{src}:{n}: the header ends without the mandatory keyword "
-                        f"{', '.join(missing)}"
-                    )
+                require_keywords(header, header_lines, _HEADER[version][:2], src, n,
+                                 "the header")
             elif state != "between":
                 raise CcsdsFileError(f"{src}:{n}: META_START inside an open {state} section")
             cur = _Builder(n)
@@ -257,7 +252,7 @@ def _parse(lines: list[str], src: str) -> Aem:
                     f"{src}:{n}: expected an AEM {version} header keyword "
                     f"({', '.join(_HEADER[version])}) or META_START, got {line!r}"
                 )
-            header[m.group(1)] = m.group(2)
+            store_keyword(header, header_lines, m.group(1), m.group(2), src, n)
         elif cur is None or state == "between":
             raise CcsdsFileError(f"{src}:{n}: expected META_START, got {line!r}")
         elif state == "meta":
@@ -273,14 +268,8 @@ def _parse(lines: list[str], src: str) -> Aem:
                 raise CcsdsFileError(
                     f"{src}:{n}: {line!r} is not an AEM {version} metadata keyword{hint}"
                 )
-            elif m.group(1) in cur.meta:
-                raise CcsdsFileError(
-                    f"{src}:{n}: {m.group(1)} given twice (first at line "
-                    f"{cur.meta_lines[m.group(1)]})"
-                )
             else:
-                cur.meta[m.group(1)] = m.group(2)
-                cur.meta_lines[m.group(1)] = n
+                cur.store_meta(m.group(1), m.group(2), src, n)
         elif state == "meta_done":
             if line != "DATA_START":
                 raise CcsdsFileError(

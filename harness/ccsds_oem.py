@@ -35,6 +35,9 @@ errors name neither the line nor, for data, the value ("Malformed data section."
 harness must point a user at the offending line. This parser is hand-written for that; the
 tests cross-check its values against ``oem``.
 
+The scaffolding shared with the AEM reader (errors, keyword bookkeeping, epochs and time
+systems, segment spans) is :mod:`harness.ccsds_kvn`.
+
 NDM/XML messages (CCSDS 505.0-B) are read as the KVN lines they stand for
 (:mod:`harness.ccsds_oem_xml`), so the same rules apply and errors name the XML line.
 
@@ -50,23 +53,34 @@ relative to the nucleus.
 from __future__ import annotations
 
 import math
-import re
-import warnings
-from collections.abc import Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from datetime import date
 from pathlib import Path
-from typing import Any, Protocol, TypeVar
+from typing import Any
 
 import numpy as np
-from astropy import units as u
-from astropy.time import Time, TimeDelta
-from erfa import ErfaWarning
+from astropy.time import Time
 from numpy.typing import NDArray
 from scipy.interpolate import BarycentricInterpolator, KroghInterpolator
 
 from gnc.trajectory import hermite_interpolate
+from harness.ccsds_kvn import (
+    INERTIAL_FRAMES,
+    KV,
+    CcsdsFileError,
+    SegmentBuilder,
+    exact_offsets_s,
+    future_utc_ok,
+    norm_name,
+    parse_ccsds_epochs,
+    require_keywords,
+    segment_at,
+    segment_epochs,
+    segment_meta_times,
+    store_keyword,
+    to_yday,
+    utc_to_tt,
+)
 from harness.ccsds_oem_xml import is_xml, xml_oem_lines
 from harness.text_file import read_text_lines
 from harness.trajectory_csv import Trajectory
@@ -104,8 +118,6 @@ _META_OPTIONAL = (
     "INTERPOLATION_DEGREE",
 )
 _METHODS = ("HERMITE", "LAGRANGE", "LINEAR")
-# Frames whose axes are ICRF/EME2000 (to < 0.1"); GCRF is ICRF axes at the geocentre.
-_INERTIAL_FRAMES = ("ICRF", "ICRF1", "ICRF2", "ICRF3", "EME2000", "J2000", "GCRF")
 _NOT_A_NUCLEUS = (
     "SUN",
     "SOLAR SYSTEM BARYCENTER",
@@ -120,15 +132,8 @@ _NOT_A_NUCLEUS = (
     "NEPTUNE",
     "PLUTO",
 )
-_SCALES = {"UTC": "utc", "TAI": "tai", "TT": "tt", "TDB": "tdb", "TCB": "tcb", "TCG": "tcg"}
-_GPS_MINUS_TAI_S = -19.0  # GPS time = TAI − 19 s (fixed since 1980)
-_KV = re.compile(r"^([A-Z_0-9]+)\s*=\s*(.*?)\s*$")
-_EPOCH_YMD = re.compile(r"^(\d{4})-(\d{2})-(\d{2})T(\d{2}):(\d{2}):(\d{2}(?:\.\d*)?)Z?$")
-_EPOCH_DOY = re.compile(r"^(\d{4})-(\d{3})T(\d{2}):(\d{2}):(\d{2}(?:\.\d*)?)Z?$")
 
 
-class CcsdsFileError(ValueError):
-    """A CCSDS message breaks the standard; the message names the file, line and keyword."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -233,40 +238,12 @@ class _Piece:
         return np.asarray(d[0]), np.asarray(d[1] / h)
 
 
-class _Span(Protocol):
-    t0_s: float
-    t1_s: float
 
 
-_S = TypeVar("_S", bound=_Span)
 
 
-def segment_at(pieces: Sequence[_S], t_s: float, source: str) -> _S:
-    """The segment whose useable span [t0_s, t1_s] holds ``t_s`` — the later one at a shared
-    endpoint (CCSDS 502.0-B-3 5.2.4.4 / 504.0-B-2: segments are never interpolated across);
-    a time outside every span is an error naming the file and the spans."""
-    for piece in reversed(pieces):
-        if piece.t0_s <= t_s <= piece.t1_s:
-            return piece
-    spans = ", ".join(f"[{p.t0_s!r}, {p.t1_s!r}]" for p in pieces)  # exact, not rounded
-    raise ValueError(f"t = {t_s!r} s is outside every useable segment span of {source} ({spans} s)")
 
 
-def exact_offsets_s(times: Time, t0: Time, time_system: str) -> NDArray[np.float64]:
-    """Seconds of ``times`` after ``t0``, counted in the message's own TIME_SYSTEM and
-    rounded to whole nanoseconds.
-
-    In the file's scale a 1 200 s TDB segment is 1 200 s long (in TT it is 1199.9999996 s,
-    so its last epoch could not be sampled), and rounding the float difference to the
-    nanosecond makes an epoch written to ≤ 9 decimals land on the loop's integer-ns clock
-    exactly (1199.9999999999957 s → 1200 s). Exact for spans under ~10⁶ s, where a
-    float64 second has ulps below 0.2 ns.
-    """
-    system = time_system.strip().upper()
-    scale = "tai" if system == "GPS" else _SCALES.get(system, "tt")
-    with future_utc_ok():
-        dt = getattr(times, scale) - getattr(t0, scale)
-    return np.rint(np.asarray(dt.to_value(u.s), dtype=np.float64) * 1e9) / 1e9
 
 
 @dataclass(frozen=True, slots=True)
@@ -304,13 +281,13 @@ class Oem:
         """
         for seg in self.segments:
             where = f"{self.source}:{seg.meta_line}"
-            if _norm(seg.ref_frame) not in _INERTIAL_FRAMES:
+            if norm_name(seg.ref_frame) not in INERTIAL_FRAMES:
                 raise CcsdsFileError(
                     f"{where}: REF_FRAME must have ICRF/EME2000 axes "
-                    f"({', '.join(_INERTIAL_FRAMES)}), got {seg.ref_frame!r}"
+                    f"({', '.join(INERTIAL_FRAMES)}), got {seg.ref_frame!r}"
                 )
-            c = _norm(seg.center_name)
-            if center is not None and c != _norm(center):
+            c = norm_name(seg.center_name)
+            if center is not None and c != norm_name(center):
                 raise CcsdsFileError(
                     f"{where}: CENTER_NAME must be {center!r}, got {seg.center_name!r}"
                 )
@@ -372,91 +349,16 @@ def read_oem(path: str | Path, max_step_ratio: float | None = 10.0) -> Oem:
     return _parse(numbered, str(p), max_step_ratio)
 
 
-def parse_ccsds_epochs(
-    epochs: list[str], lines: list[int], time_system: str, where: str, ts_line: int
-) -> Time:
-    """CCSDS epochs (7.5.10: ``YYYY-MM-DDThh:mm:ss[.d…][Z]`` or ``YYYY-DDDThh:mm:ss…``) → TT.
-
-    ``where`` is the file name for messages; ``lines`` the line of each epoch and
-    ``ts_line`` the TIME_SYSTEM line.
-    """
-    system = time_system.strip()
-    if system not in _SCALES and system != "GPS":
-        case = " (prescribed values are upper case)" if system.upper() in (
-            *_SCALES, "GPS") else ""
-        raise CcsdsFileError(
-            f"{where}:{ts_line}: TIME_SYSTEM must be one of "
-            f"{', '.join([*_SCALES, 'GPS'])}, got {time_system!r}{case}"
-        )
-    ydays = [_to_yday(e, where, n) for e, n in zip(epochs, lines, strict=True)]
-    scale = "tai" if system == "GPS" else _SCALES[system]
-    with future_utc_ok():
-        t = Time(ydays, format="yday", scale=scale, precision=9)
-        if system == "GPS":
-            t = t - TimeDelta(_GPS_MINUS_TAI_S, format="sec")
-        return t.tt
 
 
-def utc_to_tt(epoch_utc: str) -> Time:
-    """A UTC ISO-8601 time (``YYYY-MM-DDThh:mm:ss[.f]`` or day-of-year
-    ``YYYY-DDDThh:mm:ss[.f]``, optional ``Z``) on the TT scale (future UTC: see
-    :func:`future_utc_ok`); anything else is a ValueError that says which forms are read."""
-    text = str(epoch_utc).strip()
-    if not (_EPOCH_YMD.match(text) or _EPOCH_DOY.match(text)):
-        raise ValueError(
-            f"{epoch_utc!r} is not a UTC time of the form YYYY-MM-DDThh:mm:ss[.f] or "
-            "YYYY-DDDThh:mm:ss[.f]"
-        )
-    try:
-        yday = _to_yday(text, "<utc>", 0)
-    except CcsdsFileError as err:
-        raise ValueError(str(err).split(": ", 1)[1]) from None
-    with future_utc_ok():
-        return Time(yday, format="yday", scale="utc", precision=9).tt
 
 
-@contextmanager
-def future_utc_ok() -> Iterator[None]:
-    """Let UTC run past the last known leap second (ERFA's "dubious year" warning).
-
-    A fly-by in 2030 has UTC epochs after the leap-second table; ERFA then uses the last
-    TAI−UTC, i.e. assumes no new leap second, which is the best anyone can do today.
-    """
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message=".*dubious year", category=ErfaWarning)
-        yield
 
 
-def _to_yday(epoch: str, where: str, line: int) -> str:
-    """One CCSDS epoch as astropy's ``yday`` string, with its fields range-checked."""
-    m = _EPOCH_YMD.match(epoch)
-    try:
-        if m:
-            y, mo, d, hh, mm, ss = m.groups()
-            doy = date(int(y), int(mo), int(d)).timetuple().tm_yday
-        else:
-            m = _EPOCH_DOY.match(epoch)
-            if not m:
-                raise ValueError("not YYYY-MM-DDThh:mm:ss or YYYY-DDDThh:mm:ss")
-            y, doy_s, hh, mm, ss = m.groups()
-            doy = int(doy_s)
-            if not 1 <= doy <= (366 if _leap(int(y)) else 365):
-                raise ValueError(f"day of year {doy} does not exist in {y}")
-        if int(hh) > 23 or int(mm) > 59 or float(ss) >= 61:
-            raise ValueError("hour, minute or second out of range")
-    except ValueError as err:
-        raise CcsdsFileError(
-            f"{where}:{line}: epoch {epoch!r} is not a CCSDS time: {err}"
-        ) from None
-    return f"{y}:{doy:03d}:{hh}:{mm}:{ss}"
 
 
-def _leap(y: int) -> bool:
-    return y % 4 == 0 and (y % 100 != 0 or y % 400 == 0)
 
 
-def _norm(name: str) -> str:
-    return " ".join(name.upper().replace("_", " ").split())
 
 
 def _nodes_needed(method: str, degree: int | None) -> int:
@@ -472,17 +374,12 @@ def _meta_time(seg: OemSegment, key: str, fallback: str) -> Time:
     return seg.meta_times[key] if key in seg.meta_times else seg.meta_times[fallback]
 
 
-class _Builder:
+class _Builder(SegmentBuilder):
     """Collects one segment while the file is scanned (mutable; frozen into OemSegment)."""
 
     def __init__(self, meta_line: int) -> None:
-        self.meta_line = meta_line
-        self.meta: dict[str, str] = {}
-        self.meta_lines: dict[str, int] = {}
-        self.comments: list[str] = []
-        self.epochs: list[str] = []
+        super().__init__(meta_line)
         self.rows: list[list[float]] = []
-        self.lines: list[int] = []
         self.covs: list[OemCovariance] = []
 
 
@@ -504,7 +401,7 @@ def _parse(lines: Sequence[tuple[int, str]], src: str, max_step_ratio: float | N
                 cur.comments.append(line[7:].strip())
             continue
         if state == "start":
-            m = _KV.match(line)
+            m = KV.match(line)
             if not m or m.group(1) != "CCSDS_OEM_VERS":
                 raise CcsdsFileError(
                     f"{src}:{n}: an OEM must begin with 'CCSDS_OEM_VERS = x.y', got {line!r}"
@@ -519,7 +416,7 @@ def _parse(lines: Sequence[tuple[int, str]], src: str, max_step_ratio: float | N
             continue
         if line == "META_START":
             if state == "header":
-                _require(header, header_lines, _HEADER_MANDATORY, src, n, "the header")
+                require_keywords(header, header_lines, _HEADER_MANDATORY, src, n, "the header")
             elif state in ("meta", "cov"):
                 raise CcsdsFileError(
                     f"{src}:{n}: META_START inside an open {state} block (opened at line "
@@ -534,7 +431,7 @@ def _parse(lines: Sequence[tuple[int, str]], src: str, max_step_ratio: float | N
             state = "meta"
             continue
         if state == "header":
-            m = _KV.match(line)
+            m = KV.match(line)
             if not m:
                 raise CcsdsFileError(
                     f"{src}:{n}: expected 'KEYWORD = value' or META_START, got {line!r}"
@@ -546,7 +443,7 @@ def _parse(lines: Sequence[tuple[int, str]], src: str, max_step_ratio: float | N
                     f"{src}:{n}: {key} is not an OEM {version} header keyword "
                     f"(expected one of {', '.join(allowed)})"
                 )
-            _store(header, header_lines, key, m.group(2), src, n)
+            store_keyword(header, header_lines, key, m.group(2), src, n)
             continue
         assert cur is not None
         if state == "meta":
@@ -554,7 +451,7 @@ def _parse(lines: Sequence[tuple[int, str]], src: str, max_step_ratio: float | N
                 _check_meta(cur, src, n)
                 state = "data"
                 continue
-            m = _KV.match(line)
+            m = KV.match(line)
             if not m:
                 raise CcsdsFileError(
                     f"{src}:{n}: expected 'KEYWORD = value' or META_STOP in the metadata block "
@@ -564,7 +461,7 @@ def _parse(lines: Sequence[tuple[int, str]], src: str, max_step_ratio: float | N
                 raise CcsdsFileError(
                     f"{src}:{n}: {m.group(1)} is not an OEM metadata keyword (5.2.3.2)"
                 )
-            _store(cur.meta, cur.meta_lines, m.group(1), m.group(2), src, n)
+            cur.store_meta(m.group(1), m.group(2), src, n)
             continue
         if state == "cov":
             cov = _cov_line(cov, cur, line, src, n)
@@ -584,7 +481,7 @@ def _parse(lines: Sequence[tuple[int, str]], src: str, max_step_ratio: float | N
                 f"{src}:{n}: ephemeris lines after a covariance block need a new META_START "
                 f"(5.2.4.6), got {line!r}"
             )
-        if _KV.match(line) or line in ("META_STOP", "COVARIANCE_STOP"):
+        if KV.match(line) or line in ("META_STOP", "COVARIANCE_STOP"):
             raise CcsdsFileError(
                 f"{src}:{n}: keyword line {line!r} inside the ephemeris data of the segment "
                 f"opened at line {cur.meta_line}"
@@ -605,35 +502,12 @@ def _parse(lines: Sequence[tuple[int, str]], src: str, max_step_ratio: float | N
     return Oem(version=version, header=dict(header), segments=segments, source=src)
 
 
-def _store(
-    d: dict[str, str], where: dict[str, int], key: str, value: str, src: str, n: int
-) -> None:
-    if key in d:
-        raise CcsdsFileError(f"{src}:{n}: {key} given twice (first at line {where[key]})")
-    if not value:
-        raise CcsdsFileError(f"{src}:{n}: {key} has no value")
-    d[key] = value
-    where[key] = n
 
 
-def _require(
-    d: Mapping[str, str],
-    where: Mapping[str, int],
-    keys: tuple[str, ...],
-    src: str,
-    n: int,
-    what: str,
-) -> None:
-    missing = [k for k in keys if k not in d]
-    if missing:
-        raise CcsdsFileError(
-            f"{src}:{n}: {what} ends without the mandatory "
-            f"keyword{'s' if len(missing) > 1 else ''} {', '.join(missing)}"
-        )
 
 
 def _check_meta(b: _Builder, src: str, n: int) -> None:
-    _require(b.meta, b.meta_lines, _META_MANDATORY, src, n,
+    require_keywords(b.meta, b.meta_lines, _META_MANDATORY, src, n,
              f"the metadata block opened at line {b.meta_line}")
     frame = b.meta["REF_FRAME"]
     if frame != frame.upper():
@@ -690,7 +564,7 @@ def _cov_line(
 ) -> dict[str, Any] | None:
     """One line of a covariance block; returns None when the block closes."""
     assert cov is not None
-    m = _KV.match(line)
+    m = KV.match(line)
     if line == "COVARIANCE_STOP" or (m and m.group(1) == "EPOCH"):
         if cov["rows"]:
             if len(cov["rows"]) != 6:
@@ -713,7 +587,7 @@ def _cov_line(
     if m:
         key, value = m.groups()
         if key == "EPOCH":
-            _to_yday(value, src, n)  # a CCSDS time, or an error naming this line
+            to_yday(value, src, n)  # a CCSDS time, or an error naming this line
             cov.update(epoch=value, mline=n)
         elif key == "COV_REF_FRAME":
             cov["frame"] = value
@@ -738,46 +612,10 @@ def _cov_line(
     return cov
 
 
-class _SegmentText(Protocol):
-    meta: dict[str, str]
-    meta_lines: dict[str, int]
-    epochs: list[str]
-    lines: list[int]
 
 
-def segment_meta_times(b: _SegmentText, src: str) -> dict[str, Time]:
-    """A segment's START/STOP/USEABLE_* metadata times, in its TIME_SYSTEM (OEM and AEM)."""
-    names = ("START_TIME", "STOP_TIME", "USEABLE_START_TIME", "USEABLE_STOP_TIME")
-    keys = [k for k in names if k in b.meta]
-    meta_t = parse_ccsds_epochs([b.meta[k] for k in keys], [b.meta_lines[k] for k in keys],
-                                b.meta["TIME_SYSTEM"], src, b.meta_lines["TIME_SYSTEM"])
-    return dict(zip(keys, meta_t, strict=True))
 
 
-def segment_epochs(
-    b: _SegmentText, mt: dict[str, Time], src: str, order_rule: str
-) -> tuple[Time, NDArray[np.float64]]:
-    """A segment's data epochs and their steps [s], checked to increase (``order_rule``: the
-    standard's wording, with ``{later}``/``{earlier}``) and to lie in [START_TIME,
-    STOP_TIME] (to 1 µs: epochs are compared after two string→time conversions)."""
-    t = parse_ccsds_epochs(b.epochs, b.lines, b.meta["TIME_SYSTEM"], src,
-                           b.meta_lines["TIME_SYSTEM"])
-    ts = np.asarray((t - t[0]).to_value(u.s), dtype=np.float64)
-    steps = np.diff(ts)
-    if np.any(steps <= 0):
-        k = int(np.argmax(steps <= 0))
-        rule = order_rule.format(later=b.epochs[k + 1], earlier=b.epochs[k])
-        raise CcsdsFileError(f"{src}:{b.lines[k + 1]}: {rule} (line {b.lines[k]})")
-    lo = float((mt["START_TIME"] - t[0]).to_value(u.s))
-    hi = float((mt["STOP_TIME"] - t[0]).to_value(u.s))
-    bad = np.flatnonzero((ts < lo - 1e-6) | (ts > hi + 1e-6))
-    if bad.size:
-        i = int(bad[0])
-        raise CcsdsFileError(
-            f"{src}:{b.lines[i]}: epoch {b.epochs[i]} lies outside the segment's "
-            f"[START_TIME, STOP_TIME] = [{b.meta['START_TIME']}, {b.meta['STOP_TIME']}]"
-        )
-    return t, steps
 
 
 def _finish(b: _Builder, src: str, max_step_ratio: float | None) -> OemSegment:

@@ -76,7 +76,7 @@ Vec3 = tuple[Real, Real, Real]
 def _utc(v: str | None) -> str | None:
     """A UTC epoch the readers accept (calendar or day-of-year ISO-8601), checked at load."""
     if v is not None:
-        from harness.ccsds_oem import utc_to_tt
+        from harness.ccsds_kvn import utc_to_tt
 
         utc_to_tt(v)
     return v

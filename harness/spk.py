@@ -33,7 +33,7 @@ import spiceypy
 from numpy.typing import ArrayLike
 from spiceypy.utils.exceptions import SpiceyError
 
-from harness.ccsds_oem import future_utc_ok, utc_to_tt
+from harness.ccsds_kvn import future_utc_ok, utc_to_tt
 from harness.trajectory_csv import Trajectory, TrajectoryFileError
 
 __all__ = ["et_from_utc", "read_spk", "sample_spk", "write_lsk", "write_spk"]
