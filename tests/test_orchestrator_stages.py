@@ -26,7 +26,7 @@ from harness.orchestrator.schedule import CameraSchedule, ConfigurationError
 from harness.orchestrator.telemetry import read_rows
 from harness.orchestrator.truth import TruthStage
 from harness.scenario import scenario_from_dict
-from harness.sources import trajectory_source
+from harness.sources import attitude_source, trajectory_source
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENE = ROOT / "campaigns" / "scenes" / "close.yaml"
@@ -96,7 +96,7 @@ def test_truth_stage_kick_against_impulse_over_inertia(tmp_path: Path) -> None:
     hits: list[tuple[int, Any, float | None]] = []
     truth = TruthStage(
         trajectory_source(sc, (1.0, 0.0, 0.0)), dyn, [kick], [_Spec()], None,
-        lambda t, p, m: hits.append((t, p, m)),
+        lambda t, p, m: hits.append((t, p, m)), attitude_source(sc),
     )
     state = truth.reset(0, (0.0, 0.0, 0.0, 1.0), np.zeros(3))
     step = truth.advance(truth.at(0, state), 50_000_000, WheelTorqueCmd())

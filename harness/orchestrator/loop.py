@@ -89,7 +89,7 @@ from harness.orchestrator.schedule import CameraSchedule, ConfigurationError, Pa
 from harness.orchestrator.telemetry import RowWriter
 from harness.orchestrator.truth import TruthStage
 from harness.scenario import Scenario
-from harness.sources import trajectory_source
+from harness.sources import attitude_source, trajectory_source
 
 __all__ = [
     "AGILE",
@@ -158,6 +158,7 @@ class Orchestrator:
             sc.dust.kicks,
             dust,
             self._on_hit,
+            attitude_source(sc),
         )
         self.gnc = self._gnc_stage(np.random.default_rng(seeds[0]), np.random.default_rng(seeds[5]))
         self.budget = ErrorBudget(dn=sc.effects_budget_dn, px=sc.effects_budget_px)

@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 from gnc import AngularImpulse, AttitudeDynamics
 from gnc.dynamics import AttitudeState, WheelTorqueCmd
 from harness.orchestrator.dust_swarm import DustInLoop
-from harness.sources import TrajectorySource
+from harness.sources import AttitudeSource, TrajectorySource
 
 __all__ = ["TruthAt", "TruthStage", "TruthStep"]
 
@@ -61,6 +61,7 @@ class TruthStage:
     kick_specs: Sequence[Any]  # the scenario's kicks (impact points, masses), as ``kicks``
     dust: DustInLoop | None
     on_hit: HitCallback
+    attitude: AttitudeSource  # closed loop (identity) or a replayed AEM
 
     def position(self, t_ns: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """[km, km/s] truth r_BN_N and v_BN_N at ``t_ns``."""
@@ -75,7 +76,7 @@ class TruthStage:
         self, t0_ns: int, q_BN: Any, omega_BN_B: NDArray[np.float64]
     ) -> AttitudeState:
         """The attitude and the dust generator at the start."""
-        state = self.dyn.reset(t0_ns, q_BN, omega_BN_B)
+        state = self.attitude.apply(self.dyn, self.dyn.reset(t0_ns, q_BN, omega_BN_B))
         if self.dust is not None:
             r0, v0 = self.traj.state(t0_ns)
             self.dust.reset(t0_ns, r0, v0, state.q_BN)
@@ -104,5 +105,5 @@ class TruthStage:
             if swarm is not None:
                 impulses.append(swarm)
                 swarm_dL = np.asarray(swarm.dL_B_N_m_s)
-        state_next = self.dyn.update(t1, cmd, impulses=impulses)
+        state_next = self.attitude.apply(self.dyn, self.dyn.update(t1, cmd, impulses=impulses))
         return TruthStep(state_next, n_impacts, dL, swarm_dL)
