@@ -8,17 +8,27 @@ finished — those left ``running`` by a dead process are marked ``interrupted``
 Cancel: a flag in the store (so a CLI engine and the service can cancel each other's
 campaigns) plus an in-process event; in-flight runs are killed within a poll interval.
 
+A resumed run never shares a folder with an earlier attempt: a run whose folder already
+exists (an attempt before a crash left it) gets a fresh ``run_NNNNN.retryK`` folder.
+The manager's campaign threads are daemons and its shutdown is bounded
+(``shutdown_grace_s``), so SIGTERM stops the service within seconds whatever a campaign is
+doing; a campaign cancelled while still queued is cancelled at once.
+
 Assumptions and limitations: one engine per campaign at a time (the manager ensures it in
 one service; two services on one database must not run the same campaign).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
+import queue
+import re
 import threading
+import time
 import uuid
 from collections.abc import Callable, Iterator
-from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import Future
 from pathlib import Path
 
 from harness.campaigns.benches import BenchBusyError
@@ -36,14 +46,31 @@ __all__ = ["CampaignEngine", "CampaignManager", "ExecutorFactory", "default_exec
 log = logging.getLogger(__name__)
 ExecutorFactory = Callable[[Campaign], Executor]
 _CANCEL_POLL_S = 0.5
+_RETRY_SUFFIX = re.compile(r"\.retry\d+$")
+
+
+def fresh_out_dir(out_dir: str) -> str:
+    """``out_dir`` if no attempt has written there yet, else the first free
+    ``<out_dir>.retryK``: a resumed run never writes where an earlier attempt did."""
+    base = _RETRY_SUFFIX.sub("", out_dir)
+    if not Path(base).exists():
+        return base
+    k = 1
+    while Path(f"{base}.retry{k}").exists():
+        k += 1
+    return f"{base}.retry{k}"
 
 
 def default_executor(campaign: Campaign) -> Executor:
-    """The executor a campaign file asks for."""
+    """The executor a campaign file asks for (the command line's; the service builds its
+    own from its settings)."""
     opts = campaign.executor
     if opts.kind == "ray":
         return RayExecutor(
-            address=opts.address, num_gpus=opts.num_gpus, max_retries=opts.max_retries
+            address=opts.address,
+            num_gpus=opts.num_gpus,
+            max_retries=opts.max_retries,
+            run_timeout_s=opts.run_timeout_s,
         )
     return LocalExecutor(
         workers=opts.workers, max_retries=opts.max_retries, run_timeout_s=opts.run_timeout_s
@@ -104,6 +131,16 @@ class CampaignEngine:
     def cancel(self, campaign_id: str) -> None:
         self.store.request_cancel(campaign_id)
 
+    def cancel_queued(self, campaign_id: str) -> None:
+        """A campaign cancelled before it started: cancelled now, its bench released."""
+        view = self.store.get_campaign(campaign_id)
+        if view is None or view.status in FINISHED_CAMPAIGN:
+            return
+        self.store.set_run_status(campaign_id, [], "cancelled")
+        self.store.set_campaign_status(campaign_id, "cancelled")
+        if view.bench:
+            self.store.release_bench(view.bench, campaign_id)
+
     def run(self, campaign_id: str, shutdown: threading.Event | None = None) -> str:
         """Run (or resume) a campaign; returns its final status ('interrupted' on shutdown)."""
         view = self.store.get_campaign(campaign_id)
@@ -149,7 +186,8 @@ class CampaignEngine:
             for spec in todo:
                 if stop.is_set():
                     return
-                store.mark_running(campaign_id, [spec.run_index])
+                spec = dataclasses.replace(spec, out_dir=fresh_out_dir(spec.out_dir))
+                store.mark_running(campaign_id, [spec.run_index], out_dir=spec.out_dir)
                 yield spec
 
         try:
@@ -208,22 +246,48 @@ class CampaignEngine:
 
 class CampaignManager:
     """Runs campaigns in background threads (``max_concurrent`` at a time), resumes the
-    unfinished ones on start, and interrupts the running ones on shutdown."""
+    unfinished ones on start, and interrupts the running ones on shutdown.
 
-    def __init__(self, engine: CampaignEngine, max_concurrent: int = 2) -> None:
+    The threads are daemons fed from a queue (not a ``ThreadPoolExecutor``, whose threads the
+    interpreter joins at exit): a campaign stuck in a call that ignores the stop event cannot
+    keep the process alive past ``shutdown_grace_s``."""
+
+    def __init__(
+        self, engine: CampaignEngine, max_concurrent: int = 2, shutdown_grace_s: float = 5.0
+    ) -> None:
         self.engine = engine
-        self._pool = ThreadPoolExecutor(max_workers=max_concurrent, thread_name_prefix="campaign")
+        self.shutdown_grace_s = shutdown_grace_s
+        self._queue: queue.Queue[str | None] = queue.Queue()
         self._shutdown = threading.Event()
         self._futures: dict[str, Future[str]] = {}
         self._lock = threading.Lock()
+        self._threads = [
+            threading.Thread(target=self._work, name=f"campaign-{i}", daemon=True)
+            for i in range(max_concurrent)
+        ]
+        for t in self._threads:
+            t.start()
+
+    def _work(self) -> None:
+        while True:
+            campaign_id = self._queue.get()
+            if campaign_id is None:
+                return
+            with self._lock:
+                fut = self._futures[campaign_id]
+            if not fut.set_running_or_notify_cancel():
+                continue  # cancelled while queued
+            try:
+                fut.set_result(self.engine.run(campaign_id, self._shutdown))
+            except BaseException as err:  # the future carries it to whoever waits
+                fut.set_exception(err)
 
     def submit(self, campaign_id: str) -> None:
         with self._lock:
             if campaign_id in self._futures and not self._futures[campaign_id].done():
                 return
-            self._futures[campaign_id] = self._pool.submit(
-                self.engine.run, campaign_id, self._shutdown
-            )
+            self._futures[campaign_id] = Future()
+        self._queue.put(campaign_id)
 
     def resume_unfinished(self) -> list[str]:
         ids = self.engine.store.unfinished_campaigns()
@@ -233,6 +297,10 @@ class CampaignManager:
 
     def cancel(self, campaign_id: str) -> None:
         self.engine.cancel(campaign_id)
+        with self._lock:
+            fut = self._futures.get(campaign_id)
+        if fut is not None and fut.cancel():  # never started: nothing to stop
+            self.engine.cancel_queued(campaign_id)
 
     def wait(self, campaign_id: str, timeout_s: float | None = None) -> str:
         with self._lock:
@@ -240,5 +308,17 @@ class CampaignManager:
         return fut.result(timeout=timeout_s)
 
     def shutdown(self) -> None:
+        """Interrupt running campaigns (resumed on the next start); queued ones stay queued."""
         self._shutdown.set()
-        self._pool.shutdown(wait=True, cancel_futures=True)
+        with self._lock:
+            for fut in self._futures.values():
+                fut.cancel()
+        for _ in self._threads:
+            self._queue.put(None)
+        deadline = time.monotonic() + self.shutdown_grace_s
+        for t in self._threads:
+            t.join(max(0.0, deadline - time.monotonic()))
+        stuck = [t.name for t in self._threads if t.is_alive()]
+        if stuck:
+            log.warning("campaign threads %s did not stop within %.1f s", stuck,
+                        self.shutdown_grace_s)

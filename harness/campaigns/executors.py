@@ -17,12 +17,27 @@ at once), and each :class:`RunOutcome` is yielded as soon as its run finishes. S
 A run function that raises is a failed run, not retried (it would fail the same way again);
 only a dead process is retried. A run past ``run_timeout_s`` is killed and failed.
 
-Assumptions and limitations: Ray hides its retries, so a Ray outcome reports attempts = 1.
+No orphans: a local worker leads its own process group (so killing it takes the DPU
+processes its run started), asks the kernel for a signal when its parent dies
+(``PR_SET_PDEATHSIG``) and, as a second guard, watches its parent id; either way it kills its
+whole group. A service killed with SIGKILL therefore leaves no run behind writing files.
+Ray: the cluster is reached under ``connect_timeout_s`` (a TCP probe, then ``ray.init`` in
+a thread), and a process stays on the first cluster it joined — another address is an error.
+
+Assumptions and limitations: Ray hides its retries, so a Ray outcome reports attempts = 1;
+the parent-death signal is Linux's (elsewhere the parent-id watch alone stops a worker
+within a second).
 """
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import multiprocessing as mp
+import os
+import signal
+import socket
+import sys
 import threading
 import time
 import traceback
@@ -34,9 +49,22 @@ from typing import Any, Protocol
 
 from harness.campaigns.runner import RunResult, RunSpec, resolve_runner
 
-__all__ = ["Executor", "LocalExecutor", "RayExecutor", "RunOutcome", "call_runner"]
+__all__ = [
+    "Executor",
+    "ExecutorConnectError",
+    "LocalExecutor",
+    "RayExecutor",
+    "RunOutcome",
+    "call_runner",
+]
 
 _POLL_S = 0.1
+_PARENT_WATCH_S = 0.5
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+class ExecutorConnectError(ConnectionError):
+    """The executor's cluster could not be reached (or is not the one this process joined)."""
 _INTERRUPTED = RunResult(status="interrupted", error="stopped before it finished")
 
 
@@ -70,8 +98,35 @@ def call_runner(runner: str, spec: RunSpec) -> RunResult:
         return RunResult(status="failed", error=f"{type(err).__name__}: {err}\n{tb}")
 
 
-def _worker_main(conn: Connection, runner: str) -> None:
+def _kill_own_group(*_: object) -> None:
+    """Kill this worker's process group: the worker and every process its run started."""
+    with contextlib.suppress(OSError):
+        os.killpg(os.getpgid(0), signal.SIGKILL)
+    os._exit(1)
+
+
+def _die_with_parent(parent_pid: int) -> None:
+    """Become a process-group leader and end the group when the parent (the engine) dies."""
+    with contextlib.suppress(OSError):
+        os.setpgid(0, 0)
+    signal.signal(signal.SIGTERM, _kill_own_group)
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError, AttributeError):
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+
+    def watch() -> None:  # the signal is lost if the parent died before prctl: check too
+        while os.getppid() == parent_pid:
+            time.sleep(_PARENT_WATCH_S)
+        _kill_own_group()
+
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
+
+
+def _worker_main(conn: Connection, runner: str, parent_pid: int | None = None) -> None:
     """Worker process: receive specs, send results, until told to stop (None) or EOF."""
+    if parent_pid is not None:
+        _die_with_parent(parent_pid)
     while True:
         try:
             spec = conn.recv()
@@ -105,7 +160,9 @@ class LocalExecutor:
 
     def _start(self, runner: str) -> _Worker:
         parent, child = self._ctx.Pipe(duplex=True)
-        proc = self._ctx.Process(target=_worker_main, args=(child, runner), daemon=True)
+        proc = self._ctx.Process(
+            target=_worker_main, args=(child, runner, os.getpid()), daemon=True
+        )
         proc.start()
         child.close()
         return _Worker(proc=proc, conn=parent)
@@ -113,7 +170,10 @@ class LocalExecutor:
     @staticmethod
     def _kill(w: _Worker) -> None:
         if w.proc.is_alive():
-            w.proc.kill()
+            try:  # the worker leads its group: take the processes its run started too
+                os.killpg(w.proc.pid, signal.SIGKILL)
+            except OSError:
+                w.proc.kill()
         w.proc.join(timeout=5)
         w.conn.close()
 
@@ -224,6 +284,59 @@ def _ray_task(runner: str, spec: RunSpec) -> RunResult:
     return call_runner(runner, spec)
 
 
+_ray_joined: list[str | None] = []  # the address this process joined (Ray is per process)
+
+
+def _probe(address: str, timeout_s: float) -> None:
+    """A TCP connection to a ``host:port`` (or ``ray://host:port``) address within the
+    time-out: an unreachable cluster fails here instead of hanging ``ray.init``."""
+    hostport = address.split("://", 1)[-1]
+    host, sep, port = hostport.rpartition(":")
+    if not sep or not port.isdigit():
+        raise ExecutorConnectError(f"expected a Ray address 'host:port', got {address!r}")
+    try:
+        with socket.create_connection((host, int(port)), timeout=timeout_s):
+            pass
+    except OSError as err:
+        raise ExecutorConnectError(
+            f"cannot reach the Ray cluster at {address!r} within {timeout_s} s: {err}"
+        ) from None
+
+
+def join_ray(address: str | None, timeout_s: float) -> None:
+    """Join (or start) Ray once per process, under a time-out."""
+    import ray
+
+    if _ray_joined or ray.is_initialized():
+        joined = _ray_joined[0] if _ray_joined else None
+        if address is not None and joined != address:
+            raise ExecutorConnectError(
+                f"this process is connected to the Ray cluster {joined!r}; it cannot also "
+                f"join {address!r}"
+            )
+        return
+    if address not in (None, "auto", "local"):
+        _probe(address, timeout_s)
+    failure: list[BaseException] = []
+
+    def init() -> None:
+        try:
+            ray.init(address=address)
+        except BaseException as err:  # reported by the caller
+            failure.append(err)
+
+    t = threading.Thread(target=init, name="ray-init", daemon=True)
+    t.start()
+    t.join(timeout_s * 3)  # a probe passed: give the handshake a little longer
+    if t.is_alive():
+        raise ExecutorConnectError(
+            f"joining the Ray cluster at {address!r} took longer than {timeout_s * 3} s"
+        )
+    if failure:
+        raise ExecutorConnectError(f"cannot join the Ray cluster at {address!r}: {failure[0]}")
+    _ray_joined.append(address)
+
+
 @dataclass(slots=True)
 class RayExecutor:
     """Ray tasks; joins ``address`` (or the already initialised Ray) when first used."""
@@ -233,6 +346,8 @@ class RayExecutor:
     num_gpus: float = 0.0
     max_retries: int = 2
     max_in_flight: int | None = None  # default: twice the cluster's CPUs
+    run_timeout_s: float | None = None
+    connect_timeout_s: float = 10.0
 
     def map_unordered(
         self,
@@ -244,8 +359,7 @@ class RayExecutor:
         from ray.exceptions import RayError
 
         stop = stop or threading.Event()
-        if not ray.is_initialized():
-            ray.init(address=self.address)
+        join_ray(self.address, self.connect_timeout_s)
         limit = self.max_in_flight or max(2, 2 * int(ray.cluster_resources().get("CPU", 1)))
         task = ray.remote(_ray_task).options(
             num_cpus=self.num_cpus,
@@ -255,6 +369,7 @@ class RayExecutor:
         )
         pending = iter(specs)
         in_flight: dict[Any, RunSpec] = {}
+        started: dict[Any, float] = {}
         exhausted = False
         try:
             while True:
@@ -263,7 +378,8 @@ class RayExecutor:
                     if nxt is None:
                         exhausted = True
                     else:
-                        in_flight[task.remote(runner, nxt)] = nxt
+                        ref = task.remote(runner, nxt)
+                        in_flight[ref], started[ref] = nxt, time.monotonic()
                 if not in_flight:
                     return
                 if stop.is_set():
@@ -273,6 +389,13 @@ class RayExecutor:
                     in_flight.clear()
                     return
                 done, _ = ray.wait(list(in_flight), num_returns=1, timeout=_POLL_S)
+                if self.run_timeout_s is not None:
+                    now = time.monotonic()
+                    for ref in [r for r in in_flight if r not in done]:
+                        if now - started[ref] > self.run_timeout_s:
+                            ray.cancel(ref, force=True)
+                            msg = f"run exceeded its timeout of {self.run_timeout_s} s; killed"
+                            yield RunOutcome(in_flight.pop(ref), RunResult("failed", error=msg), 1)
                 for ref in done:
                     spec = in_flight.pop(ref)
                     try:

@@ -34,7 +34,14 @@ from pydantic import BaseModel, ConfigDict, Field, StringConstraints, model_vali
 
 from harness.campaigns.overrides import DOTTED_KEY_PATTERN
 from harness.campaigns.runner import DEFAULT_RUNNER
-from renderer.config_yaml import ConfigError, LineMap, load_yaml_with_lines, validate_with_lines
+from renderer.config_yaml import (
+    DEFAULT_YAML_LIMITS,
+    ConfigError,
+    LineMap,
+    YamlLimits,
+    load_yaml_with_lines,
+    validate_with_lines,
+)
 
 __all__ = [
     "Baseline",
@@ -90,15 +97,19 @@ class MonteCarlo(BaseModel):
 
 
 class ExecutorOptions(BaseModel):
-    """How to run: local worker processes or Ray, retries for crashed runs, GPUs per run."""
+    """How to run: local worker processes or Ray, retries for crashed runs, GPUs per run.
+
+    Through the service, ``name`` picks one of the server's configured executors (its kind
+    and Ray address are the server's); ``address`` is for the command line only."""
 
     model_config = _FROZEN
+    name: Label | None = None  # a configured executor of the service
     kind: Literal["local", "ray"] = "local"
     workers: int = Field(default=2, ge=1, le=256)  # local worker processes
     max_retries: int = Field(default=2, ge=0, le=10)  # re-runs of a run whose process died
-    run_timeout_s: float | None = Field(default=None, gt=0)
-    num_gpus: float = Field(default=0.0, ge=0)  # per run, Ray only
-    address: str | None = None  # Ray cluster address; None: start or join a local one
+    run_timeout_s: float | None = Field(default=None, gt=0, allow_inf_nan=False)
+    num_gpus: float = Field(default=0.0, ge=0, le=64, allow_inf_nan=False)  # per run, Ray only
+    address: Annotated[str, StringConstraints(max_length=300)] | None = None  # CLI only
 
 
 class Threshold(BaseModel):
@@ -107,8 +118,8 @@ class Threshold(BaseModel):
     model_config = _FROZEN
     metric: Annotated[str, StringConstraints(pattern=r"^\w{1,100}$")]
     stat: Literal["max", "min", "mean", "median", "p95"] = "max"
-    le: float | None = None
-    ge: float | None = None
+    le: float | None = Field(default=None, allow_inf_nan=False)
+    ge: float | None = Field(default=None, allow_inf_nan=False)
 
     @model_validator(mode="after")
     def _one_bound(self) -> Threshold:
@@ -121,9 +132,9 @@ class Baseline(BaseModel):
     """A stored baseline (JSON of threshold stats) that a run must not regress from."""
 
     model_config = _FROZEN
-    path: str
-    rel_tol: float = Field(default=0.1, ge=0)
-    abs_tol: float = Field(default=0.0, ge=0)
+    path: Annotated[str, StringConstraints(min_length=1, max_length=1000)]
+    rel_tol: float = Field(default=0.1, ge=0, allow_inf_nan=False)
+    abs_tol: float = Field(default=0.0, ge=0, allow_inf_nan=False)
 
 
 class PlotSpec(BaseModel):
@@ -255,9 +266,11 @@ def campaign_from_data(data: Any, lines: LineMap | None = None, source: str = "<
     return campaign
 
 
-def parse_campaign_text(text: str, source: str = "<string>") -> Campaign:
+def parse_campaign_text(
+    text: str, source: str = "<string>", limits: YamlLimits = DEFAULT_YAML_LIMITS
+) -> Campaign:
     """Parse and validate a campaign from YAML (or JSON, a subset of YAML) text."""
-    data, lines = load_yaml_with_lines(text, source)
+    data, lines = load_yaml_with_lines(text, source, limits)
     return campaign_from_data(data, lines, source)
 
 
@@ -274,8 +287,9 @@ def load_campaign(path: str | Path) -> Campaign:
 def check_scenario_exists(campaign: Campaign, base_dir: str | Path, source: str) -> Path:
     """The campaign's scenario resolved against ``base_dir``; a ConfigError if it is missing."""
     path = (Path(base_dir) / campaign.scenario).resolve()
-    if not path.is_file():
+    if not path.is_file():  # the path as given: the resolved one would tell what exists where
         raise ConfigError(
-            source, [(None, "scenario", f"expected an existing scenario file, got {str(path)!r}")]
+            source,
+            [(None, "scenario", f"expected an existing scenario file, got {campaign.scenario!r}")],
         )
     return path

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from datetime import UTC, datetime
 from typing import Any
 
@@ -45,6 +45,7 @@ from harness.campaigns.runner import RunResult, RunSpec
 
 __all__ = [
     "FINISHED_RUN",
+    "RAN_RUN",
     "BenchLockView",
     "CampaignView",
     "EventView",
@@ -54,7 +55,9 @@ __all__ = [
 ]
 
 FINISHED_RUN = ("succeeded", "failed", "cancelled")
+RAN_RUN = ("succeeded", "failed")  # finished by running (a cancelled run never ran)
 FINISHED_CAMPAIGN = ("completed", "failed", "cancelled")
+_MAX_ERROR_CHARS = 4000  # a stored run error: enough for a traceback, bounded
 _Id = BigInteger().with_variant(Integer, "sqlite")  # SQLite autoincrements INTEGER only
 
 
@@ -69,6 +72,22 @@ def _aware(t: datetime | None) -> datetime | None:
 
 def _finite(metrics: dict[str, float]) -> dict[str, float | None]:
     return {k: (float(v) if math.isfinite(float(v)) else None) for k, v in metrics.items()}
+
+
+def _columns(row: Base, view: type, exclude: frozenset[str] | set[str] = frozenset()) -> dict:
+    """The view's fields read from the row by name: datetimes made UTC-aware, JSON mappings
+    never None. A field added to a view and its row needs no copying code."""
+    out: dict[str, Any] = {}
+    for f in fields(view):
+        if f.name in exclude:
+            continue
+        v = getattr(row, f.name)
+        if isinstance(v, datetime):
+            v = _aware(v)
+        elif v is None and f.name in ("metrics", "artifacts"):
+            v = {}
+        out[f.name] = v
+    return out
 
 
 class Base(DeclarativeBase):
@@ -321,12 +340,18 @@ class Store:
             )
             self._event(s, campaign_id, "cancel", {"requested": True})
 
-    def mark_running(self, campaign_id: str, run_indices: Iterable[int]) -> None:
+    def mark_running(
+        self, campaign_id: str, run_indices: Iterable[int], out_dir: str | None = None
+    ) -> None:
+        """Runs dispatched; ``out_dir``: the folder this attempt writes (a fresh one on resume)."""
+        values: dict[str, Any] = {"status": "running", "started_at": utc_now()}
+        if out_dir is not None:
+            values["out_dir"] = out_dir
         with Session(self._writer) as s, s.begin():
             s.execute(
                 update(RunRow)
                 .where(RunRow.campaign_id == campaign_id, RunRow.run_index.in_(list(run_indices)))
-                .values(status="running", started_at=utc_now())
+                .values(**values)
             )
 
     def record_result(
@@ -346,7 +371,7 @@ class Store:
                     status=result.status,
                     metrics=metrics,
                     artifacts=dict(result.artifacts),
-                    error=result.error,
+                    error=None if result.error is None else result.error[:_MAX_ERROR_CHARS],
                     attempts=RunRow.attempts + attempts,
                     finished_at=utc_now(),
                 )
@@ -423,23 +448,8 @@ class Store:
             ).all()
         )
         return CampaignView(
-            id=row.id,
-            name=row.name,
-            status=row.status,
-            mode=row.mode,
-            bench=row.bench,
-            spec=row.spec,
-            source_text=row.source_text,
-            n_runs=row.n_runs,
+            **_columns(row, CampaignView, exclude={"counts"}),
             counts={str(k): int(v) for k, v in counts.items()},
-            passed=row.passed,
-            verdict=row.verdict,
-            report=row.report,
-            error=row.error,
-            cancel_requested=row.cancel_requested,
-            created_at=_aware(row.created_at),  # type: ignore[arg-type]
-            started_at=_aware(row.started_at),
-            finished_at=_aware(row.finished_at),
         )
 
     def get_campaign(self, campaign_id: str) -> CampaignView | None:
@@ -472,24 +482,7 @@ class Store:
             rows = s.scalars(
                 select(RunRow).where(RunRow.campaign_id == campaign_id).order_by(RunRow.run_index)
             ).all()
-            return [
-                RunView(
-                    run_index=r.run_index,
-                    label=r.label,
-                    status=r.status,
-                    overrides=r.overrides,
-                    seed=int(r.seed),
-                    attempts=r.attempts,
-                    metrics=r.metrics or {},
-                    artifacts=r.artifacts or {},
-                    error=r.error,
-                    out_dir=r.out_dir,
-                    scenario_path=r.scenario_path,
-                    started_at=_aware(r.started_at),
-                    finished_at=_aware(r.finished_at),
-                )
-                for r in rows
-            ]
+            return [RunView(**_columns(r, RunView)) for r in rows]
 
     def events_after(
         self, campaign_id: str, after_id: int = 0, limit: int = 500

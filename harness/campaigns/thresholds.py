@@ -124,14 +124,33 @@ def baseline_from_verdict(verdict: Verdict) -> dict[str, float]:
     return {f"{c.metric}:{c.stat}": c.value for c in verdict.checks if c.value is not None}
 
 
-def load_baseline(path: str | Path) -> dict[str, float] | None:
+def load_baseline(path: str | Path, max_bytes: int = 1_000_000) -> dict[str, float] | None:
+    """The baseline's values, or None if there is no file yet.
+
+    Errors name the file, the line or the offending key, never the file's content (a
+    baseline path comes from a campaign file, which may come from a client)."""
     p = Path(path)
     if not p.is_file():
         return None
-    data = json.loads(p.read_text())
-    if not isinstance(data, dict) or not all(isinstance(v, int | float) for v in data.values()):
-        raise ValueError(f"{p}: expected a JSON object of metric:stat → number, got {data!r}")
+    if p.stat().st_size > max_bytes:
+        raise ValueError(f"{p.name}: a baseline of {p.stat().st_size} bytes (limit {max_bytes})")
+    try:
+        data = json.loads(p.read_text(), parse_constant=_refuse_constant)
+    except (ValueError, RecursionError) as err:
+        line = getattr(err, "lineno", None)
+        raise ValueError(f"{p.name}:{line or '?'}: not a JSON baseline") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{p.name}: expected a JSON object of metric:stat → number")
+    bad = [k for k, v in data.items() if not isinstance(v, int | float) or isinstance(v, bool)]
+    if bad:
+        raise ValueError(
+            f"{p.name}: expected a number for every metric:stat key; {len(bad)} are not"
+        )
     return {str(k): float(v) for k, v in data.items()}
+
+
+def _refuse_constant(name: str) -> float:
+    raise ValueError(f"{name} is not a baseline value")
 
 
 def write_baseline(path: str | Path, values: dict[str, float]) -> None:

@@ -20,6 +20,7 @@ from fastapi.staticfiles import StaticFiles
 from harness.campaigns.engine import CampaignEngine, CampaignManager
 from harness.campaigns.schema import Campaign
 from harness.campaigns.store import Store
+from harness.service.executors import ConfiguredExecutors
 from harness.service.routes import benches, campaigns, health, web
 from harness.service.settings import Settings, load_settings
 
@@ -35,9 +36,14 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         store = Store(settings.database_url)
         engine = CampaignEngine(
-            store, settings.data_dir, allowed_runners=frozenset(settings.allowed_runners)
+            store,
+            settings.data_dir,
+            executor_factory=ConfiguredExecutors(settings),
+            allowed_runners=frozenset(settings.allowed_runners),
         )
-        manager = CampaignManager(engine, settings.max_concurrent_campaigns)
+        manager = CampaignManager(
+            engine, settings.max_concurrent_campaigns, settings.shutdown_grace_s
+        )
         app.state.settings, app.state.store, app.state.manager = settings, store, manager
         resumed = manager.resume_unfinished()
         if resumed:

@@ -20,7 +20,7 @@ def serve_main(argv: list[str] | None = None) -> int:
     import uvicorn
 
     from harness.service.app import create_app
-    from harness.service.settings import load_settings
+    from harness.service.settings import SettingsError, load_settings
 
     try:
         settings = load_settings(
@@ -29,10 +29,17 @@ def serve_main(argv: list[str] | None = None) -> int:
             data_dir=args.data_dir,
             campaigns_dir=args.campaigns_dir,
         )
-    except ValueError as err:
+    except (SettingsError, OSError) as err:  # SettingsError's text names keys, never values
         print(f"comet-hil serve: error: {err}", file=sys.stderr)
         return 2
-    uvicorn.run(create_app(settings), host=args.host, port=args.port, log_level="info")
+    # timeout_graceful_shutdown: open SSE streams must not hold SIGTERM up.
+    uvicorn.run(
+        create_app(settings),
+        host=args.host,
+        port=args.port,
+        log_level="info",
+        timeout_graceful_shutdown=max(1, int(settings.shutdown_grace_s)),
+    )
     return 0
 
 

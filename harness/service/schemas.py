@@ -9,9 +9,9 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Any
 
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from harness.campaigns.store import CampaignView, RunView
+from harness.campaigns.store import RAN_RUN, CampaignView, RunView
 
 __all__ = [
     "BenchPublic",
@@ -32,13 +32,27 @@ class CampaignAccepted(BaseModel):
 
 
 class Progress(BaseModel):
+    """``finished``: runs that ran to an end (succeeded or failed); cancelled runs did not
+    run, so a cancelled campaign shows how far it got, not 100 %."""
+
     n_runs: int
     finished: int
     counts: dict[str, int]
     fraction: float = Field(ge=0, le=1)
 
+    @classmethod
+    def from_counts(cls, n_runs: int, counts: dict[str, int]) -> Progress:
+        ran = sum(counts.get(s, 0) for s in RAN_RUN)
+        return cls(
+            n_runs=n_runs, finished=ran, counts=counts, fraction=ran / n_runs if n_runs else 1.0
+        )
+
+
+_FROM_VIEW = ConfigDict(from_attributes=True)  # fields are read from the view by name
+
 
 class CampaignSummary(BaseModel):
+    model_config = _FROM_VIEW
     id: str
     name: str
     status: str
@@ -52,23 +66,14 @@ class CampaignSummary(BaseModel):
 
     @classmethod
     def from_view(cls, v: CampaignView) -> CampaignSummary:
-        return cls(
-            id=v.id,
-            name=v.name,
-            status=v.status,
-            mode=v.mode,
-            bench=v.bench,
-            passed=v.passed,
-            progress=Progress(
-                n_runs=v.n_runs,
-                finished=v.n_finished,
-                counts=v.counts,
-                fraction=v.n_finished / v.n_runs if v.n_runs else 1.0,
-            ),
-            created_at=v.created_at,
-            started_at=v.started_at,
-            finished_at=v.finished_at,
-        )
+        return cls.model_validate(_with_progress(v, cls))
+
+
+def _with_progress(v: CampaignView, cls: type[BaseModel]) -> dict[str, Any]:
+    """The model's fields read from the view, plus the computed progress."""
+    data = {name: getattr(v, name) for name in cls.model_fields if hasattr(v, name)}
+    data["progress"] = Progress.from_counts(v.n_runs, v.counts)
+    return data
 
 
 class CampaignsPublic(BaseModel):
@@ -77,6 +82,7 @@ class CampaignsPublic(BaseModel):
 
 
 class RunPublic(BaseModel):
+    model_config = _FROM_VIEW
     run_index: int
     label: str
     status: str
@@ -89,21 +95,14 @@ class RunPublic(BaseModel):
     started_at: datetime | None
     finished_at: datetime | None
 
+    @field_validator("artifacts", mode="before")
+    @classmethod
+    def _names(cls, v: Any) -> Any:
+        return sorted(v) if isinstance(v, dict) else v  # the names; paths stay server-side
+
     @classmethod
     def from_view(cls, r: RunView) -> RunPublic:
-        return cls(
-            run_index=r.run_index,
-            label=r.label,
-            status=r.status,
-            overrides=r.overrides,
-            seed=r.seed,
-            attempts=r.attempts,
-            metrics=r.metrics,
-            artifacts=sorted(r.artifacts),
-            error=r.error,
-            started_at=r.started_at,
-            finished_at=r.finished_at,
-        )
+        return cls.model_validate(r)
 
 
 class CampaignPublic(CampaignSummary):
@@ -112,6 +111,13 @@ class CampaignPublic(CampaignSummary):
     plots: list[str]
     error: str | None
     runs: list[RunPublic]
+
+    @classmethod
+    def from_views(cls, v: CampaignView, runs: list[RunView]) -> CampaignPublic:  # type: ignore[override]
+        data = _with_progress(v, cls)
+        data["plots"] = sorted((v.report or {}).get("plots", {}))
+        data["runs"] = [RunPublic.from_view(r) for r in runs]
+        return cls.model_validate(data)
 
 
 class BenchPublic(BaseModel):

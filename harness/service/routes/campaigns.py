@@ -4,7 +4,6 @@ as Server-Sent Events (resumable with ``Last-Event-ID``), cancel, report, plots,
 from __future__ import annotations
 
 import asyncio
-import json
 from collections.abc import AsyncIterator
 from pathlib import Path
 from typing import Annotated, Any
@@ -16,7 +15,6 @@ from fastapi.responses import FileResponse, JSONResponse
 from fastapi.sse import EventSourceResponse, ServerSentEvent
 
 from harness.campaigns.benches import BenchBusyError
-from harness.campaigns.schema import campaign_from_data, parse_campaign_text
 from harness.campaigns.store import FINISHED_CAMPAIGN, CampaignView
 from harness.service.deps import AuthDep, ManagerDep, SettingsDep, StoreDep
 from harness.service.schemas import (
@@ -24,14 +22,13 @@ from harness.service.schemas import (
     CampaignPublic,
     CampaignsPublic,
     CampaignSummary,
-    RunPublic,
 )
+from harness.service.submission import JSON_TYPES, YAML_TYPES, excerpt, parse_submission
 from renderer.config_yaml import ConfigError
 
 router = APIRouter(prefix="/campaigns", tags=["campaigns"], dependencies=[AuthDep])
 
 CampaignId = Annotated[str, PathParam(pattern=r"^[0-9a-f-]{36}$", description="campaign id")]
-_YAML_TYPES = ("application/x-yaml", "application/yaml", "text/yaml", "text/plain")
 _SSE_POLL_S = 0.25
 
 _SUBMIT_BODY: dict[str, Any] = {
@@ -45,11 +42,33 @@ _SUBMIT_BODY: dict[str, Any] = {
 }
 
 
+_MAX_PROBLEMS = 50
+
+
 def _config_error(err: ConfigError) -> HTTPException:
-    return HTTPException(
-        status_code=status.HTTP_422_UNPROCESSABLE_CONTENT,
-        detail=[{"line": line, "key": key, "msg": msg} for line, key, msg in err.problems],
-    )
+    """A 422 listing at most 50 problems, each message a short excerpt (never the input)."""
+    detail: list[dict[str, Any]] = [
+        {"line": line, "key": excerpt(key, 200), "msg": excerpt(msg)}
+        for line, key, msg in err.problems[:_MAX_PROBLEMS]
+    ]
+    if len(err.problems) > _MAX_PROBLEMS:
+        more = len(err.problems) - _MAX_PROBLEMS
+        detail.append({"line": None, "key": "", "msg": f"… and {more} more problems"})
+    return HTTPException(status_code=status.HTTP_422_UNPROCESSABLE_CONTENT, detail=detail)
+
+
+async def _read_body(request: Request, limit: int) -> bytes:
+    """The body, refused (413) as soon as it passes ``limit`` bytes: never buffered whole."""
+    declared = request.headers.get("content-length", "")
+    if declared.isdigit() and int(declared) > limit:
+        raise HTTPException(status_code=413, detail=f"body over {limit} bytes")
+    chunks, size = [], 0
+    async for chunk in request.stream():
+        size += len(chunk)
+        if size > limit:
+            raise HTTPException(status_code=413, detail=f"body over {limit} bytes")
+        chunks.append(chunk)
+    return b"".join(chunks)
 
 
 async def _found(store: StoreDep, campaign_id: str) -> CampaignView:
@@ -77,28 +96,23 @@ ExistingCampaign = Annotated[CampaignView, Depends(_existing)]
 async def submit_campaign(
     request: Request, store: StoreDep, manager: ManagerDep, settings: SettingsDep
 ) -> JSONResponse:
-    body = await request.body()
-    if len(body) > settings.max_body_bytes:
-        raise HTTPException(status_code=413, detail=f"body over {settings.max_body_bytes} bytes")
     ctype = request.headers.get("content-type", "").split(";")[0].strip().lower()
-    try:
-        text = body.decode("utf-8")
-        if ctype == "application/json":
-            try:
-                data = json.loads(text)
-            except json.JSONDecodeError as err:
-                problem = (err.lineno, "", f"not valid JSON: {err.msg}")
-                raise ConfigError("<request>", [problem]) from err
-            campaign = campaign_from_data(data, source="<request>")
-        elif ctype in _YAML_TYPES:
-            campaign = parse_campaign_text(text, "<request>")
-        else:
-            raise HTTPException(
-                status_code=415,
-                detail=f"expected application/json or application/x-yaml, got {ctype!r}",
-            )
-    except UnicodeDecodeError as err:
-        raise HTTPException(status_code=422, detail=f"body is not UTF-8: {err}") from err
+    if ctype not in (*JSON_TYPES, *YAML_TYPES):
+        raise HTTPException(
+            status_code=415,
+            detail=f"expected application/json or application/x-yaml, got {excerpt(ctype, 100)!r}",
+        )
+    body = await _read_body(request, settings.max_body_bytes)
+    try:  # parse, validate and admit off the event loop, under a time limit
+        campaign, text = await asyncio.wait_for(
+            run_in_threadpool(parse_submission, body, ctype, settings),
+            timeout=settings.parse_timeout_s,
+        )
+    except TimeoutError as err:
+        raise HTTPException(
+            status_code=422,
+            detail=f"parsing and validating took longer than {settings.parse_timeout_s} s",
+        ) from err
     except ConfigError as err:
         raise _config_error(err) from err
     queued = await run_in_threadpool(store.unfinished_campaigns)
@@ -139,15 +153,7 @@ async def list_campaigns(
 async def get_campaign(campaign_id: CampaignId, store: StoreDep) -> CampaignPublic:
     view = await _found(store, campaign_id)
     runs = await run_in_threadpool(store.runs, campaign_id)
-    summary = CampaignSummary.from_view(view)
-    return CampaignPublic(
-        **summary.model_dump(),
-        spec=view.spec,
-        verdict=view.verdict,
-        plots=sorted((view.report or {}).get("plots", {})),
-        error=view.error,
-        runs=[RunPublic.from_view(r) for r in runs],
-    )
+    return CampaignPublic.from_views(view, runs)
 
 
 @router.get("/{campaign_id}/events", response_class=EventSourceResponse, responses={404: {}})
