@@ -305,18 +305,19 @@ def _probe(address: str, timeout_s: float) -> None:
 
 def join_ray(address: str | None, timeout_s: float) -> None:
     """Join (or start) Ray once per process, under a time-out."""
-    import ray
-
-    if _ray_joined or ray.is_initialized():
-        joined = _ray_joined[0] if _ray_joined else None
-        if address is not None and joined != address:
+    if _ray_joined:
+        if address is not None and _ray_joined[0] != address:
             raise ExecutorConnectError(
-                f"this process is connected to the Ray cluster {joined!r}; it cannot also "
-                f"join {address!r}"
+                f"this process is connected to the Ray cluster {_ray_joined[0]!r}; it cannot "
+                f"also join {address!r}"
             )
         return
     if address not in (None, "auto", "local"):
-        _probe(address, timeout_s)
+        _probe(address, timeout_s)  # before importing Ray: an unreachable cluster fails fast
+    import ray
+
+    if ray.is_initialized():  # initialised by the embedding program (tests: num_cpus=2)
+        return
     failure: list[BaseException] = []
 
     def init() -> None:

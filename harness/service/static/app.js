@@ -31,8 +31,13 @@ function cell(tr, text) {
 let selected = null;
 let streamAbort = null;
 
+const NO_TOKEN = "enter the API token above to list and submit campaigns";
+
 async function refreshList() {
-  if (!tokenInput.value) return;
+  if (!tokenInput.value.trim()) {
+    $("submit-status").textContent = NO_TOKEN;
+    return;
+  }
   try {
     const list = await (await api("/campaigns?limit=50")).json();
     const tbody = $("campaigns").querySelector("tbody");
@@ -157,6 +162,10 @@ async function select(id) {
 
 $("submit").addEventListener("click", async () => {
   const st = $("submit-status");
+  if (!tokenInput.value.trim()) {
+    st.textContent = NO_TOKEN;
+    return;
+  }
   try {
     const r = await api("/campaigns", {
       method: "POST", body: $("campaign-yaml").value,
