@@ -4,7 +4,8 @@ It applies the run's overrides to a small scenario, renders a 32×32 coma I/F im
 :func:`renderer.coma.coma_i_over_f` (the closed-form renderer core) around the nucleus, adds
 seeded multiplicative noise, and reports the peak and mean I/F. Knobs make it slow
 (``knobs.sleep_s``), kill its own process (``knobs.crash``: once/always) or raise
-(``knobs.fail``), to exercise backpressure, retries and restarts.
+(``knobs.fail``), to exercise backpressure, retries and restarts; ``knobs.child: true``
+starts a child process (as a run's simulated DPU is) and writes its pid to ``child.pid``.
 
 Assumptions and limitations: a test helper, not a campaign runner for real scenarios.
 """
@@ -13,6 +14,8 @@ from __future__ import annotations
 
 import json
 import os
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -48,6 +51,9 @@ def run_spec(spec: RunSpec) -> RunResult:
     if crash == "always" or (crash == "once" and not marker.exists()):
         marker.touch()
         os._exit(17)  # a hard crash: no exception, no cleanup
+    if knobs.get("child"):
+        child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(600)"])
+        (out / "child.pid").write_text(str(child.pid))
     if knobs.get("fail"):
         raise ValueError(f"run {spec.run_index} was told to fail")
     time.sleep(float(knobs.get("sleep_s", 0.0)))

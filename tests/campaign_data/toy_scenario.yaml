@@ -13,3 +13,4 @@ knobs:
   crash: never      # never | once (first attempt dies) | always
   fail: false       # raise inside the run
   log_path: null    # append "run_index" to this file when a run finishes
+  child: false      # start a child process (a stand-in for a run's DPU process)
