@@ -30,7 +30,12 @@ from harness.service.settings import Settings
 from renderer.config_yaml import ConfigError, LineMap, load_yaml_with_lines
 from renderer.nucleus import SHIPPED_MESHES
 
-__all__ = ["admit", "is_path_key"]
+
+def excerpt(text: str, limit: int = 200) -> str:
+    """At most ``limit`` characters of ``text`` (an error never echoes a whole input)."""
+    return text if len(text) <= limit else f"{text[:limit]}… ({len(text)} characters)"
+
+__all__ = ["admit", "excerpt", "is_path_key"]
 
 Problem = tuple[int | None, str, str]
 _PATH_KEYS = frozenset({"scene", "file", "path", "files", "paths", "mesh", "source_dir"})
@@ -52,13 +57,23 @@ def _confine(value: str, base: Path, roots: tuple[Path, ...]) -> Path | str:
     if "\x00" in value or len(value) > 1000:
         return "expected a file path (≤ 1000 characters, no NUL)"
     p = Path(value)
-    resolved = (p if p.is_absolute() else base / p).resolve()  # follows every symlink
+    try:
+        resolved = (p if p.is_absolute() else base / p).resolve()  # follows every symlink
+    except (OSError, RuntimeError):  # a name too long, a symlink loop
+        return f"{excerpt(value, 100)!r} is not a usable path"
     if not _inside(resolved, roots):
         return (
-            f"{value!r} resolves outside the server's file roots (campaigns_dir, data_dir, "
-            "allowed_paths)"
+            f"{excerpt(value, 100)!r} resolves outside the server's file roots "
+            "(campaigns_dir, data_dir, allowed_paths)"
         )
     return resolved
+
+
+def _is_file(p: Path) -> bool:
+    try:
+        return p.is_file()
+    except OSError:  # e.g. a component over NAME_MAX
+        return False
 
 
 def _walk(data: Any, prefix: str = "") -> Iterator[tuple[str, str, Any]]:
@@ -235,10 +250,10 @@ def admit(campaign: Campaign, lines: LineMap, settings: Settings, source: str) -
     scenario = _confine(c.scenario, base, check.roots)
     if isinstance(scenario, str):
         problems.append((lines.line_of(("scenario",)), "scenario", scenario))
-    elif not scenario.is_file():
+    elif not _is_file(scenario):
         problems.append(
             (lines.line_of(("scenario",)), "scenario",
-             f"expected an existing scenario file, got {c.scenario!r}")
+             f"expected an existing scenario file, got {excerpt(c.scenario, 100)!r}")
         )
     if problems:  # nothing is opened before the campaign's own paths are known to be inside
         raise ConfigError(source, problems)
@@ -265,7 +280,7 @@ def admit(campaign: Campaign, lines: LineMap, settings: Settings, source: str) -
     else:
         for scene in sorted(scenes):
             shown = scene.name
-            if not scene.is_file():
+            if not _is_file(scene):
                 check.problems.append((None, "scenario", f"scene {shown!r} does not exist"))
                 continue
             scene_data, scene_lines = check.file(scene, shown, "scenario")

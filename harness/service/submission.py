@@ -16,7 +16,7 @@ import json
 from typing import Any
 
 from harness.campaigns.schema import Campaign, campaign_from_data
-from harness.service.admission import admit
+from harness.service.admission import admit, excerpt
 from harness.service.settings import Settings
 from renderer.config_yaml import ConfigError, LineMap, YamlLimits, load_yaml_with_lines
 
@@ -25,12 +25,6 @@ __all__ = ["JSON_TYPES", "YAML_TYPES", "excerpt", "parse_submission"]
 JSON_TYPES = ("application/json",)
 YAML_TYPES = ("application/x-yaml", "application/yaml", "text/yaml", "text/plain")
 SOURCE = "<request>"
-_EXCERPT_CHARS = 200
-
-
-def excerpt(text: str, limit: int = _EXCERPT_CHARS) -> str:
-    """At most ``limit`` characters of ``text`` (a 422 never echoes a whole input)."""
-    return text if len(text) <= limit else f"{text[:limit]}… ({len(text)} characters)"
 
 
 def _bounded_int(limits: YamlLimits) -> Any:
