@@ -109,8 +109,13 @@ class _LimitError(yaml.MarkedYAMLError):
 
 def _check_events(text: str, limits: YamlLimits) -> None:
     """Depth, alias and scalar-size limits on the event stream (no node is built)."""
-    depth = aliases = 0
+    depth = aliases = nodes = 0
     for ev in yaml.parse(text, Loader=_BoundedLoader):
+        if isinstance(ev, yaml.NodeEvent) and not isinstance(ev, yaml.AliasEvent):
+            nodes += 1  # the written values alone already over the expanded-size bound
+            if nodes > limits.max_nodes:
+                msg = f"more than {limits.max_nodes} values"
+                raise _LimitError(problem=msg, problem_mark=ev.start_mark)
         if isinstance(ev, yaml.CollectionStartEvent):
             depth += 1
             if depth > limits.max_depth:

@@ -54,6 +54,7 @@ __all__ = [
     "Vary",
     "campaign_from_data",
     "check_scenario_exists",
+    "count_text",
     "load_campaign",
     "parse_campaign_text",
 ]
@@ -181,6 +182,12 @@ class Campaign(BaseModel):
 MAX_RUNS = 100_000
 
 
+def count_text(n: int) -> str:
+    """``n`` for a message: a grid of thousands of keys multiplies to more digits than
+    ``str(int)`` converts (CPython's 4300-digit limit), so large counts are bounded."""
+    return str(n) if n < 10**15 else "more than 10^15"
+
+
 def _semantic_problems(c: Campaign, lines: LineMap) -> list[tuple[int | None, str, str]]:
     problems: list[tuple[int | None, str, str]] = []
     if c.mode == "hil" and c.bench is None:
@@ -247,7 +254,8 @@ def _semantic_problems(c: Campaign, lines: LineMap) -> list[tuple[int | None, st
                 )
     if not problems and c.n_runs() > MAX_RUNS:
         problems.append(
-            (lines.line_of(("vary",)), "vary", f"{c.n_runs()} runs exceed the limit {MAX_RUNS}")
+            (lines.line_of(("vary",)), "vary", f"{count_text(c.n_runs())} runs exceed the "
+             f"limit {MAX_RUNS}")
         )
     return problems
 

@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from harness.campaigns.overrides import OverrideError, parse_dotted_key
-from harness.campaigns.schema import Campaign
+from harness.campaigns.schema import Campaign, count_text
 from harness.service.settings import Settings
 from renderer.config_yaml import ConfigError, LineMap, load_yaml_with_lines
 from renderer.nucleus import SHIPPED_MESHES
@@ -237,7 +237,7 @@ def admit(campaign: Campaign, lines: LineMap, settings: Settings, source: str) -
     if n > settings.max_runs_per_campaign:
         problems.append(
             (lines.line_of(("vary",)), "vary",
-             f"{n} runs exceed the service's max_runs_per_campaign = "
+             f"{count_text(n)} runs exceed the service's max_runs_per_campaign = "
              f"{settings.max_runs_per_campaign}")
         )
     c = _executor(c, settings, lines, problems)

@@ -69,7 +69,7 @@ class Settings(BaseModel):
     allowed_paths: tuple[Path, ...] = ()
     # Parsing: YAML bounds (see renderer.config_yaml.YamlLimits) and the parse time-out.
     max_yaml_aliases: int = Field(default=100, ge=0, le=10_000)
-    max_yaml_nodes: int = Field(default=200_000, ge=100, le=10_000_000)
+    max_yaml_nodes: int = Field(default=50_000, ge=100, le=10_000_000)
     max_nesting_depth: int = Field(default=32, ge=4, le=200)
     max_string_chars: int = Field(default=100_000, ge=100)
     max_int_digits: int = Field(default=30, ge=5, le=4000)
