@@ -6,7 +6,7 @@ and writes benchmarks/results/service_load.json. Submissions are the tests' 2-ru
 campaign (a 32×32 coma render per run); each submitter waits --submit-interval between
 posts, so the backlog stays bounded. Only 127.0.0.1 is used.
 
-Then a hostile phase (--hostile-duration, default 20 s): --hostile-submitters clients post
+First, a hostile phase (--hostile-duration, default 20 s): --hostile-submitters clients post
 refused bodies back to back (an alias bomb, one inside a grid value, 50 000-deep nesting,
 a 6000-digit integer, a 900 KB description, 560 KB of 9 000 grid keys, 3 000 grid keys
 just under the value bound, paths out of the roots) while one client reads GET /health
@@ -212,10 +212,11 @@ def main(argv: list[str] | None = None) -> int:
         proc = _start(Path(tmp), port)
         try:
             base = f"http://127.0.0.1:{port}"
-            res = asyncio.run(_load(base, args.duration, args.pollers, args.submitters,
-                                    args.submit_interval))
-            res.update(asyncio.run(_hostile(base, args.hostile_duration,
-                                            args.hostile_submitters)))
+            # Hostile first, on the quiet service: its /health figures are then the
+            # submissions' effect, not that of the load phase's campaigns still running.
+            res = asyncio.run(_hostile(base, args.hostile_duration, args.hostile_submitters))
+            res.update(asyncio.run(_load(base, args.duration, args.pollers, args.submitters,
+                                         args.submit_interval)))
             res["cpu_count"] = os.cpu_count()
             res["loadavg_1min_at_end"] = os.getloadavg()[0]
         finally:

@@ -1,6 +1,7 @@
 # The service with PostgreSQL and a Ray head + one worker.
 #   COMET_HIL_API_TOKEN=... docker compose -f docker/compose.yaml up --build
-# Campaigns with `executor: {kind: ray, address: "ray://ray-head:10001"}` run on the Ray nodes.
+# Campaigns with `executor: {name: ray}` run on the Ray nodes; executors and their addresses
+# are the service's settings (docker/service.yaml), never a client's.
 name: comet-hil
 services:
   postgres:
@@ -36,11 +37,13 @@ services:
       COMET_HIL_API_TOKEN: ${COMET_HIL_API_TOKEN:?set COMET_HIL_API_TOKEN}
       COMET_HIL_DATABASE_URL: postgresql+psycopg://comet:${POSTGRES_PASSWORD}@postgres:5432/comet_hil
       COMET_HIL_BENCHES: ${COMET_HIL_BENCHES:-}
-    ports: ["127.0.0.1:8000:8000"]
+      COMET_HIL_CONFIG: /app/docker/service.yaml
+      COMET_HIL_DATA_DIR: /data
+    ports: ["127.0.0.1:8000:8000"]  # loopback only: put a TLS proxy in front (README, Security)
     depends_on:
       postgres: {condition: service_healthy}
       ray-head: {condition: service_started}
-    volumes: [runs:/data]
+    volumes: [runs:/data, ./service.yaml:/app/docker/service.yaml:ro]
 
 volumes:
   pgdata:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import AsyncIterator
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import asynccontextmanager
 from typing import Any
 
@@ -45,12 +46,15 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             engine, settings.max_concurrent_campaigns, settings.shutdown_grace_s
         )
         app.state.settings, app.state.store, app.state.manager = settings, store, manager
+        # One parser thread: submissions are parsed one at a time, off the event loop.
+        app.state.parse_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="parse")
         resumed = manager.resume_unfinished()
         if resumed:
             log.info("resuming %d unfinished campaigns", len(resumed))
         try:
             yield
         finally:
+            app.state.parse_pool.shutdown(wait=False, cancel_futures=True)
             manager.shutdown()
             store.close()
 

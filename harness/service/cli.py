@@ -16,6 +16,8 @@ def serve_main(argv: list[str] | None = None) -> int:
     p.add_argument("--config", default=None, help="settings YAML (or COMET_HIL_CONFIG)")
     p.add_argument("--data-dir", default=None, help="where run outputs and reports go")
     p.add_argument("--campaigns-dir", default=None, help="where scenario paths resolve")
+    p.add_argument("--ssl-certfile", default=None, help="serve HTTPS with this certificate")
+    p.add_argument("--ssl-keyfile", default=None, help="… and this private key")
     args = p.parse_args(sys.argv[1:] if argv is None else argv)
     import uvicorn
 
@@ -39,6 +41,8 @@ def serve_main(argv: list[str] | None = None) -> int:
         port=args.port,
         log_level="info",
         timeout_graceful_shutdown=max(1, int(settings.shutdown_grace_s)),
+        ssl_certfile=args.ssl_certfile,
+        ssl_keyfile=args.ssl_keyfile,
     )
     return 0
 

@@ -7,6 +7,7 @@ The token is compared in constant time (``secrets.compare_digest``) and never ec
 from __future__ import annotations
 
 import secrets
+from concurrent.futures import Executor
 from typing import Annotated
 
 from fastapi import Depends, HTTPException, Request, status
@@ -16,7 +17,7 @@ from harness.campaigns.engine import CampaignManager
 from harness.campaigns.store import Store
 from harness.service.settings import Settings
 
-__all__ = ["AuthDep", "ManagerDep", "SettingsDep", "StoreDep"]
+__all__ = ["AuthDep", "ManagerDep", "ParsePoolDep", "SettingsDep", "StoreDep"]
 
 _bearer = HTTPBearer(auto_error=False, description="the service's API token")
 
@@ -33,7 +34,12 @@ def get_manager(request: Request) -> CampaignManager:
     return request.app.state.manager
 
 
+def get_parse_pool(request: Request) -> Executor:
+    return request.app.state.parse_pool
+
+
 SettingsDep = Annotated[Settings, Depends(get_settings)]
+ParsePoolDep = Annotated[Executor, Depends(get_parse_pool)]
 StoreDep = Annotated[Store, Depends(get_store)]
 ManagerDep = Annotated[CampaignManager, Depends(get_manager)]
 

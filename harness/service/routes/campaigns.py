@@ -16,7 +16,7 @@ from fastapi.sse import EventSourceResponse, ServerSentEvent
 
 from harness.campaigns.benches import BenchBusyError
 from harness.campaigns.store import FINISHED_CAMPAIGN, CampaignView
-from harness.service.deps import AuthDep, ManagerDep, SettingsDep, StoreDep
+from harness.service.deps import AuthDep, ManagerDep, ParsePoolDep, SettingsDep, StoreDep
 from harness.service.schemas import (
     CampaignAccepted,
     CampaignPublic,
@@ -94,7 +94,11 @@ ExistingCampaign = Annotated[CampaignView, Depends(_existing)]
     responses={401: {}, 409: {}, 413: {}, 415: {}, 422: {}, 503: {}},
 )
 async def submit_campaign(
-    request: Request, store: StoreDep, manager: ManagerDep, settings: SettingsDep
+    request: Request,
+    store: StoreDep,
+    manager: ManagerDep,
+    settings: SettingsDep,
+    parse_pool: ParsePoolDep,
 ) -> JSONResponse:
     ctype = request.headers.get("content-type", "").split(";")[0].strip().lower()
     if ctype not in (*JSON_TYPES, *YAML_TYPES):
@@ -103,12 +107,18 @@ async def submit_campaign(
             detail=f"expected application/json or application/x-yaml, got {excerpt(ctype, 100)!r}",
         )
     body = await _read_body(request, settings.max_body_bytes)
-    try:  # parse, validate and admit off the event loop, under a time limit
+    # Parse, validate and admit off the event loop, one submission at a time (a dedicated
+    # thread: parses never pile up competing for the GIL with the loop), under a time limit.
+    fut = parse_pool.submit(parse_submission, body, ctype, settings)
+    try:
         campaign, text = await asyncio.wait_for(
-            run_in_threadpool(parse_submission, body, ctype, settings),
-            timeout=settings.parse_timeout_s,
+            asyncio.wrap_future(fut), timeout=settings.parse_timeout_s
         )
     except TimeoutError as err:
+        if fut.cancel():  # never started: the parser was busy with earlier submissions
+            raise HTTPException(
+                status_code=503, detail="the parser is busy with other submissions; retry later"
+            ) from err
         raise HTTPException(
             status_code=422,
             detail=f"parsing and validating took longer than {settings.parse_timeout_s} s",
