@@ -34,6 +34,9 @@ def serve_main(argv: list[str] | None = None) -> int:
     except (SettingsError, OSError) as err:  # SettingsError's text names keys, never values
         print(f"comet-hil serve: error: {err}", file=sys.stderr)
         return 2
+    # The parser thread runs pure Python; a short GIL switch interval (default 5 ms) keeps
+    # the event loop's wait for the GIL short, so /health answers while a body is parsed.
+    sys.setswitchinterval(0.0005)
     # timeout_graceful_shutdown: open SSE streams must not hold SIGTERM up.
     uvicorn.run(
         create_app(settings),
