@@ -76,18 +76,18 @@ def _is_file(p: Path) -> bool:
         return False
 
 
-def _walk(data: Any, prefix: str = "") -> Iterator[tuple[str, str, Any]]:
-    """(dotted key, last key, value) of every mapping entry, iteratively."""
-    stack: list[tuple[Any, str]] = [(data, prefix)]
+def _walk(data: Any, prefix: str = "") -> Iterator[tuple[tuple[Any, ...], str, str, Any]]:
+    """(key path, dotted key, last key, value) of every mapping entry, iteratively."""
+    stack: list[tuple[Any, tuple[Any, ...], str]] = [(data, (), prefix)]
     while stack:
-        node, path = stack.pop()
+        node, path, dotted = stack.pop()
         if isinstance(node, dict):
             for k, v in node.items():
-                key = f"{path}.{k}" if path else str(k)
-                yield key, str(k), v
-                stack.append((v, key))
+                key = f"{dotted}.{k}" if dotted else str(k)
+                yield (*path, k), key, str(k), v
+                stack.append((v, (*path, k), key))
         elif isinstance(node, list):
-            stack.extend((v, f"{path}[{i}]") for i, v in enumerate(node))
+            stack.extend((v, (*path, i), f"{dotted}[{i}]") for i, v in enumerate(node))
 
 
 def _path_values(value: Any) -> list[str]:
@@ -154,10 +154,8 @@ class _Checker:
     def tree(self, data: Any, lines: LineMap, shown: str, where: str, base: Path) -> list[Path]:
         """Check every entry of a parsed file; returns the scene files it names."""
         found: list[Path] = []
-        for key, last, value in _walk(data):
-            parts = tuple(int(p) if p.isdigit() else p for p in key.replace("[", ".").replace(
-                "]", "").split("."))
-            line = lines.line_of(parts)
+        for path, key, last, value in _walk(data):
+            line = lines.line_of(path)
             f = self.entry(None, where, f"{shown}:{line or '?'}: {key}", last, value, base)
             if last == "scene":
                 found.extend(f)
@@ -271,7 +269,7 @@ def admit(campaign: Campaign, lines: LineMap, settings: Settings, source: str) -
         found = check.entry(line, where, key, last, value, scenario.parent)
         if last == "scene":
             scenes.update(found)
-        for sub, sub_last, sub_value in _walk(value, key):  # a mapping given as a value
+        for _, sub, sub_last, sub_value in _walk(value, key):  # a mapping given as a value
             found = check.entry(line, where, sub, sub_last, sub_value, scenario.parent)
             if sub_last == "scene":
                 scenes.update(found)
