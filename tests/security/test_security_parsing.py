@@ -158,3 +158,13 @@ def test_nan_threshold_is_refused(tmp_path: Path) -> None:
     with service(tmp_path) as client:
         r = client.post("/campaigns", content=campaign(extra=extra), headers=YAML)
         assert r.status_code == 422 and r.json()["detail"][0]["key"] == "thresholds[0].le"
+
+
+def test_alias_budget_and_value_count_are_checked_on_the_event_stream() -> None:
+    """Validation Test Description: 101 uses of one scalar anchor exceed the 100-alias
+    budget; a flat list of 250 000 numbers exceeds the 200 000-value bound while it is
+    still being read (both ConfigError naming the line; old code: both accepted)."""
+    with pytest.raises(ConfigError, match="more than 100 aliases"):
+        load_yaml_with_lines("a: &x 1\nb: [" + ", ".join(["*x"] * 101) + "]\n", "<aliases>")
+    with pytest.raises(ConfigError, match="more than 200000 values"):
+        load_yaml_with_lines("a: [" + ",".join(["1"] * 250_000) + "]\n", "<wide>")
