@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import AsyncIterator
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import asynccontextmanager
 from typing import Any
 
@@ -20,6 +21,7 @@ from fastapi.staticfiles import StaticFiles
 from harness.campaigns.engine import CampaignEngine, CampaignManager
 from harness.campaigns.schema import Campaign
 from harness.campaigns.store import Store
+from harness.service.executors import ConfiguredExecutors
 from harness.service.routes import benches, campaigns, health, web
 from harness.service.settings import Settings, load_settings
 
@@ -35,16 +37,24 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         store = Store(settings.database_url)
         engine = CampaignEngine(
-            store, settings.data_dir, allowed_runners=frozenset(settings.allowed_runners)
+            store,
+            settings.data_dir,
+            executor_factory=ConfiguredExecutors(settings),
+            allowed_runners=frozenset(settings.allowed_runners),
         )
-        manager = CampaignManager(engine, settings.max_concurrent_campaigns)
+        manager = CampaignManager(
+            engine, settings.max_concurrent_campaigns, settings.shutdown_grace_s
+        )
         app.state.settings, app.state.store, app.state.manager = settings, store, manager
+        # One parser thread: submissions are parsed one at a time, off the event loop.
+        app.state.parse_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="parse")
         resumed = manager.resume_unfinished()
         if resumed:
             log.info("resuming %d unfinished campaigns", len(resumed))
         try:
             yield
         finally:
+            app.state.parse_pool.shutdown(wait=False, cancel_futures=True)
             manager.shutdown()
             store.close()
 
