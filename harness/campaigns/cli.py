@@ -29,6 +29,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--runner", default=None, help="override the run function (module:callable)")
     p.add_argument("--update-baseline", action="store_true", help="write the baseline file")
     p.add_argument("--submit", metavar="URL", default=None, help="post to a service instead")
+    p.add_argument("--record-history", action="store_true",
+                   help="store the metrics with the commit in the history table of --db")
+    p.add_argument("--commit", default=None, help="the commit to record (default: git HEAD)")
     return p
 
 
@@ -51,6 +54,19 @@ def _submit(url: str, text: str) -> int:
     body = r.json()
     print(f"submitted {body['id']} ({body['n_runs']} runs): {url.rstrip('/')}{body['location']}")
     return 0
+
+
+def _record_history(store: object, campaign_id: str, commit: str | None) -> None:
+    from harness.campaigns.history import HistoryStore, checkout_commit
+
+    dirty = False
+    if commit is None:
+        commit, dirty = checkout_commit()
+    history = HistoryStore(store)  # type: ignore[arg-type]
+    entry = history.record(campaign_id, commit, dirty)
+    n = len(history.entries(entry.campaign_name))
+    print(f"history: {entry.campaign_name} night {n} recorded at commit {commit[:12]}"
+          f"{' (dirty)' if dirty else ''}")
 
 
 def campaign_main(argv: list[str] | None = None) -> int:
@@ -108,6 +124,8 @@ def campaign_main(argv: list[str] | None = None) -> int:
         if view.error:
             print(f"  error: {view.error}")
         print(f"{status}: {json.dumps(view.counts)}; report {(view.report or {}).get('html')}")
+        if args.record_history:
+            _record_history(store, cid, args.commit)
         if args.update_baseline and campaign.baseline is not None and status == "completed":
             runs = store.runs(cid)
             verdict = evaluate(campaign, [(r.run_index, r.status, r.metrics) for r in runs])

@@ -21,6 +21,7 @@ from harness.campaigns.engine import CampaignEngine, CampaignManager
 from harness.campaigns.schema import Campaign
 from harness.campaigns.store import Store
 from harness.service.routes import benches, campaigns, health, web
+from harness.service.routes.results import include_results_routers
 from harness.service.settings import Settings, load_settings
 
 __all__ = ["create_app"]
@@ -58,6 +59,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(campaigns.router)
     app.include_router(benches.router)
     app.include_router(web.router)
+    include_results_routers(app)  # metrics tables, compare, nightly history, favicon
     app.mount("/static", StaticFiles(directory=web.STATIC_DIR), name="static")
 
     def openapi() -> dict[str, Any]:

@@ -2,23 +2,37 @@
 // plots and report. Requests carry the bearer token in a header (never in a URL), so the
 // event stream is read with fetch() rather than EventSource, which cannot send headers.
 "use strict";
+// $, tokenInput, api() and tokenPrompt() come from common.js.
 
-const $ = (id) => document.getElementById(id);
-const tokenInput = $("token");
-tokenInput.value = localStorage.getItem("comet-hil-token") || "";
-tokenInput.addEventListener("change", () => {
-  localStorage.setItem("comet-hil-token", tokenInput.value);
-  refreshList();
-});
+onTokenChange(refreshList);
 
-function authHeaders(extra = {}) {
-  return { Authorization: `Bearer ${tokenInput.value}`, ...extra };
+// Progress that does not call cancelled runs done: "4/6 runs done (2 cancelled)".
+function progressText(p) {
+  const c = p.counts;
+  const done = (c.succeeded || 0) + (c.failed || 0);
+  const rest = ["failed", "cancelled", "running", "interrupted"]
+    .filter((k) => c[k]).map((k) => `${c[k]} ${k}`);
+  return `${done}/${p.n_runs} runs done` + (rest.length ? ` (${rest.join(", ")})` : "");
 }
 
-async function api(path, options = {}) {
-  const r = await fetch(path, { ...options, headers: authHeaders(options.headers || {}) });
-  if (!r.ok) throw new Error(`${r.status}: ${await r.text()}`);
-  return r;
+// One event of the stream as a sentence (not raw JSON); failures get the "failure" class.
+function eventText(kind, data) {
+  let d = {};
+  try { d = JSON.parse(data); } catch (e) { return [`${kind}: ${data}`, ""]; }
+  if (kind === "run") {
+    return [`run ${d.run_index} ${d.status}${d.error ? ": " + d.error : ""}`,
+      d.status === "failed" ? "failure" : ""];
+  }
+  if (kind === "status") {
+    const verdict = d.passed === undefined || d.passed === null ? "" :
+      ` · verdict ${d.passed ? "PASS" : "FAIL"}`;
+    return [`campaign ${d.status}${verdict}${d.error ? " · " + d.error : ""}`,
+      ["failed", "cancelled"].includes(d.status) || d.passed === false ? "failure" : ""];
+  }
+  if (kind === "end") return [`stream ended (${d.status})`, ""];
+  if (kind === "interrupted") return [`${d.runs} runs interrupted`, "failure"];
+  if (kind === "cancel") return ["cancel requested", "failure"];
+  return [`${kind}: ${data}`, ""];
 }
 
 function cell(tr, text) {
@@ -32,7 +46,10 @@ let selected = null;
 let streamAbort = null;
 
 async function refreshList() {
-  if (!tokenInput.value) return;
+  if (tokenPrompt(tokenInput.value ? null : "missing")) {
+    $("campaigns").querySelector("tbody").replaceChildren();
+    return;
+  }
   try {
     const list = await (await api("/campaigns?limit=50")).json();
     const tbody = $("campaigns").querySelector("tbody");
@@ -43,14 +60,25 @@ async function refreshList() {
       tr.dataset.id = c.id;
       cell(tr, c.name);
       cell(tr, c.status).className = `status-${c.status}`;
-      cell(tr, `${c.progress.finished}/${c.progress.n_runs}`);
+      cell(tr, progressText(c.progress)).className = "progress";
       cell(tr, c.passed === null ? "" : c.passed ? "PASS" : "FAIL");
       cell(tr, new Date(c.created_at).toLocaleString());
+      const links = cell(tr, "");
+      for (const [text, href] of [["results", `/view/campaign/${c.id}`],
+                                  ["history", `/view/history/${encodeURIComponent(c.name)}`]]) {
+        const a = document.createElement("a");
+        a.textContent = text;
+        a.href = href;
+        a.addEventListener("click", (ev) => ev.stopPropagation());
+        links.append(a, " ");
+      }
       tr.addEventListener("click", () => select(c.id));
       tbody.appendChild(tr);
     }
+    tokenPrompt(null);
   } catch (e) {
-    $("submit-status").textContent = `list failed: ${e.message}`;
+    if (e.status === 401) tokenPrompt("refused");
+    else $("submit-status").textContent = `list failed: ${e.message}`;
   }
 }
 
@@ -58,8 +86,9 @@ async function showCampaign(id) {
   const c = await (await api(`/campaigns/${id}`)).json();
   $("detail").hidden = false;
   $("detail-title").textContent = `${c.name} (${c.id})`;
+  $("results-link").href = `/view/campaign/${c.id}`;
   const st = $("detail-status");
-  st.textContent = `status: ${c.status} · ${c.progress.finished}/${c.progress.n_runs} runs` +
+  st.textContent = `status: ${c.status} · ${progressText(c.progress)}` +
     (c.passed === null ? "" : ` · verdict: ${c.passed ? "PASS" : "FAIL"}`);
   st.dataset.status = c.status;
   st.className = `status-${c.status}`;
@@ -131,7 +160,9 @@ async function follow(id) {
           if (ev.id) lastId = ev.id;
           if (!ev.data) continue;
           const li = document.createElement("li");
-          li.textContent = `${ev.event}: ${ev.data}`;
+          const [text, cls] = eventText(ev.event, ev.data);
+          li.textContent = text;
+          li.className = `event ${cls}`;
           $("events").appendChild(li);
           await showCampaign(id);
           if (ev.event === "end") { await refreshList(); return; }
