@@ -38,8 +38,8 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def start_service(tmp: Path, db_url: str, port: int, campaigns_dir: Path = DATA_DIR
-                  ) -> subprocess.Popen[bytes]:
+def start_service(tmp: Path, db_url: str, port: int, campaigns_dir: Path = DATA_DIR,
+                  runners: str = TOY_RUNNER) -> subprocess.Popen[bytes]:
     """``comet-hil serve`` as a real uvicorn subprocess (own session, so a SIGKILL of its
     process group also takes its worker processes, like a machine crash)."""
     env = {
@@ -47,7 +47,7 @@ def start_service(tmp: Path, db_url: str, port: int, campaigns_dir: Path = DATA_
         "PYTHONPATH": os.pathsep.join([str(REPO), str(TESTS_DIR)]),
         "COMET_HIL_ENVIRONMENT": "test",
         "COMET_HIL_API_TOKEN": TOKEN,
-        "COMET_HIL_RUNNERS": TOY_RUNNER,
+        "COMET_HIL_RUNNERS": runners,
         "COMET_HIL_BENCHES": "bench-a",
     }
     with open(tmp / f"service_{port}.log", "ab") as log:  # the child keeps its own copy
