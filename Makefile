@@ -23,10 +23,11 @@ test: $(STAMP)
 	$(BIN)/python -m pytest -q -p no:cacheprovider
 
 nightly: $(STAMP)
-	$(BIN)/comet-hil campaign campaigns/nightly.yaml --out runs/nightly
+	$(BIN)/comet-hil campaign campaigns/nightly.yaml --out runs/nightly --record-history
 
 nightly-short: $(STAMP)
-	$(BIN)/comet-hil campaign campaigns/nightly.yaml --seeds 1 --out runs/ci-artifacts/nightly
+	$(BIN)/comet-hil campaign campaigns/nightly.yaml --seeds 1 --out runs/ci-artifacts/nightly \
+		--record-history
 
 bench: $(STAMP)
 	for b in benchmarks/*.py; do $(BIN)/python $$b || exit 1; done

@@ -154,6 +154,8 @@ def test_stats_groups_units_and_progress() -> None:
                                            ("J10", {})])]
     assert [(k, [r.run_index for r in v]) for k, v in group_runs(runs).items()] == [
         ("D0", [0, 1]), ('D0 {"x": 1}', [2]), ("J10", [3])]
+    # With the case's own overrides known, only the others (grid, zip) name a group.
+    assert list(group_runs(runs, {"D0": {"x": 1}})) == ["D0", "J10"]
     assert [unit_of(m) for m in ("cob_error_rms_urad", "cob_error_psd_peak_urad2_hz",
                                  "boresight_error_max_deg", "shutter_exposure_close_ms",
                                  "reacquisition_time_s", "nav_err_final_km",

@@ -153,19 +153,20 @@ def driver() -> Iterator[WebDriver]:
 def _open(driver: WebDriver, url: str, with_token: bool = True) -> None:
     """Open ``url`` with the token set (or cleared) in the page's storage, then wait until
     the fragment and its token-protected images are in place."""
-    driver.get(url)
+    driver.get(url.split("/view/")[0].rstrip("/") + "/favicon.ico")  # same origin, no fetch
     driver.execute_script(
         "arguments[0] ? localStorage.setItem('comet-hil-token', arguments[1])"
         " : localStorage.removeItem('comet-hil-token')", with_token, TOKEN)
     driver.get(url)
     if with_token and "/view/" in url:
-        WebDriverWait(driver, 60, poll_frequency=0.2).until(
-            lambda d: d.execute_script("return document.body.dataset.images === 'true'"))
+        WebDriverWait(driver, 180, poll_frequency=0.2).until(lambda d: d.execute_script(
+            "return document.body.dataset.images === 'true' || !$('view-error').hidden"))
+        assert driver.find_element(By.ID, "view-error").text == ""
 
 
 def _shot(driver: WebDriver, out: Path, name: str, height: int | None = None) -> Path:
     if height is None:
-        height = driver.execute_script("return document.body.scrollHeight") + 40
+        height = driver.execute_script("return document.documentElement.scrollHeight") + 140
     driver.set_window_size(1400, min(max(height, 600), 4000))
     path = out / name
     assert driver.save_screenshot(str(path))
@@ -256,9 +257,14 @@ def test_compare_view_shows_deltas_with_spread_and_overlays(
         if d["z"] is not None:
             assert d["z"] == pytest.approx(ttest_ind(va, vb, equal_var=False).statistic,
                                            rel=1e-9)
-    assert [g["group"] for g in cmp["groups"]] == []  # overrides differ: no common group
-    assert cmp["unmatched_groups"]["a"] == ["nominal", "kicked {\"dust.kicks\": "
-                                            "[{\"dL_Nms\": [0.0, 60.0, 0.0], \"t_s\": -2.8}]}"]
+    # The cases match by label: B's cases differ from A's only in the DPU latency.
+    assert [g["group"] for g in cmp["groups"]] == ["nominal", "kicked"]
+    assert cmp["unmatched_groups"] == {"a": [], "b": []}
+    for g in cmp["groups"]:
+        d = g["metrics"][0]
+        va = [r["metrics"][d["metric"]] for r in runs[service.a] if r["label"] == g["group"]]
+        vb = [r["metrics"][d["metric"]] for r in runs[service.b] if r["label"] == g["group"]]
+        assert d["delta"] == pytest.approx(np.mean(va) - np.mean(vb), rel=1e-9, abs=1e-12)
     _open(driver, f"{service.url}/view/compare/{service.a}/{service.b}")
     rows = driver.find_elements(By.CSS_SELECTOR, "#compare-table tbody tr")
     assert [r.get_attribute("data-metric") for r in rows] == [d["metric"] for d in

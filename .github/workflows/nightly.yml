@@ -32,8 +32,19 @@ jobs:
           apt-get install -y libegl1 libgl1-mesa-dri chromium chromium-driver
       - name: Install
         run: pip install -e ".[test,service,ray]"
+      # The history database (campaigns + their nightly metrics with the commit) is carried
+      # from night to night in the Actions cache: each run restores the latest and saves anew.
+      - uses: actions/cache@v4
+        with:
+          path: runs/history
+          key: nightly-history-${{ github.run_id }}
+          restore-keys: nightly-history-
       - name: Nightly campaign (simulated DPU, serial + CAN)
-        run: comet-hil campaign campaigns/nightly.yaml --out runs/nightly
+        run: |
+          mkdir -p runs/history
+          git config --global --add safe.directory "$GITHUB_WORKSPACE"
+          comet-hil campaign campaigns/nightly.yaml --out runs/nightly \
+            --db "sqlite:///$PWD/runs/history/nightly.db" --record-history
       - name: Slow tests (browser, restart, Ray)
         if: always()
         run: python -m pytest -m slow -q
@@ -45,3 +56,4 @@ jobs:
             artifacts/
             runs/nightly/**/report.html
             runs/nightly/**/report.json
+            runs/history/nightly.db

@@ -12,7 +12,9 @@ the same seeds) this is conservative. Against a baseline (one stored value per
 
 Assumptions and limitations: a metric's unit is read from its name's suffix (the project's
 convention, DESIGN.md §3); a metric without a known suffix has no unit. Runs are grouped by
-case label and overrides (seeds pooled); groups are matched between campaigns by that key.
+case label and the overrides beyond the case's own (grid and zip values; seeds pooled);
+groups are matched between campaigns by that key, so the same case of two campaigns whose
+cases differ in a setting (the change under test) is compared case by case.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ __all__ = [
     "Stats",
     "compare_campaigns",
     "compare_with_baseline",
+    "case_overrides",
     "group_key",
     "group_runs",
     "metric_stats",
@@ -105,18 +108,28 @@ def metric_stats(runs: Sequence[RunView], metric: str) -> Stats:
     return Stats.of(_values(runs, metric))
 
 
-def group_key(run: RunView) -> str:
-    """Case label and overrides: the runs that differ only by seed share it."""
-    if not run.overrides:
+def group_key(run: RunView, case_overrides: dict[str, dict[str, Any]] | None = None) -> str:
+    """Case label and the overrides the case itself does not set (grid, zip): the runs that
+    differ only by seed share it. Without ``case_overrides`` every override is shown."""
+    own = (case_overrides or {}).get(run.label, {})
+    extra = {k: v for k, v in run.overrides.items() if k not in own or own[k] != v}
+    if not extra:
         return run.label
-    return f"{run.label} {json.dumps(run.overrides, sort_keys=True)}"
+    return f"{run.label} {json.dumps(extra, sort_keys=True)}"
 
 
-def group_runs(runs: Sequence[RunView]) -> dict[str, list[RunView]]:
+def case_overrides(spec: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """{case label: its overrides} of a stored campaign spec."""
+    return {c.label: dict(c.overrides) for c in Campaign.model_validate(spec).vary.cases}
+
+
+def group_runs(
+    runs: Sequence[RunView], cases: dict[str, dict[str, Any]] | None = None
+) -> dict[str, list[RunView]]:
     """Runs by :func:`group_key`, groups in run-index order of their first run."""
     groups: dict[str, list[RunView]] = {}
     for r in sorted(runs, key=lambda r: r.run_index):
-        groups.setdefault(group_key(r), []).append(r)
+        groups.setdefault(group_key(r, cases), []).append(r)
     return groups
 
 
@@ -177,7 +190,8 @@ def compare_campaigns(
             for m in metrics
         ]
 
-    ga, gb = group_runs(runs_a), group_runs(runs_b)
+    ga = group_runs(runs_a, case_overrides(a.spec))
+    gb = group_runs(runs_b, case_overrides(b.spec))
     groups = [
         {"group": k, "metrics": deltas(ga[k], gb[k])} for k in ga if k in gb
     ]

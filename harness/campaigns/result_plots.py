@@ -18,6 +18,7 @@ from __future__ import annotations
 import io
 import json
 import math
+import threading
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,6 +44,9 @@ __all__ = [
 MAX_TELEMETRY_BYTES = 50_000_000
 MAX_EVENTS = 2000
 _URAD = 1e6
+# matplotlib (pyplot's state, the mathtext parser behind log-axis tick labels) is not
+# thread-safe, and the service renders pages in worker threads: one figure at a time.
+_MPL_LOCK = threading.Lock()
 _MARKED = {"failed": "failure", "dust_hit": "failure", "recovered": "reacquired",
            "reacquired": "reacquired", "navigation_on": "reacquired"}
 
@@ -163,6 +167,11 @@ def overlay_pngs(
     sets: Sequence[tuple[str, Sequence[RunCurves]]],
 ) -> dict[str, bytes]:
     """``errors`` and ``psd`` PNGs: every run of every campaign, one colour per campaign."""
+    with _MPL_LOCK:
+        return _overlay_pngs(sets)
+
+
+def _overlay_pngs(sets: Sequence[tuple[str, Sequence[RunCurves]]]) -> dict[str, bytes]:
     plt = _plt()
     out: dict[str, bytes] = {}
     fig, ax = plt.subplots(figsize=(8, 3.6))
@@ -203,6 +212,17 @@ def history_png(
 ) -> bytes:
     """One metric night by night: mean ± run-to-run σ, and where a threshold exists its
     statistic (pass green, fail red), the bound (dashed) and the baseline (dotted)."""
+    with _MPL_LOCK:
+        return _history_png(nights, stats, metric, unit, check)
+
+
+def _history_png(
+    nights: Sequence[str],
+    stats: Sequence[dict[str, Any]],
+    metric: str,
+    unit: str,
+    check: Sequence[dict[str, Any] | None] | None,
+) -> bytes:
     plt = _plt()
     x = np.arange(len(nights))
     fig, ax = plt.subplots(figsize=(7, 3.2))

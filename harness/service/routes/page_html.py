@@ -22,7 +22,7 @@ from datetime import datetime
 from typing import Any
 from urllib.parse import quote
 
-from harness.campaigns.compare import group_runs, metric_stats, unit_of
+from harness.campaigns.compare import case_overrides, group_runs, metric_stats, unit_of
 from harness.campaigns.history import HistoryEntry
 from harness.campaigns.result_plots import TimelineMark
 from harness.campaigns.schema import Campaign, Threshold
@@ -90,7 +90,7 @@ def _metric_header(m: str, ts: Sequence[Threshold]) -> str:
             f'<span class="unit">[{e(unit) if unit else "–"}]</span>{bounds}</th>')
 
 
-def _metrics_table(campaign: Campaign, runs: Sequence[RunView]) -> str:
+def _metrics_table(view: CampaignView, campaign: Campaign, runs: Sequence[RunView]) -> str:
     metrics = list(campaign.metrics) or sorted({k for r in runs for k in r.metrics})
     by_metric = {m: [t for t in campaign.thresholds if t.metric == m] for m in metrics}
     head = ('<th class="sortable" data-kind="num">#</th><th>seed</th>'
@@ -98,7 +98,7 @@ def _metrics_table(campaign: Campaign, runs: Sequence[RunView]) -> str:
             + "".join(_metric_header(m, by_metric[m]) for m in metrics))
     bodies = []
     ncol = 3 + len(metrics)
-    for key, group in group_runs(runs).items():
+    for key, group in group_runs(runs, case_overrides(view.spec)).items():
         rows = []
         for r in group:
             cells = []
@@ -320,7 +320,7 @@ def campaign_fragment(
         + f'<p class="links">{" · ".join(links)}</p>'
         + f"<h3>Thresholds</h3>{_checks_table(view)}"
         + "<h3>Metrics <small>grouped by case and overrides; click a column to sort</small>"
-        + f"</h3>{_metrics_table(campaign, runs)}"
+        + f"</h3>{_metrics_table(view, campaign, runs)}"
         + f"<h3>Runs</h3>{_run_cards(view, runs)}"
         + "<h3>Timeline</h3>" + _campaign_timeline(view, runs, events)
         + "<h3>Fly-by events</h3>" + _flyby_timeline(marks, runs)
