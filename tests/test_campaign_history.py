@@ -111,8 +111,8 @@ def _view_runs(values: dict[str, list[float]], label: str = "base") -> list[RunV
 def test_delta_and_spread_against_welch_t(tmp_path: Path) -> None:
     """Validation Test Description: compare_campaigns' delta is mean(A) − mean(B) and its
     z is scipy's Welch t statistic (ttest_ind, equal_var=False) to 1e-12; with a 'le'
-    threshold a delta of +3.9 se marks A worse (identical runs: se 0, no z), and the baseline comparison gives
-    stat(A) − baseline with the allowance rel_tol·|b| + abs_tol."""
+    threshold a delta of +3.9 se marks A worse (identical runs: se 0, no z), and the
+    baseline comparison gives stat(A) − baseline with the allowance rel_tol·|b| + abs_tol."""
     store = Store(f"sqlite:///{tmp_path / 'c.db'}")
     text = toy_campaign_text(extra=THRESHOLDS + "baseline: {path: b.json, rel_tol: 0.1, "
                              "abs_tol: 1.0e-6}\n")
