@@ -69,8 +69,8 @@ baseline: {{path: baseline.json, rel_tol: 0.1}}
 @dataclass(frozen=True)
 class Service_:
     url: str
-    a: str  # nominal fly-by campaign
-    b: str  # the same with the DPU latency doubled
+    a: str  # the fly-by campaign at 48²
+    b: str  # the same at 64²
     cancelled: str
     out: Path
 
@@ -117,7 +117,8 @@ def service(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Service_]:
     url = f"http://127.0.0.1:{port}"
     try:
         ids = []
-        for name, extra in (("flyby-a", ""), ("flyby-b", "dpu.latency_ms: 100.0")):
+        # A: the fly-by rendered at 48² (the change under test), B: at the scenario's 64².
+        for name, extra in (("flyby-48px", "render.size_px: 48"), ("flyby-64px", "")):
             text = FLYBY.format(name=name, extra=extra, sep=", " if extra else "")
             r = httpx.post(f"{url}/campaigns", content=text.encode(), headers=YAML, timeout=30)
             assert r.status_code == 202, r.text
@@ -189,7 +190,8 @@ def test_campaign_view_shows_the_metrics_table_figures_and_timeline(
     (nominal, kicked) of two runs; each thresholded cell coloured pass or fail exactly as the
     run's value against the bound (recomputed here from the JSON API); clicking the
     cob_error_rms_urad header sorts each group's rows ascending by that value, a second click
-    descending; 4 figures per run (errors, PSD, shutter, pointing) decoded by the browser;
+    descending; each figure a run wrote (errors, shutter, pointing; PSD where it had enough
+    CoBs) is a thumbnail decoded by the browser;
     the fly-by timeline marks the two kicks and a lock loss in each kicked run; the event
     list names each run's success."""
     _open(driver, f"{service.url}/view/campaign/{service.a}")
@@ -222,7 +224,11 @@ def test_campaign_view_shows_the_metrics_table_figures_and_timeline(
             vals = [float(td.get_attribute("data-v")) for td in g.find_elements(
                 By.CSS_SELECTOR, "tr.run td:nth-child(4)")]
             assert vals == sorted(vals, reverse=order == "desc")
-    assert _loaded_images(driver, "#run-cards img.thumb") == 4 * 4
+    # Every figure the run wrote (a run that lost the nucleus has too few CoBs for a PSD).
+    figs = [n for r in api["runs"] for n in r["artifacts"]
+            if n in ("fig_errors", "fig_psd", "fig_shutter", "fig_pointing")]
+    assert sum(n != "fig_psd" for n in figs) == 3 * 4
+    assert _loaded_images(driver, "#run-cards img.thumb") == len(figs)
     assert len(driver.find_elements(By.CSS_SELECTOR, "#run-cards a[data-open]")) == 4
     assert len(driver.find_elements(By.CSS_SELECTOR, "#flyby-timeline text.mark.kick")) == 2
     assert len(driver.find_elements(By.CSS_SELECTOR, "#flyby-timeline text.mark.lock_lost")) >= 2
@@ -242,8 +248,9 @@ def test_compare_view_shows_deltas_with_spread_and_overlays(
     mean(A) − mean(B) of the runs' metrics (numpy, to 1e-9 relative) and its z equals
     scipy's Welch t statistic (ttest_ind, equal_var=False) to 1e-9; the page shows the same
     delta (4 significant digits) per metric and per case, and the two overlaid figures
-    (error, PSD) decoded by the browser. Against the baseline, every threshold statistic has
-    its stored value and delta."""
+    (error, PSD) decoded by the browser; the coarser render's nominal CoB error is worse by
+    more than 2σ and marked so. Against the baseline, every threshold statistic has its
+    stored value and delta."""
     from scipy.stats import ttest_ind
 
     cmp = httpx.get(f"{service.url}/campaigns/{service.a}/compare/{service.b}",
@@ -257,7 +264,7 @@ def test_compare_view_shows_deltas_with_spread_and_overlays(
         if d["z"] is not None:
             assert d["z"] == pytest.approx(ttest_ind(va, vb, equal_var=False).statistic,
                                            rel=1e-9)
-    # The cases match by label: B's cases differ from A's only in the DPU latency.
+    # The cases match by label: A's cases differ from B's only in the render size.
     assert [g["group"] for g in cmp["groups"]] == ["nominal", "kicked"]
     assert cmp["unmatched_groups"] == {"a": [], "b": []}
     for g in cmp["groups"]:
@@ -265,6 +272,8 @@ def test_compare_view_shows_deltas_with_spread_and_overlays(
         va = [r["metrics"][d["metric"]] for r in runs[service.a] if r["label"] == g["group"]]
         vb = [r["metrics"][d["metric"]] for r in runs[service.b] if r["label"] == g["group"]]
         assert d["delta"] == pytest.approx(np.mean(va) - np.mean(vb), rel=1e-9, abs=1e-12)
+    nominal = cmp["groups"][0]["metrics"][0]
+    assert nominal["metric"] == "cob_error_rms_urad" and nominal["worse"] is True
     _open(driver, f"{service.url}/view/compare/{service.a}/{service.b}")
     rows = driver.find_elements(By.CSS_SELECTOR, "#compare-table tbody tr")
     assert [r.get_attribute("data-metric") for r in rows] == [d["metric"] for d in
@@ -272,6 +281,9 @@ def test_compare_view_shows_deltas_with_spread_and_overlays(
     for r, d in zip(rows, cmp["metrics"], strict=True):
         assert f"{d['delta']:+.4g}" in r.find_element(By.CSS_SELECTOR, "td.delta").text
     assert _loaded_images(driver, "#overlays img") == 2
+    assert "fail" in driver.find_element(
+        By.CSS_SELECTOR, "#compare h4 + table tr[data-metric='cob_error_rms_urad'] td.delta"
+    ).get_attribute("class")
     _shot(driver, service.out, "pages_compare.png")
     base = httpx.get(f"{service.url}/campaigns/{service.a}/compare/baseline",
                      headers=AUTH).json()

@@ -177,12 +177,12 @@ def _overlay_pngs(sets: Sequence[tuple[str, Sequence[RunCurves]]]) -> dict[str, 
     fig, ax = plt.subplots(figsize=(8, 3.6))
     for i, (name, curves) in enumerate(sets):
         for j, c in enumerate(curves):
-            ax.plot(c.t_s, c.err_urad, ".", ms=2, color=f"C{i}", alpha=0.6,
-                    label=name if j == 0 else None)
+            ax.semilogy(c.t_s, c.err_urad, ".-", ms=3, lw=0.7, color=f"C{i}", alpha=0.7,
+                        label=name if j == 0 else None)
     ax.set_xlabel("time from closest approach [s]")
     ax.set_ylabel("|CoB error| [µrad]")
     ax.set_title("CoB angular error against the true nucleus centre (every run)")
-    ax.grid(alpha=0.3)
+    ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
     out["errors"] = _png(fig)
     fig, ax = plt.subplots(figsize=(8, 3.6))
