@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from campaign_fixtures import DATA_DIR, toy_campaign_text
+from campaign_fixtures import DATA_DIR, pg_url, store_url, toy_campaign_text  # noqa: F401
 from fastapi.testclient import TestClient
 from scipy.stats import ttest_ind
 from service_fixtures import AUTH, service_settings
@@ -41,13 +41,15 @@ def _run(store: Store, tmp: Path, text: str) -> str:
     return cid
 
 
-def test_history_records_a_finished_campaign_with_its_commit(tmp_path: Path) -> None:
+def test_history_records_a_finished_campaign_with_its_commit(
+    tmp_path: Path, store_url: str  # noqa: F811
+) -> None:
     """Validation Test Description: a finished 4-run toy campaign recorded at a commit
     comes back with that commit, 4/4 succeeded, each metric's mean and sample σ (ddof 1)
     equal to numpy's over the runs to 1e-12 relative, the unit from the name, and the
     verdict's check; recording it again replaces the row (one entry, not two); a second
-    campaign of the same name is the second night, oldest first."""
-    store = Store(f"sqlite:///{tmp_path / 'h.db'}")
+    campaign of the same name is the second night, oldest first. On SQLite and PostgreSQL."""
+    store = Store(store_url)
     history = HistoryStore(store)
     cid = _run(store, tmp_path, toy_campaign_text(name="nightly-toy", extra=THRESHOLDS))
     entry = history.record(cid, "a" * 40, dirty=True)
