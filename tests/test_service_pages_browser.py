@@ -167,7 +167,9 @@ def _open(driver: WebDriver, url: str, with_token: bool = True) -> None:
 
 def _shot(driver: WebDriver, out: Path, name: str, height: int | None = None) -> Path:
     if height is None:
-        height = driver.execute_script("return document.documentElement.scrollHeight") + 140
+        height = driver.execute_script(  # the content's height, not the window's
+            "return Math.max(...[...document.body.children].map("
+            "e => e.getBoundingClientRect().bottom))") + 140
     driver.set_window_size(1400, min(max(height, 600), 4000))
     path = out / name
     assert driver.save_screenshot(str(path))

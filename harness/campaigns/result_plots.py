@@ -38,6 +38,7 @@ __all__ = [
     "history_png",
     "overlay_pngs",
     "run_curves",
+    "run_span",
     "run_timeline",
 ]
 
@@ -109,6 +110,15 @@ def run_curves(run: RunView) -> RunCurves | None:
     err = np.hypot(tel["cob_alpha_rad"], tel["cob_beta_rad"]) * _URAD
     f, pa, pb = welch_psd(tel, rate)
     return RunCurves(run.run_index, run.label, tel["t_s"], err, f, pa + pb)
+
+
+def run_span(run: RunView) -> tuple[float, float] | None:
+    """The run's simulated time span [s from closest approach], from its scenario."""
+    t = _scenario(run).get("time", {})
+    try:
+        return float(t["t_start_s"]), float(t["t_end_s"])
+    except (KeyError, TypeError, ValueError):
+        return None
 
 
 def run_timeline(run: RunView) -> list[TimelineMark]:

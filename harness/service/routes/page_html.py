@@ -249,12 +249,13 @@ def _campaign_timeline(view: CampaignView, runs: Sequence[RunView],
     return "".join(parts) + f'<ol id="event-list" class="events">{"".join(items)}</ol>'
 
 
-def _flyby_timeline(marks: dict[int, list[TimelineMark]], runs: Sequence[RunView]) -> str:
+def _flyby_timeline(marks: dict[int, list[TimelineMark]], runs: Sequence[RunView],
+                    span: tuple[float, float] | None) -> str:
     shown = [r for r in runs[:MAX_TIMELINE_RUNS] if marks.get(r.run_index)]
     if not shown:
         return ('<p id="flyby-timeline" class="hint">No dust kicks, lock losses, camera '
                 "failures or reacquisitions in these runs.</p>")
-    ts = [m.t_s for r in shown for m in marks[r.run_index]]
+    ts = [m.t_s for r in shown for m in marks[r.run_index]] + list(span or ())
     lo, hi = min(ts), max(ts)
     lo, hi = (lo - 1.0, hi + 1.0) if hi - lo < 1e-9 else (lo, hi)
     width, left, row_h = 900, 60, 16
@@ -290,6 +291,7 @@ def campaign_fragment(
     marks: dict[int, list[TimelineMark]],
     others: Sequence[CampaignView],
     history_count: int,
+    span: tuple[float, float] | None = None,
 ) -> str:
     """The campaign view: summary, thresholds, grouped metrics table, run cards, timelines."""
     campaign = Campaign.model_validate(view.spec)
@@ -323,7 +325,7 @@ def campaign_fragment(
         + f"</h3>{_metrics_table(view, campaign, runs)}"
         + f"<h3>Runs</h3>{_run_cards(view, runs)}"
         + "<h3>Timeline</h3>" + _campaign_timeline(view, runs, events)
-        + "<h3>Fly-by events</h3>" + _flyby_timeline(marks, runs)
+        + "<h3>Fly-by events</h3>" + _flyby_timeline(marks, runs, span)
         + "</section>"
     )
 
@@ -420,8 +422,7 @@ def history_fragment(name: str, entries: Sequence[HistoryEntry],
         for x in entries
     )
     plots = "".join(
-        f'<figure class="history-plot" data-metric="{e(m)}">{_png_img(p, m)}'
-        f"<figcaption>{e(m)}</figcaption></figure>"
+        f'<figure class="history-plot" data-metric="{e(m)}">{_png_img(p, m)}</figure>'
         for m, p in pngs.items()
     )
     return (f'<section id="history" data-name="{e(name)}"><h2>History of {e(name)} '

@@ -25,7 +25,7 @@ from fastapi import Path as PathParam
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse, HTMLResponse
 
-from harness.campaigns.result_plots import run_timeline
+from harness.campaigns.result_plots import run_span, run_timeline
 from harness.campaigns.store import CampaignView, RunView, Store
 from harness.service.deps import AuthDep, StoreDep
 from harness.service.routes import page_html
@@ -64,10 +64,13 @@ def found(store: Store, campaign_id: str) -> tuple[CampaignView, list[RunView]]:
 def _campaign_page(store: Store, campaign_id: str) -> str:
     view, runs = found(store, campaign_id)
     events = store.events_after(campaign_id, 0, limit=2000)
-    marks = {r.run_index: run_timeline(r) for r in runs[: page_html.MAX_TIMELINE_RUNS]}
+    shown = runs[: page_html.MAX_TIMELINE_RUNS]
+    marks = {r.run_index: run_timeline(r) for r in shown}
+    spans = [s for r in shown if (s := run_span(r)) is not None]
+    span = (min(a for a, _ in spans), max(b for _, b in spans)) if spans else None
     others = store.list_campaigns(50)
     nights = len(history_for(store).entries(view.name))
-    return page_html.campaign_fragment(view, runs, events, marks, others, nights)
+    return page_html.campaign_fragment(view, runs, events, marks, others, nights, span)
 
 
 @router.get("/campaigns/{campaign_id}", response_class=HTMLResponse, responses={404: {}})
