@@ -71,6 +71,8 @@ def _record_history(store: object, campaign_id: str, commit: str | None) -> None
 
 def campaign_main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(sys.argv[1:] if argv is None else argv)
+    from sqlalchemy.exc import SQLAlchemyError
+
     from harness.campaigns.engine import CampaignEngine
     from harness.campaigns.schema import load_campaign
     from harness.campaigns.store import Store
@@ -125,7 +127,10 @@ def campaign_main(argv: list[str] | None = None) -> int:
             print(f"  error: {view.error}")
         print(f"{status}: {json.dumps(view.counts)}; report {(view.report or {}).get('html')}")
         if args.record_history:
-            _record_history(store, cid, args.commit)
+            try:
+                _record_history(store, cid, args.commit)
+            except (ValueError, SQLAlchemyError) as err:  # the verdict still decides the exit
+                print(f"comet-hil campaign: history not recorded: {err}", file=sys.stderr)
         if args.update_baseline and campaign.baseline is not None and status == "completed":
             runs = store.runs(cid)
             verdict = evaluate(campaign, [(r.run_index, r.status, r.metrics) for r in runs])
