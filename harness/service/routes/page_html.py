@@ -80,6 +80,9 @@ def _bound_text(t: Threshold) -> str:
 
 
 def _cell_passes(v: float, ts: Sequence[Threshold]) -> bool:
+    """One run's value against every bound on its metric. For max/min thresholds this is the
+    verdict's own rule; for mean/median/p95 it shows which runs pull the statistic (the
+    verdict itself is in the thresholds table)."""
     return all((v <= t.le) if t.le is not None else (v >= t.ge) for t in ts)  # type: ignore[operator]
 
 
