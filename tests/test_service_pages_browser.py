@@ -194,8 +194,9 @@ def test_campaign_view_shows_the_metrics_table_figures_and_timeline(
     cob_error_rms_urad header sorts each group's rows ascending by that value, a second click
     descending; each figure a run wrote (errors, shutter, pointing; PSD where it had enough
     CoBs) is a thumbnail decoded by the browser;
-    the fly-by timeline marks the two kicks and a lock loss in each kicked run; the event
-    list names each run's success."""
+    each run's report link serves the report with its figures embedded; the fly-by timeline
+    marks the two kicks and a lock loss in each kicked run; the event list names each run's
+    success."""
     _open(driver, f"{service.url}/view/campaign/{service.a}")
     api = httpx.get(f"{service.url}/campaigns/{service.a}", headers=AUTH).json()
     heads = [th.text for th in driver.find_elements(By.CSS_SELECTOR, "#metrics-table th.metric")]
@@ -232,6 +233,10 @@ def test_campaign_view_shows_the_metrics_table_figures_and_timeline(
     assert sum(n != "fig_psd" for n in figs) == 3 * 4
     assert _loaded_images(driver, "#run-cards img.thumb") == len(figs)
     assert len(driver.find_elements(By.CSS_SELECTOR, "#run-cards a[data-open]")) == 4
+    # A run's report comes with its figures embedded (it opens from a blob, without the token).
+    report = httpx.get(f"{service.url}/pages/campaigns/{service.a}/runs/0/report",
+                       headers=AUTH).text
+    assert report.count("src='data:image/png;base64,") >= 4 and "src='fig_" not in report
     assert len(driver.find_elements(By.CSS_SELECTOR, "#flyby-timeline text.mark.kick")) == 2
     assert len(driver.find_elements(By.CSS_SELECTOR, "#flyby-timeline text.mark.lock_lost")) >= 2
     events = driver.find_element(By.ID, "event-list").text
