@@ -108,12 +108,12 @@ def test_shipped_source_scenarios_fly(tmp_path: Path, name: str) -> None:
     assert len(tm["t_s"]) == 5
     if name == "flyby_spk":
         r_ref, _ = FLYBY.state(tm["t_s"])
-        r = np.stack([tm["r_x_km"], tm["r_y_km"], tm["r_z_km"]], axis=1)
+        r = np.stack([tm["r_BN_N_x_km"], tm["r_BN_N_y_km"], tm["r_BN_N_z_km"]], axis=1)
         assert_allclose(r, r_ref, atol=ET_ULP_KM, rtol=0)
     else:
         assert sc.attitude.file is not None
         table = read_aem(sc.resolve(sc.attitude.file)).as_attitude_table(sc.attitude.epoch_utc)
-        q = np.stack([tm["q_x"], tm["q_y"], tm["q_z"], tm["q_w"]], axis=1)
+        q = np.stack([tm["q_BN_x"], tm["q_BN_y"], tm["q_BN_z"], tm["q_BN_w"]], axis=1)
         for t_s, qk in zip(tm["t_s"], q, strict=True):
             err = Rotation.from_quat(qk) * Rotation.from_quat(table.q_at(float(t_s))).inv()
             assert err.magnitude() < 1e-9
