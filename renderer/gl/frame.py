@@ -279,7 +279,8 @@ class GLRenderer:
         # effects.nucleus_mesh off: the flux-equivalent disc, and the coma rays end at the
         # inner sphere as for a sphere nucleus (no mesh pass, no Sun depth map)
         as_disc = nucleus_on and fx.nucleus_mesh is False
-        use_stop = nuc.shape != "sphere" and not as_disc
+        # otherwise where rays end has one definition with the reference (scene.py)
+        use_stop = nuc.rays_end_at_surface and not as_disc
         if nucleus_on or use_stop:
             npass = None if as_disc else self._nucleus_pass(nuc, self._level(nuc, g))
             resolved = (npass is not None
@@ -294,7 +295,7 @@ class GLRenderer:
                                     viewport=(x0, y0, x1 - x0, y1 - y0))
                 # Off: its geometry still ends the rays; its light is off.
                 npass.render(scene, g, light=nucleus_on)
-            else:
+            elif g.in_front:  # behind the camera its projection is the mirror point
                 # The flux of the finest mesh, whatever level would have been drawn.
                 disc = disc_irradiance_W_m2_nm(scene, _finest_mesh(nuc, self.subdivisions))
                 px = g.px_n_int[0] + g.px_n_frac[0], g.px_n_int[1] + g.px_n_frac[1]
