@@ -25,8 +25,8 @@ sys.path.insert(0, str(ROOT / "tests" / "data"))
 from make_tick_fixture import run_window, table_texts  # noqa: E402
 
 FIXTURE = ROOT / "tests" / "data" / "tick_fixture.npz"
-#: wall-clock fields (differ between runs of the same seed)
-_WALL_CLOCK_KEYS = ("planning_ms",)
+#: wall-clock and CPU-time fields (differ between runs of the same seed)
+_WALL_CLOCK_KEYS = ("planning_ms", "planning_cpu_ms")
 #: grows with the scenario schema; read by the report, not compared
 _NOT_COMPARED = ("scenario.json",)
 
@@ -58,8 +58,9 @@ def test_demo_first_10_s_telemetry_and_metrics_against_pre_refactor_fixture(
     the same telemetry as the code before the refactor: every cell of ``telemetry.csv`` and
     of each ``cameras/<name>.csv`` is the same string (floats are written with ``repr``, so
     equal strings are equal float64 values: tolerance 0; old column names mapped to the new
-    ones by records.current_columns), the effect decisions (less their wall-clock planning
-    time), the events, ``cameras.json`` and every metric in ``metrics.json`` are identical.
+    ones by records.current_columns), the effect decisions (less their planning wall and
+    CPU times), the events, ``cameras.json`` and every metric in ``metrics.json`` are
+    identical.
     SIL lock-step is bit-deterministic for the same seed, hence the exact comparison."""
     ref = _fixture()
     new = table_texts(run_window(ROOT, tmp_path / "run"))

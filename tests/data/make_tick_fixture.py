@@ -6,7 +6,9 @@ with its DPUs in process (:data:`OVERRIDES`).
 The fixture is the raw text of every deterministic table the run writes — ``telemetry.csv``,
 ``cameras/<name>.csv``, ``effects.jsonl``, ``events.jsonl``, ``metrics.json``,
 ``cameras.json`` and ``scenario.json`` — so a comparison can be exact (floats are written
-with ``repr``). The wall-clock tables (``timing.csv``, ``status.json``) are left out.
+with ``repr``). The wall-clock tables (``timing.csv``, ``status.json``) are left out;
+``effects.jsonl`` is stored whole, and the test drops its per-plan wall and CPU times
+(``planning_ms``, ``planning_cpu_ms``: ``_WALL_CLOCK_KEYS`` there) on both sides.
 
 Regenerate it against the code whose behaviour is the reference, e.g. after merging a branch
 that legitimately changes radiometry::
