@@ -155,3 +155,24 @@ def test_plan_stage_pose_and_nucleus_spin_against_rotation_about_the_axis(tmp_pa
     np.testing.assert_allclose(turn.as_rotvec(), [0.0, 0.0, np.pi / 2], atol=1e-12)
     np.testing.assert_array_equal(scene.pose.r_CN_N_km, r)
     np.testing.assert_allclose(scene.pose.v_CN_N_km_s, v + np.asarray(sc.v_sun_km_s))
+
+
+@pytest.mark.gl
+def test_plan_stage_plans_every_frame_through_the_runs_one_effect_planner(
+    tmp_path: Path,
+) -> None:
+    """Validation Test Description: the plan stage decides each frame with the run's one
+    :class:`harness.effects.EffectPlanner` (built at configure, kept across ticks): after
+    three ticks of a 10 Hz camera it has planned exactly the three frames in
+    ``effects.jsonl`` (one record per frame, ticks 0–2), and its star table was built at
+    most once (kept, not rebuilt each tick as a from-scratch plan does)."""
+    orch = Orchestrator(_scenario(tmp_path), tmp_path / "run")
+    orch.start()
+    for k in range(3):
+        orch.tick(k)
+    orch.finish(3)
+    assert orch.expose.plan.planner is orch.planner
+    recs = [json.loads(ln) for ln in (tmp_path / "run" / "effects.jsonl").read_text().splitlines()]
+    assert [r["tick"] for r in recs if "tick" in r] == [0, 1, 2]
+    assert orch.planner.ticks == 3
+    assert orch.planner.recomputed["stars"] <= 1
