@@ -265,6 +265,24 @@ def test_bad_input_names_the_line(name: str, pattern: str) -> None:
         (("2030-01-01T00:03:00 0.0", "2030-01-01T00:04:00 0.0"),
          r":16: epoch 2030-01-01T00:04:00 lies outside"),
         (("TIME_SYSTEM = UTC", "TIME_SYSTEM = MET"), r":9: TIME_SYSTEM must be one of"),
+        # strict checks the old reader let through
+        (("CCSDS_OEM_VERS = 2.0", "COMMENT before the version\nCCSDS_OEM_VERS = 2.0"),
+         r":1: an OEM must begin with 'CCSDS_OEM_VERS = x.y', got 'COMMENT"),
+        (("TIME_SYSTEM = UTC", "TIME_SYSTEM = utc"),
+         r":9: TIME_SYSTEM must be one of .* got 'utc' \(prescribed values are upper case\)"),
+        (("META_STOP", "INTERPOLATION = hermite\nINTERPOLATION_DEGREE = 3\nMETA_STOP"),
+         r":12: INTERPOLATION must be one of .* \(prescribed values are upper case\)"),
+        (("REF_FRAME = EME2000", "REF_FRAME = eme2000"), r":8: REF_FRAME 'eme2000' must be upper"),
+        (("00:03:00 0.0 1000.0 0.0 70.0 0.0 0.0",
+          "00:03:00 0.0 1000.0 0.0 70.0 0.0 0.0\nCOVARIANCE_START\n"
+          "EPOCH = not-a-time\n1.0\n0 1\n0 0 1\n0 0 0 1\n0 0 0 0 1\n0 0 0 0 0 1\n"
+          "COVARIANCE_STOP"),
+         r":18: epoch 'not-a-time' is not a CCSDS time"),
+        (("00:03:00 0.0 1000.0 0.0 70.0 0.0 0.0",
+          "00:03:00 0.0 1000.0 0.0 70.0 0.0 0.0\nCOVARIANCE_START\n"
+          "EPOCH = 2030-01-01T00:03:00\n1.0\n0 1\n0 0 -1\n0 0 0 1\n0 0 0 0 1\n"
+          "0 0 0 0 0 1\nCOVARIANCE_STOP"),
+         r":21: covariance row 3 ends with a negative variance -1.0"),
     ],
 )
 def test_other_breaches_name_the_line(
@@ -273,7 +291,9 @@ def test_other_breaches_name_the_line(
     """Validation Test Description: an unknown keyword, an unknown interpolation method,
     INTERPOLATION without its degree, an unknown version, a missing header keyword, a short
     data line, an epoch outside [START_TIME, STOP_TIME] and an unsupported time system each
-    raise a CcsdsFileError naming the line."""
+    raise a CcsdsFileError naming the line; so do (refused since issue #18) a COMMENT before
+    the version line, lower-case prescribed values (TIME_SYSTEM, INTERPOLATION,
+    REF_FRAME), a covariance EPOCH that is not a time and a negative variance."""
     good = (DATA / "bad_nonmonotonic_epochs.oem").read_text()
     good = good.replace("00:02:00 -4200", "00:0X").replace("00:01:00 -8400", "00:02:00 -4200")
     good = good.replace("00:0X", "00:01:00 -8400")
@@ -323,3 +343,67 @@ def test_scenario_with_a_good_oem_gives_nucleus_relative_states(tmp_path: Path) 
     r, _ = trajectory_source(sc, (0.0, 0.0, 1.0)).state(90_000_000_000)
     expect = [radius * math.cos(omega * 90), radius * math.sin(omega * 90), 0]
     assert_allclose(r, expect, atol=MM_KM)
+
+
+@pytest.mark.parametrize("time_system", ["UTC", "TDB"])
+def test_span_ends_are_reachable(tmp_path: Path, time_system: str) -> None:
+    """Validation Test Description: a 1 200 s OEM's useable span is [0, 1200] s exactly
+    in its own time system (it ended at 1199.9999999999957 s in UTC and 1199.9999996 s in
+    TDB, counted as TT seconds), so the loop's integer-ns clock samples the last epoch and
+    gets the file's last state to 1 mm; a time past the end is refused with the exact
+    span, not one rounded to 6 digits."""
+    radius, omega = _circular_oem(tmp_path / "c.oem", "HERMITE", 7, time_system=time_system)
+    traj = read_oem(tmp_path / "c.oem").as_trajectory()
+    assert (traj.pieces[0].t0_s, traj.pieces[0].t1_s) == (0.0, 1200.0)
+    settings = TrajectorySettings(kind="oem", file=str(tmp_path / "c.oem"))
+    src = trajectory_source(Scenario(scene="scene.yaml", trajectory=settings), (0.0, 0.0, 1.0))
+    r, _ = src.state(1_200_000_000_000)
+    assert_allclose(r, [radius * math.cos(omega * 1200), radius * math.sin(omega * 1200), 0],
+                    atol=MM_KM)
+    past = r"t = 1200\.000000001 s is outside .* \(\[0\.0, 1200\.0\] s\)"
+    with pytest.raises(ValueError, match=past):
+        src.state(1_200_000_000_001)
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_ndm_xml_against_kvn(name: str, tmp_path: Path) -> None:
+    """Validation Test Description: each annex example written as NDM/XML by the
+    independent ``oem`` package (B. Sease) reads to the same epochs, states and
+    covariances as the KVN original, bit for bit (the old reader refused XML with "must
+    begin with 'CCSDS_OEM_VERS'")."""
+    text = (DATA / name).read_text().splitlines(keepends=True)
+    kvn = tmp_path / name
+    kvn.write_text("".join(x for x in text if not x.startswith("MESSAGE_ID")))
+    xml = tmp_path / (name + ".xml")
+    OrbitEphemerisMessage.open(str(kvn)).save_as(str(xml), file_format="xml")
+    a, b = read_oem(kvn, max_step_ratio=None), read_oem(xml, max_step_ratio=None)
+    assert len(a.segments) == len(b.segments)
+    for sa, sb in zip(a.segments, b.segments, strict=True):
+        assert np.all((sa.time - sb.time).to_value("s") == 0.0)
+        assert np.array_equal(sa.r_km, sb.r_km) and np.array_equal(sa.v_km_s, sb.v_km_s)
+        assert np.array_equal(sa.a_km_s2, sb.a_km_s2, equal_nan=True)
+        assert len(sa.covariances) == len(sb.covariances)
+        for ca, cb in zip(sa.covariances, sb.covariances, strict=True):
+            assert np.array_equal(ca.matrix, cb.matrix)
+
+
+def test_ndm_xml_errors_name_the_xml_line(tmp_path: Path) -> None:
+    """Validation Test Description: a breach in an XML OEM (lower-case TIME_SYSTEM, a
+    missing state component, broken XML) is reported at the XML line of the element."""
+    kvn = DATA / "oem_v2_covariance.oem"
+    xml = tmp_path / "c.xml"
+    OrbitEphemerisMessage.open(str(kvn)).save_as(str(xml), file_format="xml")
+    good = xml.read_text()
+    lines = good.splitlines()
+    ts_line = 1 + next(i for i, ln in enumerate(lines) if "<TIME_SYSTEM>" in ln)
+    xml.write_text(good.replace("<TIME_SYSTEM>UTC<", "<TIME_SYSTEM>utc<", 1))
+    with pytest.raises(CcsdsFileError, match=rf"c\.xml:{ts_line}: TIME_SYSTEM must be"):
+        read_oem(xml, max_step_ratio=None)
+    sv_line = 1 + next(i for i, ln in enumerate(lines) if "<stateVector>" in ln)
+    z_dot = next(ln for ln in lines if "<Z_DOT>" in ln)
+    xml.write_text(good.replace(z_dot + "\n", "", 1))
+    with pytest.raises(CcsdsFileError, match=rf"c\.xml:{sv_line}: a <stateVector> holds"):
+        read_oem(xml, max_step_ratio=None)
+    xml.write_text(good.replace("</header>", "</heder>", 1))
+    with pytest.raises(CcsdsFileError, match=r"c\.xml:\d+: not well-formed XML"):
+        read_oem(xml, max_step_ratio=None)

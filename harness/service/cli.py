@@ -16,11 +16,13 @@ def serve_main(argv: list[str] | None = None) -> int:
     p.add_argument("--config", default=None, help="settings YAML (or COMET_HIL_CONFIG)")
     p.add_argument("--data-dir", default=None, help="where run outputs and reports go")
     p.add_argument("--campaigns-dir", default=None, help="where scenario paths resolve")
+    p.add_argument("--ssl-certfile", default=None, help="serve HTTPS with this certificate")
+    p.add_argument("--ssl-keyfile", default=None, help="… and this private key")
     args = p.parse_args(sys.argv[1:] if argv is None else argv)
     import uvicorn
 
     from harness.service.app import create_app
-    from harness.service.settings import load_settings
+    from harness.service.settings import SettingsError, load_settings
 
     try:
         settings = load_settings(
@@ -29,10 +31,22 @@ def serve_main(argv: list[str] | None = None) -> int:
             data_dir=args.data_dir,
             campaigns_dir=args.campaigns_dir,
         )
-    except ValueError as err:
+    except (SettingsError, OSError) as err:  # SettingsError's text names keys, never values
         print(f"comet-hil serve: error: {err}", file=sys.stderr)
         return 2
-    uvicorn.run(create_app(settings), host=args.host, port=args.port, log_level="info")
+    # The parser thread runs pure Python; a short GIL switch interval (default 5 ms) keeps
+    # the event loop's wait for the GIL short, so /health answers while a body is parsed.
+    sys.setswitchinterval(0.0005)
+    # timeout_graceful_shutdown: open SSE streams must not hold SIGTERM up.
+    uvicorn.run(
+        create_app(settings),
+        host=args.host,
+        port=args.port,
+        log_level="info",
+        timeout_graceful_shutdown=max(1, int(settings.shutdown_grace_s)),
+        ssl_certfile=args.ssl_certfile,
+        ssl_keyfile=args.ssl_keyfile,
+    )
     return 0
 
 
