@@ -95,7 +95,6 @@ def write_cameras_summary(
             "frames": u.frame,
             "frames_shown": u.frames_shown,
             "no_report": u.no_report,
-            "late_frames": u.late_frames,
             "accepted": _count(u.name, "accepted"),
             "rejected": _count(u.name, "rejected"),
             "stale": _count(u.name, "stale"),
