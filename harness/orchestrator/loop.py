@@ -896,7 +896,10 @@ class Orchestrator:
                 self.guide = guide
                 self.guidance.dcm_CB = self.cams[guide].dcm_CB
             status = self.modes.update(t_ns, meas_valid, err_prev)
-            ref = self.guidance.update(t_ns, est, t_ns + dt_ns, status.offset_C_rad)
+            # the reference at the state's own time: its rate and acceleration feed-forward
+            # carry the body to the next exposure (a reference for t + dt here led the
+            # nucleus by ω_LOS·dt, 0.8° at CA at 5 Hz)
+            ref = self.guidance.update(t_ns, est, t_ns, status.offset_C_rad)
             phi, _, _ = tracking_error(state, ref)
             err_prev = float(np.linalg.norm(phi))
             cmd = self.ctrl.update(t_ns, state, ref, dt_s)
