@@ -14,11 +14,13 @@ dynamics (φ̇ = ω_BR, I ω̇_BR = L_fb, zero-order hold), with the per-axis to
 momentum limits as hard constraints (solved by casadi's qpOASES interface).
 
 Mode logic (``PointingModeManager``): TRACK while the nucleus is measured; after
-``lost_after_s`` without a valid LOS → SEARCH: an Archimedean spiral of boresight offsets
-around the predicted direction, advancing at ``scan_rate_rad_s`` with turns one
+``lost_after_s`` without a valid LOS → HANDOVER (another camera still measures it) or
+SEARCH: a slew to the filter's predicted direction, then, where the filter's covariance
+makes the pattern larger than the field, an Archimedean spiral of boresight offsets around
+it sized by that covariance, advancing at ``scan_rate_rad_s`` with turns one
 ``scan_pitch_rad`` apart, and only while the body follows it within ``settle_rad``; a
 valid LOS → REACQUIRE, and ``confirm_count`` valid LOS in a row → TRACK (a miss sends it
-back to SEARCH).
+back to SEARCH). Every change is a :class:`ModeTransition` for the event log.
 
 Assumptions and limitations: small tracking errors in the MPC model (φ ≲ 0.3 rad); the PD
 saturates per axis (it does not scale the torque vector), which can bend large slews.
@@ -46,6 +48,7 @@ __all__ = [
     "Mode",
     "PointingModeManager",
     "ModeStatus",
+    "ModeTransition",
     "tracking_authority_required",
 ]
 
@@ -205,6 +208,7 @@ class MPCController:
 
 class Mode(enum.Enum):
     TRACK = "track"
+    HANDOVER = "handover"
     SEARCH = "search"
     REACQUIRE = "reacquire"
 
@@ -215,47 +219,103 @@ class ModeStatus:
     mode: Mode
     offset_C_rad: tuple[float, float]  # search offset handed to guidance
     time_in_mode_s: float
+    search_radius_rad: float = 0.0  # the search pattern's extent (0: stare at the prediction)
+
+
+@dataclass(frozen=True, slots=True)
+class ModeTransition:
+    """One mode change, for the run's event log (``events.jsonl``)."""
+
+    t_ns: int
+    event: str  # lock_lost, handover, search, reacquiring, relocked, search_again
+    previous: Mode
+    mode: Mode
+    detail: dict[str, float]
 
 
 @dataclass
 class PointingModeManager:
-    """Lock-loss → search → reacquisition state machine (a Basilisk-style module)."""
+    """Lock-loss → search → reacquisition state machine (a Basilisk-style module).
+
+    ``update(t_ns, los_valid, attitude_error_rad, search_sigma_rad, other_valid)``:
+
+    - TRACK while the guiding camera measures the nucleus. After ``lost_after_s`` without
+      its valid LOS: HANDOVER when another camera (a wide-angle one) still delivers a valid
+      LOS — the filter is fed by it and guidance keeps the guiding camera on the predicted
+      direction — else SEARCH.
+    - SEARCH: the boresight is first slewed to the filter's predicted direction (offset 0);
+      the pattern's extent is ``search_n_sigma`` × the predicted direction's σ
+      (``search_sigma_rad``, from the filter's covariance, :func:`gnc.guidance.los_sigma_rad`),
+      capped at ``max_search_radius_rad``. Inside ``stare_radius_rad`` (half the field less a
+      margin) there is nothing to sweep: it stares. Beyond, an Archimedean spiral of offsets
+      advancing at ``scan_rate_rad_s`` with turns ``scan_pitch_rad`` apart, only while the
+      body follows within ``settle_rad``, restarting from the centre at the pattern's edge.
+      Without a covariance (``search_sigma_rad`` None) the spiral is unbounded up to the cap.
+    - a valid LOS → REACQUIRE, ``confirm_count`` in a row → TRACK (a miss → SEARCH).
+    """
 
     lost_after_s: float = 0.3
     confirm_count: int = 3
     scan_rate_rad_s: float = math.radians(1.0)
     scan_pitch_rad: float = math.radians(3.5)  # < FOV (5°) so the spiral leaves no gaps
     settle_rad: float = math.radians(0.5)
+    search_n_sigma: float = 3.0
+    stare_radius_rad: float = math.radians(1.5)  # 5° field: 2.5° half-field less a margin
+    max_search_radius_rad: float = math.radians(20.0)
     _mode: Mode = field(init=False, default=Mode.TRACK)
     _t_mode_ns: int = field(init=False, default=0)
     _t_last_valid_ns: int = field(init=False, default=0)
+    _t_lost_ns: int = field(init=False, default=0)
     _valid_run: int = field(init=False, default=0)
     _spiral_angle: float = field(init=False, default=0.0)
     _t_prev_ns: int = field(init=False, default=0)
+    _radius: float = field(init=False, default=0.0)
+    _transitions: list[ModeTransition] = field(init=False, default_factory=list)
 
     def reset(self, t_ns: int) -> None:
         self._mode = Mode.TRACK
-        self._t_mode_ns = self._t_last_valid_ns = self._t_prev_ns = int(t_ns)
+        self._t_mode_ns = self._t_last_valid_ns = self._t_prev_ns = self._t_lost_ns = int(t_ns)
         self._valid_run = 0
         self._spiral_angle = 0.0
+        self._radius = 0.0
+        self._transitions = []
 
-    def _enter(self, mode: Mode, t_ns: int) -> None:
+    def pop_transitions(self) -> list[ModeTransition]:
+        """The mode changes since the last call (oldest first)."""
+        out, self._transitions = self._transitions, []
+        return out
+
+    def _enter(self, mode: Mode, t_ns: int, event: str, **detail: float) -> None:
+        self._transitions.append(ModeTransition(t_ns, event, self._mode, mode, detail))
         self._mode, self._t_mode_ns = mode, t_ns
         if mode is Mode.SEARCH:
             self._spiral_angle = 0.0
 
+    def _pattern_radius(self, search_sigma_rad: float | None) -> float:
+        if search_sigma_rad is None:
+            return self.max_search_radius_rad
+        r = self.search_n_sigma * float(search_sigma_rad)
+        return 0.0 if r <= self.stare_radius_rad else min(r, self.max_search_radius_rad)
+
     def _spiral_offset(self, dt_s: float) -> tuple[float, float]:
         # Archimedean spiral ρ = a θ; arc speed ≈ a θ θ̇ (for θ ≫ 1), so θ̇ = v/(a·max(θ, 1))
+        if self._radius <= 0.0:
+            return 0.0, 0.0
         a = self.scan_pitch_rad / (2 * math.pi)
         self._spiral_angle += self.scan_rate_rad_s * dt_s / (a * max(self._spiral_angle, 1.0))
+        if a * self._spiral_angle > self._radius:
+            self._spiral_angle = 0.0  # the pattern's edge: sweep it again from the centre
         rho = a * self._spiral_angle
         return rho * math.cos(self._spiral_angle), rho * math.sin(self._spiral_angle)
 
     def update(self, t_ns: int, los_valid: bool | None,
-               attitude_error_rad: float = 0.0) -> ModeStatus:
-        """``los_valid``: True/False for a LOS delivered this tick, None if none arrived.
-        ``attitude_error_rad``: the controller's current error to the (offset) reference;
-        the spiral advances only while the body keeps up with it."""
+               attitude_error_rad: float = 0.0, search_sigma_rad: float | None = None,
+               other_valid: bool = False) -> ModeStatus:
+        """``los_valid``: True/False for a LOS of the guiding camera delivered this tick, None
+        if none arrived. ``attitude_error_rad``: the controller's current error to the
+        (offset) reference; the spiral advances only while the body keeps up with it.
+        ``search_sigma_rad``: 1σ of the predicted nucleus direction (sizes the search).
+        ``other_valid``: another camera delivered a valid nucleus LOS this tick."""
         t_ns = int(t_ns)
         dt_s = (t_ns - self._t_prev_ns) / _NS_PER_S
         self._t_prev_ns = t_ns
@@ -265,19 +325,43 @@ class PointingModeManager:
         elif los_valid is False:
             self._valid_run = 0
         lost_s = (t_ns - self._t_last_valid_ns) / _NS_PER_S
+        sigma = math.nan if search_sigma_rad is None else float(search_sigma_rad)
         if self._mode is Mode.TRACK and lost_s > self.lost_after_s:
-            self._enter(Mode.SEARCH, t_ns)
+            self._t_lost_ns = self._t_last_valid_ns
+            if other_valid:
+                self._enter(Mode.HANDOVER, t_ns, "handover", sigma_deg=math.degrees(sigma))
+            else:
+                self._radius = self._pattern_radius(search_sigma_rad)
+                self._enter(Mode.SEARCH, t_ns, "lock_lost", sigma_deg=math.degrees(sigma),
+                            search_radius_deg=math.degrees(self._radius))
+        elif self._mode is Mode.HANDOVER:
+            if los_valid:
+                self._enter(Mode.REACQUIRE, t_ns, "reacquiring")
+                self._valid_run = 1
+            elif not other_valid and lost_s > self.lost_after_s:
+                self._radius = self._pattern_radius(search_sigma_rad)
+                self._enter(Mode.SEARCH, t_ns, "search", sigma_deg=math.degrees(sigma),
+                            search_radius_deg=math.degrees(self._radius))
         elif self._mode is Mode.SEARCH and los_valid:
-            self._enter(Mode.REACQUIRE, t_ns)
+            self._enter(Mode.REACQUIRE, t_ns, "reacquiring")
             self._valid_run = 1
         elif self._mode is Mode.REACQUIRE:
             if los_valid is False:
-                self._enter(Mode.SEARCH, t_ns)
+                self._radius = self._pattern_radius(search_sigma_rad)
+                self._enter(Mode.SEARCH, t_ns, "search_again", sigma_deg=math.degrees(sigma),
+                            search_radius_deg=math.degrees(self._radius))
             elif self._valid_run >= self.confirm_count:
-                self._enter(Mode.TRACK, t_ns)
+                self._enter(Mode.TRACK, t_ns, "relocked",
+                            lost_s=(t_ns - self._t_lost_ns) / _NS_PER_S)
+        if self._mode is Mode.SEARCH and search_sigma_rad is not None:
+            # the pattern follows the covariance as it grows while the filter coasts
+            self._radius = max(self._radius, self._pattern_radius(search_sigma_rad))
         offset = (0.0, 0.0)
         if self._mode is Mode.SEARCH:
             if attitude_error_rad > self.settle_rad:
                 dt_s = 0.0
             offset = self._spiral_offset(dt_s)
-        return ModeStatus(t_ns, self._mode, offset, (t_ns - self._t_mode_ns) / _NS_PER_S)
+        radius = self._radius if self._mode is Mode.SEARCH else 0.0
+        return ModeStatus(
+            t_ns, self._mode, offset, (t_ns - self._t_mode_ns) / _NS_PER_S, radius
+        )

@@ -11,6 +11,11 @@ propagated to the next exposure mid-time before û is formed.
 Search offsets (lock lost): the reference can be tilted off the predicted direction by a
 small rotation (x, y in the camera frame) so a search pattern sweeps the field.
 
+The angular uncertainty of the predicted direction (:func:`los_sigma_rad`) sizes the search
+pattern after a loss of lock: the position covariance projected on the plane perpendicular to
+the line of sight, its larger semi-axis over the range (σ_θ = √λ_max(Π P_rr Π)/|r|,
+Π = I − ûûᵀ), combined in quadrature with the attitude knowledge σ.
+
 Assumptions and limitations: constant relative velocity over the prediction horizon; a
 head-on approach (r ∥ v) falls back to a fixed roll hint, where the roll is arbitrary.
 """
@@ -26,7 +31,7 @@ from scipy.spatial.transform import Rotation
 from gnc.filter import NavEstimate
 from gnc.frames import dcm_boresight, quat_from_dcm
 
-__all__ = ["AttitudeReference", "pointing_reference", "PointingGuidance"]
+__all__ = ["AttitudeReference", "PointingGuidance", "los_sigma_rad", "pointing_reference"]
 
 _NS_PER_S = 1_000_000_000
 
@@ -68,6 +73,25 @@ def pointing_reference(
     domega = -2.0 * float(r @ v) / (rr * rr) * h
     dcm_RN = dcm_CN if dcm_CB is None else np.asarray(dcm_CB, dtype=np.float64).T @ dcm_CN
     return dcm_RN, omega, domega
+
+
+def los_sigma_rad(
+    r_BN_N_km: ArrayLike, P_rr_km2: ArrayLike, attitude_sigma_rad: float = 0.0
+) -> float:
+    """1σ angular uncertainty [rad] of the nucleus direction −r/|r| (larger semi-axis).
+
+    >>> round(los_sigma_rad([0.0, -1000.0, 0.0], [[4.0, 0, 0], [0, 100.0, 0], [0, 0, 1.0]]), 6)
+    0.002
+    """
+    r = np.asarray(r_BN_N_km, dtype=np.float64)
+    P = np.asarray(P_rr_km2, dtype=np.float64)
+    if r.shape != (3,) or P.shape != (3, 3):
+        raise ValueError(f"los_sigma_rad expected r (3,) and P (3, 3); got {r.shape}, {P.shape}")
+    rn = float(np.linalg.norm(r))
+    u = r / rn
+    proj = np.eye(3) - np.outer(u, u)
+    lam = float(np.linalg.eigvalsh(proj @ (0.5 * (P + P.T)) @ proj)[-1])
+    return float(np.hypot(np.sqrt(max(lam, 0.0)) / rn, attitude_sigma_rad))
 
 
 @dataclass

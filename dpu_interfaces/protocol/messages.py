@@ -31,6 +31,7 @@ __all__ = [
     "DpuMode",
     "ExposureMode",
     "LockState",
+    "NUCLEUS_LOCKS",
     "LockedStar",
     "Message",
     "Nso",
@@ -61,12 +62,22 @@ class DpuMode(enum.IntEnum):
 
 
 class LockState(enum.IntEnum):
-    """What the DPU has locked on (one byte on the wire)."""
+    """What the DPU has locked on (one byte on the wire; PROTOCOL.md, "Lock state").
+
+    Only NSO_LOCKED and FULL_LOCK mean a nucleus line of sight (:data:`NUCLEUS_LOCKS`); in
+    4–6 the stars' lock is the telemetry's ``q_valid``.
+    """
 
     NO_LOCK = 0
     STARS_LOCKED = 1  # attitude solved from stars, no comet
-    NSO_LOCKED = 2  # comet (NSO) tracked, attitude not solved
-    FULL_LOCK = 3  # attitude solved and comet tracked
+    NSO_LOCKED = 2  # nucleus tracked, attitude not solved
+    FULL_LOCK = 3  # attitude solved and nucleus tracked
+    COMA_ONLY = 4  # coma in view running off the field's edge, no nucleus (NSO = the blob)
+    NSO_ACQUIRING = 5  # a nucleus seen, not yet confirmed (DPU mode acquisition)
+    NSO_LOST = 6  # nucleus tracked until lately, missing now (DPU mode lost, coasting)
+
+
+NUCLEUS_LOCKS = frozenset({LockState.NSO_LOCKED, LockState.FULL_LOCK})
 
 
 class ExposureMode(enum.IntEnum):

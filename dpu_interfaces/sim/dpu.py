@@ -5,7 +5,10 @@ undistorted bearings, identify them — by tracking with the prior attitude prop
 rate of the last two solutions, falling back to lost-in-space geometric voting
 (:mod:`star_id`) — solve the attitude by SVD with its covariance (:mod:`attitude`), step the
 lock machine (:mod:`lock`), then find the NSOs and their centre of brightness in the ROI and
-the brightest pixel (:mod:`nso`), and update the auto-shutter (:mod:`shutter`).
+the brightest pixel (:mod:`nso`), decide whether they show the nucleus or only coma running
+off the field's edge (:func:`nso.classify_view`), step the nucleus tracker through search,
+acquisition, track and lost (:class:`lock.NsoTracker`), and update the auto-shutter
+(:mod:`shutter`).
 
 A lost-in-space solution counts only with at least ``lis_min_stars`` (4) stars after the
 refinement (tracking needs ``min_stars``, 3).
@@ -33,8 +36,14 @@ from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from dpu_interfaces.sim.attitude import AttitudeSolution, solve_wahba
-from dpu_interfaces.sim.lock import LockMachine, LockState
-from dpu_interfaces.sim.nso import BrightestPixel, NsoDetection, detect_nsos
+from dpu_interfaces.sim.lock import LockMachine, LockState, NsoMode, NsoTracker
+from dpu_interfaces.sim.nso import (
+    BrightestPixel,
+    NsoDetection,
+    TargetView,
+    classify_view,
+    detect_nsos,
+)
 from dpu_interfaces.sim.roi import Roi
 from dpu_interfaces.sim.shutter import AutoShutter
 from dpu_interfaces.sim.star_id import StarCatalogue, StarIdentifier, bearings_C
@@ -47,7 +56,9 @@ __all__ = [
     "DpuReport",
     "LockState",
     "LockedStar",
+    "NsoMode",
     "SimulatedDpu",
+    "TargetView",
     "make_processor",
 ]
 
@@ -79,6 +90,8 @@ class DpuReport:
     stars: tuple[LockedStar, ...]
     nsos: tuple[NsoDetection, ...]  # brightest first
     brightest: BrightestPixel
+    view: TargetView = TargetView.NONE  # nucleus, coma only, or nothing in the ROI
+    nso_mode: NsoMode = NsoMode.TRACK  # the nucleus tracker after this frame
 
 
 @dataclass(frozen=True, slots=True)
@@ -104,6 +117,9 @@ class DpuConfig:
     outlier_sigma: float = 5.0  # residual / σ above this: an outlier
     centroid_floor_px: float = 0.02  # floor of the per-star σ used to weight Wahba
     max_coast_frames: int = 2
+    nso_edge_margin_px: float = 2.0  # peak this close to the ROI's edge: coma only
+    nso_confirm_frames: int = 2  # frames with the nucleus before it is tracked
+    nso_max_lost_frames: int = 5  # frames without it before the tracker searches again
     lis_backoff_after: int = 3  # consecutive futile lost-in-space attempts before backing off
     lis_backoff_every: int = 5  # then one attempt every this many frames (1: every frame)
     roi: Roi | None = None
@@ -135,6 +151,10 @@ class SimulatedDpu:
     def reset(self) -> None:
         """Forget the attitude history and lock; the next frame runs lost-in-space."""
         self._lock = LockMachine(max_coast_frames=self.config.max_coast_frames)
+        self._nso = NsoTracker(
+            confirm_frames=self.config.nso_confirm_frames,
+            max_lost_frames=self.config.nso_max_lost_frames,
+        )
         self._history: list[tuple[int, NDArray[np.float64]]] = []
         self.next_exposure_s = self.config.initial_exposure_s
         self._lis_failures = 0  # consecutive futile lost-in-space attempts
@@ -149,6 +169,10 @@ class SimulatedDpu:
     @property
     def lock_state(self) -> LockState:
         return self._lock.state
+
+    @property
+    def nso_mode(self) -> NsoMode:
+        return self._nso.mode
 
     def _check_image(self, image: NDArray[Any]) -> NDArray[Any]:
         cam = self.config.intrinsics
@@ -269,6 +293,11 @@ class SimulatedDpu:
             img, self.roi, cfg.nso_k_sigma, gain_e_per_dn=cfg.gain_e_per_dn, exclude_xy_px=star_xy,
             peak_fraction=cfg.nso_peak_fraction,
         )
+        cam = cfg.intrinsics
+        view = classify_view(
+            nsos, self.roi or Roi(0, 0, cam.width_px, cam.height_px), cfg.nso_edge_margin_px
+        )
+        self._nso = self._nso.step(view is TargetView.NUCLEUS)
         full_scale = 2**cfg.intrinsics.adc_bits - 1 - cfg.bias_dn
         peak = (brightest.value_dn - cfg.bias_dn) / full_scale
         self.next_exposure_s = cfg.shutter.next_exposure_s(exp_s, peak)
@@ -284,6 +313,8 @@ class SimulatedDpu:
             stars=stars,
             nsos=tuple(nsos),
             brightest=brightest,
+            view=view,
+            nso_mode=self._nso.mode,
         )
 
 

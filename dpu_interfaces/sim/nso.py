@@ -12,10 +12,22 @@ side — sunward for a coma with K1 > 0 — by an amount that grows with the par
 above the threshold (for a 1/ρ coma ∝ (1 + k cos φ) cut at radius R: k·R/4); this is the
 physical bias the navigation filter must live with, not corrected here. Components within
 ``exclude_radius_px`` of an identified star are not NSOs.
+
+What the DPU sees (:func:`classify_view`): the nucleus is a brightness maximum inside the
+field; the coma of a nucleus outside the field is a blob whose brightness rises towards the
+field's edge. So each component also carries where its (3×3-median) peak is and whether it
+touches the ROI's border, and the view is ``NUCLEUS`` when the brightest component (by
+flux) peaks at least ``edge_margin_px`` inside the ROI, ``COMA_EDGE`` when it touches the
+border and peaks within that margin of it (coma only, or the nucleus cut by the edge: its
+CoB is then no nucleus line of sight), and ``NONE`` without a component. The criterion
+needs no model of the nucleus's expected size or brightness, which change by orders of
+magnitude over a fly-by; its limitation is that a nucleus whose peak sits within the margin
+of the edge is reported as ``COMA_EDGE`` (a margin of 2 px at 128² is 0.08° of a 5° field).
 """
 
 from __future__ import annotations
 
+import enum
 from dataclasses import dataclass
 
 import cv2
@@ -24,7 +36,14 @@ from numpy.typing import NDArray
 
 from dpu_interfaces.sim.roi import Roi
 
-__all__ = ["BrightestPixel", "NsoDetection", "border_background", "detect_nsos"]
+__all__ = [
+    "BrightestPixel",
+    "NsoDetection",
+    "TargetView",
+    "border_background",
+    "classify_view",
+    "detect_nsos",
+]
 
 _MAD_TO_SIGMA = 1.4826
 
@@ -36,6 +55,26 @@ class NsoDetection:
     flux_dn: float  # [DN] background-subtracted sum over the component
     size_px: float  # [px] equivalent diameter 2·sqrt(area/π)
     snr: float
+    peak_x_px: float = float("nan")  # [px] the component's brightest (3×3-median) pixel
+    peak_y_px: float = float("nan")  # [px]
+    touches_border: bool = False  # the component reaches the ROI's outermost pixels
+
+    def at_edge(self, roi: Roi, margin_px: float) -> bool:
+        """Whether this is a blob running off the ROI: it touches the border and its peak
+        lies within ``margin_px`` of it (brightness rising towards the edge)."""
+        if not self.touches_border:
+            return False
+        dx = min(self.peak_x_px - roi.x0, roi.x0 + roi.width - 1 - self.peak_x_px)
+        dy = min(self.peak_y_px - roi.y0, roi.y0 + roi.height - 1 - self.peak_y_px)
+        return min(dx, dy) < margin_px
+
+
+class TargetView(enum.Enum):
+    """What the NSO detection shows (see the module doc)."""
+
+    NONE = "none"  # no component above the threshold
+    NUCLEUS = "nucleus"  # the brightest component peaks inside the field
+    COMA_EDGE = "coma_edge"  # coma only, or the target cut by the field's edge
 
 
 @dataclass(frozen=True, slots=True)
@@ -100,6 +139,8 @@ def detect_nsos(
     stats[:, 0] += bx
     stats[:, 1] += by
     found: list[NsoDetection] = []
+    sub_med = np.asarray(med[by : by + bh, bx : bx + bw], dtype=np.float64)
+    h_roi, w_roi = raw.shape
     for k in range(1, n):
         x0, y0, w, h, area = (int(v) for v in stats[k])
         if area < min_area_px:
@@ -119,6 +160,32 @@ def detect_nsos(
                 continue
         flux = float(m["m00"])
         snr = flux / float(np.sqrt(area * sigma * sigma + flux / gain_e_per_dn))
-        found.append(NsoDetection(x, y, flux, 2.0 * float(np.sqrt(area / np.pi)), snr))
+        own = labels[ya : ya + h, xa : xa + w] == k
+        py, px = np.unravel_index(
+            int(np.argmax(np.where(own, sub_med[ya : ya + h, xa : xa + w], -np.inf))), own.shape
+        )
+        touches = x0 == 0 or y0 == 0 or x0 + w == w_roi or y0 + h == h_roi
+        found.append(
+            NsoDetection(
+                x, y, flux, 2.0 * float(np.sqrt(area / np.pi)), snr,
+                float(roi.x0 + x0 + px), float(roi.y0 + y0 + py), bool(touches),
+            )
+        )
     found.sort(key=lambda d: -d.flux_dn)
     return found[:max_count], brightest
+
+
+def classify_view(
+    nsos: list[NsoDetection] | tuple[NsoDetection, ...], roi: Roi, edge_margin_px: float = 2.0
+) -> TargetView:
+    """Nucleus, coma only, or nothing, from the detections (brightest first) in ``roi``.
+
+    >>> roi = Roi(0, 0, 128, 128)
+    >>> inside = NsoDetection(64.0, 60.0, 5e4, 9.0, 80.0, 64.0, 61.0, False)
+    >>> edge = NsoDetection(120.0, 60.0, 9e4, 40.0, 90.0, 127.0, 58.0, True)
+    >>> classify_view([inside], roi).name, classify_view([edge, inside], roi).name
+    ('NUCLEUS', 'COMA_EDGE')
+    """
+    if not nsos:
+        return TargetView.NONE
+    return TargetView.COMA_EDGE if nsos[0].at_edge(roi, edge_margin_px) else TargetView.NUCLEUS

@@ -11,7 +11,8 @@ numbers.
 Assumptions and limitations: motion smear is not applied here — on a bench the camera is
 static and the harness draws the smear into the displayed frame; one NSO (the brightest)
 is reported as the comet; the protocol's lock state combines the star tracker's lock
-(attitude valid) with whether an NSO was found.
+(attitude valid) with the nucleus tracker's mode and what the frame shows (PROTOCOL.md,
+"Lock state").
 """
 
 from __future__ import annotations
@@ -28,10 +29,16 @@ from numpy.typing import NDArray
 from dpu_interfaces.protocol import DpuMode, LockState, Nso, Telemetry
 from dpu_interfaces.protocol import LockedStar as WireStar
 from dpu_interfaces.sim.camera import CameraModel, SimulatedCamera
-from dpu_interfaces.sim.dpu import DpuReport, SimulatedDpu, make_processor
+from dpu_interfaces.sim.dpu import DpuReport, NsoMode, SimulatedDpu, TargetView, make_processor
 from renderer.scene import CameraIntrinsics
 
-__all__ = ["CameraDpuPipeline", "PipelineConfig", "from_config", "report_to_telemetry"]
+__all__ = [
+    "CameraDpuPipeline",
+    "PipelineConfig",
+    "from_config",
+    "lock_state_of",
+    "report_to_telemetry",
+]
 
 _MAX_WIRE_STARS = 100
 _MAX_WIRE_NSOS = 32
@@ -82,16 +89,8 @@ def _intrinsics(cfg: PipelineConfig) -> CameraIntrinsics:
 
 
 def report_to_telemetry(report: DpuReport, mode: DpuMode = DpuMode.TRACK) -> Telemetry:
-    """Map the DPU's report onto the wire message (DESIGN.md §6)."""
-    nso_found = len(report.nsos) > 0
-    if report.q_valid and nso_found:
-        lock = LockState.FULL_LOCK
-    elif report.q_valid:
-        lock = LockState.STARS_LOCKED
-    elif nso_found:
-        lock = LockState.NSO_LOCKED
-    else:
-        lock = LockState.NO_LOCK
+    """Map the DPU's report onto the wire message (DESIGN.md §6, PROTOCOL.md "Lock state")."""
+    lock = lock_state_of(report)
     return Telemetry(
         frame_id=report.frame_id,
         t_mid_ns=report.t_mid_ns,
@@ -110,6 +109,26 @@ def report_to_telemetry(report: DpuReport, mode: DpuMode = DpuMode.TRACK) -> Tel
             for n in report.nsos[:_MAX_WIRE_NSOS]
         ),
     )
+
+
+def lock_state_of(report: DpuReport) -> LockState:
+    """The wire lock state: a tracked nucleus first, then what the frame shows.
+
+    >>> from dpu_interfaces.sim.nso import BrightestPixel
+    >>> r = DpuReport(0, 0, 0.1, 1.0, None, (0, 0, 0, 1), False, (), (), (),
+    ...               BrightestPixel(0, 0, 0), TargetView.COMA_EDGE, NsoMode.LOST)
+    >>> lock_state_of(r).name
+    'COMA_ONLY'
+    """
+    if report.nso_mode is NsoMode.TRACK:
+        return LockState.FULL_LOCK if report.q_valid else LockState.NSO_LOCKED
+    if report.view is TargetView.COMA_EDGE:
+        return LockState.COMA_ONLY
+    if report.nso_mode is NsoMode.ACQUISITION:
+        return LockState.NSO_ACQUIRING
+    if report.nso_mode is NsoMode.LOST:
+        return LockState.NSO_LOST
+    return LockState.STARS_LOCKED if report.q_valid else LockState.NO_LOCK
 
 
 class CameraDpuPipeline:

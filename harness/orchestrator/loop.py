@@ -58,6 +58,7 @@ from scipy.spatial.transform import Rotation
 
 from dpu_interfaces.links.supervision import DpuLostError
 from dpu_interfaces.protocol import Telemetry
+from dpu_interfaces.protocol.messages import NUCLEUS_LOCKS
 from dpu_interfaces.sim.camera import CameraModel
 from dpu_interfaces.sim.pipeline import PipelineConfig
 from gnc import (
@@ -78,7 +79,7 @@ from gnc import (
 from gnc.control import tracking_error
 from gnc.filter import AttitudeEstimator, AttitudeMeasurement, FusedNavFilter, LosMeasurement
 from gnc.frames import quat_from_dcm
-from gnc.guidance import pointing_reference
+from gnc.guidance import los_sigma_rad, pointing_reference
 from gnc.sensors import Gyro, GyroParams, LatencyLine
 from harness.effects import ErrorBudget, plan_effects
 from harness.orchestrator.cameras import (
@@ -286,7 +287,9 @@ class Orchestrator:
             if sc.gnc.controller == "pd"
             else MPCController(self.params, dt_s=dt_s)
         )
-        self.modes = PointingModeManager()
+        # stare inside 60 % of the guiding camera's half-field; spiral turns 0.7 field apart
+        fov = self.cams[self.guide].intrinsics.fov_x_rad
+        self.modes = PointingModeManager(scan_pitch_rad=0.7 * fov, stare_radius_rad=0.3 * fov)
         self.kicks = tuple(self._kick(k) for k in sc.dust.kicks)
         self.dust: DustInLoop | None = None
         coma = self.base_scene.comet.coma
@@ -727,7 +730,7 @@ class Orchestrator:
                                 u.name,
                             ),
                         )
-                elif tm.nsos:
+                elif tm.nsos and tm.lock_state in NUCLEUS_LOCKS:  # coma only: no nucleus LOS
                     nso = tm.nsos[0]
                     if tm.q_valid and self.att is None:
                         q_CN_meas = np.asarray(tm.q_CN)
@@ -895,7 +898,18 @@ class Orchestrator:
                 )
                 self.guide = guide
                 self.guidance.dcm_CB = self.cams[guide].dcm_CB
-            status = self.modes.update(t_ns, meas_valid, err_prev)
+            # -- reacquisition mode (gnc.control.PointingModeManager): lock of the guiding
+            # camera, another camera's lock (hand-over), the filter's σ sizes the search
+            g_name = self.cams[self.guide].name
+            g_los = [m for m in ready_los if m.source == g_name]
+            status = self.modes.update(
+                t_ns, None if not g_los else any(m.valid for m in g_los), err_prev,
+                los_sigma_rad(est.r_BN_N_km, est.cov[:3, :3], sc.gnc.attitude_knowledge_sigma_rad),
+                any(m.valid and m.source != g_name for m in ready_los),
+            )
+            for tr in self.modes.pop_transitions():
+                self._event(tr.t_ns, tr.event, g_name, previous=tr.previous.value,
+                            mode=tr.mode.value, **tr.detail)
             # the reference at the state's own time: its rate and acceleration feed-forward
             # carry the body to the next exposure (a reference for t + dt here led the
             # nucleus by ω_LOS·dt, 0.8° at CA at 5 Hz)
