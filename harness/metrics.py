@@ -8,7 +8,11 @@
 - lock fraction (frames whose telemetry reports the comet: NSO or full lock);
 - time to reacquire after each scripted kick: from the kick to the first frame that starts
   ``hold_s`` of tracking with the boresight within ``reacquired_below_rad`` of the nucleus;
-- navigation error at the end and its worst 3σ consistency.
+- navigation error at the end and its worst 3σ consistency;
+- the response to one kick against a control run (the same scenario and seed without it,
+  :func:`kick_response`): time without a nucleus lock the control had, time from the kick
+  until the run is re-locked and points within a threshold of the control's pointing for
+  ``hold_s``, and the peak errors.
 
 Several cameras: the camera statistics above are of the first camera's frames (the rows of
 ``telemetry.csv`` where it exposed); :func:`camera_metrics` gives each camera's own from its
@@ -32,11 +36,15 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 from scipy.signal import welch
+from scipy.spatial.transform import Rotation
 
 __all__ = [
+    "NUCLEUS_LOCK_STATES",
+    "KickResponse",
     "RunMetrics",
     "camera_metrics",
     "compute_metrics",
+    "kick_response",
     "reacquisition_times",
     "table_arrays",
     "welch_psd",
@@ -44,6 +52,8 @@ __all__ = [
 
 F64 = NDArray[np.float64]
 _URAD = 1e6
+# lock states that carry a nucleus line of sight (dpu_interfaces.protocol.messages.NUCLEUS_LOCKS)
+NUCLEUS_LOCK_STATES = ("NSO_LOCKED", "FULL_LOCK")
 
 
 def table_arrays(cols: dict[str, list[str]]) -> dict[str, NDArray]:
@@ -133,7 +143,7 @@ def compute_metrics(
             float(np.max(loop["boresight_error_rad"][loop["range_km"] < 2.0 * float(np.min(rng))]))
         ),
         "shutter_exposure_close_ms": float(np.median(tel["exposure_s"][close])) * 1e3,
-        "lock_fraction": float(np.mean(np.isin(tel["lock_state"], ["NSO_LOCKED", "FULL_LOCK"]))),
+        "lock_fraction": float(np.mean(np.isin(tel["lock_state"], NUCLEUS_LOCK_STATES))),
         "star_lock_fraction": float(np.mean(tel["q_dpu_valid"] > 0.5)),
         "nav_err_final_km": float(loop["nav_err_km"][-1]),
         "nav_rejected": float(loop["nav_rejected"][-1]),
@@ -184,7 +194,7 @@ def camera_metrics(
     los = los_all[np.isfinite(los_all)]
     los_close = los_all[np.isfinite(los_all) & close]
     att = np.degrees(cam["dpu_att_err_rad"][np.isfinite(cam["dpu_att_err_rad"])]) * 3600.0
-    lock = np.isin(cam["lock_state"], ["NSO_LOCKED", "FULL_LOCK"])
+    lock = np.isin(cam["lock_state"], NUCLEUS_LOCK_STATES)
     v = {
         "frames": float(n),
         "frames_up": float(np.sum(up)),
@@ -216,3 +226,84 @@ def welch_psd(tel: dict[str, NDArray], camera_rate_hz: float) -> tuple[F64, F64,
     f, pa = welch(a[valid] * _URAD, fs=camera_rate_hz, nperseg=nper)
     _, pb = welch(b[valid] * _URAD, fs=camera_rate_hz, nperseg=nper)
     return f, pa, pb
+
+
+@dataclass(frozen=True, slots=True)
+class KickResponse:
+    """One kick's effect, isolated by the control run (see :func:`kick_response`)."""
+
+    lock_lost_s: float  # [s] camera frames after the kick without the nucleus lock the control had
+    reacquisition_time_s: float  # [s] kick → re-locked and on the control's pointing (NaN: never)
+    peak_boresight_error_deg: float  # [deg] largest boresight–nucleus angle after the kick
+    peak_pointing_offset_deg: float  # [deg] largest attitude difference to the control run
+    reacquired: bool  # reacquisition_time_s finite and within the limit
+
+    def as_metrics(self) -> dict[str, float]:
+        return {
+            "lock_lost_s": self.lock_lost_s,
+            "reacquisition_time_s": self.reacquisition_time_s,
+            "peak_boresight_error_deg": self.peak_boresight_error_deg,
+            "peak_pointing_offset_deg": self.peak_pointing_offset_deg,
+            "reacquired": float(self.reacquired),
+        }
+
+
+def _attitude_angle_rad(a: dict[str, NDArray], b: dict[str, NDArray]) -> F64:
+    qa = np.stack([a[f"q_{c}"] for c in "xyzw"], 1)
+    qb = np.stack([b[f"q_{c}"] for c in "xyzw"], 1)
+    return (Rotation.from_quat(qa) * Rotation.from_quat(qb).inv()).magnitude()
+
+
+def kick_response(
+    kicked: dict[str, NDArray],
+    control: dict[str, NDArray],
+    t_kick_s: float,
+    within_rad: float = math.radians(0.05),
+    hold_s: float = 1.0,
+    limit_s: float = math.inf,
+) -> KickResponse:
+    """The kick's effect on a run, measured against the same run without it.
+
+    Both tables are loop telemetry (:func:`table_arrays`) of the same scenario and seed, so
+    they share their time grid (checked). The pointing difference is the full attitude angle
+    between the two bodies (|rotvec(q_kicked ⊗ q_control⁻¹)|, an upper bound of the
+    boresights' angle). Lock: a camera frame whose lock state is a nucleus lock
+    (:data:`NUCLEUS_LOCK_STATES`). ``lock_lost_s``: camera frames after the kick that the
+    control had locked and the kicked run had not, times the frame period.
+    ``reacquisition_time_s``: from the kick to the start of the first ``hold_s`` in which
+    every camera frame is nucleus-locked and every tick is within ``within_rad`` of the
+    control's attitude. ``reacquired``: that happened, within ``limit_s`` of the kick.
+    """
+    tk, tc = kicked["t_s"], control["t_s"]
+    if tk.shape != tc.shape or not np.array_equal(tk, tc):
+        raise ValueError(
+            f"kick_response expected the kicked and control runs on one time grid; got "
+            f"{tk.size} and {tc.size} ticks ({tk[:1]}…{tk[-1:]} vs {tc[:1]}…{tc[-1:]} s)"
+        )
+    after = tk > t_kick_s
+    if not after.any():
+        raise ValueError(f"the kick at t = {t_kick_s} s is after the run's last tick {tk[-1]} s")
+    fired = kicked["cam_fired"] > 0.5 if "cam_fired" in kicked else np.ones(tk.size, bool)
+    lock_k = np.isin(kicked["lock_state"], NUCLEUS_LOCK_STATES)
+    lock_c = np.isin(control["lock_state"], NUCLEUS_LOCK_STATES)
+    t_cam = tk[fired]
+    period = float(np.median(np.diff(t_cam))) if t_cam.size > 1 else 0.0
+    lost = fired & after & lock_c & ~lock_k
+    offset = _attitude_angle_rad(kicked, control)
+    good = (offset < within_rad) & (lock_k | ~fired)
+    dt = float(np.median(np.diff(tk))) if tk.size > 1 else 1.0
+    need = max(1, int(round(hold_s / dt)))
+    reacq = math.nan
+    run = 0
+    for i in np.flatnonzero(after):
+        run = run + 1 if good[i] else 0
+        if run >= need:
+            reacq = float(tk[i - need + 1] - t_kick_s)
+            break
+    return KickResponse(
+        lock_lost_s=float(np.sum(lost)) * period,
+        reacquisition_time_s=reacq,
+        peak_boresight_error_deg=math.degrees(float(np.max(kicked["boresight_error_rad"][after]))),
+        peak_pointing_offset_deg=math.degrees(float(np.max(offset[after]))),
+        reacquired=bool(math.isfinite(reacq) and reacq <= limit_s),
+    )

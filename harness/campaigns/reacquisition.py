@@ -1,0 +1,153 @@
+"""Reacquisition campaigns: each kicked run paired with its control run (same seed, no kick).
+
+``runner: harness.campaigns.reacquisition:run_kick_pair`` in a campaign YAML makes every run
+also run (once per seed and per set of non-kick overrides, shared by all the kicks that need
+it) the same scenario without ``dust.kicks``, and adds the kick's response against it
+(:func:`harness.metrics.kick_response`) to the run's metrics: ``lock_lost_s``,
+``reacquisition_time_s``, ``peak_boresight_error_deg``, ``peak_pointing_offset_deg``,
+``reacquired``, and the kick's size (``kick_dL_Nms``, ``kick_rate_deg_s`` = |I⁻¹ΔL|).
+
+The response's thresholds belong to the method (like the control run), not to a scenario:
+within :data:`WITHIN_DEG` of the control's attitude for :data:`HOLD_S`, reacquired within
+:data:`LIMIT_S` of the kick. The control's own worst boresight error near closest approach
+(``control_boresight_error_close_deg``) is reported with each run, so a campaign threshold can
+fail a loop whose undisturbed tracking is already off.
+
+Control runs live in ``<campaign folder>/controls/<key>/``, where the key hashes the
+scenario path, the non-kick overrides and the seed; a file lock (``fcntl.flock``) makes the
+first worker that needs one run it and the others wait for it and read it.
+
+Assumptions and limitations: one scripted kick per run (the first, ``dust.kicks[0]``); the
+control shares the kicked run's random streams up to the kick (same seed, same scenario),
+so before the kick the two runs are identical and after it they differ by the kick and by
+the noise of frames that now look different; POSIX file locks (Linux, macOS).
+"""
+
+from __future__ import annotations
+
+import fcntl
+import hashlib
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gnc.dynamics import SpacecraftParams
+from harness.campaigns.runner import RunResult, RunSpec
+from harness.metrics import kick_response, table_arrays
+from harness.orchestrator.loop import AGILE
+from harness.orchestrator.run import run_scenario, run_spec
+from harness.orchestrator.telemetry import read_rows
+
+__all__ = [
+    "HOLD_S",
+    "LIMIT_S",
+    "WITHIN_DEG",
+    "control_overrides",
+    "grain_impulse_Nms",
+    "run_kick_pair",
+]
+
+WITHIN_DEG = 0.05  # [deg] "on the control's pointing": the undisturbed tracking error's size
+HOLD_S = 1.0  # [s] … held for this long
+LIMIT_S = 30.0  # [s] a reacquisition later than this is a failure
+
+
+def control_overrides(overrides: dict[str, Any]) -> dict[str, Any]:
+    """The overrides of the control run: the kicked run's, without any kick."""
+    kept = {k: v for k, v in overrides.items() if not k.startswith("dust.kicks")}
+    kept["dust.kicks"] = []
+    return kept
+
+
+def grain_impulse_Nms(
+    mass_kg: float, v_rel_km_s: float, lever_arm_m: float, beta: float = 1.0
+) -> float:
+    """Angular impulse |ΔL| = β m v ℓ [N m s] of a grain hitting ``lever_arm_m`` from the
+    centre of mass perpendicular to its momentum (the largest a hit at that arm can give;
+    DESIGN.md §7: ΔL = r × (β m v_rel)).
+
+    >>> round(grain_impulse_Nms(10e-6, 70.0, 1.0), 3)  # 10 mg at 70 km/s, 1 m arm
+    0.7
+    """
+    return beta * mass_kg * v_rel_km_s * 1e3 * lever_arm_m
+
+
+def _key(spec: RunSpec, overrides: dict[str, Any]) -> str:
+    text = json.dumps(
+        {"scenario": str(Path(spec.scenario_path).resolve()), "overrides": overrides,
+         "seed": spec.seed},
+        sort_keys=True, default=str,
+    )
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _complete(folder: Path) -> bool:
+    status = folder / "status.json"
+    return status.exists() and json.loads(status.read_text()).get("state") == "complete"
+
+
+def _control(spec: RunSpec) -> Path:
+    """The control run's folder, run now unless another worker ran it already."""
+    overrides = control_overrides(spec.overrides)
+    folder = Path(spec.out_dir).parent / "controls" / _key(spec, overrides)
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    with open(folder.parent / f"{folder.name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            if not _complete(folder):
+                run_scenario(spec.scenario_path, folder, overrides, spec.seed)
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+    if not _complete(folder):
+        raise RuntimeError(f"the control run in {folder} did not complete (see its status.json)")
+    return folder
+
+
+def _kick(out_dir: Path) -> tuple[float, np.ndarray]:
+    scenario = json.loads((out_dir / "scenario.json").read_text())
+    kicks = scenario.get("dust", {}).get("kicks", [])
+    if not kicks or kicks[0].get("dL_Nms") is None:
+        raise ValueError(
+            f"a reacquisition run expects dust.kicks[0] with dL_Nms; {out_dir}/scenario.json "
+            f"has {kicks!r}"
+        )
+    return float(kicks[0]["t_s"]), np.asarray(kicks[0]["dL_Nms"], dtype=np.float64)
+
+
+def run_kick_pair(spec: RunSpec) -> RunResult:
+    """Campaign run function: the kicked run, its control, and the kick's response."""
+    result = run_spec(spec)
+    if result.status != "succeeded":
+        return result
+    try:
+        control = _control(spec)
+        out = Path(spec.out_dir)
+        t_kick, dL = _kick(out)
+        kicked_tel = table_arrays(read_rows(out / "telemetry.csv"))
+        control_tel = table_arrays(read_rows(control / "telemetry.csv"))
+        response = kick_response(
+            kicked_tel, control_tel, t_kick, math.radians(WITHIN_DEG), HOLD_S, LIMIT_S
+        )
+    except (ValueError, OSError, RuntimeError) as err:
+        return RunResult("failed", result.metrics, result.artifacts, f"{type(err).__name__}: {err}")
+    scenario = json.loads((out / "scenario.json").read_text())
+    params = AGILE if scenario.get("gnc", {}).get("spacecraft") == "agile" else SpacecraftParams()
+    rate = np.linalg.solve(params.inertia, dL)
+    paired = {
+        **response.as_metrics(),
+        "kick_dL_Nms": float(np.linalg.norm(dL)),
+        "kick_rate_deg_s": math.degrees(float(np.linalg.norm(rate))),
+        "kick_t_s": t_kick,
+        "control_boresight_error_close_deg": float(
+            json.loads((control / "metrics.json").read_text())["boresight_error_close_deg"]
+        ),
+    }
+    (out / "reacquisition.json").write_text(
+        json.dumps({**paired, "control_run": str(control)}, indent=2)
+    )
+    metrics = {**result.metrics, **{k: v for k, v in paired.items() if math.isfinite(v)}}
+    artifacts = {**result.artifacts, "control_telemetry": str(control / "telemetry.csv")}
+    return RunResult("succeeded", metrics, artifacts, None)
