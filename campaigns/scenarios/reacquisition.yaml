@@ -1,6 +1,7 @@
-# Reacquisition after a scripted dust kick: the campaign varies the kick's angular impulse and
-# time around closest approach; the metrics are the time back to tracking (boresight within
-# 0.1° of the nucleus for 1 s) and whether it happened before the run ends.
+# Reacquisition after a scripted dust kick: the campaign (campaigns/reacquisition.yaml) varies
+# the kick's angular impulse, axis and time around closest approach and pairs each run with a
+# control run without the kick. Without a kick this scenario is the undisturbed-tracking case
+# of the README (agile preset, PD with the filter's rate and acceleration feed-forward).
 name: reacquisition
 seed: 2000
 scene: ../scenes/close.yaml
