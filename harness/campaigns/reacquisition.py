@@ -17,6 +17,11 @@ Control runs live in ``<campaign folder>/controls/<key>/``, where the key hashes
 scenario path, the non-kick overrides and the seed; a file lock (``fcntl.flock``) makes the
 first worker that needs one run it and the others wait for it and read it.
 
+The campaign summary (:func:`write_summary`, ``scripts/reacquisition_summary.py``): success
+rate, reacquisition time, lock lost and peak error per kick axis, size and time, over seeds,
+as JSON, a Markdown table and a plot against the kick's angular impulse with the impulses of
+dust grains (1–200 mg at 70 km/s on the shield's lever arm) marked on its axis.
+
 Assumptions and limitations: one scripted kick per run (the first, ``dust.kicks[0]``); the
 control shares the kicked run's random streams up to the kick (same seed, same scenario),
 so before the kick the two runs are identical and after it they differ by the kick and by
@@ -45,9 +50,14 @@ __all__ = [
     "HOLD_S",
     "LIMIT_S",
     "WITHIN_DEG",
+    "collect",
     "control_overrides",
     "grain_impulse_Nms",
+    "markdown_table",
+    "plot_summary",
     "run_kick_pair",
+    "summarise",
+    "write_summary",
 ]
 
 WITHIN_DEG = 0.05  # [deg] "on the control's pointing": the undisturbed tracking error's size
@@ -151,3 +161,108 @@ def run_kick_pair(spec: RunSpec) -> RunResult:
     metrics = {**result.metrics, **{k: v for k, v in paired.items() if math.isfinite(v)}}
     artifacts = {**result.artifacts, "control_telemetry": str(control / "telemetry.csv")}
     return RunResult("succeeded", metrics, artifacts, None)
+
+
+# ---------------------------------------------------------------- campaign summary
+GRAIN_MASSES_MG = (1.0, 10.0, 50.0, 100.0, 200.0)  # marked on the kick axis of the summary plot
+
+
+def collect(campaign_dir: str | Path) -> list[dict[str, Any]]:
+    """Every paired run's response (``run_*/reacquisition.json``) with its kick's axis."""
+    rows = []
+    for f in sorted(Path(campaign_dir).glob("run_*/reacquisition.json")):
+        r = json.loads(f.read_text())
+        _, dL = _kick(f.parent)
+        r["axis"] = "xyz"[int(np.argmax(np.abs(dL)))]
+        r["seed"] = json.loads((f.parent / "scenario.json").read_text()).get("seed")
+        rows.append(r)
+    return rows
+
+
+def summarise(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per (axis, kick size, kick time), over seeds: success rate, mean reacquisition time
+    (of the reacquired runs), mean lock lost, worst peak boresight error."""
+    groups: dict[tuple[str, float, float], list[dict[str, Any]]] = {}
+    for r in rows:
+        groups.setdefault((r["axis"], r["kick_dL_Nms"], r["kick_t_s"]), []).append(r)
+    out = []
+    for (axis, size, t), rs in sorted(groups.items()):
+        times = [r["reacquisition_time_s"] for r in rs if r["reacquired"]]
+        out.append({
+            "axis": axis, "kick_dL_Nms": size, "kick_t_s": t, "runs": len(rs),
+            "kick_rate_deg_s": rs[0]["kick_rate_deg_s"],
+            "success_rate": float(np.mean([r["reacquired"] for r in rs])),
+            "reacquisition_time_s": float(np.mean(times)) if times else math.nan,
+            "lock_lost_s": float(np.mean([r["lock_lost_s"] for r in rs])),
+            "peak_boresight_error_deg": float(max(r["peak_boresight_error_deg"] for r in rs)),
+        })
+    return out
+
+
+def markdown_table(summary: list[dict[str, Any]]) -> str:
+    """The summary as a Markdown table (the README's)."""
+    head = ("| axis | ΔL [N m s] | Δω [°/s] | kick t [s] | lock lost [s] | reacquisition [s] "
+            "| peak error [°] | success |\n|---|---|---|---|---|---|---|---|\n")
+    return head + "".join(
+        f"| {s['axis']} | {s['kick_dL_Nms']:g} | {s['kick_rate_deg_s']:.3f} | {s['kick_t_s']:+g} "
+        f"| {s['lock_lost_s']:.1f} | {s['reacquisition_time_s']:.1f} "
+        f"| {s['peak_boresight_error_deg']:.2f} | {s['success_rate']:.0%} |\n"
+        for s in summary
+    )
+
+
+def plot_summary(
+    summary: list[dict[str, Any]], path: str | Path, v_rel_km_s: float = 70.0,
+    lever_arm_m: float = 0.77,
+) -> Path:
+    """Success rate and reacquisition time against the kick's angular impulse, one line per
+    (axis, kick time), with the impulse of 1–200 mg grains at ``v_rel_km_s`` on a
+    ``lever_arm_m`` arm (β = 1) marked on the axis."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax_t, ax_s) = plt.subplots(2, 1, figsize=(7.5, 7), sharex=True)
+    keys = sorted({(s["axis"], s["kick_t_s"]) for s in summary})
+    for axis, t in keys:
+        ss = [s for s in summary if s["axis"] == axis and s["kick_t_s"] == t]
+        x = [s["kick_dL_Nms"] for s in ss]
+        style = "-o" if axis == "y" else "--s"
+        label = f"about {axis}_B, kick at {t:+g} s"
+        ax_t.plot(x, [s["reacquisition_time_s"] for s in ss], style, label=label)
+        ax_s.plot(x, [s["success_rate"] for s in ss], style, label=label)
+    for m_mg in GRAIN_MASSES_MG:
+        dl = grain_impulse_Nms(m_mg * 1e-6, v_rel_km_s, lever_arm_m)
+        for ax in (ax_t, ax_s):
+            ax.axvline(dl, color="0.7", lw=0.8, zorder=0)
+        ax_t.annotate(f"{m_mg:g} mg", (dl, 1.0), xycoords=("data", "axes fraction"),
+                      rotation=90, va="top", ha="right", fontsize=8, color="0.4")
+    ax_t.set_xscale("log")
+    ax_t.set_ylabel("reacquisition time [s]\n(kick → locked, within 0.05° of control)")
+    ax_s.set_ylabel("success rate")
+    ax_s.set_ylim(-0.05, 1.05)
+    ax_s.set_xlabel(f"kick angular impulse |ΔL| [N m s]  (grey: grains at {v_rel_km_s:g} km/s, "
+                    f"{lever_arm_m:g} m arm)")
+    ax_t.legend(fontsize=7, ncol=2)
+    ax_t.grid(alpha=0.3, which="both")
+    ax_s.grid(alpha=0.3, which="both")
+    fig.tight_layout()
+    p = Path(path)
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    return p
+
+
+def write_summary(campaign_dir: str | Path, out_dir: str | Path | None = None) -> Path:
+    """``reacquisition_summary.{json,md,png}`` of a campaign folder; returns the JSON's path."""
+    out = Path(out_dir or campaign_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    summary = summarise(collect(campaign_dir))
+    if not summary:
+        raise ValueError(f"no run_*/reacquisition.json under {campaign_dir}")
+    (out / "reacquisition_summary.md").write_text(markdown_table(summary))
+    plot_summary(summary, out / "reacquisition_summary.png")
+    path = out / "reacquisition_summary.json"
+    path.write_text(json.dumps(summary, indent=2))
+    return path
