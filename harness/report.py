@@ -121,7 +121,7 @@ def _fig_pointing(tel: dict[str, Any], kicks: list[float], path: Path) -> None:
         label="boresight error",
     )
     modes = tel["mode"]
-    for m, colour in (("search", "C3"), ("reacquire", "C4")):
+    for m, colour in (("search", "C3"), ("reacquire", "C4"), ("handover", "C1")):
         sel = modes == m
         if sel.any():
             ax.plot(
@@ -398,6 +398,41 @@ def _cameras_html(info: dict[str, Any], values: dict[str, float],
     )
 
 
+_MODE_EVENTS = ("lock_lost", "handover", "search", "search_again", "reacquiring", "relocked")
+
+
+def _reacquisition_html(run: Path, events: list[dict[str, Any]], have_event_table: bool) -> str:
+    """The pointing mode's lock-loss and reacquisition events and, for a run paired with a
+    control run (``reacquisition.json``, harness/campaigns/reacquisition.py), the kick's
+    response to it."""
+    out = ""
+    mode_events = [e for e in events if e["event"] in _MODE_EVENTS]
+    if mode_events and not have_event_table:
+        rows = "".join(
+            f"<tr><td>{e['t_s']:.3f}</td><td>{html.escape(e['event'])}</td><td>"
+            + html.escape(", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
+                                    for k, v in e.items() if k not in ("t_s", "event")))
+            + "</td></tr>"
+            for e in mode_events
+        )
+        out += ("<h2>Events: lock loss, search and reacquisition</h2>"
+                "<table border='1' cellpadding='3' style='border-collapse:collapse'>"
+                f"<tr><th>t [s]</th><th>event</th><th>detail</th></tr>{rows}</table>")
+    paired = run / "reacquisition.json"
+    if paired.exists():
+        r = json.loads(paired.read_text())
+        rows = "".join(
+            f"<tr><td>{html.escape(k)}</td><td style='text-align:right'>"
+            f"{v:.4g}</td></tr>" if isinstance(v, float) else
+            f"<tr><td>{html.escape(k)}</td><td>{html.escape(str(v))}</td></tr>"
+            for k, v in r.items()
+        )
+        out += ("<h2>Kick against the control run (same seed, no kick)</h2>"
+                "<table border='1' cellpadding='3' style='border-collapse:collapse'>"
+                f"{rows}</table>")
+    return out
+
+
 def write_report(run: Path) -> Path:
     """(Re)write ``run/report.html`` and its figures from what the run folder holds."""
     run = Path(run)
@@ -455,6 +490,7 @@ def write_report(run: Path) -> Path:
             info, metrics.values, events
         )
     (run / "metrics.json").write_text(json.dumps(metrics.values, indent=2))
+    cameras_html += _reacquisition_html(run, events, bool(cameras_html))
     complete = status.get("state") == "complete"
     frames_text = f"{status.get('frames', 0)} frames"
     if cam_frames:  # several cameras: the status counts loop ticks

@@ -45,6 +45,7 @@ from harness.metrics import kick_response, table_arrays
 from harness.orchestrator.loop import AGILE
 from harness.orchestrator.run import run_scenario, run_spec
 from harness.orchestrator.telemetry import read_rows
+from harness.report import write_report
 
 __all__ = [
     "HOLD_S",
@@ -158,6 +159,7 @@ def run_kick_pair(spec: RunSpec) -> RunResult:
     (out / "reacquisition.json").write_text(
         json.dumps({**paired, "control_run": str(control)}, indent=2)
     )
+    write_report(out)  # again: with the response to the kick
     metrics = {**result.metrics, **{k: v for k, v in paired.items() if math.isfinite(v)}}
     artifacts = {**result.artifacts, "control_telemetry": str(control / "telemetry.csv")}
     return RunResult("succeeded", metrics, artifacts, None)
