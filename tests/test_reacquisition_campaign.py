@@ -3,6 +3,7 @@
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from harness.campaigns.cli import campaign_main
@@ -65,3 +66,38 @@ def test_camera_lost_never_reacquired_fails_the_threshold(tmp_path: Path) -> Non
     checks = report["verdict"]["checks"]
     assert [c["passed"] for c in checks if c["metric"] == "reacquired"] == [False]
     assert report["verdict"]["failed_runs"] == [] and not report["verdict"]["passed"]
+
+
+@pytest.mark.slow
+def test_undisturbed_tracking_and_coma_only_frames_in_the_closed_loop(tmp_path: Path) -> None:
+    """Validation Test Description: the reacquisition scenario (70 km/s, 1000 km, 128² GL
+    NAVCAM at 5 Hz, agile preset, PD with the filter's rate and acceleration feed-forward)
+    from −20 s: from −10 s to the kick at closest approach the boresight stays within 0.05° of
+    the true nucleus (the README's undisturbed figure; 0.82° at CA when the reference led
+    the state by a tick). Then a 10 N m s kick about y_B at t = 0 throws the nucleus out of
+    the field: every camera frame whose true nucleus pixel lies outside the 128² sensor has
+    no nucleus lock (COMA_ONLY or another non-lock state, never NSO_LOCKED/FULL_LOCK) and
+    no valid LOS reaches the filter (checked a tick later, the link's latency); there is at least one such frame, and at least one reported as
+    COMA_ONLY."""
+    from harness.metrics import NUCLEUS_LOCK_STATES, table_arrays
+    from harness.orchestrator.run import run_scenario
+    from harness.orchestrator.telemetry import read_rows
+
+    scenario = ROOT / "campaigns" / "scenarios" / "reacquisition.yaml"
+    run_scenario(scenario, tmp_path / "run", {
+        "time.t_start_s": -20.0, "time.t_end_s": 8.0,
+        "dust.kicks": [{"t_s": 0.0, "dL_Nms": [0.0, 10.0, 0.0]}],
+    }, seed=2000)
+    tel = table_arrays(read_rows(tmp_path / "run" / "telemetry.csv"))
+    t = tel["t_s"]
+    before = (t >= -10.0) & (t <= 0.0)
+    assert np.degrees(tel["boresight_error_rad"][before].max()) <= 0.05
+    x, y = tel["x_true_px"], tel["y_true_px"]
+    outside = (t > 0.0) & ~((x >= 0) & (x <= 127) & (y >= 0) & (y <= 127))
+    assert outside.sum() >= 3
+    assert not np.isin(tel["lock_state"][outside], NUCLEUS_LOCK_STATES).any()
+    # a LOS arrives one tick after its frame (50 ms latency): ticks whose frame and the one
+    # before were outside
+    both = outside & np.concatenate([[False], outside[:-1]])
+    assert not (tel["meas_valid"][both] > 0.5).any()
+    assert (tel["lock_state"][outside] == "COMA_ONLY").any()
