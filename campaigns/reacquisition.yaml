@@ -8,14 +8,15 @@
 #
 # The kicks, with the agile spacecraft (I = diag(500, 450, 400) kg m², 2 N m / 40 N m s wheels):
 #   about y_B (the axis the line of sight turns about: the boresight swings in the fly-by plane)
-#     0.5 / 2 / 5 / 10 N m s → 0.064 / 0.25 / 0.64 / 1.27 °/s; torque-limited stopping angle
-#     ω²/(2·τ/I) = 0.01 / 0.12 / 0.80 / 3.2° against the NAVCAM's 2.5° half-field: the 10 N m s
-#     kick takes the nucleus out of the field, the smaller ones do not.
-#   about z_B (roll about the boresight): 0.072 / 0.29 / 0.72 / 1.43 °/s; the nucleus stays in
+#     0.5 / 2 / 5 / 15 N m s → 0.064 / 0.25 / 0.64 / 1.91 °/s; torque-limited stopping angle
+#     ω²/(2·τ/I) = 0.01 / 0.12 / 0.80 / 7.2° against the NAVCAM's 2.5° half-field: the 15 N m s
+#     kick takes the nucleus out of the field, the smaller ones do not (measured peaks: 0.06 /
+#     0.2 / 0.6–1.2°; a 10 N m s kick peaks at 2.3° at −20 s and stays in the field there).
+#   about z_B (roll about the boresight): 0.072 / 0.29 / 0.72 / 2.15 °/s; the nucleus stays in
 #     the field whatever the roll, so only the attitude has to come back.
 #   A grain hitting the −x_B shield (the ram face at CA) gives ΔL = β m v ℓ about y or z, never
 #   about x; with ℓ ≤ 0.77 m (the panel's half-height plus the CoM offset) and β = 1 at 70 km/s
-#   the kicks are grains of 9 / 37 / 93 / 186 mg (1 mg: 0.054 N m s, 50 mg: 2.7 N m s).
+#   the kicks are grains of 9 / 37 / 93 / 278 mg (1 mg: 0.054 N m s, 50 mg: 2.7 N m s).
 name: reacquisition
 description: Kick size × axis × time → lock lost, reacquisition time (vs control run), success rate.
 scenario: scenarios/reacquisition.yaml
@@ -27,11 +28,11 @@ vary:
       - [0.0, 0.5, 0.0]
       - [0.0, 2.0, 0.0]
       - [0.0, 5.0, 0.0]
-      - [0.0, 10.0, 0.0]
+      - [0.0, 15.0, 0.0]
       - [0.0, 0.0, 0.5]
       - [0.0, 0.0, 2.0]
       - [0.0, 0.0, 5.0]
-      - [0.0, 0.0, 10.0]
+      - [0.0, 0.0, 15.0]
     dust.kicks[0].t_s: [-20.0, 0.0, 20.0]
 monte_carlo: {seeds: 3, base_seed: 2000}
 metrics:

@@ -57,7 +57,7 @@ from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from dpu_interfaces.links.supervision import DpuLostError
-from dpu_interfaces.protocol import Telemetry
+from dpu_interfaces.protocol import LockState, Telemetry
 from dpu_interfaces.protocol.messages import NUCLEUS_LOCKS
 from dpu_interfaces.sim.camera import CameraModel
 from dpu_interfaces.sim.pipeline import PipelineConfig
@@ -730,7 +730,7 @@ class Orchestrator:
                                 u.name,
                             ),
                         )
-                elif tm.nsos and tm.lock_state in NUCLEUS_LOCKS:  # coma only: no nucleus LOS
+                elif tm.nsos and tm.lock_state is not LockState.COMA_ONLY:
                     nso = tm.nsos[0]
                     if tm.q_valid and self.att is None:
                         q_CN_meas = np.asarray(tm.q_CN)
@@ -754,10 +754,15 @@ class Orchestrator:
                         # the star trackers' attitude error is shared by every camera
                         common_sigma_rad=0.0 if self.att is None else self.att.sigma_rad,
                     )
-                    u.latency.push(t_meas, meas)
+                    # a nucleus LOS only from a nucleus lock; while acquiring, the
+                    # candidate's CoB is recorded but not delivered
+                    locked = tm.lock_state in NUCLEUS_LOCKS
+                    u.latency.push(
+                        t_meas, meas if locked else dataclasses.replace(meas, valid=False)
+                    )
                     cob = (nso.x_px, nso.y_px, nso.flux_dn, nso.snr)
                     u_true_N = -r / np.linalg.norm(r)
-                    los_err = float(
+                    los_err = nan if not locked else float(
                         math.acos(float(np.clip(np.dot(meas.u_N, u_true_N), -1.0, 1.0)))
                     )
                 else:
