@@ -77,8 +77,8 @@ def test_undisturbed_tracking_and_coma_only_frames_in_the_closed_loop(tmp_path: 
     the state by a tick). Then a 10 N m s kick about y_B at t = 0 throws the nucleus out of
     the field: every camera frame whose true nucleus pixel lies outside the 128² sensor has
     no nucleus lock (COMA_ONLY or another non-lock state, never NSO_LOCKED/FULL_LOCK) and
-    no valid LOS reaches the filter (checked a tick later, the link's latency); there is at least one such frame, and at least one reported as
-    COMA_ONLY."""
+    no valid LOS reaches the filter (checked a tick later, the link's latency); there are at
+    least three such frames, at least one of them reported as COMA_ONLY."""
     from harness.metrics import NUCLEUS_LOCK_STATES, table_arrays
     from harness.orchestrator.run import run_scenario
     from harness.orchestrator.telemetry import read_rows
