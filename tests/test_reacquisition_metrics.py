@@ -138,3 +138,25 @@ def test_control_overrides_and_grain_impulse() -> None:
     ov = {"dust.kicks[0].dL_Nms": [0, 1, 0], "dust.kicks[0].t_s": 0.0, "time.t_end_s": 9.0}
     assert control_overrides(ov) == {"time.t_end_s": 9.0, "dust.kicks": []}
     assert grain_impulse_Nms(50e-6, 70.0, 0.77) == pytest.approx(2.695)
+
+
+def test_campaign_summary_groups_and_table() -> None:
+    """Validation Test Description: the campaign summary groups runs by (axis, size, time):
+    two seeds of one kick, one reacquired in 4 s and one re-locked only after 40 s (beyond the
+    limit), give a success rate of 0.5 and a mean reacquisition time of 22 s; a kick never
+    re-locked shows "never" in the Markdown table."""
+    from harness.campaigns.reacquisition import markdown_table, summarise
+
+    base = {"axis": "y", "kick_dL_Nms": 5.0, "kick_t_s": 0.0, "kick_rate_deg_s": 0.64,
+            "lock_lost_s": 1.0, "peak_boresight_error_deg": 1.0}
+    rows = [
+        {**base, "reacquisition_time_s": 4.0, "reacquired": 1.0},
+        {**base, "reacquisition_time_s": 40.0, "reacquired": 0.0},
+        {**base, "kick_dL_Nms": 15.0, "reacquisition_time_s": math.nan, "reacquired": 0.0},
+    ]
+    s = summarise(rows)
+    assert [(x["kick_dL_Nms"], x["runs"], x["success_rate"]) for x in s] == [
+        (5.0, 2, 0.5), (15.0, 1, 0.0)
+    ]
+    assert s[0]["reacquisition_time_s"] == pytest.approx(22.0)
+    assert "| never |" in markdown_table(s) and "| 22.0 |" in markdown_table(s)

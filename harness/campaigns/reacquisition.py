@@ -182,14 +182,15 @@ def collect(campaign_dir: str | Path) -> list[dict[str, Any]]:
 
 
 def summarise(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Per (axis, kick size, kick time), over seeds: success rate, mean reacquisition time
-    (of the reacquired runs), mean lock lost, worst peak boresight error."""
+    """Per (axis, kick size, kick time), over seeds: success rate (reacquired within the
+    limit), mean reacquisition time of the runs that re-locked at all (also those beyond the
+    limit: the table shows how late), mean lock lost, worst peak boresight error."""
     groups: dict[tuple[str, float, float], list[dict[str, Any]]] = {}
     for r in rows:
         groups.setdefault((r["axis"], r["kick_dL_Nms"], r["kick_t_s"]), []).append(r)
     out = []
     for (axis, size, t), rs in sorted(groups.items()):
-        times = [r["reacquisition_time_s"] for r in rs if r["reacquired"]]
+        times = [r["reacquisition_time_s"] for r in rs if math.isfinite(r["reacquisition_time_s"])]
         out.append({
             "axis": axis, "kick_dL_Nms": size, "kick_t_s": t, "runs": len(rs),
             "kick_rate_deg_s": rs[0]["kick_rate_deg_s"],
@@ -207,7 +208,10 @@ def markdown_table(summary: list[dict[str, Any]]) -> str:
             "| peak error [°] | success |\n|---|---|---|---|---|---|---|---|\n")
     return head + "".join(
         f"| {s['axis']} | {s['kick_dL_Nms']:g} | {s['kick_rate_deg_s']:.3f} | {s['kick_t_s']:+g} "
-        f"| {s['lock_lost_s']:.1f} | {s['reacquisition_time_s']:.1f} "
+        f"| {s['lock_lost_s']:.1f} | "
+        + (f"{s['reacquisition_time_s']:.1f}" if math.isfinite(s["reacquisition_time_s"])
+           else "never")
+        + " "
         f"| {s['peak_boresight_error_deg']:.2f} | {s['success_rate']:.0%} |\n"
         for s in summary
     )
@@ -240,6 +244,7 @@ def plot_summary(
             ax.axvline(dl, color="0.7", lw=0.8, zorder=0)
         ax_t.annotate(f"{m_mg:g} mg", (dl, 1.0), xycoords=("data", "axes fraction"),
                       rotation=90, va="top", ha="right", fontsize=8, color="0.4")
+    ax_t.axhline(LIMIT_S, color="r", ls=":", lw=1.0, label=f"limit {LIMIT_S:g} s")
     ax_t.set_xscale("log")
     ax_t.set_ylabel("reacquisition time [s]\n(kick → locked, within 0.05° of control)")
     ax_s.set_ylabel("success rate")
