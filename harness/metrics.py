@@ -255,8 +255,8 @@ class KickResponse:
 
 
 def _attitude_angle_rad(a: dict[str, NDArray], b: dict[str, NDArray]) -> F64:
-    qa = np.stack([a[f"q_{c}"] for c in "xyzw"], 1)
-    qb = np.stack([b[f"q_{c}"] for c in "xyzw"], 1)
+    qa = np.stack([a[f"q_BN_{c}"] for c in "xyzw"], 1)
+    qb = np.stack([b[f"q_BN_{c}"] for c in "xyzw"], 1)
     return (Rotation.from_quat(qa) * Rotation.from_quat(qb).inv()).magnitude()
 
 

@@ -21,7 +21,7 @@ def _table(t, pitch_deg, locked, fired=None):
     q = Rotation.from_rotvec(np.outer(np.radians(pitch_deg), [0.0, 1.0, 0.0])).as_quat()
     return {
         "t_s": np.asarray(t, dtype=np.float64),
-        "q_x": q[:, 0], "q_y": q[:, 1], "q_z": q[:, 2], "q_w": q[:, 3],
+        "q_BN_x": q[:, 0], "q_BN_y": q[:, 1], "q_BN_z": q[:, 2], "q_BN_w": q[:, 3],
         "lock_state": np.where(locked, "NSO_LOCKED", "COMA_ONLY").astype(object),
         "cam_fired": np.ones(len(t)) if fired is None else np.asarray(fired, np.float64),
         "boresight_error_rad": np.radians(np.abs(pitch_deg) + 0.01),
