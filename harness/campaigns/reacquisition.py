@@ -42,7 +42,7 @@ import numpy as np
 from gnc.dynamics import SpacecraftParams
 from harness.campaigns.runner import RunResult, RunSpec
 from harness.metrics import kick_response, table_arrays
-from harness.orchestrator.loop import AGILE
+from harness.orchestrator.components import AGILE
 from harness.orchestrator.run import run_scenario, run_spec
 from harness.orchestrator.telemetry import read_rows
 from harness.report import write_report
