@@ -34,7 +34,7 @@ from harness.scenario import Scenario
 from harness.sources import TrajectorySource
 from renderer.coma_model import default_bins
 from renderer.nucleus import equivalent_radius_km
-from renderer.scene import Effects, Scene
+from renderer.scene import Scene
 from renderer.scene_yaml import load_scene
 from renderer.stars import StarCatalogue, load_catalogue
 
@@ -108,15 +108,6 @@ def rendered_catalogue(sc: Scenario) -> StarCatalogue | None:
     return load_catalogue(
         s.catalogue, None if s.path is None else sc.resolve(s.path), None, s.epoch_jyear
     )
-
-
-def _backend_effects(effects: Effects, backend: str) -> Effects:
-    """The scene's switches as this backend can honour them: the GL renderer integrates the
-    coma in a fragment shader per pixel, so an undecided ``coma_per_pixel`` is on there (the
-    telemetry then says what ran)."""
-    if backend == "gl" and effects.coma_per_pixel is None:
-        return dataclasses.replace(effects, coma_per_pixel=True)
-    return effects
 
 
 def kick_impulse(k: Any, params: SpacecraftParams) -> AngularImpulse:
@@ -217,11 +208,8 @@ def build_units(
             cam.intrinsics, cam.display, sc.render.backend, chain_seed, catalogue,
             camera_model=model,
         )
-        scene = dataclasses.replace(
-            base_scene,
-            camera=cam.intrinsics,
-            effects=_backend_effects(base_scene.effects, sc.render.backend),
-        )
+        # (the GL renderer honours coma_per_pixel too: renderer.gl.coma_reduced)
+        scene = dataclasses.replace(base_scene, camera=cam.intrinsics)
         units.append(
             CameraUnit(
                 cam=cam,
