@@ -39,7 +39,8 @@ def free_port() -> int:
 
 
 def start_service(tmp: Path, db_url: str, port: int, campaigns_dir: Path = DATA_DIR,
-                  runners: str = TOY_RUNNER) -> subprocess.Popen[bytes]:
+                  runners: str = TOY_RUNNER,
+                  allowed_paths: tuple[Path, ...] = ()) -> subprocess.Popen[bytes]:
     """``comet-hil serve`` as a real uvicorn subprocess (own session, so a SIGKILL of its
     process group also takes its worker processes, like a machine crash)."""
     env = {
@@ -49,6 +50,7 @@ def start_service(tmp: Path, db_url: str, port: int, campaigns_dir: Path = DATA_
         "COMET_HIL_API_TOKEN": TOKEN,
         "COMET_HIL_RUNNERS": runners,
         "COMET_HIL_BENCHES": "bench-a",
+        "COMET_HIL_ALLOWED_PATHS": os.pathsep.join(str(p) for p in allowed_paths),
     }
     with open(tmp / f"service_{port}.log", "ab") as log:  # the child keeps its own copy
         proc = subprocess.Popen(

@@ -113,7 +113,9 @@ def service(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Service_]:
     db_url = f"sqlite:///{tmp / 'pages.db'}"
     _record_nights(tmp, db_url)
     port = free_port()
-    proc = start_service(tmp, db_url, port, runners=f"{TOY_RUNNER},{REAL_RUNNER}")
+    # tiny_flyby.yaml flies the shipped close scene: the repo's campaigns/ is an allowed root
+    proc = start_service(tmp, db_url, port, runners=f"{TOY_RUNNER},{REAL_RUNNER}",
+                         allowed_paths=(REPO / "campaigns",))
     url = f"http://127.0.0.1:{port}"
     try:
         ids = []
