@@ -11,7 +11,7 @@ import pytest
 from campaign_fixtures import toy_campaign_text
 from fastapi.testclient import TestClient
 from pydantic import ValidationError
-from service_fixtures import AUTH, TOKEN, YAML, service_settings
+from service_fixtures import AUTH, REPO, TOKEN, YAML, service_settings
 
 from harness.campaigns.schema import parse_campaign_text
 from harness.service.app import create_app
@@ -127,6 +127,34 @@ def test_json_submit_errors_and_cancel(client: TestClient) -> None:
     missing = "00000000-0000-0000-0000-000000000000"
     r = client.get(f"/campaigns/{missing}", headers=AUTH)
     assert r.status_code == 404 and r.json() == {"detail": "Campaign not found"}
+
+
+def test_reacquisition_campaign_is_accepted_with_the_default_runners(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Validation Test Description: with the service's default allowed runners (nothing
+    configured), the shipped campaigns/reacquisition.yaml — runner
+    harness.campaigns.reacquisition:run_kick_pair — is admitted: 202 with its 8 kicks × 3
+    times × 3 seeds = 72 runs, stored as queued with that runner; a runner outside the
+    defaults is still a 422 on 'runner'. (Admission only: the runs are not started here;
+    tests/test_reacquisition_campaign.py runs the run function.)"""
+    settings = Settings(
+        environment="test", api_token=TOKEN, database_url=f"sqlite:///{tmp_path / 'svc.db'}",
+        data_dir=tmp_path / "data", campaigns_dir=REPO / "campaigns",
+    )
+    text = (REPO / "campaigns" / "reacquisition.yaml").read_text()
+    with TestClient(create_app(settings)) as c:
+        submitted: list[str] = []
+        monkeypatch.setattr(c.app.state.manager, "submit", submitted.append)
+        r = c.post("/campaigns", content=text, headers=YAML)
+        assert r.status_code == 202, r.text
+        assert r.json()["n_runs"] == 72 and submitted == [r.json()["id"]]
+        stored = c.app.state.store.get_campaign(r.json()["id"])
+        assert stored.status == "queued"
+        assert stored.spec["runner"] == "harness.campaigns.reacquisition:run_kick_pair"
+        other = text.replace("harness.campaigns.reacquisition:run_kick_pair", "os:getcwd")
+        r = c.post("/campaigns", content=other, headers=YAML)
+        assert r.status_code == 422 and r.json()["detail"][0]["key"] == "runner"
 
 
 def test_second_hil_campaign_on_a_busy_bench_is_refused(client: TestClient) -> None:

@@ -57,7 +57,6 @@ from gnc import (
     MPCController,
     PDController,
     PointingGuidance,
-    PointingModeManager,
     SpacecraftParams,
 )
 from gnc.dynamics import AttitudeState
@@ -81,7 +80,7 @@ from harness.orchestrator.components import (
 from harness.orchestrator.dpu_session import open_dpu_session
 from harness.orchestrator.events import EventLog
 from harness.orchestrator.expose import ExposeStage, Shot
-from harness.orchestrator.gnc_stage import GncStage
+from harness.orchestrator.gnc_stage import GncStage, pointing_modes
 from harness.orchestrator.plan import PlanStage
 from harness.orchestrator.record import RecordStage, tick_record
 from harness.orchestrator.records import TickRecord, TimingRecord
@@ -192,7 +191,7 @@ class Orchestrator:
             FusedNavFilter(horizon_ns=horizon),
             PointingGuidance(np.eye(3)),
             ctrl,
-            PointingModeManager(),
+            pointing_modes(self.units),
             AttitudeEstimator() if has_star_trackers else None,
             Gyro(GyroParams(), rng_gyro),
             rng_attitude,

@@ -59,7 +59,12 @@ class Settings(BaseModel):
     database_url: str = "sqlite:///comet_hil.db"
     data_dir: Path = Path("runs/service")  # run outputs, plots, reports
     campaigns_dir: Path = Path("campaigns")  # submitted scenario paths resolve here
-    allowed_runners: tuple[str, ...] = ("harness.orchestrator.run:run_spec",)
+    # the campaign run functions a submission may name: a scenario run, and a kicked run
+    # paired with its control run (campaigns/reacquisition.yaml)
+    allowed_runners: tuple[str, ...] = (
+        "harness.orchestrator.run:run_spec",
+        "harness.campaigns.reacquisition:run_kick_pair",
+    )
     benches: tuple[str, ...] = ()
     max_concurrent_campaigns: int = Field(default=2, ge=1, le=64)
     max_queued_campaigns: int = Field(default=10_000, ge=1)
