@@ -69,6 +69,7 @@ carry them; bearing biases are poorly observable on a straight fly-by).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -84,6 +85,7 @@ __all__ = [
     "AttitudeEstimator",
     "AttitudeMeasurement",
     "FusedNavFilter",
+    "GaussMarkovBlock",
     "LosMeasurement",
     "SourceCounts",
     "NavEstimate",
@@ -93,7 +95,10 @@ __all__ = [
     "cv_process_noise",
     "ekf_predict",
     "ekf_update_los",
+    "ekf_update_los_aug",
     "ekf_update_los_joint",
+    "gm_transition",
+    "los_covariance",
     "los_jacobian",
     "nees",
 ]
@@ -232,6 +237,91 @@ def ekf_update_los_joint(
     return xi, _sym(ImKH @ P @ ImKH.T + K @ R @ K.T)
 
 
+def gm_transition(
+    S_old: ArrayLike, S_new: ArrayLike, tau_s: float, dt_s: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Transition A and discrete noise Q of a first-order Gauss–Markov vector over Δt whose
+    steady-state covariance moves from S_old to S_new (3×3 each).
+
+    b = L(t) z with z a unit-variance Gauss–Markov process, z_{k+1} = φ z_k + √(1 − φ²) w,
+    φ = e^{−Δt/τ} (Gelb 1974, §3.8, Table 3.8-1; Brown & Hwang 2012, §4.2.2), and L the
+    Cholesky factor of the covariance: A = φ L_new L_old⁻¹, Q = (1 − φ²) S_new, so a prior of
+    covariance S_old becomes S_new exactly (a shaping filter whose σ follows the geometry:
+    the centroid bias grows as the range closes). τ = ∞ is a constant bias, τ → 0 white."""
+    S_old = np.asarray(S_old, dtype=np.float64)
+    S_new = np.asarray(S_new, dtype=np.float64)
+    phi = 0.0 if tau_s <= 0 else math.exp(-dt_s / tau_s) if math.isfinite(tau_s) else 1.0
+    L_new = np.linalg.cholesky(S_new)
+    L_old = np.linalg.cholesky(S_old)
+    A = phi * np.linalg.solve(L_old.T, L_new.T).T
+    return A, (1.0 - phi * phi) * S_new
+
+
+def ekf_update_los_aug(
+    x: ArrayLike, P: ArrayLike, u_meas_N: ArrayLike, sigma_rad: ArrayLike,
+    bias_col: Sequence[int], att_col: int = -1, common_cov_N: ArrayLike | None = None,
+    iterations: int = 3,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Iterated-EKF update (Joseph form) of an augmented state [r, v, extra…] with m
+    simultaneous LOS (m, 3); returns (x⁺, P⁺, ν per measurement from the prior, each alone).
+
+    Measurement model, linear in the extra states: u_meas = û(r) + δθ × û + b_i + n_i with
+    b_i the centre-of-brightness bias of measurement i's camera (3 states, N components,
+    starting at column ``bias_col[i]``; −1: none) and δθ the error of the attitude every
+    LOS is referred to (3 states at ``att_col``; −1: none): h_i = E_i (û + b_i) − E_i [û×] δθ
+    (a small rotation δθ moves û by δθ × û = −[û×] δθ), so H_b = E_i, H_δθ = −E_i [û_i×]
+    (Crassidis & Junkins 2012, §2.5 and §7.2, a bias estimated as a state). ``common_cov_N``
+    (3×3): an attitude error left white, R += A P_c Aᵀ with A_i = E_i [û_i×] (as
+    :func:`ekf_update_los_joint`). No gating: gate with ν first."""
+    x_prior = np.asarray(x, dtype=np.float64)
+    P = np.asarray(P, dtype=np.float64)
+    n = x_prior.size
+    u = np.asarray(u_meas_N, dtype=np.float64).reshape(-1, 3)
+    u = u / np.linalg.norm(u, axis=-1, keepdims=True)
+    m = u.shape[0]
+    E = tangent_basis(u)  # (m, 2, 3)
+    J_att = -np.einsum("mij,mjk->mik", E, _skew(u))
+    sig = np.broadcast_to(np.asarray(sigma_rad, dtype=np.float64), (m,))
+    R = np.diag(np.repeat(sig**2, 2))
+    if common_cov_N is not None:
+        A = J_att.reshape(2 * m, 3)
+        R = R + A @ np.asarray(common_cov_N, dtype=np.float64).reshape(3, 3) @ A.T
+    H_extra = np.zeros((2 * m, n))
+    for i, c in enumerate(bias_col):
+        if c >= 0:
+            H_extra[2 * i : 2 * i + 2, c : c + 3] = E[i]
+        if att_col >= 0:
+            H_extra[2 * i : 2 * i + 2, att_col : att_col + 3] = J_att[i]
+    xi = x_prior
+    K = H = np.zeros((n, 0))
+    nis = np.full(m, np.nan)
+    for it in range(max(1, iterations)):
+        h6, H6 = los_jacobian(np.broadcast_to(xi[:6], (m, 6)), E)
+        H = H_extra.copy()
+        H[:, :6] = H6.reshape(2 * m, 6)
+        h = h6.reshape(2 * m) + H_extra @ xi
+        y = -h - H @ (x_prior - xi)
+        PHt = P @ H.T
+        S = _sym(H @ PHt + R)
+        if it == 0:
+            for i in range(m):
+                Si, yi = S[2 * i : 2 * i + 2, 2 * i : 2 * i + 2], y[2 * i : 2 * i + 2]
+                nis[i] = float(yi @ np.linalg.solve(Si, yi))
+        K = np.linalg.solve(S, PHt.T).T
+        xi = x_prior + K @ y
+    ImKH = np.eye(n) - K @ H
+    return xi, _sym(ImKH @ P @ ImKH.T + K @ R @ K.T), nis
+
+
+def los_covariance(r_BN_N_km: ArrayLike, P_rr: ArrayLike) -> NDArray[np.float64]:
+    """Covariance (3×3, N, rank 2) [rad²] of the predicted nucleus direction û = −r/|r| from
+    the position covariance: J P_rr Jᵀ, J = ∂û/∂r = −(I − ûûᵀ)/|r| (first order)."""
+    r = np.asarray(r_BN_N_km, dtype=np.float64)
+    u = r / np.linalg.norm(r)
+    J = -(np.eye(3) - np.outer(u, u)) / np.linalg.norm(r)
+    return J @ np.asarray(P_rr, dtype=np.float64) @ J.T
+
+
 def _skew(u: NDArray[np.float64]) -> NDArray[np.float64]:
     """[u×] (n, 3, 3) for u (n, 3)."""
     z = np.zeros(u.shape[0])
@@ -261,6 +351,15 @@ class LosMeasurement:
     valid: bool = True
     source: str = ""  # the camera that measured it (per-source gating counts)
     common_sigma_rad: float = 0.0  # [rad] 1σ of the attitude it is referred to (shared)
+    # [rad] 1σ per axis and [s] correlation time of the camera's centre-of-brightness bias
+    # (gnc.centroid_error); 0: no bias state, the error is white
+    bias_sigma_rad: float = 0.0
+    bias_tau_s: float = math.inf
+    # [rad²] 3×3 (row-major, N components) covariance of the attitude it is referred to and
+    # [s] how long that error persists (the star trackers' update period); None: white,
+    # common_sigma_rad; tau 0: white with this covariance
+    common_cov_N: tuple[float, ...] | None = None
+    common_tau_s: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -282,7 +381,23 @@ class NavEstimate:
 
     @property
     def cov(self) -> NDArray[np.float64]:
+        """The 6×6 covariance of [r, v] (the marginal when bias states are estimated)."""
         return np.asarray(self.P, dtype=np.float64)
+
+    @property
+    def position_sigma_km(self) -> NDArray[np.float64]:
+        """1σ of each position axis (N) [km]."""
+        return np.sqrt(np.diag(self.cov)[0:3])
+
+    def los_cov_N(self) -> NDArray[np.float64]:
+        """Covariance (3×3, N) [rad²] of the predicted nucleus direction (:func:`los_covariance`):
+        what a reacquisition search around the predicted direction is sized from."""
+        return los_covariance(self.r_BN_N_km, self.cov[0:3, 0:3])
+
+    @property
+    def los_sigma_rad(self) -> float:
+        """1σ [rad] of the predicted nucleus direction about its worst axis."""
+        return float(np.sqrt(max(np.linalg.eigvalsh(self.los_cov_N()).max(), 0.0)))
 
 
 @dataclass
@@ -346,6 +461,34 @@ class SourceCounts:
     stale: int = 0
 
 
+@dataclass(frozen=True, slots=True)
+class GaussMarkovBlock:
+    """Three extra states of the fused filter: a camera's CoB bias (``cob:<camera>``) or the
+    common attitude error (``attitude``), a Gauss–Markov process (:func:`gm_transition`)."""
+
+    name: str
+    index: int  # first column in the augmented state
+    S: NDArray[np.float64]  # [rad²] 3×3 steady-state covariance at the last step
+    tau_s: float  # [s] correlation time
+
+
+_ATTITUDE = "attitude"
+
+
+def _block_specs(group: Sequence[LosMeasurement]) -> dict[str, tuple[NDArray, float]]:
+    """The Gauss–Markov states a group of simultaneous LOS needs: (S, τ) by name."""
+    out: dict[str, tuple[NDArray, float]] = {}
+    for m in group:
+        if m.bias_sigma_rad > 0:
+            out[f"cob:{m.source}"] = (m.bias_sigma_rad**2 * np.eye(3), m.bias_tau_s)
+        if m.common_cov_N is not None and m.common_tau_s > 0 and _ATTITUDE not in out:
+            S = np.asarray(m.common_cov_N, dtype=np.float64).reshape(3, 3)
+            # a floor of 1e-9 of the trace keeps the Cholesky factor of a rank-deficient P
+            out[_ATTITUDE] = (S + 1e-9 * np.trace(S) * np.eye(3) + 1e-24 * np.eye(3),
+                              m.common_tau_s)
+    return out
+
+
 @dataclass
 class FusedNavFilter:
     """EKF over several LOS sources with their own latencies (fixed-lag reprocessing).
@@ -353,6 +496,14 @@ class FusedNavFilter:
     ``horizon_ns`` is the longest delivery latency (exposure mid-time → arrival) among the
     sources: a measurement older than t_now − horizon is final. ``update(t_ns, measurements)``
     takes whatever arrived this tick, from any source, in any order.
+
+    A measurement that carries a centre-of-brightness bias model (``bias_sigma_rad`` > 0)
+    or a persistent attitude error (``common_cov_N`` with ``common_tau_s`` > 0) adds
+    Gauss–Markov states to the filter (:class:`GaussMarkovBlock`): one bias per camera, one
+    attitude error shared by all, created at their first measurement with their prior and
+    carried through the fixed-lag replay with the rest of the state. The estimate's
+    covariance is then the [r, v] marginal, which counts the biases the measurements share
+    from one frame to the next instead of averaging them away.
     """
 
     horizon_ns: int = 0
@@ -362,6 +513,7 @@ class FusedNavFilter:
     _t_ns: int = field(init=False, default=0)
     _x: NDArray[np.float64] = field(init=False, repr=False)
     _P: NDArray[np.float64] = field(init=False, repr=False)
+    _blocks: tuple[GaussMarkovBlock, ...] = field(init=False, default=())
     _pending: list[LosMeasurement] = field(init=False, default_factory=list)
     _nis: float = field(init=False, default=float("nan"))
 
@@ -372,19 +524,97 @@ class FusedNavFilter:
         self._single = NavFilter(self.q_km2_s3, self.gate_chi2)
         est = self._single.reset(t_ns, r_BN_N_km, v_BN_N_km_s, P0)
         self._t_ns, self._x, self._P = int(t_ns), est.x, est.cov
+        self._blocks = ()
         self._pending = []
         self.counts = {}
         self._nis = float("nan")
         return est
 
+    def gauss_markov_states(self) -> dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]]:
+        """The committed extra states by name: (estimate (3,) [rad], covariance 3×3 [rad²])."""
+        return {
+            b.name: (self._x[b.index : b.index + 3].copy(),
+                     self._P[b.index : b.index + 3, b.index : b.index + 3].copy())
+            for b in self._blocks
+        }
+
     def _source(self, name: str) -> SourceCounts:
         return self.counts.setdefault(name, SourceCounts())
 
-    def _step(self, x: NDArray, P: NDArray, t_ns: int, group: list[LosMeasurement]
-              ) -> tuple[NDArray, NDArray, list[bool], float]:
+    def _predict_aug(
+        self, x: NDArray, P: NDArray, blocks: tuple[GaussMarkovBlock, ...], dt_s: float,
+        specs: dict[str, tuple[NDArray, float]],
+    ) -> tuple[NDArray, NDArray, tuple[GaussMarkovBlock, ...]]:
+        """Grow the state by the blocks ``specs`` names that are new (prior S), then predict:
+        constant velocity for [r, v], Gauss–Markov for each block (towards its new S, τ)."""
+        have = {b.name for b in blocks}
+        for name, (S, tau) in specs.items():
+            if name in have:
+                continue
+            k = x.size
+            x = np.concatenate([x, np.zeros(3)])
+            P = np.block([[P, np.zeros((k, 3))], [np.zeros((3, k)), S]])
+            blocks = (*blocks, GaussMarkovBlock(name, k, S, tau))
+        n = x.size
+        F = np.eye(n)
+        Q = np.zeros((n, n))
+        F[0:6, 0:6] = cv_transition(dt_s)
+        Q[0:6, 0:6] = cv_process_noise(dt_s, self.q_km2_s3)
+        new_blocks = []
+        for b in blocks:
+            S, tau = specs.get(b.name, (b.S, b.tau_s))
+            A, Qb = gm_transition(b.S, S, tau, dt_s)
+            i = b.index
+            F[i : i + 3, i : i + 3] = A
+            Q[i : i + 3, i : i + 3] = Qb
+            new_blocks.append(GaussMarkovBlock(b.name, i, S, tau))
+        return F @ x, _sym(F @ P @ F.T + Q), tuple(new_blocks)
+
+    def _step(
+        self, x: NDArray, P: NDArray, blocks: tuple[GaussMarkovBlock, ...], t_ns: int,
+        group: list[LosMeasurement],
+    ) -> tuple[NDArray, NDArray, tuple[GaussMarkovBlock, ...], list[bool], float]:
         """Predict to the group's exposure time; gate each LOS on its own; update with the
         accepted ones together when they share an attitude error, else one by one."""
-        x, P = ekf_predict(x, P, (group[0].t_ns - t_ns) / _NS_PER_S, self.q_km2_s3)
+        dt_s = (group[0].t_ns - t_ns) / _NS_PER_S
+        specs = _block_specs(group)
+        if not specs and not blocks:
+            x, P = ekf_predict(x, P, dt_s, self.q_km2_s3)
+            x, P, oks, nis = self._update_white(x, P, group)
+            return x, P, blocks, oks, nis
+        x, P, blocks = self._predict_aug(x, P, blocks, dt_s, specs)
+        col = {b.name: b.index for b in blocks}
+        att = col.get(_ATTITUDE, -1) if _ATTITUDE in specs else -1
+        white = None
+        if att < 0:
+            covs = [m.common_cov_N for m in group if m.common_cov_N is not None]
+            if covs:
+                white = np.asarray(covs[0], dtype=np.float64).reshape(3, 3)
+        sig = [
+            m.sigma_rad if (att >= 0 or white is not None) else float(
+                np.hypot(m.sigma_rad, m.common_sigma_rad))
+            for m in group
+        ]
+        bcol = [col.get(f"cob:{m.source}", -1) if m.bias_sigma_rad > 0 else -1 for m in group]
+        oks, nis = [], float("nan")
+        for i, m in enumerate(group):
+            _, _, nis_m = ekf_update_los_aug(x, P, [m.u_N], [sig[i]], [bcol[i]], att, white,
+                                             iterations=1)
+            oks.append(bool(nis_m[0] <= self.gate_chi2))
+            nis = float(nis_m[0])
+        keep = [i for i, ok in enumerate(oks) if ok]
+        if keep:
+            x, P, _ = ekf_update_los_aug(
+                x, P, [group[i].u_N for i in keep], [sig[i] for i in keep],
+                [bcol[i] for i in keep], att, white,
+            )
+        return x, P, blocks, oks, nis
+
+    def _update_white(
+        self, x: NDArray, P: NDArray, group: list[LosMeasurement]
+    ) -> tuple[NDArray, NDArray, list[bool], float]:
+        """Errors white from one exposure to the next: each LOS alone, or the group as one
+        stacked measurement with the correlated noise of their common attitude error."""
         sig_c = max(m.common_sigma_rad for m in group)
         oks, nis = [], float("nan")
         if len(group) == 1 or sig_c == 0.0:
@@ -430,7 +660,9 @@ class FusedNavFilter:
         n_final = sum(1 for m in self._pending if m.t_ns <= t_ns - self.horizon_ns)
         final, self._pending = self._pending[:n_final], self._pending[n_final:]
         for group in self._groups(final):
-            self._x, self._P, oks, self._nis = self._step(self._x, self._P, self._t_ns, group)
+            self._x, self._P, self._blocks, oks, self._nis = self._step(
+                self._x, self._P, self._blocks, self._t_ns, group
+            )
             self._t_ns = group[0].t_ns
             for m, ok in zip(group, oks, strict=True):
                 c = self._source(m.source)
@@ -438,12 +670,14 @@ class FusedNavFilter:
                     c.accepted += 1
                 else:
                     c.rejected += 1
-        x, P, t = self._x, self._P, self._t_ns
+        x, P, blocks, t = self._x, self._P, self._blocks, self._t_ns
         for group in self._groups(self._pending):
-            x, P, _, self._nis = self._step(x, P, t, group)
+            x, P, blocks, _, self._nis = self._step(x, P, blocks, t, group)
             t = group[0].t_ns
         dt = (t_ns - t) / _NS_PER_S
-        if dt != 0:
+        if dt != 0 and blocks:
+            x, P, _ = self._predict_aug(x, P, blocks, dt, {})
+        elif dt != 0:
             x, P = ekf_predict(x, P, dt, self.q_km2_s3)
         totals = [sum(getattr(c, k) for c in self.counts.values())
                   for k in ("accepted", "rejected", "stale")]
@@ -451,7 +685,7 @@ class FusedNavFilter:
             t_ns,
             tuple(float(c) for c in x[0:3]),
             tuple(float(c) for c in x[3:6]),
-            tuple(tuple(float(c) for c in row) for row in P),
+            tuple(tuple(float(c) for c in row) for row in P[0:6, 0:6]),
             totals[0],
             totals[1],
             totals[2],
@@ -468,6 +702,7 @@ class AttitudeMeasurement:
     q_BN: tuple[float, float, float, float]
     sigma_rad: float  # [rad] 1σ per axis
     source: str = ""
+    cov_B: tuple[float, ...] | None = None  # [rad²] 3×3 row-major QUEST covariance, B axes
 
 
 @dataclass
