@@ -40,6 +40,7 @@ __all__ = [
     "los_camera_from_centroid",
     "los_measurement_from_centroid",
     "LosSensor",
+    "quest_covariance",
 ]
 
 _NS_PER_S = 1_000_000_000
@@ -133,6 +134,20 @@ class StarTracker:
         self._line.push(t_ns, StarTrackerMeasurement(int(t_ns), tuple(float(c) for c in q),
                                                      valid))
         return self._line.pop_ready(t_ns)
+
+
+def quest_covariance(b_C: ArrayLike, sigma_rad: float) -> NDArray[np.float64]:
+    """Attitude error covariance (3×3, C axes) [rad²] of a QUEST/SVD solution from n star
+    unit vectors b_C (n, 3), each with 1σ ``sigma_rad`` per tangent axis (the QUEST
+    measurement model): P = σ² (Σᵢ (I − bᵢbᵢᵀ))⁻¹ (Shuster & Oh 1981, "Three-axis attitude
+    determination from vector observations", JGCD 4(1), eq. 69; Markley & Crassidis 2014,
+    eq. 5.62). The roll about a narrow field's boresight is the poorly determined axis."""
+    b = np.asarray(b_C, dtype=np.float64).reshape(-1, 3)
+    if b.shape[0] < 2:
+        raise ValueError(f"a QUEST covariance needs at least 2 stars, got {b.shape[0]}")
+    b = b / np.linalg.norm(b, axis=1, keepdims=True)
+    info = b.shape[0] * np.eye(3) - b.T @ b
+    return sigma_rad**2 * np.linalg.inv(info)
 
 
 def los_camera_from_centroid(x_px: float, y_px: float, K: ArrayLike) -> NDArray[np.float64]:

@@ -75,11 +75,19 @@ from gnc import (
     los_measurement_from_centroid,
     scripted_kick,
 )
+from gnc.attitude import AttitudeMekf
+from gnc.centroid_error import IN_LOOP, CentroidErrorModel
 from gnc.control import tracking_error
-from gnc.filter import AttitudeEstimator, AttitudeMeasurement, FusedNavFilter, LosMeasurement
+from gnc.filter import (
+    AttitudeEstimator,
+    AttitudeMeasurement,
+    FusedNavFilter,
+    LosMeasurement,
+    nees,
+)
 from gnc.frames import quat_from_dcm
 from gnc.guidance import pointing_reference
-from gnc.sensors import Gyro, GyroParams, LatencyLine
+from gnc.sensors import Gyro, GyroParams, LatencyLine, quest_covariance
 from harness.effects import ErrorBudget, plan_effects
 from harness.orchestrator.cameras import (
     ResolvedCamera,
@@ -239,10 +247,18 @@ def _backend_effects(effects: Effects, backend: str) -> Effects:
 class Orchestrator:
     """One closed-loop run of a scenario into ``out_dir``."""
 
-    def __init__(self, scenario: Scenario, out_dir: Path, progress: bool = False) -> None:
+    def __init__(
+        self, scenario: Scenario, out_dir: Path, progress: bool = False,
+        nav_errors: str = "gauss_markov",
+    ) -> None:
         self.sc = scenario
         self.out_dir = Path(out_dir)
         self.progress = progress
+        # navigation: "gauss_markov" (MEKF attitude, CoB-bias and attitude-error states, gnc
+        # issue #21) or "white" (the earlier reset-to-tracker attitude, white LOS errors)
+        if nav_errors not in ("gauss_markov", "white"):
+            raise ValueError(f"nav_errors must be 'gauss_markov' or 'white', got {nav_errors!r}")
+        self.nav_errors = nav_errors
         self._configured = False
 
     # ------------------------------------------------------------------ configure
@@ -312,7 +328,17 @@ class Orchestrator:
                 self.rng_dust,
             )
         self.has_star_trackers = any(c.role == "star_tracker" for c in self.cams)
-        self.att = AttitudeEstimator() if self.has_star_trackers else None
+        # --- navigation error models (gnc issue #21) ---
+        self.cob_model: CentroidErrorModel | None = None
+        self.att: AttitudeEstimator | AttitudeMekf | None = None
+        if self.nav_errors == "gauss_markov":
+            self.cob_model = IN_LOOP
+            self.att = AttitudeMekf(GyroParams()) if self.has_star_trackers else None
+        elif self.has_star_trackers:
+            self.att = AttitudeEstimator()
+        trackers = [c.period_ns for c in self.cams if c.role == "star_tracker"]
+        self.att_tau_s = min(trackers) / _NS if trackers else 0.0
+        self.nav_last: NavEstimate | None = None
         self.gyro = Gyro(GyroParams(), np.random.default_rng(seeds[5]))
         self.units: list[_Unit] = []
         for cam in self.cams:
@@ -725,6 +751,7 @@ class Orchestrator:
                                 tuple(float(c) for c in Rotation.from_matrix(dcm_BN_m).as_quat()),
                                 sigma,
                                 u.name,
+                                cov_B=self._quest_cov_B(cam, tm),
                             ),
                         )
                 elif tm.nsos:
@@ -750,6 +777,7 @@ class Orchestrator:
                         source=u.name,
                         # the star trackers' attitude error is shared by every camera
                         common_sigma_rad=0.0 if self.att is None else self.att.sigma_rad,
+                        **self._los_error_fields(cam, t_meas),
                     )
                     u.latency.push(t_meas, meas)
                     cob = (nso.x_px, nso.y_px, nso.flux_dn, nso.snr)
@@ -802,6 +830,41 @@ class Orchestrator:
         }
         return shot
 
+    # --- navigation error models (gnc issue #21) ---
+    def _quest_cov_B(self, cam: ResolvedCamera, tm: Telemetry) -> tuple[float, ...] | None:
+        """The tracker's QUEST covariance from its locked stars, in B (None: too few)."""
+        if self.nav_errors != "gauss_markov" or len(tm.stars) < 2:
+            return None
+        K = cam.intrinsics.K
+        b = np.array([[(s.x_px - K[0, 2]) / K[0, 0], (s.y_px - K[1, 2]) / K[1, 1], 1.0]
+                      for s in tm.stars])
+        P_C = quest_covariance(b, cam.dpu.star_centroid_sigma_px / float(K[0, 0]))
+        return tuple(float(c) for c in (cam.dcm_CB.T @ P_C @ cam.dcm_CB).ravel())
+
+    def _los_error_fields(self, cam: ResolvedCamera, t_meas: int) -> dict[str, Any]:
+        """A LOS's error model: the CoB bias (gnc.centroid_error at the estimated geometry)
+        and the covariance of the attitude it is referred to, persistent for the trackers'
+        update period (the MEKF's), or white (no star tracker)."""
+        if self.cob_model is None or self.nav_last is None:
+            return {}
+        est = self.nav_last
+        fields: dict[str, Any] = self.cob_model.los_fields(
+            est.r_BN_N_km, est.v_BN_N_km_s, self.base_scene.sun.s_hat_N,
+            self.base_scene.comet.coma.activity,
+            equivalent_radius_km(self.base_scene.comet.nucleus), cam.intrinsics.ifov_rad,
+        )
+        if isinstance(self.att, AttitudeMekf):
+            try:
+                cov = self.att.cov_N_at(t_meas)
+            except KeyError:
+                cov = self.att.cov_N_at(None)
+            fields["common_cov_N"] = tuple(float(c) for c in cov.ravel())
+            fields["common_tau_s"] = self.att_tau_s
+        else:
+            sig = self.sc.gnc.attitude_knowledge_sigma_rad
+            fields["common_cov_N"] = tuple(float(c) for c in (sig**2 * np.eye(3)).ravel())
+        return fields
+
     def _attitude_at(self, t_ns: int, q_BN_true: Any) -> NDArray[np.float64]:
         """The body attitude a LOS without its own star solution is referred to."""
         if self.att is None:
@@ -823,11 +886,11 @@ class Orchestrator:
         state = self.dyn.reset(t0, quat_from_dcm(dcm_RN), dcm_RN @ w_RN_N)
         if sc.gnc.perfect_navigation:
             P0 = np.diag([1e-12] * 6)
-            self.nav.reset(t0, r0, v0, P0)
+            self.nav_last = self.nav.reset(t0, r0, v0, P0)
         else:
             P0 = np.diag([sc.gnc.nav_sigma_r_km**2] * 3 + [sc.gnc.nav_sigma_v_km_s**2] * 3)
             x0 = np.concatenate([r0, v0]) + self.rng_nav.multivariate_normal(np.zeros(6), P0)
-            self.nav.reset(t0, x0[:3], x0[3:], P0)
+            self.nav_last = self.nav.reset(t0, x0[:3], x0[3:], P0)
         self.modes.reset(t0)
         status = self.modes.update(t0, True)
         if self.dust is not None:
@@ -877,6 +940,7 @@ class Orchestrator:
             meas_valid: bool | None = None if not ready_los else bool(valid_los)
             self._note_reacquisitions(t_ns, valid_los, awaiting)
             est = self.nav.update(t_ns, ready_los)
+            self.nav_last = est
             if sc.gnc.perfect_navigation:
                 est = NavEstimate(
                     t_ns,
@@ -989,6 +1053,7 @@ class Orchestrator:
                 "nav_sigma_y_km": math.sqrt(P[1, 1]),
                 "nav_sigma_z_km": math.sqrt(P[2, 2]),
                 "nav_min_eig": float(np.linalg.eigvalsh(P).min()),
+                "nav_nees": float(nees(est.x, P, np.concatenate([r, v]))),
                 "nav_accepted": est.n_accepted,
                 "nav_rejected": est.n_rejected,
                 "mode": status.mode.value,
