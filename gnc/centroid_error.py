@@ -34,10 +34,13 @@ radian: 14 s at closest approach of a 70 km/s, 1000 km fly-by, 67 s at 15 km/s).
 
 Assumptions and limitations: the nucleus term assumes a convex, roughly round nucleus (R its
 equal-volume radius; a bilobed shape adds a shape term the model does not know); the coma
-term is fitted at one K1 (0.7) and one Afρ per activity; in the closed loop (ROI readout, the
-auto-shutter exposing for the nucleus) the coma term is not seen — the in-loop CoB error past
-closest approach follows the nucleus term to ~5 % (README, navigation consistency) — so the
-loop uses ``coma_weight`` = 0 and says so.
+term is fitted at one K1 (0.7) and one Afρ per activity, and the benchmark's table detects the
+NSO with a σ-only threshold (``detect_nsos``'s default ``peak_fraction`` = 0) that lets the
+whole asymmetric coma into the CoB. The DPU in the closed loop thresholds at 25 % of the peak
+as well (README, notes), which keeps the coma out: there the coma term is not seen and the CoB
+error past closest approach follows the nucleus term (262 vs 261 and 323 vs 331 µrad at
+CA + 4 s and + 6 s in a 128² run of the demo's geometry), so the loop's model
+:data:`IN_LOOP` has ``coma_weight`` = 0.
 """
 
 from __future__ import annotations

@@ -171,6 +171,40 @@ def _fig_nav(tel: dict[str, Any], path: Path) -> None:
     plt.close(fig)
 
 
+def _fig_nees(tel: dict[str, Any], path: Path) -> bool:
+    """NEES of the [r, v] estimate with its two-sided 95 % χ²(6) band, and each position
+    axis's error/σ with ±3 (navigation consistency, gnc issue #21)."""
+    if "nav_nees" not in tel:
+        return False
+    from scipy.stats import chi2
+
+    plt = _plt()
+    t = tel["t_s"]
+    lo, hi = chi2.ppf([0.025, 0.975], 6)
+    q = np.asarray(tel["nav_nees"], dtype=np.float64)
+    inside = float(np.mean((q > lo) & (q < hi)))
+    fig, (a0, a1) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    a0.fill_between(t, lo, hi, color="C2", alpha=0.2, label="95 % χ²(6) band")
+    a0.semilogy(t, np.maximum(q, 1e-3), color="C0", lw=1, label=f"NEES ({inside:.0%} inside)")
+    a0.set_ylabel("NEES [r, v]")
+    a0.legend(fontsize=8)
+    a0.grid(alpha=0.3)
+    a0.set_title("Navigation consistency: NEES and error/σ per axis")
+    for i, c in enumerate("xyz"):
+        a1.plot(t, tel[f"nav_err_{c}_km"] / tel[f"nav_sigma_{c}_km"], color=f"C{i}", lw=1,
+                label=c)
+    for y in (-3, 3):
+        a1.axhline(y, color="k", lw=0.8, ls="--")
+    a1.set_ylabel("error / σ")
+    a1.set_xlabel("time from closest approach [s]")
+    a1.legend(fontsize=8, ncol=3)
+    a1.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return True
+
+
 def _fig_roi_strip(run: Path, path: Path, max_tiles: int = 24) -> bool:
     files = sorted((run / "rois").glob("roi_*.npz"))
     if not files:
@@ -431,6 +465,8 @@ def write_report(run: Path) -> Path:
         figs.append(("fig_pointing.png", "Pointing and reacquisition"))
         _fig_nav(tel, run / "fig_nav.png")
         figs.append(("fig_nav.png", "Navigation errors with 3σ bounds"))
+        if _fig_nees(tel, run / "fig_nees.png"):
+            figs.append(("fig_nees.png", "Navigation consistency: NEES with its 95 % band"))
     events = _read_events(run)
     cameras_html = ""
     cam_frames: dict[str, int] = {}
