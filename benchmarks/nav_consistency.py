@@ -6,9 +6,9 @@ Usage: ``python benchmarks/nav_consistency.py [--runs N] [--out PATH] [--size PX
 For each fly-by speed (15 and 70 km/s, 1000 km miss, the demo's scene) and each navigation
 error model, N seeded closed-loop runs of the single-NAVCAM campaign scenario
 (``campaigns/scenarios/campaign_flyby.yaml``: render (GL) → display → camera → DPU (in
-process) → filter → guidance → control), from CA − 90 s (70 km/s) or CA − 120 s (15 km/s) to
-CA + 60 s, dust impacts off (they move the boresight, not the filter's consistency). Each
-run's initial estimate is drawn from the filter's prior (seeded), so the NEES of the [r, v]
+process) → filter → guidance → control), from CA − 75 s to CA + 60 s at 4 Hz, dust
+impacts off (they move the boresight, not the filter's consistency). Each run's initial
+estimate is drawn from the filter's prior (seeded), so the NEES of the [r, v]
 estimate is χ²(6) if the filter is consistent.
 
 Metrics per model (all runs of both speeds pooled), written to
@@ -53,7 +53,7 @@ from harness.scenario import load_scenario  # noqa: E402
 
 SCENARIO = ROOT / "campaigns" / "scenarios" / "campaign_flyby.yaml"
 RESULTS = ROOT / "benchmarks" / "results"
-WINDOWS_S = {15.0: (-120.0, 60.0), 70.0: (-90.0, 60.0)}
+WINDOWS_S = {15.0: (-75.0, 60.0), 70.0: (-75.0, 60.0)}
 CA_HALF_S = 60.0
 BAND = tuple(float(b) for b in chi2.ppf([0.025, 0.975], 6))
 
@@ -88,6 +88,7 @@ def _los_close_rms(tel: dict[str, np.ndarray]) -> float:
 
 def summarise(tels: list[dict[str, np.ndarray]]) -> dict[str, float]:
     inside_ca, inside_all, nees_ca, eos, final, los = [], [], [], [], [], []
+    where: list[list[object]] = []
     for tel in tels:
         t, q = tel["t_s"], tel["nav_nees"]
         ca = np.abs(t) <= CA_HALF_S
@@ -98,6 +99,8 @@ def summarise(tels: list[dict[str, np.ndarray]]) -> dict[str, float]:
         nees_ca.append(q[ca])
         e = np.stack([tel[f"nav_err_{c}_km"] / tel[f"nav_sigma_{c}_km"] for c in "xyz"], 1)
         eos.append(float(np.max(np.abs(e[ca]))))
+        i = int(np.argmax(np.max(np.abs(np.where(ca[:, None], e, 0.0)), axis=1)))
+        where.append([float(t[i]), "xyz"[int(np.argmax(np.abs(e[i])))]])
         final.append(float(tel["nav_err_km"][-1]))
         los.append(_los_close_rms(tel))
     return {
@@ -109,6 +112,8 @@ def summarise(tels: list[dict[str, np.ndarray]]) -> dict[str, float]:
         "nav_err_over_sigma_max_median": float(np.median(eos)),
         "final_position_error_km_median": float(np.median(final)),
         "fused_los_error_close_urad_median": float(np.median(los)),
+        "nav_err_over_sigma_max_per_run": eos,
+        "nav_err_over_sigma_max_at": where,  # [t_s, axis] of each run's largest
     }
 
 
@@ -117,7 +122,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--runs", type=int, default=100, help="runs per speed and model")
     ap.add_argument("--out", type=Path, default=RESULTS / "nav_consistency.json")
     ap.add_argument("--size", type=int, default=128, help="image size [px]")
-    ap.add_argument("--rate", type=float, default=5.0, help="camera rate [Hz]")
+    ap.add_argument("--rate", type=float, default=4.0, help="camera rate [Hz]")
+    ap.add_argument("--keep", type=Path, default=None, help="keep the run folders here")
     ap.add_argument("--errors", nargs="+", default=["white", "gauss_markov"],
                     choices=["white", "gauss_markov"])
     args = ap.parse_args(argv)
@@ -131,7 +137,8 @@ def main(argv: list[str] | None = None) -> int:
         "windows_s": {f"{v:g}": w for v, w in WINDOWS_S.items()},
         "nees_band_95": BAND,
     }
-    with tempfile.TemporaryDirectory() as tmp:
+    with tempfile.TemporaryDirectory() as tmp_dir:
+        tmp = str(args.keep) if args.keep is not None else tmp_dir
         for errors in args.errors:
             tels: list[dict[str, np.ndarray]] = []
             per_speed: dict[str, dict[str, float]] = {}
@@ -147,8 +154,9 @@ def main(argv: list[str] | None = None) -> int:
             result[errors] = res
             print(f"\n{errors}: {args.runs} runs per speed, {args.size}² at {args.rate:g} Hz")
             print(f"{'metric':36} {'all':>9} " + " ".join(f"{k + ' km/s':>10}" for k in per_speed))
+            v_key = next(iter(per_speed))
             for key, val in res.items():
-                if isinstance(val, float) and key != "wall_s":
+                if isinstance(val, float) and key != "wall_s" and key in per_speed[v_key]:
                     cells = " ".join(f"{per_speed[k][key]:10.3f}" for k in per_speed)
                     print(f"{key:36} {val:9.3f} {cells}")
     for errors in args.errors:

@@ -6,6 +6,8 @@ Every module is shaped like a Basilisk module: frozen dataclass messages in and 
 pure numpy functions. ``gnc`` imports neither ``renderer`` nor ``harness``.
 """
 
+from gnc.attitude import AttitudeMekf
+from gnc.centroid_error import CentroidErrorModel
 from gnc.control import (
     Mode,
     ModeStatus,
@@ -43,8 +45,10 @@ __all__ = [
     "TIGHT",
     "AngularImpulse",
     "AttitudeDynamics",
+    "AttitudeMekf",
     "AttitudeReference",
     "AttitudeState",
+    "CentroidErrorModel",
     "DustImpact",
     "DustImpactGenerator",
     "DustImpactParams",

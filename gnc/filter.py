@@ -55,16 +55,26 @@ delivered together are averaged with weights 1/σ² (the quaternion average of M
 2007, scipy ``Rotation.mean``). A solution further than ``gate_rad`` from the propagated
 estimate (a misidentified field) is rejected and counted.
 
+Persistent errors (:class:`GaussMarkovBlock`, gnc issue #21). The centre-of-brightness bias
+(mostly sunward, from the lit side of the nucleus) and the attitude error persist over many
+frames — the bias while the viewing geometry holds, the attitude until the next star-tracker
+solution. Entered as white noise they make σ shrink as 1/√N while they do not average out.
+A LOS that carries a bias model (``bias_sigma_rad``, ``bias_tau_s``: gnc.centroid_error) or a
+persistent attitude error (``common_cov_N``, ``common_tau_s``: the covariance of the
+attitude it is referred to, gnc.attitude.AttitudeMekf) adds three states per camera bias and
+three for the attitude error shared by all cameras, first-order Gauss–Markov processes whose
+steady-state covariance follows the model (:func:`gm_transition`), estimated with the
+position and velocity (:func:`ekf_update_los_aug`). The estimate reports the [r, v] marginal.
+
 Assumptions and limitations: LOS-only measurements make range observable only through the
 prior velocity knowledge and the LOS rotation near closest approach (bearings-only
-tracking); gravity of the nucleus neglected (see gnc.trajectory). The attitude estimator
-resets to each star-tracker solution (no gyro-bias estimation: a full MEKF would weigh the
-gyro against the trackers); a measurement arriving later than the horizon is stale.
-The common attitude error and the CoB bias are correlated in time too (the attitude until
-the next star-tracker solution, the bias over many frames); the filter treats them as
-white from one exposure time to the next, so its covariance is optimistic by up to the
-square root of the number of frames they persist (a Schmidt-Kalman consider state would
-carry them; bearing biases are poorly observable on a straight fly-by).
+tracking); gravity of the nucleus neglected (see gnc.trajectory). :class:`AttitudeEstimator`
+resets to each star-tracker solution (no gyro bias; gnc.attitude.AttitudeMekf estimates
+it); a measurement arriving later than the horizon is stale. Without a bias model the CoB
+bias and the attitude error are white from one exposure to the next (optimistic by up to
+the square root of the number of frames they persist); bearing biases are poorly observable
+on a straight fly-by, so the bias states mostly widen the covariance rather than remove
+the bias.
 """
 
 from __future__ import annotations

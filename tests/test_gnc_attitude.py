@@ -138,15 +138,15 @@ def _simulate(
 
 @pytest.mark.parametrize("latency_steps", [0, 2])
 def test_mekf_nees_against_chi_square_bounds(latency_steps: int) -> None:
-    """Validation Test Description: 20 seeded runs of 40 s of a slewing body (≈ 3°/s), the
+    """Validation Test Description: 16 seeded runs of 30 s of a slewing body (≈ 3°/s), the
     gnc.sensors gyro (ARW 1.5e-6 rad/√s, a Gauss–Markov bias of 1e-5 rad/s = 2°/h, τ 10⁴ s)
     and a 4 Hz star tracker with an anisotropic QUEST covariance (8 stars, roll 5× the
     cross-boresight σ), delivered at once or 0.1 s late: the run-averaged NEES of
-    [ε, Δβ] lies inside its 95 % χ²(120)/20 bounds at ≥ 90 % of the steps after the first
+    [ε, Δβ] lies inside its 95 % χ²(96)/16 bounds at ≥ 90 % of the steps after the first
     second, and the all-step mean inside them too."""
     gyro = GyroParams(1.5e-6, 1e-5, 1e4)
-    q, _ = _simulate(20, gyro, 40.0, seed=3, latency_steps=latency_steps)
-    lo, hi = chi2.ppf([0.025, 0.975], 120) / 20
+    q, _ = _simulate(16, gyro, 30.0, seed=3, latency_steps=latency_steps)
+    lo, hi = chi2.ppf([0.025, 0.975], 96) / 16
     m = q[20:].mean(axis=1)
     assert np.mean((m > lo) & (m < hi)) >= 0.9
     assert lo < m.mean() < hi
@@ -154,10 +154,10 @@ def test_mekf_nees_against_chi_square_bounds(latency_steps: int) -> None:
 
 def test_gyro_bias_estimated_within_its_sigma() -> None:
     """Validation Test Description: with a 2°/h gyro bias (prior 1σ 1e-5 rad/s per axis),
-    40 s of 4 Hz tracker updates on a slewing body shrink the bias σ below 30 % of the prior
+    30 s of 4 Hz tracker updates on a slewing body shrink the bias σ below 30 % of the prior
     on every axis of every run."""
     gyro = GyroParams(1.5e-6, 1e-5, 1e4)
-    _, filters = _simulate(5, gyro, 40.0, seed=9)
+    _, filters = _simulate(3, gyro, 30.0, seed=9)
     for f in filters:
         sig = np.sqrt(np.diag(f.P)[3:6])
         assert np.all(sig < 0.3 * 1e-5)

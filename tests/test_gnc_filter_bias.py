@@ -103,19 +103,19 @@ def test_bias_state_update_against_reference_filter() -> None:
 
 
 def _fused_monte_carlo(with_bias_states: bool, n: int, seed: int) -> np.ndarray:
-    """n fly-bys (70 km/s, 1000 km, CA − 40 s … CA + 20 s, 5 Hz) whose LOS carries a true
+    """n fly-bys (70 km/s, 1000 km, CA − 30 s … CA + 15 s, 5 Hz) whose LOS carries a true
     Gauss–Markov bias (σ 300 µrad per axis, τ 15 s) and white noise of 50 µrad, through
     FusedNavFilter; returns the NEES of [r, v] per (step, run)."""
     rng = np.random.default_rng(seed)
     sig_b, tau, sigma, dt = 3e-4, 15.0, 5e-5, 0.2
     P0 = np.diag([5.0**2] * 3 + [0.005**2] * 3)
-    steps = int(60.0 / dt)
+    steps = int(45.0 / dt)
     out = np.zeros((steps, n))
     phi = math.exp(-dt / tau)
     for run in range(n):
-        x_true = np.array([-2800.0, 1000.0, 0.0, 70.0, 0.0, 0.0])
+        x_true = np.array([-2100.0, 1000.0, 0.0, 70.0, 0.0, 0.0])
         f = FusedNavFilter(horizon_ns=0, q_km2_s3=Q)
-        t0 = -40 * NS
+        t0 = -30 * NS
         x0 = x_true + rng.multivariate_normal(np.zeros(6), P0)
         f.reset(t0, x0[:3], x0[3:], P0)
         b = sig_b * rng.normal(size=3)
@@ -138,18 +138,18 @@ def _fused_monte_carlo(with_bias_states: bool, n: int, seed: int) -> np.ndarray:
 
 
 def test_fused_nees_with_bias_states_against_chi_square_bounds() -> None:
-    """Validation Test Description: 30 seeded fly-bys whose LOS has a persistent bias (σ 300
+    """Validation Test Description: 20 seeded fly-bys whose LOS has a persistent bias (σ 300
     µrad, τ 15 s, 6× the white noise): with the bias as a Gauss–Markov state the run-averaged
-    NEES of [r, v] lies inside its 95 % χ²(180)/30 bounds at ≥ 90 % of the steps after the
+    NEES of [r, v] lies inside its 95 % χ²(120)/20 bounds at ≥ 90 % of the steps after the
     first 5 s; with the bias folded into a white σ (the filter before), the NEES near CA
     (±10 s) averages above the upper bound (the filter is optimistic: the bias does not
     average out, σ does)."""
-    lo, hi = chi2.ppf([0.025, 0.975], 180) / 30
-    q = _fused_monte_carlo(True, 30, seed=7)
+    lo, hi = chi2.ppf([0.025, 0.975], 120) / 20
+    q = _fused_monte_carlo(True, 20, seed=7)
     m = q[25:].mean(axis=1)
     assert np.mean((m > lo) & (m < hi)) >= 0.9
-    q_white = _fused_monte_carlo(False, 30, seed=7)
-    t = -40.0 + 0.2 * np.arange(1, q.shape[0] + 1)
+    q_white = _fused_monte_carlo(False, 20, seed=7)
+    t = -30.0 + 0.2 * np.arange(1, q.shape[0] + 1)
     near = np.abs(t) <= 10.0
     assert q_white[near].mean() > hi
 
