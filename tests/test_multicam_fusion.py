@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from gnc.centroid_error import IN_LOOP
 from harness.metrics import table_arrays
 from harness.orchestrator.loop import Orchestrator
 from harness.orchestrator.telemetry import read_rows
@@ -77,10 +78,13 @@ def _cob_bias_rad(out: Path, name: str) -> np.ndarray:
 
 
 def _sigma_rad(out: Path, cam: dict) -> float:
-    """The camera's LOS σ as the filter weighs it: centroid_sigma_px times its pixel."""
+    """The camera's LOS σ as the filter weighs it: the centroid error model's white scatter
+    and sub-pixel-phase error in quadrature, in its own pixels (gnc.centroid_error.IN_LOOP;
+    the nucleus's photocentre bias is an angle, the same for both cameras)."""
     info = {c["name"]: c for c in json.loads((out / "cameras.json").read_text())["cameras"]}
     c = info[cam["name"]]
-    return cam["dpu"]["centroid_sigma_px"] * np.radians(c["fov_deg"]) / c["size_px"]
+    sigma_px = float(np.hypot(IN_LOOP.scatter_px, IN_LOOP.floor_px))
+    return sigma_px * np.radians(c["fov_deg"]) / c["size_px"]
 
 
 @pytest.mark.slow
