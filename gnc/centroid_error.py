@@ -15,12 +15,9 @@ a threshold is fixed in angle it does not depend on range:
 
     b_coma = k_c · activity · sin α            [rad]
 
-Scatter (white from frame to frame) and the sub-pixel-phase error of a centroid (its
-S-curve: ≈ 1/√12 px for a target of a few pixels, a ramp while the target drifts across a
-pixel, then a jump back) are in pixels: σ_scatter = ``scatter_px`` · IFOV and σ_pixel =
-``floor_px`` · IFOV, the latter correlated over ``pixel_tau_s`` (2 s: at 128² and 70 km/s the
-NAVCAM's CoB ramps by 0.7 px over 3.5 s at CA − 45 s as the boresight's lag grows; a
-constant, not fitted — the filter does not know the drift rate).
+Scatter (white from frame to frame) and the sub-pixel-phase bias of a centroid (≈ 1/√12 px
+for a target of a few pixels, persistent while the target drifts slowly across a pixel) are
+in pixels: σ_scatter = ``scatter_px`` · IFOV, σ_floor = ``floor_px`` · IFOV.
 
 Calibration (:meth:`CentroidErrorModel.fit`): least squares on the DPU benchmark's CoB table
 (``benchmarks/dpu_accuracy.py``, ``cob_error`` in ``benchmarks/results/dpu_accuracy.json``:
@@ -76,13 +73,11 @@ class CentroidErrorModel:
     k_nucleus: float  # [-] nucleus photocentre offset in units of (1 − cos α) R/ρ
     k_coma: float  # [rad] coma asymmetry offset per unit activity at α = 90°
     scatter_px: float = 0.3  # [px] white scatter (≈ 1/√12 px of pixel quantisation)
-    floor_px: float = 0.3  # [px] sub-pixel-phase error, correlated over pixel_tau_s
+    floor_px: float = 0.3  # [px] sub-pixel-phase bias, persistent
     coma_weight: float = 1.0  # [-] share of the coma term applied
-    pixel_tau_s: float = 2.0  # [s] correlation time of the sub-pixel-phase error
 
     def __post_init__(self) -> None:
-        for name in ("k_nucleus", "k_coma", "scatter_px", "floor_px", "coma_weight",
-                     "pixel_tau_s"):
+        for name in ("k_nucleus", "k_coma", "scatter_px", "floor_px", "coma_weight"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"CentroidErrorModel.{name} must be finite and ≥ 0, got {v}")
@@ -91,11 +86,10 @@ class CentroidErrorModel:
         self, range_km: float, phase_rad: float, activity: float, R_nucleus_km: float,
         ifov_rad: float,
     ) -> float:
-        """1σ of the CoB bias [rad]: nucleus and coma terms in quadrature, with a floor of
-        0.01 px (the Gauss–Markov state's covariance must stay positive at zero phase)."""
+        """1σ of the CoB bias [rad]: nucleus, coma and sub-pixel terms in quadrature."""
         b_n = self.k_nucleus * (1.0 - math.cos(phase_rad)) * R_nucleus_km / range_km
         b_c = self.coma_weight * self.k_coma * activity * math.sin(phase_rad)
-        return math.sqrt(b_n * b_n + b_c * b_c + (0.01 * ifov_rad) ** 2)
+        return math.sqrt(b_n * b_n + b_c * b_c + (self.floor_px * ifov_rad) ** 2)
 
     def scatter_rad(self, ifov_rad: float) -> float:
         """1σ per axis of the white part [rad]."""
@@ -115,8 +109,6 @@ class CentroidErrorModel:
             "sigma_rad": self.scatter_rad(ifov_rad),
             "bias_sigma_rad": self.bias_rad(rng, alpha, activity, R_nucleus_km, ifov_rad),
             "bias_tau_s": self.tau_s(rng, speed),
-            "pixel_sigma_rad": self.floor_px * ifov_rad,
-            "pixel_tau_s": self.pixel_tau_s,
         }
 
     @staticmethod

@@ -270,7 +270,7 @@ def gm_transition(
 def ekf_update_los_aug(
     x: ArrayLike, P: ArrayLike, u_meas_N: ArrayLike, sigma_rad: ArrayLike,
     bias_col: Sequence[int], att_col: int = -1, common_cov_N: ArrayLike | None = None,
-    iterations: int = 3, pixel_col: Sequence[int] = (),
+    iterations: int = 3,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """Iterated-EKF update (Joseph form) of an augmented state [r, v, extra…] with m
     simultaneous LOS (m, 3); returns (x⁺, P⁺, ν per measurement from the prior, each alone).
@@ -282,8 +282,7 @@ def ekf_update_los_aug(
     (a small rotation δθ moves û by δθ × û = −[û×] δθ), so H_b = E_i, H_δθ = −E_i [û_i×]
     (Crassidis & Junkins 2012, §2.5 and §7.2, a bias estimated as a state). ``common_cov_N``
     (3×3): an attitude error left white, R += A P_c Aᵀ with A_i = E_i [û_i×] (as
-    :func:`ekf_update_los_joint`). ``pixel_col``: a second additive bias per measurement
-    (the sub-pixel-phase error), entering as b_i does. No gating: gate with ν first."""
+    :func:`ekf_update_los_joint`). No gating: gate with ν first."""
     x_prior = np.asarray(x, dtype=np.float64)
     P = np.asarray(P, dtype=np.float64)
     n = x_prior.size
@@ -301,8 +300,6 @@ def ekf_update_los_aug(
     for i, c in enumerate(bias_col):
         if c >= 0:
             H_extra[2 * i : 2 * i + 2, c : c + 3] = E[i]
-        if i < len(pixel_col) and pixel_col[i] >= 0:
-            H_extra[2 * i : 2 * i + 2, pixel_col[i] : pixel_col[i] + 3] = E[i]
         if att_col >= 0:
             H_extra[2 * i : 2 * i + 2, att_col : att_col + 3] = J_att[i]
     xi = x_prior
@@ -368,10 +365,6 @@ class LosMeasurement:
     # (gnc.centroid_error); 0: no bias state, the error is white
     bias_sigma_rad: float = 0.0
     bias_tau_s: float = math.inf
-    # [rad] 1σ per axis and [s] correlation time of its sub-pixel-phase error (the CoB's
-    # S-curve as the target drifts across a pixel); 0: none
-    pixel_sigma_rad: float = 0.0
-    pixel_tau_s: float = 0.0
     # [rad²] 3×3 (row-major, N components) covariance of the attitude it is referred to and
     # [s] how long that error persists (the star trackers' update period); None: white,
     # common_sigma_rad; tau 0: white with this covariance
@@ -480,9 +473,8 @@ class SourceCounts:
 
 @dataclass(frozen=True, slots=True)
 class GaussMarkovBlock:
-    """Three extra states of the fused filter: a camera's CoB bias (``cob:<camera>``), its
-    sub-pixel-phase error (``pix:<camera>``) or the common attitude error (``attitude``),
-    a Gauss–Markov process (:func:`gm_transition`)."""
+    """Three extra states of the fused filter: a camera's CoB bias (``cob:<camera>``) or the
+    common attitude error (``attitude``), a Gauss–Markov process (:func:`gm_transition`)."""
 
     name: str
     index: int  # first column in the augmented state
@@ -499,8 +491,6 @@ def _block_specs(group: Sequence[LosMeasurement]) -> dict[str, tuple[NDArray, fl
     for m in group:
         if m.bias_sigma_rad > 0:
             out[f"cob:{m.source}"] = (m.bias_sigma_rad**2 * np.eye(3), m.bias_tau_s)
-        if m.pixel_sigma_rad > 0 and m.pixel_tau_s > 0:
-            out[f"pix:{m.source}"] = (m.pixel_sigma_rad**2 * np.eye(3), m.pixel_tau_s)
         if m.common_cov_N is not None and m.common_tau_s > 0 and _ATTITUDE not in out:
             S = np.asarray(m.common_cov_N, dtype=np.float64).reshape(3, 3)
             # a floor of 1e-9 of the trace keeps the Cholesky factor of a rank-deficient P
@@ -616,18 +606,17 @@ class FusedNavFilter:
             for m in group
         ]
         bcol = [col.get(f"cob:{m.source}", -1) if m.bias_sigma_rad > 0 else -1 for m in group]
-        pcol = [col.get(f"pix:{m.source}", -1) if m.pixel_sigma_rad > 0 else -1 for m in group]
         oks, nis = [], float("nan")
         for i, m in enumerate(group):
             _, _, nis_m = ekf_update_los_aug(x, P, [m.u_N], [sig[i]], [bcol[i]], att, white,
-                                             iterations=1, pixel_col=[pcol[i]])
+                                             iterations=1)
             oks.append(bool(nis_m[0] <= self.gate_chi2))
             nis = float(nis_m[0])
         keep = [i for i, ok in enumerate(oks) if ok]
         if keep:
             x, P, _ = ekf_update_los_aug(
                 x, P, [group[i].u_N for i in keep], [sig[i] for i in keep],
-                [bcol[i] for i in keep], att, white, pixel_col=[pcol[i] for i in keep],
+                [bcol[i] for i in keep], att, white,
             )
         return x, P, blocks, oks, nis
 

@@ -51,15 +51,15 @@ def test_fit_against_the_shipped_dpu_benchmark_table() -> None:
 
 def test_bias_against_geometry() -> None:
     """Validation Test Description: the bias σ falls as 1/range (10× closer: 10× larger,
-    to 1e-4 with the 0.01 px floor of a 1 µrad pixel), vanishes at zero phase down to that
-    floor (exactly), and the loop's model has the coma term off (equal to the nucleus term
-    at activity 2)."""
-    m = CentroidErrorModel(0.56, 2e-3)
+    to 1e-6 with the pixel floor off), vanishes at zero phase down to the sub-pixel floor
+    (floor_px · IFOV, exactly), and the loop's model has the coma term off (equal to the
+    nucleus term at activity 2)."""
+    m = CentroidErrorModel(0.56, 2e-3, floor_px=0.0)
     a = math.radians(40)
-    assert m.bias_rad(1000.0, a, 0.0, 1.6, 1e-6) == pytest.approx(
-        10 * m.bias_rad(10000.0, a, 0.0, 1.6, 1e-6), rel=1e-4)
-    assert IN_LOOP.bias_rad(1000.0, 0.0, 1.0, 1.6, 1e-4) == pytest.approx(0.01 * 1e-4,
-                                                                         rel=1e-12)
+    assert m.bias_rad(1000.0, a, 0.0, 1.6, 1e-4) == pytest.approx(
+        10 * m.bias_rad(10000.0, a, 0.0, 1.6, 1e-4), rel=1e-6)
+    assert IN_LOOP.bias_rad(1000.0, 0.0, 1.0, 1.6, 1e-4) == pytest.approx(
+        IN_LOOP.floor_px * 1e-4, rel=1e-12)
     no_coma = CentroidErrorModel(IN_LOOP.k_nucleus, 0.0)
     assert IN_LOOP.bias_rad(1000.0, a, 2.0, 1.6, 1e-4) == no_coma.bias_rad(1000.0, a, 0.0, 1.6,
                                                                             1e-4)
@@ -68,13 +68,12 @@ def test_bias_against_geometry() -> None:
 def test_phase_angle_and_fields_of_the_demo_geometry() -> None:
     """Validation Test Description: the demo's Sun (−0.5, 0.866, 0) and closest approach at
     (0, 1000, 0) km give α = 30° (to 1e-12 rad); the LOS fields there carry τ = range/speed
-    = 1000/70 s, the white σ = scatter_px · IFOV and the sub-pixel σ = floor_px · IFOV."""
+    = 1000/70 s and the white σ = scatter_px · IFOV."""
     s = (-0.5, math.sqrt(3) / 2, 0.0)
     assert phase_angle_rad([0.0, 1000.0, 0.0], s) == pytest.approx(math.radians(30), abs=1e-12)
     f = IN_LOOP.los_fields([0.0, 1000.0, 0.0], [70.0, 0.0, 0.0], s, 1.0, 1.6, 1.7e-4)
     assert f["bias_tau_s"] == pytest.approx(1000 / 70)
     assert f["sigma_rad"] == pytest.approx(IN_LOOP.scatter_px * 1.7e-4)
-    assert f["pixel_sigma_rad"] == pytest.approx(IN_LOOP.floor_px * 1.7e-4)
 
 
 def test_bad_parameters_are_refused() -> None:
