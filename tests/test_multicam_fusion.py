@@ -30,7 +30,8 @@ _AS = 180.0 * 3600.0 / np.pi
 # all, hence 0.5 px (the scenario default of 2 px is for a scene nobody has measured). The
 # 30° camera's error is a 0.13 px (113″) bias of the same sign with 0.02 px of scatter: a
 # bias that fusing cannot average away, so its σ stays at 1.5 px, which gives it 0.3 % of
-# the weight.
+# the weight. (With the Gauss–Markov error states the filter weighs by the centroid error
+# model instead, gnc.centroid_error, and centroid_sigma_px is not used: see _sigma_rad.)
 NAV = {"name": "navcam", "role": "navcam",
        "dpu": {"link": "inprocess", "latency_ms": 50.0, "centroid_sigma_px": 0.5}}
 WAC = {"name": "wac", "role": "wide", "fov_deg": 30.0,
@@ -108,8 +109,10 @@ def test_fused_los_no_worse_than_the_best_single_camera(tmp_path: Path) -> None:
     camera), so adding the wide-angle camera leaves the NAVCAM's and the star tracker's
     noise as they were, and only the slightly different pointing changes their images: the
     star tracker's per-frame attitude errors agree across the arms to 0.02–0.12″, asserted
-    < 0.5″ (its own error is ≈ 8″). Measured: fused − NAVCAM = −0.12/+0.11/+0.07″ against
-    tolerances of 0.33/0.39/0.27″ (the test used to allow +5 % + 2″, ≈ 4″)."""
+    < 0.5″ (its own error is ≈ 8″). Measured with the Gauss–Markov CoB-bias and attitude
+    states (gnc issue #21): fused − NAVCAM = +0.28/+0.56/+1.21″ against tolerances of
+    2.5/2.7/2.3″ (with white errors weighted by centroid_sigma_px: −0.12/+0.11/+0.07″
+    against 0.33/0.39/0.27″)."""
     slack, worst = [], []
     for seed in (1, 2, 3):
         nav = _run(tmp_path / f"nav{seed}", [NAV, ST], seed)
