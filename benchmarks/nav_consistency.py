@@ -97,7 +97,7 @@ def summarise(tels: list[dict[str, np.ndarray]]) -> dict[str, float]:
         inside_ca.append(ok[ca])
         inside_all.append(ok[settled])
         nees_ca.append(q[ca])
-        e = np.stack([tel[f"nav_err_{c}_km"] / tel[f"nav_sigma_{c}_km"] for c in "xyz"], 1)
+        e = np.stack([tel[f"nav_err_N_{c}_km"] / tel[f"nav_sigma_N_{c}_km"] for c in "xyz"], 1)
         eos.append(float(np.max(np.abs(e[ca]))))
         i = int(np.argmax(np.max(np.abs(np.where(ca[:, None], e, 0.0)), axis=1)))
         where.append([float(t[i]), "xyz"[int(np.argmax(np.abs(e[i])))]])

@@ -45,6 +45,7 @@ from scipy.stats import chi2
 
 from gnc.filter import AttitudeMeasurement
 from gnc.sensors import GyroParams
+from gnc.timebase import NS_PER_S
 
 __all__ = [
     "AttitudeMekf",
@@ -54,7 +55,6 @@ __all__ = [
     "mekf_update",
 ]
 
-_NS_PER_S = 1_000_000_000
 DEFAULT_ATT_GATE_CHI2 = float(chi2.ppf(1.0 - 1e-4, 3))  # 21.1: a 1-in-10⁴ false rejection
 
 
@@ -202,7 +202,7 @@ class AttitudeMekf:
 
     def propagate(self, t_ns: int, omega_B_rad_s: ArrayLike) -> None:
         t_ns = int(t_ns)
-        dt = (t_ns - self._t_ns) / _NS_PER_S
+        dt = (t_ns - self._t_ns) / NS_PER_S
         if dt <= 0:
             raise ValueError(f"propagate must advance in time: at {self._t_ns}, asked {t_ns}")
         w_hat = np.asarray(omega_B_rad_s, dtype=np.float64) - self._bias_B
@@ -215,7 +215,7 @@ class AttitudeMekf:
         self._dcm_BN = R @ self._dcm_BN
         self._t_ns = t_ns
         self._gyro[t_ns] = self._G
-        oldest = t_ns - round(self.history_s * _NS_PER_S)
+        oldest = t_ns - round(self.history_s * NS_PER_S)
         for t in [t for t in self._gyro if t < oldest]:
             del self._gyro[t]
 
@@ -234,7 +234,7 @@ class AttitudeMekf:
                 if m.cov_B is not None
                 else m.sigma_rad**2 * np.eye(3)
             )
-            delay = (self._t_ns - int(m.t_ns)) / _NS_PER_S
+            delay = (self._t_ns - int(m.t_ns)) / NS_PER_S
             R = R + self.gyro.arw_rad_sqrt_s**2 * delay * np.eye(3)
             dx, P, nis = mekf_update(self._P, z, R)
             if float(np.linalg.norm(z)) > self.gate_rad or float(nis) > self.gate_chi2:

@@ -263,7 +263,7 @@ class GLRenderer:
         nucleus_on = fx.is_on("nucleus")
         splats = stars if (stars is not None and fx.is_on("stars")) else None
         nuc = scene.comet.nucleus
-        use_stop = nuc.shape != "sphere"
+        use_stop = nuc.rays_end_at_surface  # one definition with the reference (scene.py)
         if nucleus_on or use_stop:
             npass = self._nucleus_pass(nuc, self._level(nuc, g))
             resolved = self._projected_radius_px(g, npass.mesh) >= UNRESOLVED_RADIUS_PX
@@ -276,7 +276,7 @@ class GLRenderer:
                                     viewport=(x0, y0, x1 - x0, y1 - y0))
                 # Off: its geometry still ends the rays; its light is off.
                 npass.render(scene, g, light=nucleus_on)
-            else:
+            elif g.in_front:  # behind the camera its projection is the mirror point
                 # The flux of the finest mesh, whatever level would have been drawn.
                 disc = disc_irradiance_W_m2_nm(scene, _finest_mesh(nuc, self.subdivisions))
                 px = g.px_n_int[0] + g.px_n_frac[0], g.px_n_int[1] + g.px_n_frac[1]
