@@ -13,6 +13,11 @@
 Inputs: the tick time, the truth position/velocity (only for perfect navigation), the truth
 attitude (for the tracking error and the gyro). Output: a :class:`GncOutput`.
 
+The stage lends the expose stage what a measurement needs from navigation: the attitude a
+LOS is referred to (:meth:`GncStage.attitude_at`) and, with the Gauss–Markov error models
+(harness.orchestrator.nav_errors), a LOS's persistent-error fields at the filter's last
+estimate (:meth:`GncStage.los_error_fields`).
+
 Events: a guide-camera switch; navigation carried on by another camera after a failure; a
 recovered camera's first valid LOS.
 
