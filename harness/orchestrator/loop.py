@@ -66,7 +66,7 @@ from gnc.frames import quat_from_dcm
 from gnc.guidance import pointing_reference
 from gnc.sensors import Gyro, GyroParams
 from gnc.timebase import NS_PER_MS, NS_PER_S
-from harness.effects import ErrorBudget
+from harness.effects import EffectPlanner, ErrorBudget
 from harness.orchestrator import run_files
 from harness.orchestrator.cameras import aperture_hit, resolve_cameras
 from harness.orchestrator.components import (
@@ -171,6 +171,7 @@ class Orchestrator:
         )
         self.gnc = self._gnc_stage(np.random.default_rng(seeds[0]), np.random.default_rng(seeds[5]))
         self.budget = ErrorBudget(dn=sc.effects_budget_dn, px=sc.effects_budget_px)
+        self.planner = EffectPlanner(self.budget)  # keeps the expensive bounds across ticks
         self._dust_params = None if dust is None else dust.params
         run_files.write_scenario(self.out_dir, sc)
         self._configured = True
@@ -284,7 +285,7 @@ class Orchestrator:
                 rate_hz=u.cam.rate_hz,
                 log_dir=u.log_dir,
             )
-        plan = PlanStage(sc, self.budget, self._dust_params, self.params, self._effects_log)
+        plan = PlanStage(sc, self.planner, self._dust_params, self.params, self._effects_log)
         self.expose = ExposeStage(
             plan, self.event_log, sc.mode == "sil-free", self.t0_ns, self.gnc.att,
             self.gnc.attitude_at, self.gnc.los_error_fields, self.nav_errors == "gauss_markov",

@@ -1,7 +1,8 @@
 """The plan stage: the scene one camera sees at a tick, and the effects that frame calls for.
 
 Inputs: the camera unit, the truth position, velocity and attitude at the tick. Output: a
-:class:`FramePlan` — the scene with the planner's switches applied (harness.effects), the
+:class:`FramePlan` — the scene with the planner's switches applied (the run's
+:class:`harness.effects.EffectPlanner`, which keeps its expensive bounds across ticks), the
 plan itself (smear, display quantisation, coma tolerance) and the body rate in C. Each
 decision goes to ``effects.jsonl``, one line per camera frame.
 
@@ -26,7 +27,7 @@ from scipy.spatial.transform import Rotation
 
 from gnc import DustImpactParams, SpacecraftParams
 from gnc.timebase import NS_PER_S
-from harness.effects import ErrorBudget, plan_effects
+from harness.effects import EffectPlanner
 from harness.effects.plan import EffectPlan
 from harness.orchestrator.truth import TruthAt
 from harness.orchestrator.units import CameraUnit
@@ -79,7 +80,7 @@ class PlanStage:
     """Scene posing and effect planning, with the decision log."""
 
     sc: Scenario
-    budget: ErrorBudget
+    planner: EffectPlanner  # the run's one planner: it keeps its bounds across ticks
     dust: DustImpactParams | None  # the sampled dust (its fluence is an effect's bound)
     spacecraft: SpacecraftParams
     log: TextIO  # effects.jsonl
@@ -89,11 +90,10 @@ class PlanStage:
         cam = u.cam
         scene = scene_at(self.sc, u.scene, cam.dcm_CB, now)
         omega_C = cam.dcm_CB @ np.asarray(now.state.omega_BN_B)
-        plan = plan_effects(
+        plan = self.planner.plan(
             scene,
             u.model,
             u.exposure_s,
-            self.budget,
             omega_CN_C_rad_s=tuple(float(c) for c in omega_C),
             display=u.chain.display,
             frame_interval_s=cam.period_ns / NS_PER_S,
