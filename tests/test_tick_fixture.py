@@ -89,6 +89,12 @@ def test_report_metrics_from_old_column_names_against_fixture(tmp_path: Path) ->
     run = tmp_path / "old_run"
     (run / "cameras").mkdir(parents=True)
     for name, text in ref.items():
+        if name == "scenario.json":
+            # the fixture was written in a temporary tree (gone since): its scene is this
+            # repo's, which the report reads for the nucleus radius
+            scenario = json.loads(text)
+            scenario["source_dir"] = str(ROOT / "campaigns" / "scenarios")
+            text = json.dumps(scenario)
         if name != "metrics.json":
             (run / name).write_text(text)
     (run / "status.json").write_text(json.dumps({"state": "complete", "packets_lost": 0}))
