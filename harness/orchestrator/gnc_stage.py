@@ -4,10 +4,14 @@
    navigation cameras, attitudes from the star trackers);
 2. the attitude estimator takes the star-tracker attitudes; the fused navigation filter the
    LOS (gnc.filter.FusedNavFilter) — or, with ``perfect_navigation``, the truth;
-3. guidance points the boresight of the first healthy navigation camera (NAVCAMs before
-   wide-angle ones) at the nucleus predicted for the next tick, with the search offset of
-   the pointing mode manager; the controller turns it into wheel torques;
-4. after the truth stage, :meth:`GncStage.propagate` carries the attitude estimator over the
+3. the pointing mode manager (gnc.control.PointingModeManager: track, hand-over, search,
+   reacquisition) takes the guiding camera's lock, another camera's lock (hand-over) and
+   the filter's σ of the predicted nucleus direction (gnc.guidance.los_sigma_rad, which
+   sizes the search); its transitions are events;
+4. guidance points the boresight of the first healthy navigation camera (NAVCAMs before
+   wide-angle ones) at the nucleus predicted at the state's own time, with the search
+   offset of the pointing mode manager; the controller turns it into wheel torques;
+5. after the truth stage, :meth:`GncStage.propagate` carries the attitude estimator over the
    tick on the gyro.
 
 Inputs: the tick time, the truth position/velocity (only for perfect navigation), the truth
@@ -19,7 +23,9 @@ LOS is referred to (:meth:`GncStage.attitude_at`) and, with the Gauss–Markov e
 estimate (:meth:`GncStage.los_error_fields`).
 
 Events: a guide-camera switch; navigation carried on by another camera after a failure; a
-recovered camera's first valid LOS.
+recovered camera's first valid LOS; the pointing mode's lock loss, hand-over, search and
+reacquisition (``lock_lost``, ``handover``, ``search``, ``search_again``, ``reacquiring``,
+``relocked``).
 
 Assumptions and limitations: without star trackers the attitude a LOS is referred to (when
 the DPU has no star solution) is the truth with the configured knowledge noise.
@@ -39,6 +45,7 @@ from gnc import MPCController, NavEstimate, PDController, PointingGuidance, Poin
 from gnc.control import ModeStatus, tracking_error
 from gnc.dynamics import AttitudeState, WheelTorqueCmd
 from gnc.filter import AttitudeMeasurement, FusedNavFilter, LosMeasurement
+from gnc.guidance import los_sigma_rad
 from gnc.sensors import Gyro
 from gnc.timebase import NS_PER_S
 from harness.orchestrator.cameras import ResolvedCamera
@@ -48,7 +55,7 @@ from harness.orchestrator.truth import TruthAt
 from harness.orchestrator.units import CameraUnit
 from harness.scenario import Scenario
 
-__all__ = ["GncOutput", "GncStage", "guide_index"]
+__all__ = ["GncOutput", "GncStage", "guide_index", "pointing_modes"]
 
 _PERFECT_VAR = 1e-12  # [km², km²/s²] the covariance of a perfect navigation estimate
 
@@ -82,6 +89,14 @@ def guide_index(units: list[CameraUnit], t_ns: int, current: int | None) -> int:
         if units[i].down(t_ns) is None:
             return i
     return order[0] if current is None else current
+
+
+def pointing_modes(units: list[CameraUnit]) -> PointingModeManager:
+    """The pointing mode manager sized by the field of view of the first navigation camera
+    (the guide until start-up checks the cameras' health)."""
+    # stare inside 60 % of the guiding camera's half-field; spiral turns 0.7 field apart
+    fov = units[_navigation_order(units)[0]].cam.intrinsics.fov_x_rad
+    return PointingModeManager(scan_pitch_rad=0.7 * fov, stare_radius_rad=0.3 * fov)
 
 
 @dataclass
@@ -190,9 +205,33 @@ class GncStage:
             self.guide = guide
             self.guidance.dcm_CB = self.units[guide].cam.dcm_CB
 
+    def _pointing_mode(
+        self, t_ns: int, ready_los: list[LosMeasurement], est: NavEstimate
+    ) -> ModeStatus:
+        """The reacquisition mode: the guiding camera's lock (None: no LOS of it this tick),
+        another camera's lock (hand-over), the filter's σ of the nucleus direction (sizes
+        the search); its transitions are logged against the guiding camera."""
+        g_name = self.units[self.guide].name
+        g_los = [m for m in ready_los if m.source == g_name]
+        status = self.modes.update(
+            t_ns,
+            None if not g_los else any(m.valid for m in g_los),
+            self.err_prev,
+            los_sigma_rad(
+                est.r_BN_N_km, est.cov[:3, :3], self.sc.gnc.attitude_knowledge_sigma_rad
+            ),
+            any(m.valid and m.source != g_name for m in ready_los),
+        )
+        for tr in self.modes.pop_transitions():
+            self.events.add(
+                tr.t_ns, tr.event, g_name, previous=tr.previous.value, mode=tr.mode.value,
+                **tr.detail,
+            )
+        return status
+
     def update(self, now: TruthAt, dt_ns: int) -> GncOutput:
-        """Measurements due at ``now`` → estimate → reference for ``now + dt_ns`` → torque
-        (the truth is used only for perfect navigation and the tracking error)."""
+        """Measurements due at ``now`` → estimate → pointing mode → reference at ``now`` →
+        torque (the truth is used only for perfect navigation and the tracking error)."""
         t_ns, state = now.t_ns, now.state
         ready_los, ready_att = self._ready(t_ns)
         if self.att is not None:
@@ -202,8 +241,11 @@ class GncStage:
         self._note_reacquisitions(t_ns, valid_los)
         est = self._estimate(t_ns, ready_los, now.r, now.v)
         self._switch_guide(t_ns)
-        status = self.modes.update(t_ns, meas_valid, self.err_prev)
-        ref = self.guidance.update(t_ns, est, t_ns + dt_ns, status.offset_C_rad)
+        status = self._pointing_mode(t_ns, ready_los, est)
+        # the reference at the state's own time: its rate and acceleration feed-forward
+        # carry the body to the next exposure (a reference for t + dt here led the nucleus
+        # by ω_LOS·dt, 0.8° at CA at 5 Hz)
+        ref = self.guidance.update(t_ns, est, t_ns, status.offset_C_rad)
         phi, _, _ = tracking_error(state, ref)
         self.err_prev = float(np.linalg.norm(phi))
         cmd = self.ctrl.update(t_ns, state, ref, dt_ns / NS_PER_S)

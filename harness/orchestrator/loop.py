@@ -57,7 +57,6 @@ from gnc import (
     MPCController,
     PDController,
     PointingGuidance,
-    PointingModeManager,
     SpacecraftParams,
 )
 from gnc.dynamics import AttitudeState
@@ -81,7 +80,7 @@ from harness.orchestrator.components import (
 from harness.orchestrator.dpu_session import open_dpu_session
 from harness.orchestrator.events import EventLog
 from harness.orchestrator.expose import ExposeStage, Shot
-from harness.orchestrator.gnc_stage import GncStage
+from harness.orchestrator.gnc_stage import GncStage, pointing_modes
 from harness.orchestrator.nav_errors import NAV_ERRORS, attitude_estimator, los_error_model
 from harness.orchestrator.plan import PlanStage
 from harness.orchestrator.record import RecordStage, tick_record
@@ -198,7 +197,7 @@ class Orchestrator:
             FusedNavFilter(horizon_ns=horizon),
             PointingGuidance(np.eye(3)),
             ctrl,
-            PointingModeManager(),
+            pointing_modes(self.units),
             # --- navigation error models (gnc issue #21) ---
             attitude_estimator(self.nav_errors, self.cams),
             Gyro(GyroParams(), rng_gyro),

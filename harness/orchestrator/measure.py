@@ -3,8 +3,11 @@
 A navigation camera's comet centre of brightness becomes a line-of-sight measurement in N
 (gnc.los_measurement_from_centroid), referred to the DPU's own star attitude when it has
 one and there are no star trackers, else to the attitude estimator's (the star trackers'
-fused attitude, whose error every camera shares); a report without a comet is an invalid
-LOS, so that the pointing mode manager sees the loss. A star tracker's valid attitude
+fused attitude, whose error every camera shares); a report without a comet, or with only
+the coma in view (``LockState.COMA_ONLY``), is an invalid LOS, so that the pointing mode
+manager sees the loss. A nucleus LOS is delivered only from a nucleus lock
+(``NUCLEUS_LOCKS``): while the DPU is still acquiring, the candidate's CoB is recorded but
+its LOS is pushed as invalid. A star tracker's valid attitude
 becomes an attitude measurement with the Liebe (2002) σ of its star count. Both are pushed
 into the camera's latency line, stamped with the exposure mid-time. With the Gauss–Markov
 navigation errors (harness.orchestrator.nav_errors) an attitude also carries its QUEST
@@ -28,7 +31,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
-from dpu_interfaces.protocol import Telemetry
+from dpu_interfaces.protocol import LockState, Telemetry
+from dpu_interfaces.protocol.messages import NUCLEUS_LOCKS
 from gnc import los_measurement_from_centroid
 from gnc.filter import AttitudeMeasurement, LosMeasurement
 from harness.orchestrator.cameras import star_tracker_sigma_rad
@@ -88,8 +92,9 @@ def _los_attitude(
 
 def _push_los(
     u: CameraUnit, tm: Telemetry, t_meas: int, q_CN_meas: NDArray[np.float64],
-    common_sigma_rad: float, error_fields: dict[str, Any],
+    common_sigma_rad: float, locked: bool, error_fields: dict[str, Any],
 ) -> LosMeasurement:
+    """The LOS of the first NSO, pushed valid only when ``locked`` (returned as measured)."""
     cam = u.cam
     nso = tm.nsos[0]
     meas = los_measurement_from_centroid(
@@ -99,7 +104,9 @@ def _push_los(
     meas = dataclasses.replace(
         meas, source=u.name, common_sigma_rad=common_sigma_rad, **error_fields
     )
-    u.latency.push(t_meas, meas)
+    # a nucleus LOS only from a nucleus lock; while acquiring, the candidate's CoB is
+    # recorded but not delivered
+    u.latency.push(t_meas, meas if locked else dataclasses.replace(meas, valid=False))
     return meas
 
 
@@ -125,14 +132,17 @@ def measure(
         if tm.q_valid:
             _push_attitude(u, tm, t_meas, quest_cov)
         return Measured(dpu_att_err_rad=att_err)
-    if tm.nsos:
+    if tm.nsos and tm.lock_state is not LockState.COMA_ONLY:
         q_CN_meas = _los_attitude(u, tm, t_meas, q_BN_true, att, attitude_at)
+        locked = tm.lock_state in NUCLEUS_LOCKS
         meas = _push_los(
-            u, tm, t_meas, q_CN_meas, 0.0 if att is None else att.sigma_rad,
+            u, tm, t_meas, q_CN_meas, 0.0 if att is None else att.sigma_rad, locked,
             los_errors(u.cam, t_meas),
         )
         u_true_N = -r / np.linalg.norm(r)
-        los_err = float(math.acos(float(np.clip(np.dot(meas.u_N, u_true_N), -1.0, 1.0))))
+        los_err = _NAN
+        if locked:
+            los_err = float(math.acos(float(np.clip(np.dot(meas.u_N, u_true_N), -1.0, 1.0))))
         nso = tm.nsos[0]
         return Measured((nso.x_px, nso.y_px, nso.flux_dn, nso.snr), los_err, att_err)
     u.latency.push(t_meas, LosMeasurement(t_meas, (0.0, 0.0, 1.0), 1.0, False, u.name))
