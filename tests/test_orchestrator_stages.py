@@ -157,6 +157,38 @@ def test_plan_stage_pose_and_nucleus_spin_against_rotation_about_the_axis(tmp_pa
     np.testing.assert_allclose(scene.pose.v_CN_N_km_s, v + np.asarray(sc.v_sun_km_s))
 
 
+def test_nav_errors_keyword_builds_the_error_models_or_white(tmp_path: Path) -> None:
+    """Validation Test Description: ``Orchestrator(..., nav_errors=...)`` (gnc issue #21):
+    an unknown treatment is refused naming the keyword; "gauss_markov" gives the GNC stage a
+    LOS error model whose fields at the reset estimate are the centroid model's (white σ, CoB
+    bias σ > 0, its τ = range/speed) and, without star trackers, the attitude knowledge
+    covariance σ_k²·I; "white" gives none (a LOS keeps its white errors)."""
+    sc = _scenario(tmp_path)
+    with pytest.raises(ValueError, match="nav_errors must be"):
+        Orchestrator(sc, tmp_path / "bad", nav_errors="pink")
+    fields, ests = {}, {}
+    for mode in ("gauss_markov", "white"):
+        orch = Orchestrator(sc, tmp_path / mode, nav_errors=mode)
+        orch.configure()
+        assert orch.gnc.att is None  # one navigation camera, no star tracker
+        t0 = orch.t0_ns
+        r0, v0 = orch.truth.position(t0)
+        orch.gnc.reset(t0, r0, v0, (0.0, 0.0, 0.0, 1.0), np.random.default_rng(1))
+        fields[mode] = orch.gnc.los_error_fields(orch.cams[0], t0)
+        ests[mode] = orch.gnc.nav_last
+    assert fields["white"] == {}
+    gm = fields["gauss_markov"]
+    assert gm["sigma_rad"] > 0 and gm["bias_sigma_rad"] > 0
+    est = ests["gauss_markov"]
+    assert est is not None
+    rho = float(np.linalg.norm(est.r_BN_N_km))
+    np.testing.assert_allclose(
+        gm["bias_tau_s"], rho / float(np.linalg.norm(est.v_BN_N_km_s)), rtol=1e-12
+    )
+    sig = sc.gnc.attitude_knowledge_sigma_rad
+    np.testing.assert_array_equal(np.reshape(gm["common_cov_N"], (3, 3)), sig**2 * np.eye(3))
+
+
 @pytest.mark.gl
 def test_plan_stage_plans_every_frame_through_the_runs_one_effect_planner(
     tmp_path: Path,

@@ -26,12 +26,12 @@ from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from dpu_interfaces.protocol import Telemetry
-from gnc.filter import AttitudeEstimator
 from gnc.timebase import NS_PER_S, S_PER_US
 from harness.orchestrator.chain import ChainOutput
 from harness.orchestrator.dpu_session import InProcessDpu, LinkedDpu
 from harness.orchestrator.events import EventLog
 from harness.orchestrator.measure import AttitudeAt, Measured, measure
+from harness.orchestrator.nav_errors import AttitudeKnowledge, LosErrorsAt
 from harness.orchestrator.plan import PlanStage
 from harness.orchestrator.records import Centroid, DpuCells, ShotRecord
 from harness.orchestrator.truth import TruthAt
@@ -93,8 +93,10 @@ class ExposeStage:
     events: EventLog
     free_running: bool  # sil-free: the DPU exposes on its own clock
     t0_ns: int  # [ns] the first tick (free-running reports are stamped from it)
-    att: AttitudeEstimator | None  # the star trackers' fused attitude (None: none)
+    att: AttitudeKnowledge | None  # the star trackers' fused attitude (None: none)
     attitude_at: AttitudeAt  # the attitude a LOS without a star solution is referred to
+    los_errors: LosErrorsAt  # a LOS's persistent-error fields (empty: white errors)
+    quest_cov: bool  # a star tracker's attitude carries its QUEST covariance
 
     def _failure_state(self, u: CameraUnit, t_ns: int, fid: int) -> str | None:
         down = u.down(t_ns)
@@ -178,7 +180,10 @@ class ExposeStage:
                     if not self.free_running
                     else (self.t0_ns + tm.frame_id * cam.period_ns)
                 )
-                measured = measure(u, tm, t_meas, rep.seen["q_BN"], r, self.att, self.attitude_at)
+                measured = measure(
+                    u, tm, t_meas, rep.seen["q_BN"], r, self.att, self.attitude_at,
+                    self.los_errors, self.quest_cov,
+                )
             seen = rep.seen if tm is not None else truth
             seen_x, seen_y = seen["x_true_px"], seen["y_true_px"]
         w, h = cam.intrinsics.width_px, cam.intrinsics.height_px

@@ -17,6 +17,11 @@
 Inputs: the tick time, the truth position/velocity (only for perfect navigation), the truth
 attitude (for the tracking error and the gyro). Output: a :class:`GncOutput`.
 
+The stage lends the expose stage what a measurement needs from navigation: the attitude a
+LOS is referred to (:meth:`GncStage.attitude_at`) and, with the Gauss–Markov error models
+(harness.orchestrator.nav_errors), a LOS's persistent-error fields at the filter's last
+estimate (:meth:`GncStage.los_error_fields`).
+
 Events: a guide-camera switch; navigation carried on by another camera after a failure; a
 recovered camera's first valid LOS; the pointing mode's lock loss, hand-over, search and
 reacquisition (``lock_lost``, ``handover``, ``search``, ``search_again``, ``reacquiring``,
@@ -39,11 +44,13 @@ from scipy.spatial.transform import Rotation
 from gnc import MPCController, NavEstimate, PDController, PointingGuidance, PointingModeManager
 from gnc.control import ModeStatus, tracking_error
 from gnc.dynamics import AttitudeState, WheelTorqueCmd
-from gnc.filter import AttitudeEstimator, AttitudeMeasurement, FusedNavFilter, LosMeasurement
+from gnc.filter import AttitudeMeasurement, FusedNavFilter, LosMeasurement
 from gnc.guidance import los_sigma_rad
 from gnc.sensors import Gyro
 from gnc.timebase import NS_PER_S
+from harness.orchestrator.cameras import ResolvedCamera
 from harness.orchestrator.events import EventLog
+from harness.orchestrator.nav_errors import AttitudeKnowledge, LosErrorModel
 from harness.orchestrator.truth import TruthAt
 from harness.orchestrator.units import CameraUnit
 from harness.scenario import Scenario
@@ -102,10 +109,12 @@ class GncStage:
     guidance: PointingGuidance
     ctrl: PDController | MPCController
     modes: PointingModeManager
-    att: AttitudeEstimator | None  # the star trackers' fused attitude (None: no tracker)
+    att: AttitudeKnowledge | None  # the star trackers' fused attitude (None: no tracker)
     gyro: Gyro
     rng_attitude: np.random.Generator  # attitude knowledge noise without star trackers
     events: EventLog
+    los_errors: LosErrorModel | None = None  # persistent LOS errors (None: white)
+    nav_last: NavEstimate | None = field(init=False, default=None)  # the filter's last
     guide: int = field(init=False)  # index of the camera guidance points
     err_prev: float = field(init=False, default=0.0)  # [rad] last tracking error
     awaiting: list[tuple[str, int]] = field(init=False, default_factory=list)
@@ -130,6 +139,13 @@ class GncStage:
         except KeyError:
             return self.att.q_BN_at(None)
 
+    def los_error_fields(self, cam: ResolvedCamera, t_meas: int) -> dict[str, Any]:
+        """A LOS's persistent-error fields (nav_errors: CoB bias at the filter's last
+        estimate, the attitude covariance it is referred to); empty: white errors."""
+        if self.los_errors is None or self.nav_last is None:
+            return {}
+        return self.los_errors.fields(cam.intrinsics.ifov_rad, self.nav_last, self.att, t_meas)
+
     # ------------------------------------------------------------------ lifecycle
     def select_guide(self, t_ns: int) -> None:
         """The guide camera at the start (no event)."""
@@ -143,11 +159,11 @@ class GncStage:
         """Filter (with its initial error drawn from ``rng_nav``), modes, attitude estimator."""
         g = self.sc.gnc
         if g.perfect_navigation:
-            self.nav.reset(t0_ns, r0, v0, np.diag([_PERFECT_VAR] * 6))
+            self.nav_last = self.nav.reset(t0_ns, r0, v0, np.diag([_PERFECT_VAR] * 6))
         else:
             P0 = np.diag([g.nav_sigma_r_km**2] * 3 + [g.nav_sigma_v_km_s**2] * 3)
             x0 = np.concatenate([r0, v0]) + rng_nav.multivariate_normal(np.zeros(6), P0)
-            self.nav.reset(t0_ns, x0[:3], x0[3:], P0)
+            self.nav_last = self.nav.reset(t0_ns, x0[:3], x0[3:], P0)
         self.modes.reset(t0_ns)
         self.modes.update(t0_ns, True)
         if self.att is not None:
@@ -174,7 +190,7 @@ class GncStage:
     def _estimate(
         self, t_ns: int, ready_los: list[LosMeasurement], r: NDArray, v: NDArray
     ) -> NavEstimate:
-        est = self.nav.update(t_ns, ready_los)
+        est = self.nav_last = self.nav.update(t_ns, ready_los)
         if self.sc.gnc.perfect_navigation:
             cov = tuple(map(tuple, np.diag([_PERFECT_VAR] * 6)))
             est = NavEstimate(t_ns, tuple(r.tolist()), tuple(v.tolist()), cov, 0, 0, 0, 0.0)

@@ -60,7 +60,7 @@ from gnc import (
     SpacecraftParams,
 )
 from gnc.dynamics import AttitudeState
-from gnc.filter import AttitudeEstimator, FusedNavFilter
+from gnc.filter import FusedNavFilter
 from gnc.frames import quat_from_dcm
 from gnc.guidance import pointing_reference
 from gnc.sensors import Gyro, GyroParams
@@ -81,6 +81,7 @@ from harness.orchestrator.dpu_session import open_dpu_session
 from harness.orchestrator.events import EventLog
 from harness.orchestrator.expose import ExposeStage, Shot
 from harness.orchestrator.gnc_stage import GncStage, pointing_modes
+from harness.orchestrator.nav_errors import NAV_ERRORS, attitude_estimator, los_error_model
 from harness.orchestrator.plan import PlanStage
 from harness.orchestrator.record import RecordStage, tick_record
 from harness.orchestrator.records import TickRecord, TimingRecord
@@ -120,10 +121,18 @@ class RunSummary:
 class Orchestrator:
     """One closed-loop run of a scenario into ``out_dir``."""
 
-    def __init__(self, scenario: Scenario, out_dir: Path, progress: bool = False) -> None:
+    def __init__(
+        self, scenario: Scenario, out_dir: Path, progress: bool = False,
+        nav_errors: str = "gauss_markov",
+    ) -> None:
         self.sc = scenario
         self.out_dir = Path(out_dir)
         self.progress = progress
+        # navigation: "gauss_markov" (MEKF attitude, CoB-bias and attitude-error states, gnc
+        # issue #21) or "white" (the earlier reset-to-tracker attitude, white LOS errors)
+        if nav_errors not in NAV_ERRORS:
+            raise ValueError(f"nav_errors must be 'gauss_markov' or 'white', got {nav_errors!r}")
+        self.nav_errors = nav_errors
         self._configured = False
 
     # ------------------------------------------------------------------ configure
@@ -184,7 +193,6 @@ class Orchestrator:
             if sc.gnc.controller == "pd"
             else MPCController(self.params, dt_s=self.schedule.dt_s)
         )
-        has_star_trackers = any(c.role == "star_tracker" for c in self.cams)
         return GncStage(
             sc,
             self.units,
@@ -192,10 +200,12 @@ class Orchestrator:
             PointingGuidance(np.eye(3)),
             ctrl,
             pointing_modes(self.units),
-            AttitudeEstimator() if has_star_trackers else None,
+            # --- navigation error models (gnc issue #21) ---
+            attitude_estimator(self.nav_errors, self.cams),
             Gyro(GyroParams(), rng_gyro),
             rng_attitude,
             self.event_log,
+            los_error_model(self.nav_errors, sc, self.cams, self.base_scene),
         )
 
     # ------------------------------------------------------------------ accessors
@@ -286,7 +296,7 @@ class Orchestrator:
         plan = PlanStage(sc, self.planner, self._dust_params, self.params, self._effects_log)
         self.expose = ExposeStage(
             plan, self.event_log, sc.mode == "sil-free", self.t0_ns, self.gnc.att,
-            self.gnc.attitude_at,
+            self.gnc.attitude_at, self.gnc.los_error_fields, self.nav_errors == "gauss_markov",
         )
         self._initialise()
 

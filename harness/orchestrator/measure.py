@@ -9,7 +9,9 @@ manager sees the loss. A nucleus LOS is delivered only from a nucleus lock
 (``NUCLEUS_LOCKS``): while the DPU is still acquiring, the candidate's CoB is recorded but
 its LOS is pushed as invalid. A star tracker's valid attitude
 becomes an attitude measurement with the Liebe (2002) σ of its star count. Both are pushed
-into the camera's latency line, stamped with the exposure mid-time.
+into the camera's latency line, stamped with the exposure mid-time. With the Gauss–Markov
+navigation errors (harness.orchestrator.nav_errors) an attitude also carries its QUEST
+covariance and a LOS its CoB bias and attitude-error covariance.
 
 Inputs: the unit, the report, the truth attitude and position of the frame it is for.
 Output: a :class:`Measured` — the CoB and the errors against the truth (for telemetry).
@@ -32,8 +34,9 @@ from scipy.spatial.transform import Rotation
 from dpu_interfaces.protocol import LockState, Telemetry
 from dpu_interfaces.protocol.messages import NUCLEUS_LOCKS
 from gnc import los_measurement_from_centroid
-from gnc.filter import AttitudeEstimator, AttitudeMeasurement, LosMeasurement
+from gnc.filter import AttitudeMeasurement, LosMeasurement
 from harness.orchestrator.cameras import star_tracker_sigma_rad
+from harness.orchestrator.nav_errors import AttitudeKnowledge, LosErrorsAt, quest_cov_B
 from harness.orchestrator.units import CameraUnit
 
 __all__ = ["Measured", "measure"]
@@ -58,7 +61,7 @@ def _dpu_attitude_error(dcm_CB: NDArray[np.float64], tm: Telemetry, q_BN_true: A
     return float(dq.magnitude())
 
 
-def _push_attitude(u: CameraUnit, tm: Telemetry, t_meas: int) -> None:
+def _push_attitude(u: CameraUnit, tm: Telemetry, t_meas: int, quest_cov: bool) -> None:
     cam = u.cam
     dcm_BN_m = cam.dcm_CB.T @ Rotation.from_quat(tm.q_CN).as_matrix()
     sigma = star_tracker_sigma_rad(
@@ -68,12 +71,13 @@ def _push_attitude(u: CameraUnit, tm: Telemetry, t_meas: int) -> None:
         len(tm.stars),
     )
     q_BN_m = tuple(float(c) for c in Rotation.from_matrix(dcm_BN_m).as_quat())
-    u.latency.push(t_meas, AttitudeMeasurement(t_meas, q_BN_m, sigma, u.name))
+    cov_B = quest_cov_B(cam, tm) if quest_cov else None
+    u.latency.push(t_meas, AttitudeMeasurement(t_meas, q_BN_m, sigma, u.name, cov_B=cov_B))
 
 
 def _los_attitude(
     u: CameraUnit, tm: Telemetry, t_meas: int, q_BN_true: Any,
-    att: AttitudeEstimator | None, attitude_at: AttitudeAt,
+    att: AttitudeKnowledge | None, attitude_at: AttitudeAt,
 ) -> NDArray[np.float64]:
     """q_CN the LOS is referred to: the DPU's own star solution when valid and there are no
     star trackers; else the body attitude the estimator (or knowledge noise) gives."""
@@ -88,7 +92,7 @@ def _los_attitude(
 
 def _push_los(
     u: CameraUnit, tm: Telemetry, t_meas: int, q_CN_meas: NDArray[np.float64],
-    common_sigma_rad: float, locked: bool,
+    common_sigma_rad: float, locked: bool, error_fields: dict[str, Any],
 ) -> LosMeasurement:
     """The LOS of the first NSO, pushed valid only when ``locked`` (returned as measured)."""
     cam = u.cam
@@ -97,7 +101,9 @@ def _push_los(
         t_meas, nso.x_px, nso.y_px, cam.intrinsics.K, q_CN_meas, cam.dpu.centroid_sigma_px
     )
     # the star trackers' attitude error is shared by every camera (common_sigma_rad)
-    meas = dataclasses.replace(meas, source=u.name, common_sigma_rad=common_sigma_rad)
+    meas = dataclasses.replace(
+        meas, source=u.name, common_sigma_rad=common_sigma_rad, **error_fields
+    )
     # a nucleus LOS only from a nucleus lock; while acquiring, the candidate's CoB is
     # recorded but not delivered
     u.latency.push(t_meas, meas if locked else dataclasses.replace(meas, valid=False))
@@ -110,23 +116,28 @@ def measure(
     t_meas: int,
     q_BN_true: Any,
     r: NDArray[np.float64],
-    att: AttitudeEstimator | None,
+    att: AttitudeKnowledge | None,
     attitude_at: AttitudeAt,
+    los_errors: LosErrorsAt,
+    quest_cov: bool,
 ) -> Measured:
     """Push the measurement of report ``tm`` (exposed at ``t_meas``) into ``u``'s latency
-    line; ``q_BN_true`` and ``r`` are the truth of the frame the report is for."""
+    line; ``q_BN_true`` and ``r`` are the truth of the frame the report is for;
+    ``los_errors`` gives a LOS's persistent-error fields, ``quest_cov`` whether an attitude
+    carries its QUEST covariance."""
     att_err = _NAN
     if tm.q_valid:
         att_err = _dpu_attitude_error(u.cam.dcm_CB, tm, q_BN_true)
     if u.cam.role == "star_tracker":
         if tm.q_valid:
-            _push_attitude(u, tm, t_meas)
+            _push_attitude(u, tm, t_meas, quest_cov)
         return Measured(dpu_att_err_rad=att_err)
     if tm.nsos and tm.lock_state is not LockState.COMA_ONLY:
         q_CN_meas = _los_attitude(u, tm, t_meas, q_BN_true, att, attitude_at)
         locked = tm.lock_state in NUCLEUS_LOCKS
         meas = _push_los(
-            u, tm, t_meas, q_CN_meas, 0.0 if att is None else att.sigma_rad, locked
+            u, tm, t_meas, q_CN_meas, 0.0 if att is None else att.sigma_rad, locked,
+            los_errors(u.cam, t_meas),
         )
         u_true_N = -r / np.linalg.norm(r)
         los_err = _NAN

@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
+from gnc.filter import nees
 from gnc.timebase import NS_PER_S
 from harness.orchestrator.expose import Shot, pixel_of
 from harness.orchestrator.gnc_stage import GncOutput
@@ -82,6 +83,7 @@ def tick_record(
         nav_err_N_km=_xyz(r_err),
         nav_sigma_N_km=(math.sqrt(P[0, 0]), math.sqrt(P[1, 1]), math.sqrt(P[2, 2])),
         nav_min_eig=float(np.linalg.eigvalsh(P).min()),
+        nav_nees=float(nees(g.est.x, P, np.concatenate([r, now.v]))),
         nav_accepted=g.est.n_accepted,
         nav_rejected=g.est.n_rejected,
         mode=g.status.mode.value,

@@ -163,6 +163,7 @@ class TickRecord:
     nav_err_N_km: tuple[float, float, float]  # [km] estimate − truth
     nav_sigma_N_km: tuple[float, float, float]  # [km] √diag(P)
     nav_min_eig: float  # [km²] smallest eigenvalue of P
+    nav_nees: float  # NEES of the [r, v] estimate against the truth (χ²(6) if consistent)
     nav_accepted: int
     nav_rejected: int
     mode: str  # pointing mode
@@ -200,6 +201,7 @@ class TickRecord:
             **_vector("nav_err_N", "km", self.nav_err_N_km),
             **_vector("nav_sigma_N", "km", self.nav_sigma_N_km),
             "nav_min_eig": self.nav_min_eig,
+            "nav_nees": self.nav_nees,
             "nav_accepted": self.nav_accepted,
             "nav_rejected": self.nav_rejected,
             "mode": self.mode,

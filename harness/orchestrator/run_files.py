@@ -13,8 +13,9 @@ import math
 from pathlib import Path
 from typing import Any
 
-from gnc.filter import AttitudeEstimator, FusedNavFilter
+from gnc.filter import FusedNavFilter
 from harness.orchestrator.dpu_session import InProcessDpu, LinkedDpu
+from harness.orchestrator.nav_errors import AttitudeKnowledge
 from harness.orchestrator.units import CameraUnit
 from harness.scenario import Scenario
 
@@ -74,7 +75,7 @@ def write_cameras_summary(
     guide: str,
     units: list[CameraUnit],
     nav: FusedNavFilter,
-    att: AttitudeEstimator | None,
+    att: AttitudeKnowledge | None,
 ) -> None:
     """Per camera: its set-up and counts (``cameras.json``)."""
     counts = nav.counts
