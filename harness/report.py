@@ -450,6 +450,46 @@ def _cameras_section(
     return section, cam_frames
 
 
+def _target_metrics(run: Path, metrics: RunMetrics) -> None:
+    """The target's visibility (``target.json``, harness.orchestrator.visibility) into
+    ``metrics``: the navigation cameras' pooled fractions, and each camera's when several."""
+    target = _read_json(run / "target.json", {})
+    metrics.values.update(
+        {k: float(v) for k, v in target.get("navigation", {}).items()}
+    )
+    cams = target.get("cameras", {})
+    if len(cams) > 1:
+        for name, c in cams.items():
+            metrics.values.update({
+                f"{name}.{k}": float(c[k])
+                for k in ("target_in_field_fraction", "target_detectable_fraction",
+                          "lock_on_target_fraction")
+            })
+
+
+def _target_banner(status: dict[str, Any], metrics: RunMetrics) -> str:
+    """A warning at the top when the run warned that the target was never seen: its
+    ``lock_fraction`` is then the DPU's lock state on something else, not a lock."""
+    warnings = [str(w) for w in status.get("warnings", [])]
+    if not warnings:
+        return ""
+    on = metrics.values.get("lock_on_target_fraction")
+    lock = metrics.values.get("lock_fraction")
+    lock_text = ""
+    if lock is not None:
+        lock_text = (
+            f" The DPU reported lock on {lock:.0%} of the frames (lock_fraction), "
+            f"on the comet on {on:.0%} (lock_on_target_fraction): that is not a lock "
+            "on the target." if on is not None else ""
+        )
+    items = "".join(f"<li>{html.escape(w)}</li>" for w in warnings)
+    return (
+        "<div style='background:#fed;padding:8px;border:2px solid #c60'>"
+        "<b>WARNING: NO LOCK ON THE TARGET</b><ul>" + items + "</ul>" + html.escape(lock_text)
+        + "</div>"
+    )
+
+
 def _page(
     run: Path, scenario: dict[str, Any], status: dict[str, Any], metrics: RunMetrics,
     figs: list[tuple[str, str]], cameras_html: str, cam_frames: dict[str, int],
@@ -468,6 +508,7 @@ def _page(
         f"{'; ' + html.escape(str(status.get('error'))) if status.get('error') else ''}). "
         "The figures show the telemetry written up to the stop.</p>"
     )
+    banner += _target_banner(status, metrics)
     rows = "".join(
         f"<tr><td>{html.escape(k)}</td><td style='text-align:right'>{v:.6g}</td></tr>"
         for k, v in metrics.values.items()
@@ -515,6 +556,7 @@ def write_report(run: Path) -> Path:
     cam_frames: dict[str, int] = {}
     if (run / "cameras.json").exists() and (run / "cameras").is_dir() and tel:
         cameras_html, cam_frames = _cameras_section(run, scenario, tel, metrics, events)
+    _target_metrics(run, metrics)
     (run / "metrics.json").write_text(json.dumps(metrics.values, indent=2))
     out = run / "report.html"
     out.write_text(_page(run, scenario, status, metrics, figs, cameras_html, cam_frames))

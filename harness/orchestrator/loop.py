@@ -35,7 +35,10 @@ table ``cameras/<name>.csv`` keyed by its own frame ids; the loop ticks at the g
 common divisor of their periods. The navigation cameras feed the fused filter; the star
 trackers feed the attitude estimator, which is the attitude a LOS is referred to when its
 own DPU has no star solution. Guidance follows the first healthy navigation camera.
-Failures and reacquisitions go to ``events.jsonl``.
+Failures and reacquisitions go to ``events.jsonl``. Whether each camera ever had the target
+in its field, detectable and locked on goes to ``target.json``
+(harness.orchestrator.visibility); a navigation camera that never did makes an event and a
+run warning (``RunSummary.warnings``, ``status.json``).
 
 Assumptions and limitations: the smear drawn into a frame uses the exposure of the previous
 frame's telemetry (the DPU decides the next exposure after processing).
@@ -43,6 +46,7 @@ frame's telemetry (the DPU decides the next exposure after processing).
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -88,6 +92,7 @@ from harness.orchestrator.records import TickRecord, TimingRecord
 from harness.orchestrator.schedule import CameraSchedule, ConfigurationError, Pacer
 from harness.orchestrator.telemetry import RowWriter
 from harness.orchestrator.truth import TruthStage
+from harness.orchestrator.visibility import TargetVisibility
 from harness.scenario import Scenario
 from harness.sources import attitude_source, trajectory_source
 
@@ -100,6 +105,7 @@ __all__ = [
     "scene_for_scenario",
 ]
 
+_log = logging.getLogger(__name__)
 _RK_MAX_STEP_S = 0.025  # [s] the fixed-step integrator's largest step (≤ half a tick)
 
 
@@ -114,6 +120,7 @@ class RunSummary:
     stale_responses: int
     deadline_misses: int
     events: tuple[dict[str, Any], ...] = ()
+    warnings: tuple[str, ...] = ()  # e.g. the target never in a navigation camera's field
 
 
 class Orchestrator:
@@ -248,6 +255,7 @@ class Orchestrator:
         if self.multi:
             (out / "cameras").mkdir(exist_ok=True)
         self.record = RecordStage(out)
+        self.visibility = TargetVisibility()
         self._effects_log = open(out / "effects.jsonl", "w")  # noqa: SIM115 - for the run
 
     def _start_up(self) -> None:
@@ -306,7 +314,9 @@ class Orchestrator:
         shots: dict[str, Shot] = {}
         for i in self.schedule.due(k):
             u = self.units[i]
+            exposure_s = u.exposure_s  # the frame's (the report sets the next one's)
             shots[u.name] = self.expose.expose(u, k, now)
+            self.visibility.note(u, shots[u.name], exposure_s)
             self.record.shot(u, shots[u.name])
         self.gnc.note_failures(now.t_ns, self.event_log.since(n_events))
         t_g0 = time.perf_counter()
@@ -377,7 +387,13 @@ class Orchestrator:
             self.out_dir, self.schedule.dt_s, self.units[self.gnc.guide].name, self.units,
             self.gnc.nav, self.gnc.att,
         )
+        warnings = self.visibility.finish(
+            self.out_dir, self.event_log, self.schedule.t_ns(max(frames - 1, 0))
+        )
+        for w in warnings:
+            _log.warning("warning: %s", w)
         extra = {
+            "warnings": warnings,
             "packets_lost": packets_lost,
             "stale_responses": stale,
             "deadline_misses": self.misses,
@@ -387,7 +403,7 @@ class Orchestrator:
         run_files.write_status(self.out_dir, state, frames, error=error, extra=extra)
         return RunSummary(
             self.out_dir, frames, complete, error, wall, packets_lost, stale, self.misses,
-            tuple(self.events),
+            tuple(self.events), tuple(warnings),
         )
 
     def _shut_down(self) -> tuple[int, int]:
