@@ -21,9 +21,21 @@ the flat facet normal (the reference's), from the screen derivatives of the inte
 position. Meshes shadow themselves through a depth map from the Sun
 (:mod:`renderer.gl.shadow_map`); the convex shapes need none.
 
-Assumptions and limitations: coverage is decided at pixel centres (the reference
-supersamples edge pixels; fluxes agree, single limb pixels do not); shadow details under
-a shadow-map texel are lost.
+Silhouette and edge pixels, as the reference (renderer.nucleus._render_resolved): from the
+pixel-centre samples the pass picks the pixels :func:`renderer.nucleus.edge_pixels` picks
+(within a pixel of the silhouette, or a 3 × 3 radiance span over 20 % of its maximum:
+cast-shadow edges, sharp terminators; every pixel near a disc ≤ 4 px) and gives them the mean
+of ss × ss samples at j + (k + ½)/ss − ½ (ss from :func:`renderer.nucleus.edge_supersample`),
+drawn in tiles of 128² sub-pixels holding such pixels (the others' sub-pixels return at
+once). The hit geometry stays the pixel centre's: it ends the coma's rays, as the
+reference's centre depth does, so a silhouette pixel is the centre ray's coma plus the mean
+nucleus radiance, exactly the reference's definition.
+
+Assumptions and limitations: the nucleus mask (and the stars' occlusion) is the pixel
+centre's, where the reference's counts any sub-sample hit; shadow details under a
+shadow-map texel are lost (close at 1024²: a few pixels in the concave neck lit in GL,
+shadowed in the reference); the sub-pixel radiance is read back to the CPU and averaged
+there (a frame whose limb crosses it, ``inside`` at 1024², pays about 0.2 s on llvmpipe).
 """
 
 from __future__ import annotations
@@ -38,12 +50,14 @@ from renderer.gl.glsl import COMMON, RAY
 from renderer.gl.nucleus_mesh import NucleusMesh
 from renderer.gl.shadow_map import SHADOW_GLSL, SunShadowMap, shadow_map_size, sun_basis
 from renderer.gl.view import FrameGeometry
+from renderer.nucleus import bounding_diameter_px, edge_pixels, edge_supersample, small_disc
 from renderer.radiometry import solar_irradiance_W_m2_nm
 from renderer.scene import Scene
 
 __all__ = ["NucleusPass", "PixelBox", "covered_box"]
 
 PixelBox = tuple[int, int, int, int]  # x0, y0, x1, y1: pixels x0 ≤ x < x1, y0 ≤ y < y1
+_TILE_SUBPX = 128  # [sub-px] side of a supersampling tile: only tiles with edge pixels are drawn
 
 
 def covered_box(proj: np.ndarray, width_px: int, height_px: int) -> PixelBox:
@@ -65,12 +79,12 @@ NUCLEUS_VS = """
 #version 430
 in vec3 in_proj;     // (x_px, y_px, z_C [km]) projected in float64 on the CPU
 in vec3 in_rel;      // vertex relative to the nucleus centre, C [km]
-uniform vec2 u_size;
+uniform vec4 u_box;           // the target's pixel box: x0, y0, width, height [px]
 uniform vec2 u_depth_range;   // near, far [km] along z_C
 out vec3 v_rel;
 void main() {
     float z = in_proj.z;
-    vec2 ndc = (in_proj.xy + 0.5) / u_size * 2.0 - 1.0;
+    vec2 ndc = (in_proj.xy - u_box.xy + 0.5) / u_box.zw * 2.0 - 1.0;
     float zn = (z - u_depth_range.x) / (u_depth_range.y - u_depth_range.x) * 2.0 - 1.0;
     gl_Position = vec4(ndc * z, zn * z, z);
     v_rel = in_rel;
@@ -93,10 +107,24 @@ uniform float u_L;
 uniform float u_e_over_pi;
 uniform int u_analytic;      // 1: sphere/ellipsoid, surface point and normal from u_M
 uniform mat3 u_M;            // ellipsoid p^T M p = 1 in C, M = dcm_CP diag(a^-2) dcm_CP^T
+uniform vec2 u_sub_origin;   // supersampling: the tile's first camera pixel
+uniform float u_ss;          // supersampling: sub-pixels per pixel (0: the frame itself)
+uniform sampler2D u_edge;    // supersampling: 1 on the pixels to supersample, from u_edge_origin
+uniform ivec2 u_edge_origin;
 in vec3 v_rel;
-out vec4 out_geom;   // (x_hit, s_hit, hit, radiance): one fetch for the coma pass
+out vec4 out_geom;   // (x_hit, s_hit, hit, radiance): one fetch for the coma pass;
+                     // supersampling: (radiance, 0, 0, 0)
 void main() {
-    vec3 w = ray_uv1(pixel_coords());
+    // a sub-pixel k of pixel j samples j + (k + 0.5)/ss - 0.5, the reference's grid
+    vec2 px = u_ss > 0.0 ? u_sub_origin + gl_FragCoord.xy / u_ss - 0.5 : pixel_coords();
+    if (u_ss > 0.0) {
+        ivec2 parent = ivec2(floor(px + 0.5)) - u_edge_origin;
+        if (texelFetch(u_edge, parent, 0).r < 0.5) {
+            out_geom = vec4(0.0);  // not an edge pixel: its centre sample stands
+            return;
+        }
+    }
+    vec3 w = ray_uv1(px);
     vec3 d = w / sqrt(dot(w, w));
     vec3 rel = v_rel;
     vec3 nrm;
@@ -132,7 +160,8 @@ void main() {
         if (u_cast_shadows == 1) i_f *= sun_visibility(rel, mu0);
     }
     vec3 p_cam = u_n + rel;
-    out_geom = vec4(dot(rel, d), sqrt(dot(p_cam, p_cam)), 1.0, i_f * u_e_over_pi);
+    out_geom = u_ss > 0.0 ? vec4(i_f * u_e_over_pi, 0.0, 0.0, 0.0)
+                          : vec4(dot(rel, d), sqrt(dot(p_cam, p_cam)), 1.0, i_f * u_e_over_pi);
 }
 """
 )
@@ -158,6 +187,9 @@ class NucleusPass:
         self.shadow_vao = shadows.vertex_array(self.vbo, self.ibo) if shadows else None
         self._shadow_tex: moderngl.Texture | None = None
         self._shadow_uniforms: tuple[np.ndarray, float, int] | None = None
+        self._box: PixelBox = (0, 0, 0, 0)
+        self._tile_fbo: moderngl.Framebuffer | None = None
+        self._edge_tex: moderngl.Texture | None = None
 
     def vertex_data(self, scene: Scene, g: FrameGeometry) -> np.ndarray:
         """Per-vertex (x_px, y_px, z_C, rel_C), float64 → float32."""
@@ -183,7 +215,8 @@ class NucleusPass:
         # The convex shapes cast no shadow on themselves.
         if self_shadowing and self.shadows is not None and scene.comet.nucleus.shape == "mesh":
             self._render_shadow_map(g)
-        return covered_box(data[:, :3].astype(np.float64), g.width_px, g.height_px)
+        self._box = covered_box(data[:, :3].astype(np.float64), g.width_px, g.height_px)
+        return self._box
 
     def _render_shadow_map(self, g: FrameGeometry) -> None:
         assert self.shadows is not None and self.shadow_vao is not None
@@ -207,7 +240,9 @@ class NucleusPass:
         rb = self.mesh.bounding_radius_km * 1.01
         near = max(g.n_C_km[2] - rb, 1e-3 * rb, 1e-6)
         far = max(g.n_C_km[2] + rb, near * 2.0, dist + rb)
-        p["u_size"].value = (g.width_px, g.height_px)
+        p["u_box"].value = (0.0, 0.0, g.width_px, g.height_px)
+        p["u_sub_origin"].value = (0.0, 0.0)
+        p["u_ss"].value = 0.0
         p["u_depth_range"].value = (near, far)
         p["u_albedo"].value = nuc.albedo
         p["u_beta_ln"].value = 0.4 * math.log(10.0) * nuc.phase_coeff_mag_deg
@@ -234,9 +269,98 @@ class NucleusPass:
         self.ctx.enable(moderngl.DEPTH_TEST)
         self.ctx.disable(moderngl.CULL_FACE)
         self.vao.render(moderngl.TRIANGLES)
+        if light:
+            self._supersample_edges(scene)
         self.ctx.disable(moderngl.DEPTH_TEST)
 
+    def _supersample_edges(self, scene: Scene) -> None:
+        """The reference's silhouette treatment (renderer.nucleus._render_resolved): the
+        pixels :func:`renderer.nucleus.edge_pixels` picks from the pixel-centre samples
+        (every pixel of a disc ≤ 4 px) take the mean radiance of ss × ss sub-pixel samples
+        on its grid. The tiles holding them are drawn again at ss × the resolution into a
+        target of our own and block-averaged; the radiance channel of the bound target is
+        rewritten inside the box (its hit geometry stays the pixel centre's, which ends the
+        coma rays as the reference's centre depth does)."""
+        x0, y0, x1, y1 = self._box
+        if x1 <= x0 or y1 <= y0:
+            return
+        ctx = self.ctx
+        target, viewport = ctx.fbo, ctx.viewport
+        bw, bh = x1 - x0, y1 - y0
+        crop = np.frombuffer(
+            target.read(viewport=(x0, y0, bw, bh), components=4, dtype="f4"), np.float32
+        ).reshape(bh, bw, 4).copy()
+        diameter = bounding_diameter_px(scene)
+        if small_disc(diameter):
+            edge = np.ones((bh, bw), dtype=bool)
+        else:
+            edge = edge_pixels(crop[..., 2] > 0.5, crop[..., 3].astype(np.float64))
+        if not edge.any():
+            return
+        ss = edge_supersample(diameter)
+        self._upload_edges(edge, x0, y0)
+        side = max(1, _TILE_SUBPX // ss)  # [px] a tile
+        rows, cols = np.nonzero(edge)
+        for ty in range(int(rows.min()), int(rows.max()) + 1, side):
+            for tx in range(int(cols.min()), int(cols.max()) + 1, side):
+                tile = edge[ty : ty + side, tx : tx + side]
+                if not tile.any():
+                    continue
+                th, tw = tile.shape
+                sub = self._draw_tile(x0 + tx, y0 + ty, tw, th, ss)
+                mean = sub.reshape(th, ss, tw, ss).mean(axis=(1, 3))
+                view = crop[ty : ty + th, tx : tx + tw, 3]
+                view[tile] = mean[tile]
+        target.use()
+        ctx.viewport = viewport
+        target.color_attachments[0].write(crop.tobytes(), viewport=(x0, y0, bw, bh))
+
+    def _upload_edges(self, edge: np.ndarray, x0: int, y0: int) -> None:
+        """The edge mask of the box from (x0, y0), on texture unit 5: the other pixels'
+        sub-pixels return at once."""
+        h, w = edge.shape
+        if self._edge_tex is None or self._edge_tex.size != (w, h):
+            if self._edge_tex is not None:
+                self._edge_tex.release()
+            self._edge_tex = self.ctx.texture((w, h), 1, dtype="f1")
+            self._edge_tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        self._edge_tex.write((edge.astype(np.uint8) * 255).tobytes())
+        self._edge_tex.use(5)
+        self.prog["u_edge"].value = 5
+        self.prog["u_edge_origin"].value = (x0, y0)
+
+    def _draw_tile(self, px0: int, py0: int, tw: int, th: int, ss: int) -> np.ndarray:
+        """[W m⁻² sr⁻¹ nm⁻¹] the (th·ss, tw·ss) sub-pixel radiance of pixels px0 ≤ x <
+        px0 + tw, py0 ≤ y < py0 + th (float64 of the float32 samples)."""
+        if self._tile_fbo is None:
+            n = _TILE_SUBPX
+            self._tile_fbo = self.ctx.framebuffer(
+                [self.ctx.texture((n, n), 4, dtype="f4")], self.ctx.depth_renderbuffer((n, n))
+            )
+        fbo = self._tile_fbo
+        w_sub, h_sub = tw * ss, th * ss
+        fbo.use()
+        self.ctx.viewport = (0, 0, w_sub, h_sub)
+        fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0, viewport=(0, 0, w_sub, h_sub))
+        p = self.prog
+        p["u_box"].value = (float(px0), float(py0), float(tw), float(th))
+        p["u_sub_origin"].value = (float(px0), float(py0))
+        p["u_ss"].value = float(ss)
+        self.vao.render(moderngl.TRIANGLES)
+        data = np.frombuffer(
+            fbo.read(viewport=(0, 0, w_sub, h_sub), components=1, dtype="f4"), np.float32
+        )
+        return data.reshape(h_sub, w_sub).astype(np.float64)
+
     def release(self) -> None:
+        if self._edge_tex is not None:
+            self._edge_tex.release()
+        if self._tile_fbo is not None:
+            for att in self._tile_fbo.color_attachments:
+                att.release()
+            if self._tile_fbo.depth_attachment is not None:
+                self._tile_fbo.depth_attachment.release()
+            self._tile_fbo.release()
         if self.shadow_vao is not None:
             self.shadow_vao.release()
         for obj in (self.vao, self.vbo, self.ibo, self.prog):
