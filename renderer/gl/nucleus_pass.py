@@ -26,10 +26,11 @@ pixel-centre samples the pass picks the pixels :func:`renderer.nucleus.edge_pixe
 (within a pixel of the silhouette, or a 3 × 3 radiance span over 20 % of its maximum:
 cast-shadow edges, sharp terminators; every pixel near a disc ≤ 4 px) and gives them the mean
 of ss × ss samples at j + (k + ½)/ss − ½ (ss from :func:`renderer.nucleus.edge_supersample`),
-drawn in tiles of 128² sub-pixels holding such pixels (the others' sub-pixels return at
-once). The hit geometry stays the pixel centre's: it ends the coma's rays, as the
-reference's centre depth does, so a silhouette pixel is the centre ray's coma plus the mean
-nucleus radiance, exactly the reference's definition.
+drawn in tiles of 128² sub-pixels holding such pixels (each with only the faces whose
+projected box reaches it; the other pixels' sub-pixels return at once), packed in one
+2048² atlas read back once. The hit geometry stays the pixel centre's: it ends the coma's
+rays, as the reference's centre depth does, so a silhouette pixel is the centre ray's coma
+plus the mean nucleus radiance, exactly the reference's definition.
 
 Assumptions and limitations: the nucleus mask (and the stars' occlusion) is the pixel
 centre's, where the reference's counts any sub-sample hit; shadow details under a
@@ -58,6 +59,7 @@ __all__ = ["NucleusPass", "PixelBox", "covered_box"]
 
 PixelBox = tuple[int, int, int, int]  # x0, y0, x1, y1: pixels x0 ≤ x < x1, y0 ≤ y < y1
 _TILE_SUBPX = 128  # [sub-px] side of a supersampling tile: only tiles with edge pixels are drawn
+_ATLAS_SUBPX = 2048  # [sub-px] side of the R32F target the tiles are packed in (16 MiB)
 
 
 def covered_box(proj: np.ndarray, width_px: int, height_px: int) -> PixelBox:
@@ -74,6 +76,40 @@ def covered_box(proj: np.ndarray, width_px: int, height_px: int) -> PixelBox:
     y0 = int(np.clip(math.floor(proj[:, 1].min()) - 1, 0, height_px))
     y1 = int(np.clip(math.ceil(proj[:, 1].max()) + 2, 0, height_px))
     return (x0, y0, x1, y1) if x1 > x0 and y1 > y0 else (0, 0, 0, 0)
+
+def faces_by_tile(
+    proj: np.ndarray, faces: np.ndarray, origin: tuple[int, int], side: int,
+    n_tiles: tuple[int, int],
+) -> tuple[np.ndarray, np.ndarray]:
+    """The faces each tile of ``side`` px (a grid of ``n_tiles`` = (nx, ny) tiles from pixel
+    ``origin``) can touch: (faces sorted by tile, int32 (k, 3); start of tile t's run, for
+    t = ty·nx + tx, and the end, (nx·ny + 1,)). A face is in every tile that its projected
+    box, widened by a pixel, overlaps (a sub-pixel sample lies within ½ px of its pixel's
+    centre); a face with a vertex at or behind the camera plane is in every tile."""
+    nx, ny = n_tiles
+    p = proj[faces]  # (n_faces, 3 vertices, xyz)
+    behind = np.any(p[..., 2] <= 0, axis=1)
+    lo = np.floor((p[..., :2].min(axis=1) - 1.0 - np.asarray(origin)) / side)
+    hi = np.floor((p[..., :2].max(axis=1) + 1.0 - np.asarray(origin)) / side)
+    lo[behind], hi[behind] = 0, (nx - 1, ny - 1)
+    lim = np.array([nx - 1, ny - 1])
+    keep = np.all(hi >= 0, axis=1) & np.all(lo <= lim, axis=1)
+    lo = np.clip(lo[keep], 0, lim).astype(np.int64)
+    hi = np.clip(hi[keep], 0, lim).astype(np.int64)
+    idx = np.flatnonzero(keep)
+    wx, wy = hi[:, 0] - lo[:, 0] + 1, hi[:, 1] - lo[:, 1] + 1
+    count = wx * wy
+    face = np.repeat(idx, count)
+    # the k-th tile of a face's box: (k mod wx, k div wx) from its lower corner
+    k = np.arange(face.size) - np.repeat(np.cumsum(count) - count, count)
+    rep_wx = np.repeat(wx, count)
+    tile = (np.repeat(lo[:, 1], count) + k // rep_wx) * nx + np.repeat(lo[:, 0], count) + (
+        k % rep_wx
+    )
+    order = np.argsort(tile, kind="stable")
+    starts = np.searchsorted(tile[order], np.arange(nx * ny + 1))
+    return faces[face[order]].astype(np.int32), starts
+
 
 NUCLEUS_VS = """
 #version 430
@@ -190,6 +226,9 @@ class NucleusPass:
         self._box: PixelBox = (0, 0, 0, 0)
         self._tile_fbo: moderngl.Framebuffer | None = None
         self._edge_tex: moderngl.Texture | None = None
+        self._proj = np.zeros((0, 3))
+        self._tile_ibo: moderngl.Buffer | None = None
+        self._tile_vao: moderngl.VertexArray | None = None
 
     def vertex_data(self, scene: Scene, g: FrameGeometry) -> np.ndarray:
         """Per-vertex (x_px, y_px, z_C, rel_C), float64 → float32."""
@@ -215,7 +254,8 @@ class NucleusPass:
         # The convex shapes cast no shadow on themselves.
         if self_shadowing and self.shadows is not None and scene.comet.nucleus.shape == "mesh":
             self._render_shadow_map(g)
-        self._box = covered_box(data[:, :3].astype(np.float64), g.width_px, g.height_px)
+        self._proj = data[:, :3].astype(np.float64)
+        self._box = covered_box(self._proj, g.width_px, g.height_px)
         return self._box
 
     def _render_shadow_map(self, g: FrameGeometry) -> None:
@@ -301,19 +341,53 @@ class NucleusPass:
         self._upload_edges(edge, x0, y0)
         side = max(1, _TILE_SUBPX // ss)  # [px] a tile
         rows, cols = np.nonzero(edge)
-        for ty in range(int(rows.min()), int(rows.max()) + 1, side):
-            for tx in range(int(cols.min()), int(cols.max()) + 1, side):
+        ex0, ey0 = int(cols.min()), int(rows.min())
+        nx = (int(cols.max()) - ex0) // side + 1
+        ny = (int(rows.max()) - ey0) // side + 1
+        starts = self._bin_faces((x0 + ex0, y0 + ey0), side, (nx, ny))
+        tiles = []
+        for j in range(ny):
+            for i in range(nx):
+                ty, tx = ey0 + j * side, ex0 + i * side
+                first, end = int(starts[j * nx + i]), int(starts[j * nx + i + 1])
+                if end > first and edge[ty : ty + side, tx : tx + side].any():
+                    tiles.append((tx, ty, first, end - first))
+        # no face, or no edge pixel in a tile: its centre samples stand
+        pitch = side * ss  # [sub-px] a slot of the atlas
+        per_row = _ATLAS_SUBPX // pitch
+        per_atlas = per_row * per_row
+        for b in range(0, len(tiles), per_atlas):
+            batch = tiles[b : b + per_atlas]
+            atlas = self._draw_atlas(x0, y0, batch, side, ss, per_row)
+            for n, (tx, ty, _, _) in enumerate(batch):
                 tile = edge[ty : ty + side, tx : tx + side]
-                if not tile.any():
-                    continue
                 th, tw = tile.shape
-                sub = self._draw_tile(x0 + tx, y0 + ty, tw, th, ss)
+                sy, sx = divmod(n, per_row)
+                sub = atlas[sy * pitch : sy * pitch + th * ss, sx * pitch : sx * pitch + tw * ss]
                 mean = sub.reshape(th, ss, tw, ss).mean(axis=(1, 3))
                 view = crop[ty : ty + th, tx : tx + tw, 3]
                 view[tile] = mean[tile]
         target.use()
         ctx.viewport = viewport
         target.color_attachments[0].write(crop.tobytes(), viewport=(x0, y0, bw, bh))
+
+    def _bin_faces(
+        self, origin: tuple[int, int], side: int, n_tiles: tuple[int, int]
+    ) -> np.ndarray:
+        """The faces sorted by tile into the tile index buffer (:func:`faces_by_tile`); each
+        tile's start there."""
+        tri, starts = faces_by_tile(self._proj, self.mesh.faces, origin, side, n_tiles)
+        data = tri.tobytes()
+        if self._tile_ibo is None or self._tile_ibo.size < max(len(data), 12):
+            for obj in (self._tile_vao, self._tile_ibo):
+                if obj is not None:
+                    obj.release()
+            self._tile_ibo = self.ctx.buffer(reserve=max(len(data), 12) * 2)
+            self._tile_vao = self.ctx.vertex_array(
+                self.prog, [(self.vbo, "3f 3f", "in_proj", "in_rel")], self._tile_ibo
+            )
+        self._tile_ibo.write(data)
+        return starts
 
     def _upload_edges(self, edge: np.ndarray, x0: int, y0: int) -> None:
         """The edge mask of the box from (x0, y0), on texture unit 5: the other pixels'
@@ -329,32 +403,44 @@ class NucleusPass:
         self.prog["u_edge"].value = 5
         self.prog["u_edge_origin"].value = (x0, y0)
 
-    def _draw_tile(self, px0: int, py0: int, tw: int, th: int, ss: int) -> np.ndarray:
-        """[W m⁻² sr⁻¹ nm⁻¹] the (th·ss, tw·ss) sub-pixel radiance of pixels px0 ≤ x <
-        px0 + tw, py0 ≤ y < py0 + th (float64 of the float32 samples)."""
+    def _draw_atlas(
+        self, x0: int, y0: int, tiles: list[tuple[int, int, int, int]], side: int, ss: int,
+        per_row: int,
+    ) -> np.ndarray:
+        """Draw each tile (tx, ty, first face, faces) of ``side`` px from the box corner
+        (x0, y0) at ss × ss sub-pixels into its slot of the atlas (slot n at row n //
+        ``per_row``, column n % ``per_row``, ``side``·ss sub-px apart); one read back:
+        [W m⁻² sr⁻¹ nm⁻¹] the atlas rows used, float64 of the float32 samples."""
+        ctx = self.ctx
         if self._tile_fbo is None:
-            n = _TILE_SUBPX
-            self._tile_fbo = self.ctx.framebuffer(
-                [self.ctx.texture((n, n), 4, dtype="f4")], self.ctx.depth_renderbuffer((n, n))
+            n = _ATLAS_SUBPX
+            self._tile_fbo = ctx.framebuffer(
+                [ctx.texture((n, n), 1, dtype="f4")], ctx.depth_renderbuffer((n, n))
             )
         fbo = self._tile_fbo
-        w_sub, h_sub = tw * ss, th * ss
+        pitch = side * ss
+        rows = (len(tiles) - 1) // per_row + 1
+        used = (0, 0, per_row * pitch, rows * pitch)
         fbo.use()
-        self.ctx.viewport = (0, 0, w_sub, h_sub)
-        fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0, viewport=(0, 0, w_sub, h_sub))
+        fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0, viewport=used)
+        assert self._tile_vao is not None
         p = self.prog
-        p["u_box"].value = (float(px0), float(py0), float(tw), float(th))
-        p["u_sub_origin"].value = (float(px0), float(py0))
         p["u_ss"].value = float(ss)
-        self.vao.render(moderngl.TRIANGLES)
-        data = np.frombuffer(
-            fbo.read(viewport=(0, 0, w_sub, h_sub), components=1, dtype="f4"), np.float32
-        )
-        return data.reshape(h_sub, w_sub).astype(np.float64)
+        for n, (tx, ty, first, n_faces) in enumerate(tiles):
+            sy, sx = divmod(n, per_row)
+            px0, py0 = x0 + tx, y0 + ty
+            ctx.viewport = (sx * pitch, sy * pitch, pitch, pitch)
+            p["u_box"].value = (float(px0), float(py0), float(side), float(side))
+            # gl_FragCoord counts from the atlas corner: the slot's offset is side px
+            p["u_sub_origin"].value = (float(px0 - sx * side), float(py0 - sy * side))
+            self._tile_vao.render(moderngl.TRIANGLES, vertices=3 * n_faces, first=3 * first)
+        data = np.frombuffer(fbo.read(viewport=used, components=1, dtype="f4"), np.float32)
+        return data.reshape(used[3], used[2]).astype(np.float64)
 
     def release(self) -> None:
-        if self._edge_tex is not None:
-            self._edge_tex.release()
+        for obj in (self._edge_tex, self._tile_vao, self._tile_ibo):
+            if obj is not None:
+                obj.release()
         if self._tile_fbo is not None:
             for att in self._tile_fbo.color_attachments:
                 att.release()
