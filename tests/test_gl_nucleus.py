@@ -18,6 +18,7 @@ from scipy import ndimage
 
 from renderer.gl.frame import GLRenderer, disc_irradiance_W_m2_nm
 from renderer.gl.nucleus_mesh import nucleus_mesh
+from renderer.gl.nucleus_pass import faces_by_tile
 from renderer.nucleus import edge_pixels, render_nucleus
 from renderer.radiometry import radiance_from_i_over_f
 from renderer.scene import NAVCAM, CameraPose, Coma, Comet, Effects, Nucleus, Scene, Sun
@@ -168,3 +169,29 @@ def test_mesh_self_shadowing_flux_against_reference(gl_renderer: GLRenderer, pos
     finally:
         gl_renderer.self_shadowing = True
     assert unshadowed / ref - 1 > 3e-2
+
+
+def test_faces_by_tile_lists_every_face_that_reaches_a_tile() -> None:
+    """Validation Test Description: 300 random triangles (some with a vertex behind the
+    camera) binned into a 5 × 4 grid of 8 px tiles from (10, 20): each tile's run holds
+    exactly the faces whose projected box widened by 1 px overlaps the tile, or that have a
+    vertex at z ≤ 0 (brute force over faces × tiles)."""
+    rng = np.random.default_rng(3)
+    proj = np.column_stack([rng.uniform(0, 70, 400), rng.uniform(10, 70, 400),
+                            rng.uniform(-0.2, 5.0, 400)])
+    faces = rng.integers(0, 400, (300, 3))
+    origin, side, (nx, ny) = (10, 20), 8, (5, 4)
+    tri, starts = faces_by_tile(proj, faces, origin, side, (nx, ny))
+    for ty in range(ny):
+        for tx in range(nx):
+            t = ty * nx + tx
+            got = {tuple(f) for f in tri[starts[t] : starts[t + 1]]}
+            lo_x, lo_y = origin[0] + tx * side, origin[1] + ty * side
+            want = set()
+            for f in faces:
+                p = proj[f]
+                reach = (p[:, 0].max() + 1 >= lo_x and p[:, 0].min() - 1 < lo_x + side
+                         and p[:, 1].max() + 1 >= lo_y and p[:, 1].min() - 1 < lo_y + side)
+                if reach or np.any(p[:, 2] <= 0):
+                    want.add(tuple(f))
+            assert got == want, (tx, ty)
