@@ -26,7 +26,7 @@ pixel-centre samples the pass picks the pixels :func:`renderer.nucleus.edge_pixe
 (within a pixel of the silhouette, or a 3 × 3 radiance span over 20 % of its maximum:
 cast-shadow edges, sharp terminators; every pixel near a disc ≤ 4 px) and gives them the mean
 of ss × ss samples at j + (k + ½)/ss − ½ (ss from :func:`renderer.nucleus.edge_supersample`),
-drawn in tiles of 64² sub-pixels holding such pixels (each with only the faces whose
+drawn in tiles of 32² sub-pixels holding such pixels (each with only the faces whose
 projected box reaches it; the other pixels' sub-pixels return at once), packed in one
 2048² atlas read back once. The hit geometry stays the pixel centre's: it ends the coma's
 rays, as the reference's centre depth does, so a silhouette pixel is the centre ray's coma
@@ -58,7 +58,7 @@ from renderer.scene import Scene
 __all__ = ["NucleusPass", "PixelBox", "covered_box"]
 
 PixelBox = tuple[int, int, int, int]  # x0, y0, x1, y1: pixels x0 ≤ x < x1, y0 ≤ y < y1
-_TILE_SUBPX = 64  # [sub-px] side of a supersampling tile: only tiles with edge pixels are drawn
+_TILE_SUBPX = 32  # [sub-px] side of a supersampling tile: only tiles with edge pixels are drawn
 _ATLAS_SUBPX = 2048  # [sub-px] side of the R32F target the tiles are packed in (16 MiB)
 
 
