@@ -174,18 +174,21 @@ def test_mesh_self_shadowing_flux_against_reference(gl_renderer: GLRenderer, pos
 def test_faces_by_tile_lists_every_face_that_reaches_a_tile() -> None:
     """Validation Test Description: 300 random triangles (some with a vertex behind the
     camera) binned into a 5 × 4 grid of 8 px tiles from (10, 20): each tile's run holds
-    exactly the faces whose projected box widened by 1 px overlaps the tile, or that have a
-    vertex at z ≤ 0 (brute force over faces × tiles)."""
+    exactly the faces whose projected box widened by 1 px overlaps the tile, with those that
+    have a vertex at z ≤ 0 listed once ahead of every run (brute force over faces × tiles)."""
     rng = np.random.default_rng(3)
     proj = np.column_stack([rng.uniform(0, 70, 400), rng.uniform(10, 70, 400),
                             rng.uniform(-0.2, 5.0, 400)])
     faces = rng.integers(0, 400, (300, 3))
     origin, side, (nx, ny) = (10, 20), 8, (5, 4)
-    tri, starts = faces_by_tile(proj, faces, origin, side, (nx, ny))
+    tri, starts, n_every = faces_by_tile(proj, faces, origin, side, (nx, ny))
+    behind = [tuple(f) for f in faces if np.any(proj[f, 2] <= 0)]
+    every = {tuple(f) for f in tri[:n_every]}
+    assert every == set(behind) and n_every == len(behind)
     for ty in range(ny):
         for tx in range(nx):
             t = ty * nx + tx
-            got = {tuple(f) for f in tri[starts[t] : starts[t + 1]]}
+            got = every | {tuple(f) for f in tri[starts[t] : starts[t + 1]]}
             lo_x, lo_y = origin[0] + tx * side, origin[1] + ty * side
             want = set()
             for f in faces:

@@ -80,20 +80,21 @@ def covered_box(proj: np.ndarray, width_px: int, height_px: int) -> PixelBox:
 def faces_by_tile(
     proj: np.ndarray, faces: np.ndarray, origin: tuple[int, int], side: int,
     n_tiles: tuple[int, int],
-) -> tuple[np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, int]:
     """The faces each tile of ``side`` px (a grid of ``n_tiles`` = (nx, ny) tiles from pixel
-    ``origin``) can touch: (faces sorted by tile, int32 (k, 3); start of tile t's run, for
-    t = ty·nx + tx, and the end, (nx·ny + 1,)). A face is in every tile that its projected
-    box, widened by a pixel, overlaps (a sub-pixel sample lies within ½ px of its pixel's
-    centre); a face with a vertex at or behind the camera plane is in every tile."""
+    ``origin``) can touch: (int32 (k, 3) faces — first the ``n_every`` that every tile
+    draws, then the others sorted by tile; start of tile t's run there, for t = ty·nx + tx,
+    and the end, (nx·ny + 1,); ``n_every``). A face is in every tile that its projected box,
+    widened by a pixel, overlaps (a sub-pixel sample lies within ½ px of its pixel's
+    centre); a face with a vertex at or behind the camera plane (unbounded projection) is
+    one of the ``n_every``, listed once."""
     nx, ny = n_tiles
     p = proj[faces]  # (n_faces, 3 vertices, xyz)
     behind = np.any(p[..., 2] <= 0, axis=1)
     lo = np.floor((p[..., :2].min(axis=1) - 1.0 - np.asarray(origin)) / side)
     hi = np.floor((p[..., :2].max(axis=1) + 1.0 - np.asarray(origin)) / side)
-    lo[behind], hi[behind] = 0, (nx - 1, ny - 1)
     lim = np.array([nx - 1, ny - 1])
-    keep = np.all(hi >= 0, axis=1) & np.all(lo <= lim, axis=1)
+    keep = ~behind & np.all(hi >= 0, axis=1) & np.all(lo <= lim, axis=1)
     lo = np.clip(lo[keep], 0, lim).astype(np.int64)
     hi = np.clip(hi[keep], 0, lim).astype(np.int64)
     idx = np.flatnonzero(keep)
@@ -107,8 +108,10 @@ def faces_by_tile(
         k % rep_wx
     )
     order = np.argsort(tile, kind="stable")
-    starts = np.searchsorted(tile[order], np.arange(nx * ny + 1))
-    return faces[face[order]].astype(np.int32), starts
+    every = faces[behind]
+    starts = np.searchsorted(tile[order], np.arange(nx * ny + 1)) + len(every)
+    tri = np.concatenate([every, faces[face[order]]]).astype(np.int32)
+    return tri, starts, len(every)
 
 
 NUCLEUS_VS = """
@@ -344,13 +347,13 @@ class NucleusPass:
         ex0, ey0 = int(cols.min()), int(rows.min())
         nx = (int(cols.max()) - ex0) // side + 1
         ny = (int(rows.max()) - ey0) // side + 1
-        starts = self._bin_faces((x0 + ex0, y0 + ey0), side, (nx, ny))
+        starts, n_every = self._bin_faces((x0 + ex0, y0 + ey0), side, (nx, ny))
         tiles = []
         for j in range(ny):
             for i in range(nx):
                 ty, tx = ey0 + j * side, ex0 + i * side
                 first, end = int(starts[j * nx + i]), int(starts[j * nx + i + 1])
-                if end > first and edge[ty : ty + side, tx : tx + side].any():
+                if (end > first or n_every) and edge[ty : ty + side, tx : tx + side].any():
                     tiles.append((tx, ty, first, end - first))
         # no face, or no edge pixel in a tile: its centre samples stand
         pitch = side * ss  # [sub-px] a slot of the atlas
@@ -358,7 +361,7 @@ class NucleusPass:
         per_atlas = per_row * per_row
         for b in range(0, len(tiles), per_atlas):
             batch = tiles[b : b + per_atlas]
-            atlas = self._draw_atlas(x0, y0, batch, side, ss, per_row)
+            atlas = self._draw_atlas(x0, y0, batch, side, ss, per_row, n_every)
             for n, (tx, ty, _, _) in enumerate(batch):
                 tile = edge[ty : ty + side, tx : tx + side]
                 th, tw = tile.shape
@@ -373,10 +376,10 @@ class NucleusPass:
 
     def _bin_faces(
         self, origin: tuple[int, int], side: int, n_tiles: tuple[int, int]
-    ) -> np.ndarray:
+    ) -> tuple[np.ndarray, int]:
         """The faces sorted by tile into the tile index buffer (:func:`faces_by_tile`); each
-        tile's start there."""
-        tri, starts = faces_by_tile(self._proj, self.mesh.faces, origin, side, n_tiles)
+        tile's start there, and how many faces every tile draws (from the first)."""
+        tri, starts, n_every = faces_by_tile(self._proj, self.mesh.faces, origin, side, n_tiles)
         data = tri.tobytes()
         if self._tile_ibo is None or self._tile_ibo.size < max(len(data), 12):
             for obj in (self._tile_vao, self._tile_ibo):
@@ -387,7 +390,7 @@ class NucleusPass:
                 self.prog, [(self.vbo, "3f 3f", "in_proj", "in_rel")], self._tile_ibo
             )
         self._tile_ibo.write(data)
-        return starts
+        return starts, n_every
 
     def _upload_edges(self, edge: np.ndarray, x0: int, y0: int) -> None:
         """The edge mask of the box from (x0, y0), on texture unit 5: the other pixels'
@@ -405,11 +408,12 @@ class NucleusPass:
 
     def _draw_atlas(
         self, x0: int, y0: int, tiles: list[tuple[int, int, int, int]], side: int, ss: int,
-        per_row: int,
+        per_row: int, n_every: int,
     ) -> np.ndarray:
         """Draw each tile (tx, ty, first face, faces) of ``side`` px from the box corner
         (x0, y0) at ss × ss sub-pixels into its slot of the atlas (slot n at row n //
-        ``per_row``, column n % ``per_row``, ``side``·ss sub-px apart); one read back:
+        ``per_row``, column n % ``per_row``, ``side``·ss sub-px apart), with the first
+        ``n_every`` faces of the buffer in every tile; one read back:
         [W m⁻² sr⁻¹ nm⁻¹] the atlas rows used, float64 of the float32 samples."""
         ctx = self.ctx
         if self._tile_fbo is None:
@@ -433,7 +437,10 @@ class NucleusPass:
             p["u_box"].value = (float(px0), float(py0), float(side), float(side))
             # gl_FragCoord counts from the atlas corner: the slot's offset is side px
             p["u_sub_origin"].value = (float(px0 - sx * side), float(py0 - sy * side))
-            self._tile_vao.render(moderngl.TRIANGLES, vertices=3 * n_faces, first=3 * first)
+            if n_every:
+                self._tile_vao.render(moderngl.TRIANGLES, vertices=3 * n_every, first=0)
+            if n_faces:
+                self._tile_vao.render(moderngl.TRIANGLES, vertices=3 * n_faces, first=3 * first)
         data = np.frombuffer(fbo.read(viewport=used, components=1, dtype="f4"), np.float32)
         return data.reshape(used[3], used[2]).astype(np.float64)
 
