@@ -208,3 +208,36 @@ def test_plan_stage_plans_every_frame_through_the_runs_one_effect_planner(
     assert [r["tick"] for r in recs if "tick" in r] == [0, 1, 2]
     assert orch.planner.ticks == 3
     assert orch.planner.recomputed["stars"] <= 1
+
+
+def test_a_late_dpu_frame_is_counted_per_camera_in_telemetry_status_and_summary(
+    tmp_path: Path,
+) -> None:
+    """Validation Test Description: a DPU session that misses the response time-out on
+    frame 1 (the LinkedDpu contract: ``late_frames`` + 1 and ``exchange`` returns None) is
+    counted by the expose stage on its camera: the tick records' ``dpu_late_frames`` are
+    0, 1, 1 (a running count) and so is telemetry.csv's column; frame 1 has no report; the
+    run summary and status.json say ``late_frames`` 1. The reference is the session's own
+    count: the loop adds no late frame of its own and loses none."""
+    orch = Orchestrator(_scenario(tmp_path), tmp_path / "run")
+    orch.start()
+    dpu = orch.units[0].dpu
+    assert dpu is not None
+    real_exchange = dpu.exchange
+
+    def late_on_frame_1(frame_id: int, shown: Any, t_mid_ns: int) -> Any:
+        tm = real_exchange(frame_id, shown, t_mid_ns)
+        if frame_id != 1:
+            return tm
+        dpu.late_frames += 1
+        return None
+
+    dpu.exchange = late_on_frame_1  # type: ignore[method-assign]
+    recs = [orch.tick(k) for k in range(3)]
+    summary = orch.finish(3)
+    assert [r.dpu_late_frames for r in recs] == [0, 1, 1]
+    assert recs[1].dpu.tm_frame_id == -1 and recs[2].dpu.tm_frame_id == 2
+    assert orch.units[0].late_frames == 1 and summary.late_frames == 1
+    status = json.loads((tmp_path / "run" / "status.json").read_text())
+    assert status["late_frames"] == 1
+    assert read_rows(tmp_path / "run" / "telemetry.csv")["dpu_late_frames"] == ["0", "1", "1"]
