@@ -69,6 +69,18 @@ def _los_error_arcsec(out: Path) -> float:
     return float(np.mean(_second_half(los)) * _AS)
 
 
+def _mean_difference_se_arcsec(a: Path, b: Path, batches: int = 8) -> float:
+    """Standard error of the mean per-tick difference of two runs' LOS errors (second
+    half), by batch means: the frames' errors are correlated over seconds, so the spread of
+    the means of ``batches`` contiguous blocks, not of single ticks, is what the difference
+    of the two means carries (Law & Kelton's batch-means estimator)."""
+    la = _second_half(table_arrays(read_rows(a / "telemetry.csv"))["los_err_rad"])
+    lb = _second_half(table_arrays(read_rows(b / "telemetry.csv"))["los_err_rad"])
+    d = (la - lb)[np.isfinite(la - lb)]
+    means = np.array([np.mean(c) for c in np.array_split(d, batches)])
+    return float(np.std(means, ddof=1) / np.sqrt(batches) * _AS)
+
+
 def _camera(out: Path, name: str) -> dict[str, np.ndarray]:
     return table_arrays(read_rows(out / "cameras" / f"{name}.csv"))
 
@@ -95,13 +107,17 @@ def test_fused_los_no_worse_than_the_best_single_camera(tmp_path: Path) -> None:
     flown three times with the same 512², 20° star tracker: NAVCAM alone, the 30° wide-angle
     camera alone, and both fused. The fused estimate's mean LOS error (second half of the
     run) is no worse than the better single camera's, per seed, by more than two measured
-    amounts, and on the mean over the seeds by more than their means:
+    amounts plus twice the standard error of the difference of the two means (3, below),
+    and on the mean over the seeds by more than their means:
     (1) the pull of the other camera's CoB bias, w·|b_wac − b_nav| with w = σ_nav²/(σ_nav² +
     σ_wac²) its weight in the fused update and b each camera's mean CoB offset measured in
     the fused run (a bias moves the fused LOS by its weight; it does not average away);
     (2) the change of the star tracker's attitude error between the fused and the single
     run (mean |Δ| per frame of its dpu_att_err): the LOS is referred to the star tracker's
-    attitude, whose realisation differs when the pointing differs. The wide-angle camera
+    attitude, whose realisation differs when the pointing differs; (3) the two arms point
+    slightly differently, so their NAVCAM images (and CoB errors) differ tick by tick: the
+    difference of the two mean errors is itself an estimate, with a standard error measured
+    by batch means of the per-tick difference. The wide-angle camera
     alone is clearly worse (its bias is 2.8× the NAVCAM's angle).
 
     The arms are comparable by construction: every camera's noise is seeded by its name
@@ -127,9 +143,11 @@ def test_fused_los_no_worse_than_the_best_single_camera(tmp_path: Path) -> None:
         st_all = _second_half(_camera(both, "startracker")["dpu_att_err_rad"])
         st_best = _second_half(_camera(best_out, "startracker")["dpu_att_err_rad"])
         st_change = float(np.nanmean(np.abs(st_all - st_best)))
-        tol = (pull + st_change) * _AS
+        se = _mean_difference_se_arcsec(both, best_out)
+        tol = (pull + st_change) * _AS + 2.0 * se
         print(f"seed {seed}: navcam {e_nav:.2f}″, wac {e_wac:.2f}″, fused {e_all:.2f}″; "
-              f"bias pull {pull * _AS:.2f}″, star-tracker change {st_change * _AS:.2f}″")
+              f"bias pull {pull * _AS:.2f}″, star-tracker change {st_change * _AS:.2f}″, "
+              f"2 SE of the difference {2.0 * se:.2f}″")
         assert e_all <= best + tol, (seed, e_nav, e_wac, e_all, tol)
         assert st_change * _AS < 0.5  # the same star tracker realisation (its σ is ≈ 8″)
         assert e_wac > 1.5 * e_nav

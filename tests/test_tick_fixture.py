@@ -59,8 +59,8 @@ def test_demo_first_10_s_telemetry_and_metrics_against_pre_refactor_fixture(
     of each ``cameras/<name>.csv`` is the same string (floats are written with ``repr``, so
     equal strings are equal float64 values: tolerance 0; old column names mapped to the new
     ones by records.current_columns), the effect decisions (less their planning wall and
-    CPU times), the events, ``cameras.json`` and every metric in ``metrics.json`` are
-    identical.
+    CPU times), the events, ``cameras.json`` and every metric the pre-refactor code wrote
+    in ``metrics.json`` are identical (_NEW_METRICS came later).
     SIL lock-step is bit-deterministic for the same seed, hence the exact comparison."""
     ref = _fixture()
     new = table_texts(run_window(ROOT, tmp_path / "run"))
@@ -76,8 +76,23 @@ def test_demo_first_10_s_telemetry_and_metrics_against_pre_refactor_fixture(
                 assert got[col] == values, f"{name}: column {col} differs"
         elif name.endswith(".jsonl"):
             assert _jsonl(text) == _jsonl(old), name
+        elif name == "metrics.json":
+            got_m, want_m = _old_metrics(json.loads(text)), json.loads(old)
+            assert set(got_m) == set(want_m), name
+            for key, value in want_m.items():
+                np.testing.assert_equal(got_m[key], value, err_msg=key)
         else:
             assert json.loads(text) == json.loads(old) or text == old, name
+
+
+#: metrics added after the refactor (the target-visibility check, harness/orchestrator/
+#: visibility.py), which the pre-refactor fixture cannot hold
+_NEW_METRICS = ("target_in_field_fraction", "target_detectable_fraction",
+                "lock_on_target_fraction", "lock_off_target_fraction")
+
+
+def _old_metrics(metrics: dict) -> dict:
+    return {k: v for k, v in metrics.items() if not k.endswith(_NEW_METRICS)}
 
 
 def test_report_metrics_from_old_column_names_against_fixture(tmp_path: Path) -> None:
@@ -100,7 +115,7 @@ def test_report_metrics_from_old_column_names_against_fixture(tmp_path: Path) ->
     (run / "status.json").write_text(json.dumps({"state": "complete", "packets_lost": 0}))
     assert "cam_frame_id" in ref["telemetry.csv"].split("\n", 1)[0]  # the old header
     write_report(run)
-    got = json.loads((run / "metrics.json").read_text())
+    got = _old_metrics(json.loads((run / "metrics.json").read_text()))
     want = json.loads(ref["metrics.json"])
     assert set(got) == set(want)
     for key, value in want.items():
