@@ -69,16 +69,12 @@ __all__ = [
     "MeshModel",
     "NucleusImage",
     "NucleusMeshError",
-    "bounding_diameter_px",
     "bounding_radius_km",
-    "edge_pixels",
-    "edge_supersample",
     "equivalent_radius_km",
     "i_over_f",
     "intersect",
     "load_mesh",
     "render_nucleus",
-    "small_disc",
 ]
 
 SHIPPED_MESHES: dict[str, Path] = {
@@ -429,48 +425,18 @@ def render_nucleus(
         raise ValueError(f"supersample must be a positive integer, got {supersample}")
     if not scene.effects.is_on("nucleus"):
         return _empty(scene, resolved=False)
-    range_km = float(np.linalg.norm(scene.pose.r_C))
-    theta_b, diameter_px = _bounding_angle(scene)
+    r_N = scene.pose.r_C
+    range_km = float(np.linalg.norm(r_N))
+    r_bound = bounding_radius_km(scene.comet.nucleus)
+    if range_km <= r_bound:
+        theta_b = math.pi
+    else:
+        theta_b = math.asin(r_bound / range_km)
+    diameter_px = 2.0 * theta_b / scene.camera.ifov_rad
     forced_disc = scene.effects.nucleus_mesh is False
     if forced_disc or diameter_px < unresolved_below_px:
         return _render_unresolved(scene, range_km, theta_b)
     return _render_resolved(scene, supersample, theta_b, diameter_px)
-
-
-def _bounding_angle(scene: Scene) -> tuple[float, float]:
-    """[rad] the bounding sphere's angular radius (π from inside it), and [px] its diameter."""
-    range_km = float(np.linalg.norm(scene.pose.r_C))
-    r_bound = bounding_radius_km(scene.comet.nucleus)
-    theta_b = math.pi if range_km <= r_bound else math.asin(r_bound / range_km)
-    return theta_b, 2.0 * theta_b / scene.camera.ifov_rad
-
-
-def bounding_diameter_px(scene: Scene) -> float:
-    """[px] the angular diameter of the nucleus's bounding sphere."""
-    return _bounding_angle(scene)[1]
-
-
-def edge_supersample(diameter_px: float, supersample: int = 4) -> int:
-    """ss (ss × ss samples) of a silhouette pixel of a disc ``diameter_px`` across (its
-    bounding sphere's): at least ``supersample``, and ≥ 128 samples across the disc."""
-    return min(max(supersample, math.ceil(_MIN_SAMPLES_ACROSS / diameter_px)), _MAX_SUPERSAMPLE)
-
-
-def small_disc(diameter_px: float) -> bool:
-    """Below this every pixel near the bounding disc is supersampled."""
-    return diameter_px <= _SMALL_DISC_PX
-
-
-def edge_pixels(hit: NDArray[np.bool_], radiance: NDArray[np.float64]) -> NDArray[np.bool_]:
-    """The pixels supersampled in a resolved disc, from the pixel-centre samples: the
-    silhouette (within one pixel, 3 × 3, of a hit/miss boundary) and the cast-shadow edges
-    and sharp terminators (3 × 3 neighbourhoods whose radiance spans more than 20 % of their
-    maximum). The GL nucleus pass uses the same rule (renderer/gl/nucleus_pass.py)."""
-    block = np.ones((3, 3), dtype=bool)
-    edge = ndimage.binary_dilation(hit, block) & ~ndimage.binary_erosion(hit, block)
-    peak = ndimage.maximum_filter(radiance, size=3)
-    edge |= (peak - ndimage.minimum_filter(radiance, size=3)) > _CONTRAST_EDGE * peak
-    return edge
 
 
 def _render_resolved(
@@ -496,11 +462,17 @@ def _render_resolved(
     if diameter_px <= _SMALL_DISC_PX:
         edge = candidate.reshape(h, w)
     else:
-        edge = edge_pixels(hit, radiance.reshape(h, w))
+        block = np.ones((3, 3), dtype=bool)
+        edge = ndimage.binary_dilation(hit, block) & ~ndimage.binary_erosion(hit, block)
+        # Cast-shadow edges and sharp terminators inside the disc: neighbourhoods whose
+        # radiance spans more than a fraction of their maximum are supersampled too.
+        image = radiance.reshape(h, w)
+        peak = ndimage.maximum_filter(image, size=3)
+        edge |= (peak - ndimage.minimum_filter(image, size=3)) > _CONTRAST_EDGE * peak
     mask = hit.copy()
     edge_idx = np.flatnonzero(edge)
     if edge_idx.size:
-        ss = edge_supersample(diameter_px, supersample)
+        ss = min(max(supersample, math.ceil(_MIN_SAMPLES_ACROSS / diameter_px)), _MAX_SUPERSAMPLE)
         offsets = (np.arange(ss) + 0.5) / ss - 0.5
         du, dv = np.meshgrid(offsets, offsets)
         rows, cols = np.divmod(edge_idx, w)

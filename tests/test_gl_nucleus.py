@@ -14,12 +14,10 @@ import math
 import numpy as np
 import pytest
 from gl_fixtures import gl_errors, gl_renderer  # noqa: F401
-from scipy import ndimage
 
 from renderer.gl.frame import GLRenderer, disc_irradiance_W_m2_nm
 from renderer.gl.nucleus_mesh import nucleus_mesh
-from renderer.gl.nucleus_pass import faces_by_tile
-from renderer.nucleus import edge_pixels, render_nucleus
+from renderer.nucleus import render_nucleus
 from renderer.radiometry import radiance_from_i_over_f
 from renderer.scene import NAVCAM, CameraPose, Coma, Comet, Effects, Nucleus, Scene, Sun
 
@@ -86,9 +84,7 @@ def test_radiance_against_photometric_law(gl_renderer: GLRenderer, shading: str)
     (LS: I/F = 2pμ0/(μ0+μ) f(α); LL: p f(α)[2Lμ0/(μ0+μ) + (1−L)·1.5μ0], the reference's
     normalisation; f = 10^(−0.4βα°); L = I/F·E_sun/π) at the exact ellipsoid surface
     point, to 2e-3 relative (GL steps onto the exact surface and takes its normal) where
-    μ0, μ > 0.2, and is zero on the night side — in the pixels that take their centre
-    sample (the silhouette and sharp-terminator pixels, renderer.nucleus.edge_pixels, take
-    an ss × ss mean as in the reference: tests/test_gl_scenes.py)."""
+    μ0, μ > 0.2, and is zero on the night side."""
     axes = np.array([3.0, 2.0, 1.5])
     nuc = Nucleus(shape="ellipsoid", semi_axes_km=tuple(axes), radius_km=1.4, shading=shading,
                   lunar_lambert_L=0.3, albedo=0.06, phase_coeff_mag_deg=0.035)
@@ -101,12 +97,8 @@ def test_radiance_against_photometric_law(gl_renderer: GLRenderer, shading: str)
     i_f = 0.06 * f * (ls if shading == "lommel-seeliger" else 0.3 * ls + 0.7 * 1.5 * mu0)
     ref = radiance_from_i_over_f(i_f, 1.0).reshape(128, 128)
     got = gl_renderer.render(scene).radiance
-    lit = hit & (mu0.reshape(128, 128) > 0) & (mu.reshape(128, 128) > 0)
-    # GL picks them from its own centre samples: one pixel of margin for the borderline ones
-    edge = edge_pixels(hit, np.where(lit, ref, 0.0))
-    centre = ~ndimage.binary_dilation(edge, np.ones((3, 3), dtype=bool))
-    good = hit & centre & (mu0.reshape(128, 128) > 0.2) & (mu.reshape(128, 128) > 0.2)
-    night = hit & centre & (mu0.reshape(128, 128) < -0.05)
+    good = hit & (mu0.reshape(128, 128) > 0.2) & (mu.reshape(128, 128) > 0.2)
+    night = hit & (mu0.reshape(128, 128) < -0.05)
     assert good.sum() > 1000 and night.sum() > 100
     np.testing.assert_allclose(got[good], ref[good], rtol=2e-3)
     assert np.all(got[night] == 0.0)
@@ -169,32 +161,3 @@ def test_mesh_self_shadowing_flux_against_reference(gl_renderer: GLRenderer, pos
     finally:
         gl_renderer.self_shadowing = True
     assert unshadowed / ref - 1 > 3e-2
-
-
-def test_faces_by_tile_lists_every_face_that_reaches_a_tile() -> None:
-    """Validation Test Description: 300 random triangles (some with a vertex behind the
-    camera) binned into a 5 × 4 grid of 8 px tiles from (10, 20): each tile's run holds
-    exactly the faces whose projected box widened by 1 px overlaps the tile, with those that
-    have a vertex at z ≤ 0 listed once ahead of every run (brute force over faces × tiles)."""
-    rng = np.random.default_rng(3)
-    proj = np.column_stack([rng.uniform(0, 70, 400), rng.uniform(10, 70, 400),
-                            rng.uniform(-0.2, 5.0, 400)])
-    faces = rng.integers(0, 400, (300, 3))
-    origin, side, (nx, ny) = (10, 20), 8, (5, 4)
-    tri, starts, n_every = faces_by_tile(proj, faces, origin, side, (nx, ny))
-    behind = [tuple(f) for f in faces if np.any(proj[f, 2] <= 0)]
-    every = {tuple(f) for f in tri[:n_every]}
-    assert every == set(behind) and n_every == len(behind)
-    for ty in range(ny):
-        for tx in range(nx):
-            t = ty * nx + tx
-            got = every | {tuple(f) for f in tri[starts[t] : starts[t + 1]]}
-            lo_x, lo_y = origin[0] + tx * side, origin[1] + ty * side
-            want = set()
-            for f in faces:
-                p = proj[f]
-                reach = (p[:, 0].max() + 1 >= lo_x and p[:, 0].min() - 1 < lo_x + side
-                         and p[:, 1].max() + 1 >= lo_y and p[:, 1].min() - 1 < lo_y + side)
-                if reach or np.any(p[:, 2] <= 0):
-                    want.add(tuple(f))
-            assert got == want, (tx, ty)

@@ -62,7 +62,8 @@ def test_window_snr_is_shot_and_read_noise() -> None:
 def test_far_trajectory_false_lock_warns(tmp_path: Path) -> None:
     """Validation Test Description: a fly-by 1.4·10⁹ km out (a trajectory in metres read as
     km). The DPU reports NSO lock on every frame — on a star the display's automatic gain
-    lifted, its CoB tens of pixels from the true centre — so lock_fraction is 1.0. The run
+    lifted, its CoB tens of pixels from the true centre — so lock_fraction is 0.8 (1.0 but
+    for the tracker's first, acquiring frame). The run
     must warn (RunSummary.warnings, status.json), log a ``lock_never_on_target`` event,
     give lock_on_target_fraction 0 in target.json and metrics.json, and the report must open
     with the warning. (Old code: no warning, no event, no such metric.)"""
@@ -80,12 +81,14 @@ def test_far_trajectory_false_lock_warns(tmp_path: Path) -> None:
     assert [e["camera"] for e in ev] == ["navcam"]
     target = json.loads((out / "target.json").read_text())
     nav = target["cameras"]["navcam"]
-    assert nav["frames"] == 5 and nav["locked"] == 5 and nav["locked_on_target"] == 0
+    # the DPU's tracker confirms a candidate after one acquiring frame (NSO_ACQUIRING, not a
+    # lock), then reports NSO_LOCKED on every later frame: 4 of 5, all of them off target
+    assert nav["frames"] == 5 and nav["locked"] == 4 and nav["locked_on_target"] == 0
     write_report(out)
     metrics = json.loads((out / "metrics.json").read_text())
-    assert metrics["lock_fraction"] == 1.0  # the DPU's own state: the false lock
+    assert metrics["lock_fraction"] == 0.8  # the DPU's own state: the false lock
     assert metrics["lock_on_target_fraction"] == 0.0
-    assert metrics["lock_off_target_fraction"] == 1.0
+    assert metrics["lock_off_target_fraction"] == 0.8  # every lock of the 5 frames
     page = (out / "report.html").read_text()
     warn_at = page.index("WARNING: NO LOCK ON THE TARGET")
     assert warn_at < page.index("<h2>Metrics</h2>")
