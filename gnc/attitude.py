@@ -43,7 +43,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation
 from scipy.stats import chi2
 
-from gnc.filter import AttitudeMeasurement
+from gnc.filter import AttitudeMeasurement, record_gyro
 from gnc.sensors import GyroParams
 from gnc.timebase import NS_PER_S
 
@@ -214,10 +214,7 @@ class AttitudeMekf:
         self._G = R @ self._G
         self._dcm_BN = R @ self._dcm_BN
         self._t_ns = t_ns
-        self._gyro[t_ns] = self._G
-        oldest = t_ns - round(self.history_s * NS_PER_S)
-        for t in [t for t in self._gyro if t < oldest]:
-            del self._gyro[t]
+        record_gyro(self._gyro, t_ns, self._G, self.history_s)
 
     def update(self, t_ns: int, solutions: Sequence[AttitudeMeasurement]) -> None:
         """Process the solutions delivered by ``t_ns``, each carried to now by the gyro."""

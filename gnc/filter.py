@@ -149,6 +149,17 @@ def los_jacobian(
     return h, H
 
 
+def record_gyro(
+    history: dict[int, NDArray[np.float64]], t_ns: int, G: NDArray[np.float64], history_s: float
+) -> None:
+    """Keep the gyro-integrated rotation ``G`` at ``t_ns`` (a late measurement is carried to
+    now through it) and forget what is older than ``history_s``."""
+    history[t_ns] = G
+    oldest = t_ns - round(history_s * NS_PER_S)
+    for t in [t for t in history if t < oldest]:
+        del history[t]
+
+
 def cv_transition(dt_s: float) -> NDArray[np.float64]:
     F = np.eye(6)
     F[0:3, 3:6] = dt_s * np.eye(3)
@@ -750,10 +761,7 @@ class AttitudeEstimator:
         self._G = R @ self._G
         self._dcm_BN = R @ self._dcm_BN
         self._t_ns = t_ns
-        self._gyro[t_ns] = self._G
-        oldest = t_ns - round(self.history_s * NS_PER_S)
-        for t in [t for t in self._gyro if t < oldest]:
-            del self._gyro[t]
+        record_gyro(self._gyro, t_ns, self._G, self.history_s)
 
     def update(self, t_ns: int, solutions: Sequence[AttitudeMeasurement]) -> None:
         """Reset to the (weighted mean of the) solutions carried to ``t_ns`` by the gyro."""
