@@ -18,6 +18,13 @@ draws in the same order as in line), and the frame is mapped as two halves of ro
 that thread (numpy's ``interp`` and ufuncs release the GIL): the per-pixel arithmetic is
 the same, so the levels are bit-identical to a single pass.
 
+On the GPU (``drive_levels(..., gpu=DisplayPass)``, :mod:`renderer.gl.display_pass`) the
+same mapping runs as a GL pass on a float32 frame, with this driver's dither stream: the
+levels are bit-identical to the CPU path's (the pass flags the fragments whose float32 level
+is within its error bound of a rounding boundary, a few in a thousand, and those are redone
+here by the CPU code), and the clipped count is taken on the host frame against float32
+thresholds that decide exactly as the float64 test.
+
 Assumptions and limitations: the target is clipped to the calibrated range (radiance below
 black or above full drive is lost, counted in ``clipped_fraction``); dither costs noise of
 1/√12 drive step rms per pixel; float32 dither has a resolution of 2⁻²⁴ drive step.
@@ -27,6 +34,7 @@ from __future__ import annotations
 
 import threading
 from concurrent.futures import Future, ThreadPoolExecutor
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -34,7 +42,10 @@ from numpy.typing import NDArray
 from harness.display.calibration import DisplayCalibration
 from harness.display.model import DisplayError, DisplayModel
 
-__all__ = ["DisplayDriver"]
+if TYPE_CHECKING:  # typing only: the CPU path needs no GL
+    from renderer.gl.display_pass import DisplayPass
+
+__all__ = ["DisplayDriver", "clip_thresholds"]
 
 _POOL: ThreadPoolExecutor | None = None  # one helper thread for every driver
 _POOL_LOCK = threading.Lock()
@@ -74,6 +85,7 @@ class DisplayDriver:
         self.clipped_fraction = 0.0
         # The next frame's dither: a Future while being drawn, an array once unpickled.
         self._next_u: Future[NDArray[np.float32]] | NDArray[np.float32] | None = None
+        self._gpu_table: object | None = None  # the calibration's DriveTable, built on first use
 
     def __getstate__(self) -> dict[str, object]:
         state = dict(self.__dict__)
@@ -106,8 +118,14 @@ class DisplayDriver:
         out[...] = np.clip(np.rint(drive, out=drive), 0, self.model.max_drive, out=drive)
         return clipped
 
-    def drive_levels(self, radiance: NDArray[np.floating]) -> NDArray[np.uint16]:
-        """Integer drive levels for a radiance frame [W m⁻² sr⁻¹ nm⁻¹] of the display's size."""
+    def drive_levels(
+        self, radiance: NDArray[np.floating], gpu: DisplayPass | None = None
+    ) -> NDArray[np.uint16]:
+        """Integer drive levels for a radiance frame [W m⁻² sr⁻¹ nm⁻¹] of the display's size.
+
+        ``gpu``: map on the GPU with that pass (its context current); the frame must then be
+        float32 (what the renderer gives), and the levels are those of the CPU path.
+        """
         m = self.model
         arr = np.asarray(radiance)
         if arr.shape != (m.height_px, m.width_px) or arr.dtype.kind != "f":
@@ -116,6 +134,8 @@ class DisplayDriver:
                 f"{m.width_px}); got shape {arr.shape}, dtype {arr.dtype}"
             )
         u = self._dither(arr.shape) if m.dither == "temporal" else self._spatial
+        if gpu is not None:
+            return self._drive_levels_gpu(arr, u, gpu)
         out = np.empty(arr.shape, dtype=np.uint16)
         h = arr.shape[0] // 2
         low = slice(h, None)
@@ -126,3 +146,55 @@ class DisplayDriver:
         if m.dither == "temporal":
             self._next_u = _pool().submit(self._rng.random, arr.shape, dtype=np.float32)
         return out
+
+    def _drive_levels_gpu(
+        self, arr: NDArray[np.floating], u: NDArray[np.floating] | None, gpu: DisplayPass
+    ) -> NDArray[np.uint16]:
+        from renderer.gl.display_pass import NEAR_BIT, DriveTable
+
+        if arr.dtype != np.float32:
+            raise DisplayError(f"the GPU display path takes a float32 frame; got {arr.dtype}")
+        m, cal = self.model, self.calibration
+        table = self._gpu_table
+        if not isinstance(table, DriveTable):
+            table = self._gpu_table = DriveTable.of(
+                np.asarray(cal.radiance), np.asarray(cal.drive_levels)
+            )
+        gpu.set_table(table)
+        fbo = gpu.render(gpu.upload(arr), self.scene_gain, m.max_drive, m.dither, u)
+        # the clipped count on the host while the GL queue runs
+        t_lo, t_hi = clip_thresholds(self.scene_gain, cal.radiance[0], cal.radiance[-1])
+        clipped = np.count_nonzero(arr < t_lo) + np.count_nonzero(arr > t_hi)
+        self.clipped_fraction = clipped / arr.size
+        if m.dither == "temporal":
+            self._next_u = _pool().submit(self._rng.random, arr.shape, dtype=np.float32)
+        out = gpu.read(fbo)
+        # The few levels the pass flagged (float32 within its error bound of a rounding
+        # boundary): redone here by the CPU path itself, so every level is the CPU's.
+        flat = out.reshape(-1)
+        near = np.flatnonzero(flat & NEAR_BIT)
+        if near.size:
+            sub = np.empty(near.size, np.uint16)
+            self._levels(arr.reshape(-1)[near], None if u is None else u.reshape(-1)[near], sub)
+            flat[near] = sub
+        return out
+
+
+def clip_thresholds(gain: float, lo: float, hi: float) -> tuple[np.float32, np.float32]:
+    """float32 (t_lo, t_hi) with ``a < t_lo`` ⇔ float64(a)·gain < lo and ``a > t_hi`` ⇔
+    float64(a)·gain > hi for every float32 a (gain > 0: the product is monotonic in a)."""
+    g = float(gain)
+    if not (g > 0.0 and np.isfinite(g)):
+        raise DisplayError(f"the display gain must be finite and > 0; got {gain}")
+    inf = np.float32(np.inf)
+    t_lo = np.float32(lo / g)
+    while t_lo > -inf and float(t_lo) * g >= lo:
+        t_lo = np.nextafter(t_lo, -inf)
+    while float(t_lo) * g < lo:
+        t_lo = np.nextafter(t_lo, inf)  # now the smallest a with a·gain >= lo
+    t_hi = np.float32(hi / g)
+    while t_hi < inf and float(t_hi) * g <= hi:
+        t_hi = np.nextafter(t_hi, inf)
+    while float(t_hi) * g > hi:
+        t_hi = np.nextafter(t_hi, -inf)  # now the largest a with a·gain <= hi
+    return t_lo, t_hi

@@ -13,6 +13,11 @@ Several cameras: each has its own chain (display, calibration, dither seed); the
 one GL renderer (one context, one framebuffer per image size). The chain draws the stars of
 the catalogue it is given (the scenario's rendered catalogue), else the scene's own.
 
+With the GL renderer the drive-level mapping runs on the GPU
+(:mod:`renderer.gl.display_pass`, the renderer's context): the same levels as the CPU
+driver, bit for bit, read back once as uint16; the light the camera receives is then one
+table look-up per pixel (the emitted radiance of each level over the gain, in float32).
+
 Assumptions and limitations: the display has the camera's pixel grid and pixel scale (one
 display pixel per camera pixel through the collimator); the scene's distortion-free image
 is displayed and the simulated camera adds its own distortion.
@@ -105,6 +110,7 @@ class ImageChain:
         self._frames = 0
         self._gl = gl_renderer
         self._owns_gl = gl_renderer is None
+        self._emitted = self.display.emitted_radiance(np.arange(self.display.max_drive + 1))
 
     def _render(
         self, scene: Scene, exposure_s: float, coma_tolerance: float | None = None
@@ -181,8 +187,8 @@ class ImageChain:
         s = self.settings
         gain = s.headroom * s.max_radiance / peak if (s.auto_gain and peak > 0) else 1.0
         self.driver.scene_gain = gain
-        drive = self.driver.drive_levels(smeared.astype(np.float64))
-        shown = (self.sink.show(drive) / gain).astype(np.float32)
+        drive = self._drive_levels(smeared)
+        shown = self._shown(drive, gain)
         t2 = time.perf_counter()
         return ChainOutput(
             radiance=radiance,
@@ -192,6 +198,26 @@ class ImageChain:
             render_ms=1e3 * (t1 - t0),
             display_ms=1e3 * (t2 - t1),
         )
+
+    def _drive_levels(self, smeared: NDArray[np.float32]) -> NDArray[np.uint16]:
+        """The display's drive levels: on the GPU with the GL renderer's context (the same
+        levels as the CPU driver's), else on the CPU."""
+        if self.backend != "gl" or self._gl is None:
+            return self.driver.drive_levels(smeared.astype(np.float64))
+        gl = self._gl
+        with gl.ctx:  # type: ignore[attr-defined]
+            return self.driver.drive_levels(smeared, gpu=gl.display_pass())  # type: ignore[attr-defined]
+
+    def _shown(self, drive: NDArray[np.uint16], gain: float) -> NDArray[np.float32]:
+        """The light the camera receives, gain removed: (emitted[d] / gain) as float32."""
+        m, cam = self.display, self.camera
+        if (m.width_px, m.height_px) != (cam.width_px, cam.height_px) or abs(
+            m.ifov_rad / cam.ifov_rad - 1
+        ) >= 1e-6:
+            return (self.sink.show(drive) / gain).astype(np.float32)
+        self.sink.last_drive = drive
+        # the same float64 division per level as per pixel, then the same rounding
+        return np.take((self._emitted / gain).astype(np.float32), drive)
 
     def use_renderer(self, gl_renderer: object) -> None:
         """Render with a shared GL renderer from now on (its owner releases it)."""

@@ -38,6 +38,7 @@ from numpy.typing import NDArray
 
 from renderer.gl.coma_pass import ComaPass
 from renderer.gl.context import create_context
+from renderer.gl.display_pass import DisplayPass
 from renderer.gl.nucleus_mesh import NucleusMesh, nucleus_mesh
 from renderer.gl.nucleus_pass import NucleusPass
 from renderer.gl.shadow_map import SunShadowMap
@@ -172,6 +173,7 @@ class GLRenderer:
             self.stars = StarPass(self.ctx)
             self.tail = TailLayer(self.ctx)
         self._grains: StarPass | None = None  # own buffer: built on the first grains frame
+        self._display: DisplayPass | None = None  # drive-level mapping, built on first use
         self._targets: dict[tuple[int, int], _Targets] = {}
         self._nucleus: dict[tuple[Nucleus, int], NucleusPass] = {}
 
@@ -354,6 +356,14 @@ class GLRenderer:
         depth = np.where(mask, geom[..., 1], np.float32(np.inf)).astype(np.float32)
         return GLFrame(radiance, depth, geom[..., 0].copy(), mask)
 
+    def display_pass(self) -> DisplayPass:
+        """This context's drive-level pass (:mod:`renderer.gl.display_pass`), kept for the
+        renderer's life (framebuffers are never released mid-session on Mesa, see
+        _targets_for); call with the context current."""
+        if self._display is None:
+            self._display = DisplayPass(self.ctx)
+        return self._display
+
     def release(self) -> None:
         """Free the GL objects (the context too, if this renderer created it)."""
         with self.ctx:
@@ -368,6 +378,9 @@ class GLRenderer:
         if self._grains is not None:
             self._grains.release()
             self._grains = None
+        if self._display is not None:
+            self._display.release()
+            self._display = None
         for t in self._targets.values():
             t.release()
         self._targets.clear()

@@ -1,0 +1,141 @@
+"""Validates the GPU drive-level mapping (renderer.gl.display_pass) against the CPU driver.
+
+Reference: harness.display.driver.DisplayDriver's numpy path (np.interp of the calibration
+in float64, then ⌊d + u⌋ / rint), itself tested in tests/test_display_driver.py. Criterion:
+bit-identical uint16 drive levels and the same clipped fraction, for 8/10/12-bit gamma
+panels and a measured-looking LUT, with temporal, spatial and no dither, on frames built to
+land on the hard places: exactly on calibration nodes, within float32 rounding of a level
+boundary, below black and above full drive.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from gl_fixtures import gl_ctx, gl_errors  # noqa: F401
+
+from harness.display.calibration import DisplayCalibration
+from harness.display.driver import DisplayDriver, clip_thresholds
+from harness.display.model import DisplayModel
+from renderer.gl.display_pass import DisplayPass, DriveTable, float32_drive_error
+
+pytestmark = pytest.mark.gl
+
+
+@pytest.fixture(scope="session")
+def display_pass(gl_ctx):  # noqa: F811
+    # one pass for the session: on Mesa, creating a framebuffer after releasing another
+    # raises GL_INVALID_OPERATION in moderngl's rebinding (see renderer/gl/frame.py)
+    dp = DisplayPass(gl_ctx)
+    yield dp
+    with gl_ctx:
+        dp.release()
+
+
+W, H = 96, 64
+
+
+def nominal(model: DisplayModel) -> DisplayCalibration:
+    levels = np.arange(model.max_drive + 1)
+    return DisplayCalibration(
+        model.bit_depth,
+        tuple(int(v) for v in levels),
+        tuple(model.emitted_radiance(levels).tolist()),
+    )
+
+
+def hard_frame(
+    cal: DisplayCalibration, gain: float, rng: np.random.Generator, u: np.ndarray | None = None
+) -> np.ndarray:
+    """float32 radiance: a log-uniform spread, the calibration's nodes and the targets of
+    half-integer levels (the rint boundaries) divided by the gain, below and above range;
+    with the frame's temporal dither ``u``, a third of the pixels aimed at d + u = an
+    integer (the ⌊·⌋ boundaries)."""
+    x = np.asarray(cal.radiance)
+    d = np.asarray(cal.drive_levels, dtype=np.float64)
+    n = W * H
+    spread = np.exp(rng.uniform(np.log(x[0] * 0.5), np.log(x[-1] * 1.2), n // 2))
+    nodes = rng.choice(x, n // 4)
+    halves = np.interp(rng.uniform(d[0], d[-1], n - n // 2 - n // 4).round() + 0.5, d, x)
+    frame = np.concatenate([spread, nodes, halves]) / gain
+    rng.shuffle(frame)
+    if u is not None:
+        at = rng.random(n) < 1 / 3
+        k = rng.integers(1, int(d[-1]), n)
+        frame[at] = np.interp(k[at] - u.reshape(-1)[at], d, x) / gain
+    return frame.reshape(H, W).astype(np.float32)
+
+
+MODELS = [
+    DisplayModel(width_px=W, height_px=H, bit_depth=10, dither="temporal"),
+    DisplayModel(width_px=W, height_px=H, bit_depth=8, dither="none"),
+    DisplayModel(width_px=W, height_px=H, bit_depth=12, dither="spatial", gamma=2.4),
+    DisplayModel(
+        width_px=W,
+        height_px=H,
+        bit_depth=8,
+        dither="temporal",
+        lut=tuple(
+            np.linspace(0, 1, 256) ** 1.8 * 0.97 + 0.03 * np.sin(np.linspace(0, 1, 256) * np.pi / 2)
+        ),
+    ),
+]
+
+
+@pytest.mark.parametrize(
+    "model", MODELS, ids=lambda m: f"{m.bit_depth}bit-{m.dither}" + ("-lut" if m.lut else "")
+)
+def test_drive_levels_against_cpu_driver(display_pass: DisplayPass, model: DisplayModel) -> None:
+    """Validation Test Description: three frames of hard values through two drivers with the
+    same seed, one on the CPU, one with the GL pass; every drive level equal (0 LSB) and the
+    clipped fractions equal; the dither streams stay in step across frames."""
+    cal = nominal(model)
+    cpu = DisplayDriver(model, cal, seed=7, scene_gain=0.8)
+    gpu = DisplayDriver(model, cal, seed=7, scene_gain=0.8)
+    rng = np.random.default_rng(11)
+    stream = np.random.default_rng(7)  # the drivers' dither stream, to aim at its boundaries
+    for gain in (0.8, 1.0 / 3.0, 2.5):
+        cpu.scene_gain = gpu.scene_gain = gain
+        u = stream.random((H, W), dtype=np.float32) if model.dither == "temporal" else None
+        frame = hard_frame(cal, gain, rng, u)
+        want = cpu.drive_levels(frame.astype(np.float64))
+        got = gpu.drive_levels(frame, gpu=display_pass)
+        assert got.dtype == np.uint16
+        np.testing.assert_array_equal(got, want)
+        assert gpu.clipped_fraction == cpu.clipped_fraction
+
+
+def test_float32_bound_covers_the_measured_error() -> None:
+    """Validation Test Description: the bound used to pick the float64 fragments exceeds
+    the largest |float32 − float64| level of a numpy float32 emulation of the pass's fast
+    path over 10⁶ targets on a 10-bit gamma-2.2 panel (by construction it holds a factor 4)."""
+    model = DisplayModel(bit_depth=10)
+    cal = nominal(model)
+    t = DriveTable.of(np.asarray(cal.radiance), np.asarray(cal.drive_levels))
+    x = np.exp(
+        np.random.default_rng(2).uniform(np.log(t.radiance[0]), np.log(t.radiance[-1]), 10**6)
+    )
+    xf = x.astype(np.float32)
+    j = np.clip(
+        np.searchsorted(t.radiance.astype(np.float32), xf, side="right") - 1, 0, t.radiance.size - 2
+    )
+    f = (
+        t.slope.astype(np.float32)[j] * (xf - t.radiance.astype(np.float32)[j])
+        + t.drive.astype(np.float32)[j]
+    )
+    err = np.max(np.abs(f.astype(np.float64) - np.interp(x, t.radiance, t.drive)))
+    assert err < float32_drive_error(t) / 4 * 1.5
+    assert float32_drive_error(t) < 0.01
+
+
+@pytest.mark.parametrize("gain", [0.3, 1.0, 7.123456789, 1e-3])
+def test_clip_thresholds_decide_as_float64(gain: float) -> None:
+    """Validation Test Description: for the float32 neighbours of the thresholds (±64 ulp),
+    ``a < t_lo`` and ``a > t_hi`` equal the driver's float64 tests a·gain < lo, > hi."""
+    lo, hi = 1e-5, 1.0
+    t_lo, t_hi = clip_thresholds(gain, lo, hi)
+    for t in (t_lo, t_hi):
+        a = np.float32(t) + np.arange(-64, 65, dtype=np.float32) * np.spacing(np.float32(t))
+        prod = a.astype(np.float64) * gain
+        np.testing.assert_array_equal(a < t_lo, prod < lo)
+        np.testing.assert_array_equal(a > t_hi, prod > hi)
