@@ -35,17 +35,7 @@ from renderer.coma import coma_radiance  # noqa: E402
 from renderer.coma_model import default_coma  # noqa: E402
 from renderer.gl.frame import GLRenderer  # noqa: E402
 from renderer.gl.star_pass import StarSplats  # noqa: E402
-from renderer.scene import (  # noqa: E402
-    NAVCAM,
-    CameraPose,
-    Comet,
-    Effects,
-    Jets,
-    JetSource,
-    Nucleus,
-    Scene,
-    Sun,
-)
+from renderer.scene import NAVCAM, CameraPose, Comet, Effects, Jets, JetSource, Nucleus, Scene, Sun  # noqa: E402
 
 SIZES = (512, 1024, 2048)
 MIN_SECONDS = 1.5

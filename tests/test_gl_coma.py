@@ -20,17 +20,7 @@ from renderer.coma import coma_radiance
 from renderer.coma_model import default_coma
 from renderer.gl.frame import GLRenderer
 from renderer.gl.view import inner_radius_km
-from renderer.scene import (
-    NAVCAM,
-    CameraPose,
-    Coma,
-    Comet,
-    DustBin,
-    Effects,
-    Nucleus,
-    Scene,
-    Sun,
-)
+from renderer.scene import NAVCAM, CameraPose, Coma, Comet, DustBin, Effects, Nucleus, Scene, Sun
 
 pytestmark = pytest.mark.gl
 

@@ -21,17 +21,7 @@ from renderer.coma import coma_radiance
 from renderer.coma_model import default_coma
 from renderer.gl.frame import GLRenderer
 from renderer.gl.view import inner_radius_km
-from renderer.scene import (
-    NAVCAM,
-    CameraPose,
-    Comet,
-    Effects,
-    Jets,
-    JetSource,
-    Nucleus,
-    Scene,
-    Sun,
-)
+from renderer.scene import NAVCAM, CameraPose, Comet, Effects, Jets, JetSource, Nucleus, Scene, Sun
 
 pytestmark = pytest.mark.gl
 

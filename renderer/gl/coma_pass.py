@@ -41,7 +41,7 @@ from renderer.gl.coma_reduced import (
     worth_it,
     zone_uniforms,
 )
-from renderer.gl.glsl import COLUMN, COMMON, PHASE, RAY
+from renderer.gl.glsl import COLUMN, COMMON, NUCLEUS_RAY, PHASE, RAY
 from renderer.gl.tail_layer import TAIL_GLSL, TailLayer
 from renderer.gl.view import FrameGeometry
 from renderer.phase import halley_marcus_table
@@ -61,12 +61,6 @@ void main() {
 """
 
 RAY_GEOMETRY = """
-uniform vec3 u_n;        // nucleus relative to the camera, C [km]
-uniform vec3 u_s;        // nucleus -> Sun, C
-uniform int u_projected;
-uniform vec2 u_uv_n;
-uniform vec2 u_px_int;
-uniform vec2 u_px_frac;
 // t0 = o.d, b = |o x d| (and 1/b, 1 where b = 0), gamma = q^.s, delta = d.s, unit d.
 // q: the closest-approach point relative to the nucleus, C [km]; c = n x d (|c| = b).
 void ray_geometry(vec2 px, out vec3 d, out float t0, out float b, out float inv_b, out float g,
@@ -74,14 +68,7 @@ void ray_geometry(vec2 px, out vec3 d, out float t0, out float b, out float inv_
     vec3 w = ray_uv1(px);
     float inv_norm = inversesqrt(dot(w, w));
     d = w * inv_norm;
-    if (u_projected == 1) {
-        vec2 duv = ((px - u_px_int) - u_px_frac) * u_inv_f;
-        c = u_n.z * vec3(-duv.y, duv.x, u_uv_n.x * duv.y - u_uv_n.y * duv.x) * inv_norm;
-        t0 = -u_n.z * (u_uv_n.x * w.x + u_uv_n.y * w.y + 1.0) * inv_norm;
-    } else {
-        c = cross(u_n, d);
-        t0 = -dot(u_n, d);
-    }
+    nucleus_ray(px, w, inv_norm, d, c, t0);
     b = sqrt(dot(c, c));
     inv_b = b > 0.0 ? 1.0 / b : 1.0;
     q = cross(c, d);
@@ -89,6 +76,7 @@ void ray_geometry(vec2 px, out vec3 d, out float t0, out float b, out float inv_
     dl = dot(d, u_s);
 }
 """
+
 
 _CONE_TEMPLATE = r"""
 // Port of renderer.jets.cone_intervals: (lo1, hi1, lo2, hi2), empty as hi <= lo.
@@ -220,29 +208,28 @@ CONE_GLSL
 // sqrt(e) and float32 would cost up to 1e-4; there the cone is redone in float64.
 const float TANGENT_FRACTION = 0.1;
 void jet_setup(vec2 px, float b, vec3 d, vec3 q, vec3 c) {
-    bool redo = false;
-    bool need[N_JETS];
+    int need_mask = 0;  // a bit per jet: a bool array costs llvmpipe a stack slot per lane
     for (int k = 0; k < N_JETS; ++k) {
         vec3 ax = u_jet_axis_f[k];
         vec2 cs = u_jet_cs_f[k];
         float kappa = dot(c, ax);
         float sb = cs.y * b;
         float e = (sb - kappa) * (sb + kappa);
-        need[k] = abs(e) <= TANGENT_FRACTION * sb * sb;
-        redo = redo || need[k];
+        bool need_k = abs(e) <= TANGENT_FRACTION * sb * sb;
+        need_mask |= need_k ? (1 << k) : 0;
         float be = dot(d, ax);
-        if (!need[k] && e < 0.0 && (be - cs.x) * (be + cs.x) < 0.0) {
+        if (!need_k && e < 0.0 && (be - cs.x) * (be + cs.x) < 0.0) {
             // A < 0 and no real roots: this ray misses the cone (most rays, for a jet).
             g_cone[k] = vec4(f_inf(), -f_inf(), f_inf(), -f_inf());
         } else {
             g_cone[k] = cone_intervals(b, dot(q, ax), be, kappa, cs);
         }
     }
-    if (redo) {
+    if (need_mask != 0) {
         dvec3 dd, qd, cd; double bd;
         ray_geometry_d(px, dd, qd, cd, bd);
         for (int k = 0; k < N_JETS; ++k) {
-            if (!need[k]) continue;
+            if ((need_mask & (1 << k)) == 0) continue;
             dvec3 ax = u_jet_axis[k];
             g_cone[k] = vec4(cone_intervals(bd, dot(qd, ax), dot(dd, ax), dot(cd, ax),
                                             u_jet_cs[k]));
@@ -389,7 +376,8 @@ def coma_fragment_shader(
         defines += f"#define N_JETS {n_jets}\n"
     main = COMA_MAIN.replace("CONE_GLSL\n", CONE_GLSL)
     tail_src = TAIL_GLSL if tail else ""
-    return ("#version 430\n" + defines + COMMON + COLUMN + PHASE + RAY + RAY_GEOMETRY + tail_src
+    return ("#version 430\n" + defines + COMMON + COLUMN + PHASE + RAY + NUCLEUS_RAY + RAY_GEOMETRY
+            + tail_src
             + main)
 
 

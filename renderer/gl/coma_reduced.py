@@ -34,7 +34,7 @@ import math
 import moderngl
 import numpy as np
 
-from renderer.gl.glsl import COMMON, RAY
+from renderer.gl.glsl import COMMON, NUCLEUS_RAY, RAY
 from renderer.gl.view import FrameGeometry
 
 __all__ = [
@@ -55,12 +55,6 @@ _ZONE_PAD_PX = 2.0
 CELLS_FS = """
 uniform sampler2D u_lattice;
 uniform float u_tol;          // [W m-2 sr-1 nm-1]
-uniform vec3 u_n;             // nucleus relative to the camera, C [km]
-uniform vec3 u_s;
-uniform int u_projected;
-uniform vec2 u_uv_n;
-uniform vec2 u_px_int;
-uniform vec2 u_px_frac;
 uniform float u_b_nucleus;    // b below which a ray (ahead) is in the nucleus zone [km]
 uniform float u_R_shadow;     // shadow-axis distance of the zone [km]
 uniform float u_R_max;        // outer limb (< 0: none)
@@ -90,14 +84,7 @@ void main() {
     vec3 d = w * inv_norm;
     vec3 cr;
     float t0;
-    if (u_projected == 1) {
-        vec2 duv = ((px - u_px_int) - u_px_frac) * u_inv_f;
-        cr = u_n.z * vec3(-duv.y, duv.x, u_uv_n.x * duv.y - u_uv_n.y * duv.x) * inv_norm;
-        t0 = -u_n.z * (u_uv_n.x * w.x + u_uv_n.y * w.y + 1.0) * inv_norm;
-    } else {
-        cr = cross(u_n, d);
-        t0 = -dot(u_n, d);
-    }
+    nucleus_ray(px, w, inv_norm, d, cr, t0);
     float b = sqrt(dot(cr, cr));
     fail = fail || (t0 < 0.0 && b <= u_b_nucleus) || u_b_nucleus < 0.0;
     float dl = dot(d, u_s);
@@ -146,7 +133,7 @@ def interp_fragment_shader() -> str:
 
 
 def cells_fragment_shader() -> str:
-    return ("#version 430\n" + f"#define CELL {CELL_PX}\n" + COMMON + RAY + CELLS_FS)
+    return ("#version 430\n" + f"#define CELL {CELL_PX}\n" + COMMON + RAY + NUCLEUS_RAY + CELLS_FS)
 
 
 def zone_uniforms(g: FrameGeometry, r_bound_km: float) -> dict[str, float]:

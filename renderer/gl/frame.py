@@ -29,8 +29,9 @@ from __future__ import annotations
 import functools
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypeVar
 
 import moderngl
 import numpy as np
@@ -61,6 +62,7 @@ __all__ = [
 UNRESOLVED_RADIUS_PX = 0.5
 SAGITTA_PX = 0.05  # largest facet-to-surface gap of a sphere/ellipsoid mesh, in pixels
 F32 = NDArray[np.float32]
+_R = TypeVar("_R")
 
 
 @dataclass(frozen=True, slots=True)
@@ -146,6 +148,17 @@ class _Targets:
             obj.release()
 
 
+def _context_current(method: Callable[..., _R]) -> Callable[..., _R]:
+    """Runs a GLRenderer method with the renderer's context current."""
+
+    @functools.wraps(method)
+    def run(self: GLRenderer, *args: object, **kwargs: object) -> _R:
+        with self.ctx:
+            return method(self, *args, **kwargs)
+
+    return run
+
+
 class GLRenderer:
     """moderngl renderer of a :class:`~renderer.scene.Scene`.
 
@@ -218,6 +231,7 @@ class GLRenderer:
         dist = float(np.linalg.norm(g.n_C_km))
         return mesh.bounding_radius_km / dist * max(g.f_px)
 
+    @_context_current
     def render(
         self,
         scene: Scene,
@@ -228,22 +242,8 @@ class GLRenderer:
         grains: GrainStreaks | None = None,
         coma_tolerance: float | None = None,
     ) -> GLFrame:
-        """Render ``scene`` with this renderer's context current (see :meth:`_render`)."""
-        with self.ctx:
-            return self._render(scene, stars, read_geometry, pass_ms, tail_map, grains,
-                                coma_tolerance)
-
-    def _render(
-        self,
-        scene: Scene,
-        stars: StarSplats | None = None,
-        read_geometry: bool = True,
-        pass_ms: dict[str, float] | None = None,
-        tail_map: TailMap | None = None,
-        grains: GrainStreaks | None = None,
-        coma_tolerance: float | None = None,
-    ) -> GLFrame:
-        """Render ``scene`` (plus ``stars`` if given and the stars effect is on).
+        """Render ``scene`` (plus ``stars`` if given and the stars effect is on), with this
+        renderer's context current.
 
         ``coma_tolerance`` [W m⁻² sr⁻¹ nm⁻¹] with ``effects.coma_per_pixel`` off: the coma
         at a reduced rate, interpolated where the measured error is within it

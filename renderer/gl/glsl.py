@@ -12,7 +12,7 @@ them); ``+inf`` marks an unbounded ray end.
 
 from __future__ import annotations
 
-__all__ = ["COMMON", "COLUMN", "PHASE", "ERF", "RAY"]
+__all__ = ["COMMON", "COLUMN", "PHASE", "ERF", "RAY", "NUCLEUS_RAY"]
 
 COMMON = """
 const float PI = 3.14159265358979;
@@ -199,4 +199,28 @@ uniform vec2 u_f;      // fx, fy [px]
 uniform vec2 u_inv_f;  // 1/fx, 1/fy (a multiply per pixel instead of a division)
 vec2 pixel_coords() { return gl_FragCoord.xy - 0.5; }
 vec3 ray_uv1(vec2 px) { return vec3((px - u_c) * u_inv_f, 1.0); }
+"""
+
+NUCLEUS_RAY = """
+// The frame's nucleus (float64-prepared, renderer.gl.view) and a pixel ray's geometry
+// relative to it. Needs RAY.
+uniform vec3 u_n;        // nucleus relative to the camera, C [km]
+uniform vec3 u_s;        // nucleus -> Sun, C
+uniform int u_projected; // 1: the nucleus is in front, its projection u_uv_n, u_px_* exact
+uniform vec2 u_uv_n;
+uniform vec2 u_px_int;
+uniform vec2 u_px_frac;
+// c = n x d and t0 = o.d (o = -n) for the ray w = ray_uv1(px), d = w * inv_norm: with the
+// nucleus projected, c from the pixel offset to its image (no cancellation of two ~|n|
+// products), as renderer.gl.view derives.
+void nucleus_ray(vec2 px, vec3 w, float inv_norm, vec3 d, out vec3 c, out float t0) {
+    if (u_projected == 1) {
+        vec2 duv = ((px - u_px_int) - u_px_frac) * u_inv_f;
+        c = u_n.z * vec3(-duv.y, duv.x, u_uv_n.x * duv.y - u_uv_n.y * duv.x) * inv_norm;
+        t0 = -u_n.z * (u_uv_n.x * w.x + u_uv_n.y * w.y + 1.0) * inv_norm;
+    } else {
+        c = cross(u_n, d);
+        t0 = -dot(u_n, d);
+    }
+}
 """

@@ -89,13 +89,8 @@ def field_stars(scene: Scene, catalogue: StarCatalogue | None = None) -> StarCat
 
 
 def render_gl_radiance(
-    renderer: GLRenderer,
-    scene: Scene,
-    *,
-    tail_cache: TailCache,
-    grain_config: GrainConfig,
-    coma_tolerance: float | None = None,
-    catalogue: StarCatalogue | None = None,
+    renderer: GLRenderer, scene: Scene, *, tail_cache: TailCache, grain_config: GrainConfig,
+    coma_tolerance: float | None = None, catalogue: StarCatalogue | None = None,
 ) -> NDArray[np.float64]:
     """The radiance image of ``scene`` [W m⁻² sr⁻¹ nm⁻¹] (h, w) from the GL renderer.
 
