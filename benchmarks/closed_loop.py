@@ -13,26 +13,36 @@ the cost per camera compares: ``loop_fps_3cam`` is NAVCAM frames per wall second
 three, ``multicam_scaling`` the ms per NAVCAM frame for 1, 2 and 3 cameras.
 ``--multicam-only`` runs just these and updates the JSON's multi-camera keys.
 Wall-clock on this shared 2-core machine: compare ratios within one run.
+
+``--old-tree PATH`` (e.g. ``git archive main | tar -x -C PATH``): the 1024² in-process case
+is also run with that tree's code and this tree's, in alternating subprocesses
+(``--rounds`` each), and the medians of fps and of each stage go under ``old_vs_new_1024``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
+import sys
 import tempfile
 import time
 from pathlib import Path
 
-from harness.metrics import table_arrays
-from harness.orchestrator.dpu_session import InProcessDpu
-from harness.orchestrator.loop import Orchestrator
-from harness.orchestrator.telemetry import read_rows
-from harness.scenario import load_scenario
-
 ROOT = Path(__file__).resolve().parent.parent
-SCENARIO = ROOT / "campaigns" / "scenarios" / "flyby_navcam.yaml"
-SCENARIO_3CAM = ROOT / "campaigns" / "scenarios" / "flyby.yaml"
+# --code-root: run another tree's code (old_vs_new); otherwise this tree's
+CODE = Path(sys.argv[sys.argv.index("--code-root") + 1]) if "--code-root" in sys.argv else ROOT
+sys.path.insert(0, str(CODE))
+
+from harness.metrics import table_arrays  # noqa: E402
+from harness.orchestrator.dpu_session import InProcessDpu  # noqa: E402
+from harness.orchestrator.loop import Orchestrator  # noqa: E402
+from harness.orchestrator.telemetry import read_rows  # noqa: E402
+from harness.scenario import load_scenario  # noqa: E402
+
+SCENARIO = CODE / "campaigns" / "scenarios" / "flyby_navcam.yaml"
+SCENARIO_3CAM = CODE / "campaigns" / "scenarios" / "flyby.yaml"
 MULTICAM_SIZE = 512
 
 
@@ -161,12 +171,43 @@ def _multicam(frames: int, tmp: Path) -> dict[str, object]:
     }
 
 
+def _old_vs_new(old_tree: Path, frames: int, rounds: int) -> dict[str, object]:
+    """The 1024² in-process case with the old tree's code and this tree's, alternating."""
+    import subprocess
+
+    runs: dict[str, list[dict[str, float]]] = {"old": [], "new": []}
+    loads = []
+    for _ in range(rounds):
+        for name, tree in (("old", old_tree), ("new", ROOT)):
+            with tempfile.NamedTemporaryFile(suffix=".json") as f:
+                subprocess.run([sys.executable, __file__, "--code-root", str(tree), "--frames",
+                                str(frames), "--row-json", f.name], check=True, cwd=tree)
+                runs[name].append(json.loads(Path(f.name).read_text()))
+            loads.append(os.getloadavg()[0])
+    med = {name: {k: statistics.median(r[k] for r in rs) for k in rs[0]}
+           for name, rs in runs.items()}
+    return {"old_tree": str(old_tree), "rounds": rounds, "frames": frames, **med,
+            "fps_ratio_new_over_old": med["new"]["fps"] / med["old"]["fps"],
+            "display_ms_ratio_old_over_new": med["old"]["display_ms"] / med["new"]["display_ms"],
+            "load_average_1min": loads}
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--frames", type=int, default=40)
     p.add_argument("--multicam-only", action="store_true")
+    p.add_argument("--old-tree", type=Path, help="a checkout of the old code (old_vs_new)")
+    p.add_argument("--rounds", type=int, default=1)
+    p.add_argument("--code-root", type=Path, help=argparse.SUPPRESS)
+    p.add_argument("--row-json", type=Path, help=argparse.SUPPRESS)
     args = p.parse_args()
     out = ROOT / "benchmarks" / "results" / "closed_loop.json"
+    if args.row_json is not None:
+        with tempfile.TemporaryDirectory() as tmp:
+            row = _run(1024, "inprocess", args.frames, Path(tmp) / "run")
+        args.row_json.write_text(json.dumps(row))
+        return
+    compare = _old_vs_new(args.old_tree, args.frames, args.rounds) if args.old_tree else None
     if args.multicam_only:
         with tempfile.TemporaryDirectory() as tmp:
             multi = _multicam(args.frames, Path(tmp))
@@ -212,8 +253,15 @@ def main() -> None:
         },
         "cases": results,
         "frames_per_case": args.frames,
+        "load_average_1min": os.getloadavg()[0],
         **multi,
     }
+    if compare is not None:
+        summary["old_vs_new_1024"] = compare
+        print(f"1024² in-process, old ({compare['old_tree']}) vs new, {args.frames} frames, "
+              f"load average {compare['load_average_1min']}:")
+        for k in compare["new"]:
+            print(f"  {k:18s} old {compare['old'][k]:8.2f}  new {compare['new'][k]:8.2f}")
     out.write_text(json.dumps(summary, indent=2) + "\n")
     print(
         f"loop_fps_1024 = {summary['loop_fps_1024']:.1f} (serial link), "

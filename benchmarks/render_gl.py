@@ -10,6 +10,13 @@ the cores free, bounds the frame rate), and the frame rate with three jets and w
 rate within 1e-4 of the frame's peak (renderer.gl.coma_reduced) — the plain and 67P frame
 rates again. Writes benchmarks/results/render_gl.json.
 
+``--old-tree PATH`` (e.g. ``git archive main | tar -x -C PATH``): the three key rows
+(``fps_1024``, ``fps_1024_jets3``, ``fps_1024_67p_shadowed``, with the process CPU time per
+frame) are also measured with that tree's code, in subprocesses alternating with this
+tree's, ``--rounds`` times each, and the medians and ratios go under ``old_vs_new``. On this
+shared machine the wall-clock rates follow the load; the CPU time per frame (llvmpipe's
+threads included) is the steadier figure, and 2000 / it the rate two free cores would give.
+
 Scene: camera 1000 km from a 3 × 2 × 1.5 km ellipsoid nucleus (rasterised mesh, rays
 ended at its surface), default five-bin coma, 300 stars.
 """
@@ -27,7 +34,9 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
+# --code-root: import the renderer (and the test helpers) from another tree (old_vs_new)
+CODE = Path(sys.argv[sys.argv.index("--code-root") + 1]) if "--code-root" in sys.argv else ROOT
+sys.path[:0] = [str(CODE), str(CODE / "tests")]
 
 from test_gl_coma import CASES, coma_only, max_rel_err, reference  # noqa: E402
 
@@ -90,7 +99,72 @@ def breakdown(renderer: GLRenderer, scene: Scene, stars: StarSplats, n: int = 15
     return med, 1e3 * (cpu_s() - c0) / n
 
 
+def key_scenes(size: int = 1024) -> dict[str, Scene]:
+    """The plain scene, with three jets, and the 67P-like mesh at 60 km (self-shadowed)."""
+    scene = bench_scene(size)
+    sources = tuple(JetSource(lat_deg=la, lon_deg=lo, half_angle_deg=h)
+                    for la, lo, h in ((30.0, 0.0, 15.0), (-40.0, 120.0, 25.0), (70.0, 250.0, 8.0)))
+    jets = Jets(strength=10.0, sources=sources)
+    jet_scene = dataclasses.replace(
+        scene, comet=dataclasses.replace(scene.comet, jets=jets),
+        effects=dataclasses.replace(scene.effects, jets=True))
+    mesh_scene = dataclasses.replace(
+        scene, pose=CameraPose.looking_at((60.0, 10.0, 5.0)),
+        comet=dataclasses.replace(scene.comet, nucleus=Nucleus(shape="mesh", mesh="67p-like")))
+    return {"fps_1024": scene, "fps_1024_jets3": jet_scene, "fps_1024_67p_shadowed": mesh_scene}
+
+
+def key_rows(n_cpu: int = 5) -> dict[str, float]:
+    """fps and CPU ms per frame of the key scenes with the code this process imported."""
+    renderer = GLRenderer()
+    stars = bench_stars(1024, np.random.default_rng(3))
+    out: dict[str, float] = {}
+    for key, sc in key_scenes().items():
+        out[key] = fps(renderer, sc, stars)
+        c0 = cpu_s()
+        for _ in range(n_cpu):
+            renderer.render(sc, stars=stars, read_geometry=False)
+        out[key.replace("fps", "cpu_ms")] = 1e3 * (cpu_s() - c0) / n_cpu
+    renderer.release()
+    return out
+
+
+def old_vs_new(old_tree: Path, rounds: int) -> dict[str, object]:
+    """The key rows with the old tree's code and this tree's, alternating subprocesses."""
+    import statistics
+    import subprocess
+    import tempfile
+
+    runs: dict[str, list[dict[str, float]]] = {"old": [], "new": []}
+    loads = []
+    for _ in range(rounds):
+        for name, tree in (("old", old_tree), ("new", ROOT)):
+            with tempfile.NamedTemporaryFile(suffix=".json") as f:
+                subprocess.run([sys.executable, __file__, "--code-root", str(tree),
+                                "--key-rows-json", f.name], check=True, cwd=tree)
+                runs[name].append(json.loads(Path(f.name).read_text()))
+            loads.append(os.getloadavg()[0])
+    med = {name: {k: statistics.median(r[k] for r in rs) for k in rs[0]}
+           for name, rs in runs.items()}
+    ratios = {k: med["new"][k] / med["old"][k] for k in med["new"] if k.startswith("fps")}
+    ratios.update({k: med["old"][k] / med["new"][k] for k in med["new"] if k.startswith("cpu")})
+    return {"old_tree": str(old_tree), "rounds": rounds, "old": med["old"], "new": med["new"],
+            "speedup_new_over_old": ratios, "load_average_1min": loads}
+
+
 def main() -> None:
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--old-tree", type=Path, help="a checkout of the old code (old_vs_new)")
+    ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--code-root", type=Path, help=argparse.SUPPRESS)
+    ap.add_argument("--key-rows-json", type=Path, help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.key_rows_json is not None:
+        args.key_rows_json.write_text(json.dumps(key_rows()))
+        return
+    compare = old_vs_new(args.old_tree, args.rounds) if args.old_tree else None
     rng = np.random.default_rng(3)
     renderer = GLRenderer()
     result: dict[str, float] = {}
@@ -109,16 +183,10 @@ def main() -> None:
     print("1024² stages [ms]: " + ", ".join(f"{k} {v:.2f}" for k, v in med.items()))
     print(f"CPU per frame (all threads): {cpu_ms:.1f} ms on {result['cpu_count']} cores, "
           f"load average {result['load_average_1min']:.2f}")
-    sources = tuple(JetSource(lat_deg=la, lon_deg=lo, half_angle_deg=h)
-                    for la, lo, h in ((30.0, 0.0, 15.0), (-40.0, 120.0, 25.0), (70.0, 250.0, 8.0)))
-    jets = Jets(strength=10.0, sources=sources)
-    jet_scene = dataclasses.replace(
-        scene, comet=dataclasses.replace(scene.comet, jets=jets),
-        effects=dataclasses.replace(scene.effects, jets=True))
+    scenes = key_scenes()
+    jet_scene = scenes["fps_1024_jets3"]
     result["fps_1024_jets3"] = fps(renderer, jet_scene, stars)
-    mesh_scene = dataclasses.replace(
-        scene, pose=CameraPose.looking_at((60.0, 10.0, 5.0)),
-        comet=dataclasses.replace(scene.comet, nucleus=Nucleus(shape="mesh", mesh="67p-like")))
+    mesh_scene = scenes["fps_1024_67p_shadowed"]
     result["fps_1024_67p_shadowed"] = fps(renderer, mesh_scene, stars)
     print(f"1024² with 3 jets: {result['fps_1024_jets3']:.1f} fps; 67P-like mesh at 60 km, "
           f"self-shadowed: {result['fps_1024_67p_shadowed']:.1f} fps")
@@ -152,6 +220,13 @@ def main() -> None:
           f"{result['speedup_vs_reference_1024']:.1f}×")
     worst = result["max_rel_err_hard_cases"]
     print(f"max relative error over {len(CASES)} hard cases: {worst:.2e}")
+    if compare is not None:
+        result["old_vs_new"] = compare
+        print(f"old ({compare['old_tree']}) vs new, medians of {compare['rounds']} alternating "
+              f"subprocess rounds (load average {compare['load_average_1min']}):")
+        for k in compare["new"]:
+            print(f"  {k:28s} old {compare['old'][k]:8.2f}  new {compare['new'][k]:8.2f}  "
+                  f"speed-up {compare['speedup_new_over_old'][k]:5.2f}×")
     out = ROOT / "benchmarks" / "results" / "render_gl.json"
     out.write_text(json.dumps(result, indent=2) + "\n")
 
