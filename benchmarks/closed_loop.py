@@ -14,6 +14,11 @@ three, ``multicam_scaling`` the ms per NAVCAM frame for 1, 2 and 3 cameras.
 ``--multicam-only`` runs just these and updates the JSON's multi-camera keys.
 Wall-clock on this shared 2-core machine: compare ratios within one run.
 
+``--display-ab N``: the display stage alone at 1024² (the demo's 10-bit temporal-dither
+panel, auto gain, a rendered 1024² coma frame), the CPU driver and the GPU pass
+(renderer.gl.display_pass) alternating N times in one process: wall and CPU ms medians,
+the levels checked equal; stored under ``display_stage_ab_1024``.
+
 ``--old-tree PATH`` (e.g. ``git archive main | tar -x -C PATH``): the 1024² in-process case
 is also run with that tree's code and this tree's, in alternating subprocesses
 (``--rounds`` each), and the medians of fps and of each stage go under ``old_vs_new_1024``.
@@ -171,6 +176,56 @@ def _multicam(frames: int, tmp: Path) -> dict[str, object]:
     }
 
 
+def _display_ab(n: int) -> dict[str, object]:
+    """The display stage (drive levels + the light shown), CPU driver vs GPU pass."""
+    import resource
+
+    import numpy as np
+
+    from harness.orchestrator.chain import ImageChain
+    from harness.scenario import DisplaySettings
+    from renderer.coma_model import default_coma
+    from renderer.gl.frame import GLRenderer
+    from renderer.scene import NAVCAM, CameraPose, Comet, Nucleus, Scene, Sun
+
+    def cpu() -> float:
+        r = resource.getrusage(resource.RUSAGE_SELF)
+        return r.ru_utime + r.ru_stime
+
+    cam = NAVCAM.with_size(1024, 1024)
+    scene = Scene(pose=CameraPose.looking_at((1000.0, 50.0, 20.0)), camera=cam,
+                  sun=Sun(s_hat_N=(0.6, 0.8, 0.0)),
+                  comet=Comet(nucleus=Nucleus(radius_km=2.0), coma=default_coma()))
+    gl = GLRenderer()
+    frame = gl.render(scene, read_geometry=False).radiance
+    settings = DisplaySettings()
+    cpu_chain = ImageChain(cam, settings, backend="reference", seed=1)
+    gpu_chain = ImageChain(cam, settings, backend="gl", seed=1, gl_renderer=gl, gpu_display=True)
+    gain = settings.headroom * settings.max_radiance / float(frame.max())
+    times: dict[str, list[tuple[float, float]]] = {"cpu": [], "gpu": []}
+    equal = True
+    for i in range(n + 1):
+        got = {}
+        for name, chain in (("cpu", cpu_chain), ("gpu", gpu_chain)):
+            chain.driver.scene_gain = gain
+            c0, t0 = cpu(), time.perf_counter()
+            drive = chain._drive_levels(frame)
+            shown = chain._shown(drive, gain)
+            if i:  # the first round compiles and allocates
+                times[name].append((1e3 * (time.perf_counter() - t0), 1e3 * (cpu() - c0)))
+            got[name] = (drive, shown)
+        pairs = zip(got["cpu"], got["gpu"], strict=True)
+        equal = equal and all(np.array_equal(a, b) for a, b in pairs)
+    gpu_chain.close()
+    gl.release()
+    med = {f"{name}_{kind}_ms": statistics.median(t[j] for t in ts)
+           for name, ts in times.items() for j, kind in enumerate(("wall", "cpu"))}
+    return {**med, "levels_and_light_equal": equal, "rounds": n,
+            "wall_speedup": med["cpu_wall_ms"] / med["gpu_wall_ms"],
+            "cpu_time_speedup": med["cpu_cpu_ms"] / med["gpu_cpu_ms"],
+            "load_average_1min": os.getloadavg()[0]}
+
+
 def _old_vs_new(old_tree: Path, frames: int, rounds: int) -> dict[str, object]:
     """The 1024² in-process case with the old tree's code and this tree's, alternating."""
     import subprocess
@@ -200,8 +255,15 @@ def main() -> None:
     p.add_argument("--rounds", type=int, default=1)
     p.add_argument("--code-root", type=Path, help=argparse.SUPPRESS)
     p.add_argument("--row-json", type=Path, help=argparse.SUPPRESS)
+    p.add_argument("--display-ab", type=int, default=0, metavar="N")
     args = p.parse_args()
     out = ROOT / "benchmarks" / "results" / "closed_loop.json"
+    if args.display_ab:
+        ab = _display_ab(args.display_ab)
+        print(json.dumps(ab, indent=1))
+        old = json.loads(out.read_text()) if out.exists() else {}
+        out.write_text(json.dumps({**old, "display_stage_ab_1024": ab}, indent=2) + "\n")
+        return
     if args.row_json is not None:
         with tempfile.TemporaryDirectory() as tmp:
             row = _run(1024, "inprocess", args.frames, Path(tmp) / "run")

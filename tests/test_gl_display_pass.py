@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from gl_fixtures import gl_ctx, gl_errors  # noqa: F401
+from gl_fixtures import gl_ctx, gl_errors, gl_renderer  # noqa: F401
 
 from harness.display.calibration import DisplayCalibration
 from harness.display.driver import DisplayDriver, clip_thresholds
@@ -139,3 +139,30 @@ def test_clip_thresholds_decide_as_float64(gain: float) -> None:
         prod = a.astype(np.float64) * gain
         np.testing.assert_array_equal(a < t_lo, prod < lo)
         np.testing.assert_array_equal(a > t_hi, prod > hi)
+
+
+def test_image_chain_gpu_display_against_cpu_display(gl_renderer) -> None:  # noqa: F811
+    """Validation Test Description: two image chains with the same seed on the same GL
+    renderer, one mapping drive levels on the GPU and one on the CPU (the reference), show
+    the camera the same light (float32, 0 ulp) with the same gain and clipped fraction over
+    three frames of a 1000 km coma scene with the 10-bit temporal-dither demo panel."""
+    from harness.orchestrator.chain import ImageChain
+    from harness.scenario import DisplaySettings
+    from renderer.coma_model import default_coma
+    from renderer.scene import NAVCAM, CameraPose, Comet, Nucleus, Scene, Sun
+
+    cam = NAVCAM.with_size(80, 64)
+    scene = Scene(pose=CameraPose.looking_at((1000.0, 50.0, 20.0)), camera=cam,
+                  sun=Sun(s_hat_N=(0.6, 0.8, 0.0)),
+                  comet=Comet(nucleus=Nucleus(radius_km=2.0), coma=default_coma()))
+    chains = [ImageChain(cam, DisplaySettings(), backend="gl", seed=3, gl_renderer=gl_renderer,
+                         gpu_display=on) for on in (False, True)]
+    omega = np.array([1e-4, -2e-4, 0.0])
+    for _ in range(3):
+        cpu, gpu = (c.frame(scene, omega, 0.05) for c in chains)
+        np.testing.assert_array_equal(gpu.shown, cpu.shown)
+        assert (gpu.display_gain, gpu.clipped_fraction) == (cpu.display_gain,
+                                                            cpu.clipped_fraction)
+    np.testing.assert_array_equal(chains[1].sink.last_drive, chains[0].sink.last_drive)
+    for c in chains:
+        c.close()

@@ -13,10 +13,13 @@ Several cameras: each has its own chain (display, calibration, dither seed); the
 one GL renderer (one context, one framebuffer per image size). The chain draws the stars of
 the catalogue it is given (the scenario's rendered catalogue), else the scene's own.
 
-With the GL renderer the drive-level mapping runs on the GPU
+With the GL renderer on a hardware GPU the drive-level mapping runs there
 (:mod:`renderer.gl.display_pass`, the renderer's context): the same levels as the CPU
-driver, bit for bit, read back once as uint16; the light the camera receives is then one
-table look-up per pixel (the emitted radiance of each level over the gain, in float32).
+driver, bit for bit, read back once as uint16. On software GL (Mesa llvmpipe) the CPU
+driver is the faster (benchmarks/closed_loop.py --display-ab: 19 vs 36 ms of CPU per 1024²
+frame), so ``gpu_display=None`` picks by the context's renderer string; either way the
+light the camera receives is one table look-up per pixel (the emitted radiance of each
+level over the gain, in float32).
 
 Assumptions and limitations: the display has the camera's pixel grid and pixel scale (one
 display pixel per camera pixel through the collimator); the scene's distortion-free image
@@ -95,8 +98,11 @@ class ImageChain:
         catalogue: StarCatalogue | None = None,
         gl_renderer: object | None = None,
         camera_model: CameraModel | None = None,
+        gpu_display: bool | None = None,
     ) -> None:
-        """``gl_renderer``: a shared ``renderer.gl.frame.GLRenderer`` (its owner releases it)."""
+        """``gl_renderer``: a shared ``renderer.gl.frame.GLRenderer`` (its owner releases it).
+        ``gpu_display``: map drive levels on the GPU (GL backend only; None: unless the GL
+        context is software, where the CPU is faster; the levels are the same)."""
         self.camera = camera
         self.catalogue = catalogue
         self.settings = settings
@@ -111,6 +117,7 @@ class ImageChain:
         self._gl = gl_renderer
         self._owns_gl = gl_renderer is None
         self._emitted = self.display.emitted_radiance(np.arange(self.display.max_drive + 1))
+        self.gpu_display = gpu_display
 
     def _render(
         self, scene: Scene, exposure_s: float, coma_tolerance: float | None = None
@@ -202,9 +209,14 @@ class ImageChain:
     def _drive_levels(self, smeared: NDArray[np.float32]) -> NDArray[np.uint16]:
         """The display's drive levels: on the GPU with the GL renderer's context (the same
         levels as the CPU driver's), else on the CPU."""
-        if self.backend != "gl" or self._gl is None:
-            return self.driver.drive_levels(smeared.astype(np.float64))
         gl = self._gl
+        if self.backend != "gl" or gl is None:
+            return self.driver.drive_levels(smeared.astype(np.float64))
+        if self.gpu_display is None:
+            renderer = gl.ctx.info.get("GL_RENDERER", "")  # type: ignore[attr-defined]
+            self.gpu_display = "llvmpipe" not in renderer and "softpipe" not in renderer
+        if not self.gpu_display:
+            return self.driver.drive_levels(smeared.astype(np.float64))
         with gl.ctx:  # type: ignore[attr-defined]
             return self.driver.drive_levels(smeared, gpu=gl.display_pass())  # type: ignore[attr-defined]
 
