@@ -208,28 +208,29 @@ CONE_GLSL
 // sqrt(e) and float32 would cost up to 1e-4; there the cone is redone in float64.
 const float TANGENT_FRACTION = 0.1;
 void jet_setup(vec2 px, float b, vec3 d, vec3 q, vec3 c) {
-    int need_mask = 0;  // a bit per jet: a bool array costs llvmpipe a stack slot per lane
+    bool redo = false;
+    bool need[N_JETS];
     for (int k = 0; k < N_JETS; ++k) {
         vec3 ax = u_jet_axis_f[k];
         vec2 cs = u_jet_cs_f[k];
         float kappa = dot(c, ax);
         float sb = cs.y * b;
         float e = (sb - kappa) * (sb + kappa);
-        bool need_k = abs(e) <= TANGENT_FRACTION * sb * sb;
-        need_mask |= need_k ? (1 << k) : 0;
+        need[k] = abs(e) <= TANGENT_FRACTION * sb * sb;
+        redo = redo || need[k];
         float be = dot(d, ax);
-        if (!need_k && e < 0.0 && (be - cs.x) * (be + cs.x) < 0.0) {
+        if (!need[k] && e < 0.0 && (be - cs.x) * (be + cs.x) < 0.0) {
             // A < 0 and no real roots: this ray misses the cone (most rays, for a jet).
             g_cone[k] = vec4(f_inf(), -f_inf(), f_inf(), -f_inf());
         } else {
             g_cone[k] = cone_intervals(b, dot(q, ax), be, kappa, cs);
         }
     }
-    if (need_mask != 0) {
+    if (redo) {
         dvec3 dd, qd, cd; double bd;
         ray_geometry_d(px, dd, qd, cd, bd);
         for (int k = 0; k < N_JETS; ++k) {
-            if ((need_mask & (1 << k)) == 0) continue;
+            if (!need[k]) continue;
             dvec3 ax = u_jet_axis[k];
             g_cone[k] = vec4(cone_intervals(bd, dot(qd, ax), dot(dd, ax), dot(cd, ax),
                                             u_jet_cs[k]));
