@@ -22,7 +22,7 @@ from harness.report import write_report
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests" / "data"))
-from make_tick_fixture import run_window, table_texts  # noqa: E402
+from make_tick_fixture import environment, run_window, table_texts  # noqa: E402
 
 FIXTURE = ROOT / "tests" / "data" / "tick_fixture.npz"
 #: wall-clock and CPU-time fields (differ between runs of the same seed)
@@ -31,9 +31,59 @@ _WALL_CLOCK_KEYS = ("planning_ms", "planning_cpu_ms")
 _NOT_COMPARED = ("scenario.json",)
 
 
+#: Outside the fixture's environment (numpy, scipy, OpenCV, moderngl, the GL driver) the
+#: floats agree to these, not bit for bit. Measured between the fixture of cb97494 (written
+#: with the previous session's libraries) and numpy 2.4.6 / scipy 1.17.1 / Mesa llvmpipe of
+#: 2026-12-17 on the same code: telemetry cells within 1.1e-6 of their column's largest
+#: magnitude (boresight_error_rad), metrics within 7e-9 relative. The bounds leave ten times
+#: that, and stay far below any change of behaviour (a different decision or a skipped frame
+#: moves a column by its own size).
+COLUMN_RTOL = 1e-5
+METRIC_RTOL = 1e-6
+
+
 def _fixture() -> dict[str, str]:
     with np.load(FIXTURE) as f:
         return {k: f[k].tobytes().decode() for k in f.files if not k.startswith("_")}
+
+
+def _same_environment() -> bool:
+    with np.load(FIXTURE) as f:
+        if "_environment" not in f.files:
+            return False
+        recorded = json.loads(f["_environment"].tobytes().decode())
+    return recorded == environment()
+
+
+def _floats(values: list[str]) -> np.ndarray | None:
+    try:
+        return np.array([float(v) if v else np.nan for v in values])
+    except ValueError:
+        return None
+
+
+def _assert_column(name: str, col: str, got: list[str], want: list[str], exact: bool) -> None:
+    if exact or got == want:
+        assert got == want, f"{name}: column {col} differs"
+        return
+    a, b = _floats(want), _floats(got)
+    assert a is not None and b is not None and a.shape == b.shape, f"{name}: column {col}"
+    scale = np.nanmax(np.abs(a)) if np.isfinite(a).any() else 0.0
+    np.testing.assert_array_equal(np.isnan(a), np.isnan(b), err_msg=f"{name}: {col} NaNs")
+    np.testing.assert_allclose(b, a, rtol=0, atol=COLUMN_RTOL * scale, equal_nan=True,
+                               err_msg=f"{name}: column {col}")
+
+
+def _close(got: object, want: object, rtol: float) -> bool:
+    """Equal JSON values, floats within ``rtol`` (strings, booleans and keys exactly)."""
+    if isinstance(want, dict) and isinstance(got, dict):
+        return got.keys() == want.keys() and all(_close(got[k], want[k], rtol) for k in want)
+    if isinstance(want, list) and isinstance(got, list):
+        pairs = zip(got, want, strict=False)
+        return len(got) == len(want) and all(_close(g, w, rtol) for g, w in pairs)
+    if isinstance(want, float) and isinstance(got, float | int) and not isinstance(got, bool):
+        return bool(np.isclose(got, want, rtol=rtol, atol=0, equal_nan=True))
+    return got == want
 
 
 def _csv_columns(text: str) -> dict[str, list[str]]:
@@ -61,7 +111,11 @@ def test_demo_first_10_s_telemetry_and_metrics_against_pre_refactor_fixture(
     ones by records.current_columns), the effect decisions (less their planning wall and
     CPU times), the events, ``cameras.json`` and every metric the pre-refactor code wrote
     in ``metrics.json`` are identical (_NEW_METRICS came later).
-    SIL lock-step is bit-deterministic for the same seed, hence the exact comparison."""
+    SIL lock-step is bit-deterministic for the same seed, hence the exact comparison, in the
+    environment the fixture was written in; in another (other numpy, scipy, OpenCV or GL
+    driver) floats agree to COLUMN_RTOL of their column and METRIC_RTOL, everything else
+    exactly."""
+    exact = _same_environment()
     ref = _fixture()
     new = table_texts(run_window(ROOT, tmp_path / "run"))
     assert set(new) == set(ref)
@@ -73,14 +127,18 @@ def test_demo_first_10_s_telemetry_and_metrics_against_pre_refactor_fixture(
             want, got = current_columns(_csv_columns(old)), _csv_columns(text)
             assert set(got) == set(want), f"{name}: columns {sorted(set(got) ^ set(want))}"
             for col, values in want.items():
-                assert got[col] == values, f"{name}: column {col} differs"
+                _assert_column(name, col, got[col], values, exact)
         elif name.endswith(".jsonl"):
-            assert _jsonl(text) == _jsonl(old), name
+            got_j, want_j = _jsonl(text), _jsonl(old)
+            assert got_j == want_j if exact else _close(got_j, want_j, METRIC_RTOL), name
         elif name == "metrics.json":
             got_m, want_m = _old_metrics(json.loads(text)), json.loads(old)
             assert set(got_m) == set(want_m), name
             for key, value in want_m.items():
-                np.testing.assert_equal(got_m[key], value, err_msg=key)
+                if exact:
+                    np.testing.assert_equal(got_m[key], value, err_msg=key)
+                else:
+                    assert _close(got_m[key], value, METRIC_RTOL), key
         else:
             assert json.loads(text) == json.loads(old) or text == old, name
 

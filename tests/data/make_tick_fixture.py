@@ -24,6 +24,7 @@ code has, so it runs against the tree on ``PYTHONPATH`` whichever version that i
 from __future__ import annotations
 
 import argparse
+import json
 import subprocess
 import tempfile
 from pathlib import Path
@@ -74,6 +75,31 @@ def table_texts(run_dir: Path) -> dict[str, str]:
     return texts
 
 
+def environment() -> dict[str, str]:
+    """What the fixture's floats depend on besides the code: the numeric libraries and the GL
+    driver (their kernels differ in the last bits between versions, and the closed loop
+    carries such differences on; the test compares exactly only in the same environment)."""
+    import sys
+
+    import cv2
+    import moderngl
+    import scipy
+
+    ctx = moderngl.create_standalone_context(backend="egl")
+    try:
+        gl = f"{ctx.info['GL_RENDERER']} / {ctx.info['GL_VERSION']}"
+    finally:
+        ctx.release()
+    return {
+        "python": sys.version.split()[0],
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "opencv": cv2.__version__,
+        "moderngl": moderngl.__version__,
+        "gl": gl,
+    }
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, required=True, help="the .npz to write")
@@ -87,6 +113,8 @@ def main() -> None:
         texts = table_texts(run_window(args.repo.resolve(), Path(tmp) / "run"))
     arrays = {k: np.frombuffer(v.encode(), dtype=np.uint8) for k, v in texts.items()}
     arrays["_commit"] = np.frombuffer(commit.encode(), dtype=np.uint8)
+    env = json.dumps(environment(), sort_keys=True)
+    arrays["_environment"] = np.frombuffer(env.encode(), dtype=np.uint8)
     np.savez_compressed(args.out, **arrays)
     print(f"wrote {args.out} ({args.out.stat().st_size} bytes) from commit {commit or '?'}")
 
