@@ -14,10 +14,14 @@ Figures (benchmarks/results/link_faults.json):
 - ``corrupt_accepted``: Pongs that echo no Ping as sent (a corrupted packet passed the CRC),
   beside ``corrupt_accepted_expected``: the packets hit by more than a 16-bit burst × 2⁻¹⁶
   (CRC-16-CCITT detects every error burst of ≤ 16 bits; beyond that ~2⁻¹⁶ pass);
-- ``max_stall_s``: over 50 trials of a truncated packet (a telemetry packet with 50 stars,
-  868 bytes claimed, cut after 80) followed at once by a good Ping, the
-  longest time from the Ping's write to its Pong, less the median round trip of a healthy Ping,
-  beside the bound: inter-byte time-out + one packet's transmission time at 921 600 Bd;
+- ``max_stall_s``, ``median_stall_s``, ``p95_stall_s``: over ``--stall-trials`` (50) trials of
+  a truncated packet (a telemetry packet with 50 stars, 868 bytes claimed, cut after 80)
+  followed at once by a good Ping, the time from the Ping's write to its Pong, less the median
+  round trip of a healthy Ping, beside the bound: inter-byte time-out + one packet's
+  transmission time at 921 600 Bd. The decoder drops the partial packet just after that
+  bound, by design, so the stall is the bound plus the wake-up latency of two processes on
+  a loaded machine: the median says what the design costs, the max says how loaded the
+  machine was (the load averages at start and end are written beside them);
 - ``dpu_lost_events_healthy_dpu``: watchdog firings of the SupervisedLink (expected 0).
 Wall-clock figures on this shared 2-core machine are noisy; the load is written with them.
 """
@@ -153,9 +157,10 @@ def _drain(link: SupervisedLink, got: list[Pong], idle_s: float, counts: dict[st
             last = time.monotonic()
 
 
-def run(n: int, seed: int) -> dict[str, object]:
+def run(n: int, seed: int, stall_trials: int = 50) -> dict[str, object]:
     stream, intact, (multi_burst, n_corrupted), cuts = build_stream(n, seed)
     counts = {"lost": 0}
+    load_start = os.getloadavg()
     fb = SharedFrameBuffer.create(None, (16, 16), "uint16")
     with PtyNullModem() as cable:
         proc = _spawn(cable.port_b, fb)
@@ -179,7 +184,7 @@ def run(n: int, seed: int) -> dict[str, object]:
             accepted_bad = sum(1 for p in got if intact.get(p.token) != p.t_ping_ns)
             # Healthy round trips, then truncated packet + good Ping.
             rtts, stalls = [], []
-            for k in range(50):
+            for k in range(stall_trials):
                 for cut_first, out in ((False, rtts), (True, stalls)):
                     token = TOKEN0 - 1000 + 2 * k + int(cut_first)
                     seq = _seq(n + 3 * k + 2 * int(cut_first))  # the sender's count goes on
@@ -196,7 +201,7 @@ def run(n: int, seed: int) -> dict[str, object]:
                             out.append(time.monotonic() - t_w)
                             break
             rtt = statistics.median(rtts)
-            max_stall = max(stalls) - rtt if stalls else float("inf")
+            stall = np.asarray(stalls) - rtt if stalls else np.full(1, np.inf)
         finally:
             raw.close()
             link.close()
@@ -214,8 +219,9 @@ def run(n: int, seed: int) -> dict[str, object]:
         "corrupt_accepted": accepted_bad,
         "corrupt_accepted_expected": multi_burst * 2.0**-16,
         "corrupted_beyond_16bit_burst": multi_burst,
-        "max_stall_s": max_stall,
-        "median_stall_s": statistics.median(stalls) - rtt if stalls else float("inf"),
+        "max_stall_s": float(stall.max()),
+        "median_stall_s": float(np.median(stall)),
+        "p95_stall_s": float(np.percentile(stall, 95)),
         "stall_trials": len(stalls),
         "stall_bound_s": DEFAULT_INTER_BYTE_TIMEOUT_S + packet_time_s,
         "healthy_rtt_median_s": rtt,
@@ -223,6 +229,9 @@ def run(n: int, seed: int) -> dict[str, object]:
         "stream_wall_s": stream_s,
         "packets_per_s": n / stream_s,
         "load_average_1min": os.getloadavg()[0],
+        "load_average_1_5_15min_start": list(load_start),
+        "load_average_1_5_15min_end": list(os.getloadavg()),
+        "cpu_count": os.cpu_count(),
     }
 
 
@@ -230,9 +239,10 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--packets", type=int, default=100_000)
     p.add_argument("--seed", type=int, default=16)
+    p.add_argument("--stall-trials", type=int, default=50)
     p.add_argument("--out", type=Path, default=OUT)
     args = p.parse_args()
-    res = run(args.packets, args.seed)
+    res = run(args.packets, args.seed, args.stall_trials)
     rows = [
         ("packets through the faulty stream", f"{res['packets']}"),
         ("intact_recovered_fraction", f"{res['intact_recovered_fraction']:.5f}"),
@@ -240,7 +250,8 @@ def main() -> None:
          f"{res['corrupt_accepted']} ({res['corrupt_accepted_expected']:.3f})"),
         ("max_stall_s after a truncated packet (bound)",
          f"{res['max_stall_s']:.3f} ({res['stall_bound_s']:.3f})"),
-        ("median_stall_s after a truncated packet", f"{res['median_stall_s']:.3f}"),
+        ("median / p95 stall_s after a truncated packet",
+         f"{res['median_stall_s']:.3f} / {res['p95_stall_s']:.3f}"),
         ("dpu_lost_events_healthy_dpu", f"{res['dpu_lost_events_healthy_dpu']}"),
         ("packets/s (load average)",
          f"{res['packets_per_s']:.0f} ({res['load_average_1min']:.1f})"),

@@ -92,6 +92,44 @@ def test_truncated_packet_over_a_pty_serial_link_does_not_stall_the_next() -> No
             raw.close()
 
 
+def test_stale_partial_is_dropped_at_its_deadline_not_at_the_next_read_poll() -> None:
+    """Validation Test Description: a SerialLink whose read poll period (2 s) is ten times
+    its inter-byte time-out (0.2 s) gets a cut packet and a good Pong at once. The decoder
+    says when the cut one goes stale (``expires_at_s``: its marker's arrival + the time-out
+    + the claimed length at the baud rate) and the link wakes for it, so the Pong must come
+    within 1 s. Before the fix the link slept a whole poll period (2 s) before noticing."""
+    import serial
+
+    with PtyNullModem() as cable:
+        raw = serial.Serial(cable.port_b, timeout=0.1)
+        link = SerialLink(cable.port_a, poll_s=2.0, inter_byte_timeout_s=TIMEOUT_S)
+        try:
+            t0 = time.monotonic()
+            raw.write(frame(encode_packet(_tm(1), seq_count=0))[:20]
+                      + frame(encode_packet(_pong(7), seq_count=1)))
+            assert link.recv(5.0) == _pong(7)
+            assert time.monotonic() - t0 < 1.0
+            assert link.decoder.expires_at_s is None  # nothing waits any more
+        finally:
+            link.close()
+            raw.close()
+
+
+def test_decoder_reports_when_the_waiting_partial_goes_stale() -> None:
+    """Validation Test Description: the deadline a reader sizes its read time-out by is the
+    marker's arrival + the inter-byte time-out + the claimed length × the byte time (a
+    telemetry packet of 67 bytes after its marker, cut one byte short so its star/NSO counts
+    are in, at 1e-4 s per byte); it is None before any partial waits and after the partial
+    is dropped."""
+    dec = StreamDecoder(inter_byte_timeout_s=TIMEOUT_S, byte_time_s=1e-4)
+    assert dec.expires_at_s is None
+    pkt = encode_packet(_tm(1), seq_count=0)
+    dec.feed(frame(pkt)[:-1], now_s=10.0)
+    assert dec.expires_at_s == pytest.approx(10.0 + TIMEOUT_S + len(pkt) * 1e-4, abs=1e-12)
+    dec.feed(b"", now_s=11.0)
+    assert dec.expires_at_s is None and dec.stats.stale_partials == 1
+
+
 def test_header_claiming_more_than_the_largest_packet_is_refused_from_six_bytes() -> None:
     """Validation Test Description: a TM header (APID 0x0D0, unsegmented) whose data length
     claims MAX_PACKET_LEN + 1 bytes is refused (-1) from its six header bytes alone, and one

@@ -6,8 +6,9 @@ partial packet is dropped after ``inter_byte_timeout_s`` (plus its own transmiss
 ``baudrate``), so a truncated packet never holds back the ones after it.
 
 Assumptions and limitations: ``port`` is anything ``serial.serial_for_url`` opens (a device
-path, ``loop://``, ``socket://``); the read poll period bounds how late a timeout can fire
-(default 20 ms); baud rate is the adapter's business (a pty ignores it).
+path, ``loop://``, ``socket://``); the read poll period (default 20 ms) bounds how late a
+``recv`` timeout can fire, but is cut short to a waiting partial packet's stale deadline, so
+that one is dropped on time; baud rate is the adapter's business (a pty ignores it).
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ __all__ = ["DEFAULT_INTER_BYTE_TIMEOUT_S", "SerialLink"]
 # (a pty forwarder thread), short against the 5 s watchdog.
 DEFAULT_INTER_BYTE_TIMEOUT_S = 0.2
 _BITS_PER_BYTE = 10  # 8N1: start + 8 data + stop
+_EXPIRY_MARGIN_S = 1e-3  # wake just after a deadline, so the check that follows sees it passed
 
 
 class SerialLink(DpuLink):
@@ -61,6 +63,7 @@ class SerialLink(DpuLink):
                 f"Could not open serial port {port!r} at {baudrate} Bd: {err}"
             ) from err
         self.port = port
+        self._poll_s = poll_s
         self._write_timeout_s = write_timeout_s
         self._decoder = StreamDecoder(
             inter_byte_timeout_s, byte_time_s=_BITS_PER_BYTE / baudrate, apid=self.apid
@@ -87,6 +90,7 @@ class SerialLink(DpuLink):
     def _recv_internal(self, timeout: float) -> DecodedPacket | None:
         deadline = time.monotonic() + timeout
         while not self._pending:
+            self._size_read_timeout()
             try:
                 data = self._ser.read(1)
                 if data and self._ser.in_waiting:
@@ -99,6 +103,17 @@ class SerialLink(DpuLink):
             if not self._pending and time.monotonic() >= deadline:
                 return None
         return self._pending.popleft()
+
+    def _size_read_timeout(self) -> None:
+        """One poll period, cut short to just past the moment a waiting partial packet goes
+        stale: without this the stale packet was dropped up to a poll period late (20 ms),
+        holding back the good packet behind it as long."""
+        wait = self._poll_s
+        expires = self._decoder.expires_at_s
+        if expires is not None:
+            wait = min(wait, max(expires - time.monotonic(), 0.0) + _EXPIRY_MARGIN_S)
+        if wait != self._ser.timeout:  # pyserial reconfigures the port on every set
+            self._ser.timeout = wait
 
     def _copy_decoder_counts(self) -> None:
         d = self._decoder.stats

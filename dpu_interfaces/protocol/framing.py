@@ -105,10 +105,17 @@ class StreamDecoder:
         self._wait_since = None
 
     def _stale(self, now_s: float) -> bool:
+        expires = self.expires_at_s
+        return expires is not None and now_s > expires
+
+    @property
+    def expires_at_s(self) -> float | None:
+        """When (monotonic s) the partial packet now waiting goes stale, or None if none
+        waits or there is no time-out. A reader sizes its next read's time-out by it, so the
+        stale packet is dropped on time rather than at the reader's next poll."""
         if self._wait_since is None or self.inter_byte_timeout_s is None:
-            return False
-        allowed = self.inter_byte_timeout_s + self._wait_need * self.byte_time_s
-        return now_s - self._wait_since > allowed
+            return None
+        return self._wait_since + self.inter_byte_timeout_s + self._wait_need * self.byte_time_s
 
     @property
     def buffered(self) -> int:
