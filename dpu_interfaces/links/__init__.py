@@ -8,7 +8,13 @@ Assumptions and limitations: see each module.
 
 from dpu_interfaces.links.base import DpuLink, LinkStats
 from dpu_interfaces.links.faults import FaultInjectingLink, FaultSchedule, corrupt_bytes
-from dpu_interfaces.links.registry import BACKENDS, open_link, parse_can_spec
+from dpu_interfaces.links.registry import (
+    BACKENDS,
+    open_link,
+    open_link_on_port,
+    parse_can_spec,
+    transport_names,
+)
 from dpu_interfaces.links.supervision import DpuLostError, SupervisedLink, Watchdog
 
 __all__ = [
@@ -22,5 +28,7 @@ __all__ = [
     "Watchdog",
     "corrupt_bytes",
     "open_link",
+    "open_link_on_port",
     "parse_can_spec",
+    "transport_names",
 ]

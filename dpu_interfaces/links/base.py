@@ -1,6 +1,9 @@
 """The abstract DPU link: public ``send``/``recv`` with timeouts and filtering, as python-can's
 ``BusABC`` (``can/bus.py``); each backend writes only ``_send_packet`` and ``_recv_internal``.
 
+A link is a transport: it moves the packets that its codec (``dpu_interfaces.codecs``; the
+``ccsds`` one unless told) makes of messages, and never looks inside them.
+
 The base numbers outgoing packets (CCSDS 14-bit sequence count) and watches the incoming
 count (``sequence.SequenceTracker``): a gap is counted as dropped packets, a late packet as
 out of order, a duplicate is counted and discarded, and a restart of the peer (a new
@@ -23,16 +26,16 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from types import TracebackType
 
+from dpu_interfaces.codecs import DEFAULT_CODEC, Codec, make_codec
 from dpu_interfaces.links.sequence import SequenceTracker, SeqVerdict
 from dpu_interfaces.protocol import (
     APID_DPU,
     APID_IDLE,
-    SEQ_COUNT_MODULO,
-    DecodedPacket,
     DpuStatus,
+    LinkInitializationError,
     LinkOperationError,
     Message,
-    encode_packet,
+    Received,
 )
 
 __all__ = ["DEFAULT_SEND_TIMEOUT_S", "DpuLink", "LinkStats"]
@@ -69,12 +72,13 @@ def _check_timeout(timeout: float, what: str) -> float:
 class DpuLink(ABC):
     """A packet link to (or from) a DPU. Use as a context manager or call ``close()``."""
 
-    def __init__(self, apid: int = APID_DPU) -> None:
+    def __init__(self, apid: int = APID_DPU, codec: Codec | str = DEFAULT_CODEC) -> None:
         self.stats = LinkStats()
         self.apid = apid
+        self.codec = make_codec(codec, apid=apid)
         self._tx_seq = 0
         self._tx_lock = threading.Lock()
-        self._rx_seq = SequenceTracker(SEQ_COUNT_MODULO)
+        self._rx_seq = SequenceTracker(self.codec.seq_modulo)
         self._boot_id: int | None = None
         self._closed = False
 
@@ -84,9 +88,9 @@ class DpuLink(ABC):
         self._check_open()
         timeout = _check_timeout(timeout, "send()")
         with self._tx_lock:
-            packet = encode_packet(message, seq_count=self._tx_seq, apid=self.apid)
+            packet = self.codec.encode(message, seq_count=self._tx_seq)
             # Numbered per attempt: a failed send may have left part of the packet on the medium.
-            self._tx_seq = (self._tx_seq + 1) % SEQ_COUNT_MODULO
+            self._tx_seq = (self._tx_seq + 1) % self.codec.seq_modulo
             self._send_packet(packet, timeout)
             self.stats.sent += 1
 
@@ -99,7 +103,7 @@ class DpuLink(ABC):
 
     def recv_packet(
         self, timeout: float, accept: tuple[type, ...] | None = None
-    ) -> DecodedPacket | None:
+    ) -> Received | None:
         """As ``recv`` but returns the decoded packet (message, sequence count, raw bytes)."""
         self._check_open()
         deadline = time.monotonic() + _check_timeout(timeout, "recv()")
@@ -113,6 +117,19 @@ class DpuLink(ABC):
                 self.stats.filtered += 1
             if time.monotonic() >= deadline:
                 return None
+
+    @classmethod
+    def on_port(
+        cls, port: str, *, role: str, codec: Codec | str = DEFAULT_CODEC,
+        log_path: str | None = None,
+    ) -> DpuLink:
+        """This transport on one end of a pty null modem (``dpu_interfaces.links.pty_pair``):
+        how the harness (``role="harness"``) and the sim-DPU process (``role="dpu"``) open a
+        transport they know only by name. A transport that cannot run over a serial port
+        leaves this out."""
+        raise LinkInitializationError(
+            f"The transport {cls.__name__} cannot be opened on a port ({port!r}) by name"
+        )
 
     def close(self) -> None:
         """Release the port or bus; idempotent."""
@@ -141,7 +158,7 @@ class DpuLink(ABC):
         """Put one whole packet on the medium or raise a LinkError."""
 
     @abstractmethod
-    def _recv_internal(self, timeout: float) -> DecodedPacket | None:
+    def _recv_internal(self, timeout: float) -> Received | None:
         """Wait at most ``timeout`` s for one CRC-checked, decoded packet."""
 
     @abstractmethod
@@ -153,14 +170,16 @@ class DpuLink(ABC):
         if self._closed:
             raise LinkOperationError(f"{type(self).__name__} is closed; open a new link")
 
-    def _admit(self, packet: DecodedPacket) -> bool:
+    def _admit(self, packet: Received) -> bool:
         """Sequence and APID accounting; False for a packet to be ignored."""
-        if packet.apid != self.apid:
+        if packet.apid is not None and packet.apid != self.apid:
             if packet.apid == APID_IDLE:
                 self.stats.idle_packets += 1
             else:
                 self.stats.foreign_apid += 1
             return False
+        if packet.seq_count is None:  # a codec without a count: nothing to account
+            return True
         msg = packet.message
         tracker = self._rx_seq
         verdict: SeqVerdict | None = None

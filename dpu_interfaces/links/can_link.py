@@ -1,4 +1,4 @@
-"""CAN backend: the same CCSDS packets segmented with ISO-TP (ISO 15765-2, ``can-isotp``).
+"""CAN backend: the codec's packets segmented with ISO-TP (ISO 15765-2, ``can-isotp``).
 
 Any python-can ``Bus`` works (socketcan, pcan, kvaser, ``virtual`` in one process, ``serial``
 across processes). Frames in both directions can be logged to a python-can log file
@@ -28,14 +28,14 @@ import time
 import can
 import isotp
 
+from dpu_interfaces.codecs import DEFAULT_CODEC, Codec
 from dpu_interfaces.links.base import DpuLink
 from dpu_interfaces.protocol import (
-    DecodedPacket,
     LinkInitializationError,
     LinkOperationError,
     LinkTimeoutError,
     ProtocolError,
-    decode_packet,
+    Received,
 )
 
 __all__ = ["CAN_ERR_BUSOFF", "DPU_TO_HARNESS_ID", "HARNESS_TO_DPU_ID", "CanLink"]
@@ -61,8 +61,9 @@ class CanLink(DpuLink):
         fd: bool = False,
         log_path: str | None = None,
         bus_kwargs: dict | None = None,
+        codec: Codec | str = DEFAULT_CODEC,
     ) -> None:
-        super().__init__()
+        super().__init__(codec=codec)
         self._owns_bus = bus is None
         self._bus_args = (interface, channel, dict(bus_kwargs or {}))
         if bus is None:
@@ -114,6 +115,17 @@ class CanLink(DpuLink):
             read_timeout=0.02,
         )
         self._stack.start()
+
+    @classmethod
+    def on_port(
+        cls, port: str, *, role: str, codec: Codec | str = DEFAULT_CODEC,
+        log_path: str | None = None,
+    ) -> CanLink:
+        """python-can's ``serial`` interface on the pty; the DPU end sends on the DPU's id."""
+        ids = ((DPU_TO_HARNESS_ID, HARNESS_TO_DPU_ID) if role == "dpu"
+               else (HARNESS_TO_DPU_ID, DPU_TO_HARNESS_ID))
+        return cls(interface="serial", channel=port, tx_id=ids[0], rx_id=ids[1],
+                   log_path=log_path, codec=codec)
 
     def _open_bus(self) -> can.BusABC:
         interface, channel, kwargs = self._bus_args
@@ -256,14 +268,14 @@ class CanLink(DpuLink):
             self._raise_fault()
             raise LinkOperationError(f"ISO-TP send on 0x{self.tx_id:X} failed: {err}") from err
 
-    def _recv_internal(self, timeout: float) -> DecodedPacket | None:
+    def _recv_internal(self, timeout: float) -> Received | None:
         deadline = time.monotonic() + timeout
         while True:
             self._raise_fault()
             data = self._stack.recv(block=True, timeout=max(0.0, deadline - time.monotonic()))
             if data is not None:
                 try:
-                    return decode_packet(data)
+                    return self.codec.decode(data)
                 except ProtocolError as err:
                     self.stats.corrupt += 1
                     _log.warning("Dropped a corrupt packet on 0x%X: %s", self.rx_id, err)

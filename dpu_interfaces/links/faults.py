@@ -3,7 +3,7 @@ goes silent on a seeded, reproducible schedule (for tests and for campaigns).
 
 Faults are applied to whole packets on the way out (``send``) and on the way in (``recv``),
 before the receiving side's CRC: a corrupted outgoing packet is rejected by the peer's
-decoder, a corrupted incoming one by ``decode_packet`` here, and both are counted as corrupt.
+decoder, a corrupted incoming one by the codec's ``decode`` here, and both are counted as corrupt.
 
 Assumptions and limitations: the schedule is indexed by packet count per direction, not by
 wall time, so a run with the same seed and traffic sees the same faults; the delay blocks the
@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dpu_interfaces.links.base import DpuLink
-from dpu_interfaces.protocol import DecodedPacket, ProtocolError, decode_packet
+from dpu_interfaces.protocol import ProtocolError, Received
 
 __all__ = ["FaultInjectingLink", "FaultSchedule", "corrupt_bytes"]
 
@@ -88,7 +88,7 @@ class FaultInjectingLink(DpuLink):
     """Wraps another link; faults per ``schedule``. Counts what it did in ``injected``."""
 
     def __init__(self, inner: DpuLink, schedule: FaultSchedule) -> None:
-        super().__init__()
+        super().__init__(inner.apid, inner.codec)
         self.inner, self.schedule = inner, schedule
         tx_rng, rx_rng = np.random.default_rng(schedule.seed).spawn(2)
         self._tx = _Direction(schedule, tx_rng) if "tx" in schedule.directions else None
@@ -104,7 +104,7 @@ class FaultInjectingLink(DpuLink):
         for p in self._tx.apply(packet):
             self.inner._send_packet(p, timeout)
 
-    def _recv_internal(self, timeout: float) -> DecodedPacket | None:
+    def _recv_internal(self, timeout: float) -> Received | None:
         deadline = time.monotonic() + timeout
         while not self._rx_queue:
             packet = self.inner._recv_internal(max(0.0, deadline - time.monotonic()))
@@ -118,7 +118,7 @@ class FaultInjectingLink(DpuLink):
             time.sleep(self.schedule.delay_s)
         raw = self._rx_queue.pop(0)
         try:
-            return decode_packet(raw)
+            return self.codec.decode(raw)
         except ProtocolError:
             self.stats.corrupt += 1
             return None

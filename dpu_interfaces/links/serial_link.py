@@ -1,6 +1,7 @@
 """Serial (RS-422 / pty) backend: sync-marker framing over pyserial.
 
-Each packet goes out as ``ASM + packet``; incoming bytes go through one ``StreamDecoder``,
+Each packet goes out framed by its codec (``ASM + packet`` for ``ccsds`` and ``pus``); incoming
+bytes go through the codec's stream decoder (``StreamDecoder`` for those two),
 which resynchronises after garbage, bad CRCs and bad lengths and counts what it dropped. A
 partial packet is dropped after ``inter_byte_timeout_s`` (plus its own transmission time at
 ``baudrate``), so a truncated packet never holds back the ones after it.
@@ -18,14 +19,13 @@ import time
 
 import serial
 
+from dpu_interfaces.codecs import DEFAULT_CODEC, Codec, StreamDecoding
 from dpu_interfaces.links.base import DpuLink
 from dpu_interfaces.protocol import (
-    DecodedPacket,
     LinkInitializationError,
     LinkOperationError,
     LinkTimeoutError,
-    StreamDecoder,
-    frame,
+    Received,
 )
 
 __all__ = ["DEFAULT_INTER_BYTE_TIMEOUT_S", "SerialLink"]
@@ -47,8 +47,9 @@ class SerialLink(DpuLink):
         poll_s: float = 0.02,
         write_timeout_s: float = 1.0,
         inter_byte_timeout_s: float = DEFAULT_INTER_BYTE_TIMEOUT_S,
+        codec: Codec | str = DEFAULT_CODEC,
     ) -> None:
-        super().__init__()
+        super().__init__(codec=codec)
         if not poll_s > 0.0 or not write_timeout_s > 0.0:
             raise LinkInitializationError(
                 f"poll_s and write_timeout_s must be > 0 s, got {poll_s!r} and "
@@ -65,21 +66,28 @@ class SerialLink(DpuLink):
         self.port = port
         self._poll_s = poll_s
         self._write_timeout_s = write_timeout_s
-        self._decoder = StreamDecoder(
-            inter_byte_timeout_s, byte_time_s=_BITS_PER_BYTE / baudrate, apid=self.apid
+        self._decoder = self.codec.stream_decoder(
+            inter_byte_timeout_s, byte_time_s=_BITS_PER_BYTE / baudrate
         )
-        self._pending: collections.deque[DecodedPacket] = collections.deque()
+        self._pending: collections.deque[Received] = collections.deque()
         self._seen = (0, 0, 0)  # decoder's corrupt, foreign-APID, idle counts already copied
 
+    @classmethod
+    def on_port(
+        cls, port: str, *, role: str, codec: Codec | str = DEFAULT_CODEC,
+        log_path: str | None = None,
+    ) -> SerialLink:
+        return cls(port, codec=codec)
+
     @property
-    def decoder(self) -> StreamDecoder:
+    def decoder(self) -> StreamDecoding:
         return self._decoder
 
     def _send_packet(self, packet: bytes, timeout: float) -> None:
         try:
             if timeout != self._write_timeout_s:
                 self._ser.write_timeout = self._write_timeout_s = max(timeout, 1e-3)
-            self._ser.write(frame(packet))
+            self._ser.write(self.codec.frame(packet))
         except serial.SerialTimeoutException as err:
             raise LinkTimeoutError(
                 f"Writing {len(packet) + 4} bytes to {self.port} took longer than {timeout} s"
@@ -87,7 +95,7 @@ class SerialLink(DpuLink):
         except (serial.SerialException, OSError) as err:
             raise LinkOperationError(f"Writing to {self.port} failed: {err}") from err
 
-    def _recv_internal(self, timeout: float) -> DecodedPacket | None:
+    def _recv_internal(self, timeout: float) -> Received | None:
         deadline = time.monotonic() + timeout
         while not self._pending:
             self._size_read_timeout()

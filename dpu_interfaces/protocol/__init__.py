@@ -2,7 +2,8 @@
 
 The facade of ``dpu_interfaces.protocol``; the byte tables are in ``dpu_interfaces/PROTOCOL.md``.
 
-Assumptions and limitations: see the modules ``messages``, ``packet`` and ``framing``.
+Assumptions and limitations: see the modules ``messages``, ``packet`` and ``framing``. The
+CCSDS packet layout here is the ``ccsds`` codec's; other codecs are in ``dpu_interfaces.codecs``.
 """
 
 from dpu_interfaces.protocol.crc import CRC16_CHECK_VALUE, crc16_ccitt
@@ -16,8 +17,10 @@ from dpu_interfaces.protocol.errors import (
 )
 from dpu_interfaces.protocol.framing import ASM, DecoderStats, StreamDecoder, frame
 from dpu_interfaces.protocol.messages import (
+    MAX_BODY_LEN,
     MAX_LOCKED_STARS,
     MAX_NSOS,
+    MESSAGE_TYPES,
     CommandError,
     DpuMode,
     DpuState,
@@ -49,15 +52,18 @@ from dpu_interfaces.protocol.packet import (
     encode_packet,
     expected_packet_length,
 )
+from dpu_interfaces.protocol.received import Received
 
 __all__ = [
     "APID_DPU",
     "APID_IDLE",
     "ASM",
     "CRC16_CHECK_VALUE",
+    "MAX_BODY_LEN",
     "MAX_LOCKED_STARS",
     "MAX_NSOS",
     "MAX_PACKET_LEN",
+    "MESSAGE_TYPES",
     "PROTOCOL_VERSION",
     "SEQ_COUNT_MODULO",
     "DecodedPacket",
@@ -80,6 +86,7 @@ __all__ = [
     "Ping",
     "Pong",
     "ProtocolError",
+    "Received",
     "SetExposureMode",
     "SetMode",
     "SetRoi",

@@ -15,6 +15,10 @@ later traffic that its header claimed. A header that claims more than ``MAX_PACK
 refused from its six bytes. Packets of another APID (and idle packets, APID 0x7FF) are counted
 apart and skipped, never handed on.
 
+The decoder is not tied to one packet layout: a codec whose packets are CCSDS space packets
+behind the same marker, with a CRC-16-CCITT trailer (``ccsds``, ``pus``), hands it its own
+``expected_length`` and ``decode`` (``dpu_interfaces/codecs/``).
+
 Hand-written because no maintained Python package frames CCSDS packets on a byte stream with
 resynchronisation; the marker search itself is ``bytearray.find`` (C speed).
 
@@ -26,6 +30,7 @@ unconsumed bytes after a marker, plus three bytes that could begin the next mark
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from dpu_interfaces.protocol.crc import crc16_ccitt
@@ -34,11 +39,14 @@ from dpu_interfaces.protocol.packet import (
     APID_DPU,
     APID_IDLE,
     FOREIGN_APID,
-    DecodedPacket,
     decode_packet,
     expected_packet_length,
     parse_primary_header,
 )
+from dpu_interfaces.protocol.received import Received
+
+# (buffer, start, apid) → the packet's total length, 0 = need more, -1 = bad, FOREIGN_APID
+ExpectedLength = Callable[[bytes | bytearray, int, int], int]
 
 __all__ = ["ASM", "DecoderStats", "StreamDecoder", "frame"]
 
@@ -86,6 +94,8 @@ class StreamDecoder:
         inter_byte_timeout_s: float | None = None,
         byte_time_s: float = 0.0,
         apid: int = APID_DPU,
+        expected_length: ExpectedLength = expected_packet_length,
+        decode: Callable[[bytes], Received] = decode_packet,
     ) -> None:
         if inter_byte_timeout_s is not None and not inter_byte_timeout_s > 0.0:
             raise ValueError(f"inter_byte_timeout_s must be > 0 s, got {inter_byte_timeout_s!r}")
@@ -96,6 +106,7 @@ class StreamDecoder:
         self.inter_byte_timeout_s = inter_byte_timeout_s
         self.byte_time_s = byte_time_s
         self.apid = apid
+        self._expected_length, self._decode = expected_length, decode
         self._wait_since: float | None = None  # when the candidate at buf[0] began to wait
         self._wait_need = 0  # its claimed length [bytes]
 
@@ -124,7 +135,7 @@ class StreamDecoder:
 
     def feed(
         self, data: bytes | bytearray | memoryview, now_s: float | None = None
-    ) -> list[DecodedPacket]:
+    ) -> list[Received]:
         """Append ``data`` and return the packets completed by it.
 
         ``now_s`` (monotonic seconds; default ``time.monotonic()``) drives the inter-byte
@@ -133,7 +144,7 @@ class StreamDecoder:
         now = time.monotonic() if now_s is None else now_s
         buf = self._buf
         buf += data
-        out: list[DecodedPacket] = []
+        out: list[Received] = []
         stats = self.stats
         pos = 0
         stale = self._stale(now)  # judged only if the new bytes do not complete it
@@ -149,7 +160,7 @@ class StreamDecoder:
                 return out
             stats.bytes_discarded += i - pos
             start = i + _ASM_LEN
-            need = expected_packet_length(buf, start, self.apid)
+            need = self._expected_length(buf, start, self.apid)
             if need == 0 or (need > 0 and start + need > len(buf)):
                 same = i == 0 and waiting is not None
                 if same and stale:
@@ -181,7 +192,7 @@ class StreamDecoder:
                 pos = i + 1
                 continue
             try:
-                decoded = decode_packet(candidate)
+                decoded = self._decode(candidate)
             except ProtocolError:
                 stats.field_errors += 1
                 pos = i + 1

@@ -26,8 +26,10 @@ from typing import ClassVar
 from dpu_interfaces.protocol.errors import ProtocolError
 
 __all__ = [
+    "MAX_BODY_LEN",
     "MAX_LOCKED_STARS",
     "MAX_NSOS",
+    "MESSAGE_TYPES",
     "CommandError",
     "DpuMode",
     "DpuState",
@@ -535,3 +537,10 @@ class CommandError:
 
 Telecommand = SetMode | SetExposureMode | SetRoi | TriggerExposure | Ping | TimeSync
 Message = Telemetry | Pong | DpuStatus | CommandError | Telecommand
+
+# Every concrete message type, telemetry first: what a codec must be able to carry.
+MESSAGE_TYPES: tuple[type, ...] = (
+    Telemetry, Pong, DpuStatus, CommandError, SetMode, SetExposureMode, SetRoi,
+    TriggerExposure, Ping, TimeSync,
+)
+MAX_BODY_LEN = Telemetry.body_length(MAX_LOCKED_STARS, MAX_NSOS)  # [bytes] the longest body

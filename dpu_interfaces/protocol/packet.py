@@ -18,27 +18,13 @@ idle packet, APID 0x7FF) apart from a corrupt one, so a receiver can count and s
 from __future__ import annotations
 
 import struct
-from dataclasses import dataclass
 
 from spacepackets.ccsds.spacepacket import PacketType, SequenceFlags, SpacePacketHeader
 
+from dpu_interfaces.protocol import messages as m
 from dpu_interfaces.protocol.crc import crc16_ccitt
 from dpu_interfaces.protocol.errors import ProtocolError
-from dpu_interfaces.protocol.messages import (
-    MAX_LOCKED_STARS,
-    MAX_NSOS,
-    CommandError,
-    DpuStatus,
-    Message,
-    Ping,
-    Pong,
-    SetExposureMode,
-    SetMode,
-    SetRoi,
-    Telemetry,
-    TimeSync,
-    TriggerExposure,
-)
+from dpu_interfaces.protocol.received import Received
 
 __all__ = [
     "APID_DPU",
@@ -50,6 +36,7 @@ __all__ = [
     "PROTOCOL_VERSION",
     "SEQ_COUNT_MODULO",
     "DecodedPacket",
+    "body_length_at",
     "decode_packet",
     "encode_packet",
     "expected_packet_length",
@@ -66,29 +53,33 @@ _CRC_LEN = 2
 SEQ_COUNT_MODULO = 1 << 14
 _CRC = struct.Struct(">H")
 
-_FIXED_TYPES = (
-    Pong, DpuStatus, CommandError, SetMode, SetExposureMode, SetRoi, TriggerExposure, Ping,
-    TimeSync,
-)
-_TYPES: dict[int, type] = {cls.TYPE_ID: cls for cls in (Telemetry, *_FIXED_TYPES)}
-_FIXED_BODY_LEN: dict[int, int] = {cls.TYPE_ID: cls.FORMAT.size for cls in _FIXED_TYPES}
-_TM_COUNTS_OFFSET = _PREFIX_LEN + Telemetry.FIXED.size - 2  # n_stars, n_nsos bytes
+_TYPES: dict[int, type] = {cls.TYPE_ID: cls for cls in m.MESSAGE_TYPES}
+_FIXED_BODY_LEN: dict[int, int] = {
+    cls.TYPE_ID: cls.FORMAT.size for cls in m.MESSAGE_TYPES if cls is not m.Telemetry
+}
+_TM_COUNTS_AT = m.Telemetry.FIXED.size - 2  # n_stars, n_nsos bytes, from the body's start
 
 MIN_PACKET_LEN = _PREFIX_LEN + min(_FIXED_BODY_LEN.values()) + _CRC_LEN
-MAX_PACKET_LEN = _PREFIX_LEN + Telemetry.body_length(MAX_LOCKED_STARS, MAX_NSOS) + _CRC_LEN
+MAX_PACKET_LEN = _PREFIX_LEN + m.MAX_BODY_LEN + _CRC_LEN
+
+DecodedPacket = Received  # the name this module used before codecs (#20); same fields
 
 
-@dataclass(frozen=True, slots=True)
-class DecodedPacket:
-    """A packet that passed the CRC and decoded: the message and its header fields."""
+def body_length_at(cls: type, buf: bytes | bytearray, body_start: int) -> int:
+    """Body length of a ``cls`` message whose body starts at ``buf[body_start]``: 0 while
+    more bytes are needed to tell (a telemetry body's list counts), -1 if the counts are
+    impossible. Shared by every codec that carries the message bodies unchanged."""
+    if cls is not m.Telemetry:
+        return cls.FORMAT.size
+    if len(buf) < body_start + _TM_COUNTS_AT + 2:
+        return 0
+    n_s, n_n = buf[body_start + _TM_COUNTS_AT], buf[body_start + _TM_COUNTS_AT + 1]
+    if n_s > m.MAX_LOCKED_STARS or n_n > m.MAX_NSOS:
+        return -1
+    return m.Telemetry.body_length(n_s, n_n)
 
-    message: Message
-    seq_count: int  # [-] 14-bit CCSDS source sequence count
-    apid: int
-    raw: bytes  # the whole packet, header to CRC
 
-
-def encode_packet(message: Message, seq_count: int, apid: int = APID_DPU) -> bytes:
+def encode_packet(message: m.Message, seq_count: int, apid: int = APID_DPU) -> bytes:
     """Bytes of one CCSDS packet (no sync marker) holding ``message``.
 
     >>> encode_packet(Ping(token=7, t_sent_ns=0), seq_count=1).hex()
@@ -149,27 +140,17 @@ def expected_packet_length(
         return 0
     if buf[start + HEADER_LEN] != PROTOCOL_VERSION:
         return -1
-    type_id = buf[start + HEADER_LEN + 1]
-    is_tc = header.packet_type == PacketType.TC
-    if type_id == Telemetry.TYPE_ID:
-        if is_tc:
-            return -1
-        if avail < _TM_COUNTS_OFFSET + 2:
-            return 0
-        n_s = buf[start + _TM_COUNTS_OFFSET]
-        n_n = buf[start + _TM_COUNTS_OFFSET + 1]
-        if n_s > MAX_LOCKED_STARS or n_n > MAX_NSOS:
-            return -1
-        body = Telemetry.body_length(n_s, n_n)
-    else:
-        body = _FIXED_BODY_LEN.get(type_id, -1)
-        if body < 0 or _TYPES[type_id].IS_TELECOMMAND != is_tc:
-            return -1
+    cls = _TYPES.get(buf[start + HEADER_LEN + 1])
+    if cls is None or cls.IS_TELECOMMAND != (header.packet_type == PacketType.TC):
+        return -1
+    body = body_length_at(cls, buf, start + _PREFIX_LEN)
+    if body <= 0:
+        return body
     expected = _PREFIX_LEN + body + _CRC_LEN
     return expected if declared == expected else -1
 
 
-def decode_packet(packet: bytes | bytearray) -> DecodedPacket:
+def decode_packet(packet: bytes | bytearray) -> Received:
     """Check and decode one whole packet (header to CRC, no sync marker)."""
     packet = bytes(packet)
     if len(packet) < MIN_PACKET_LEN:
@@ -224,4 +205,4 @@ def decode_packet(packet: bytes | bytearray) -> DecodedPacket:
         message = cls.from_body(packet[_PREFIX_LEN:-_CRC_LEN])
     except ProtocolError as err:
         raise ProtocolError(f"{cls.__name__} body is invalid: {err}", offset=_PREFIX_LEN) from err
-    return DecodedPacket(message=message, seq_count=header.seq_count, apid=header.apid, raw=packet)
+    return Received(message=message, seq_count=header.seq_count, apid=header.apid, raw=packet)
