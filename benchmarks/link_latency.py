@@ -1,7 +1,8 @@
 """Round-trip latency (median, p99) and one-way throughput of the DPU links.
 
-Paths: pyserial over a pty null modem; ISO-TP over python-can's ``virtual`` bus; ISO-TP over
-python-can's ``serial`` interface on a pty null modem. A thread on the far end answers each
+Paths: pyserial over a pty null modem (the ``ccsds`` codec, and the ``pus`` one); ISO-TP over
+python-can's ``virtual`` bus; ISO-TP over python-can's ``serial`` interface on a pty null
+modem. A thread on the far end answers each
 Ping with a Pong (round trip) and counts telemetry packets (throughput). Writes
 benchmarks/results/link_latency.json.
 
@@ -24,25 +25,17 @@ from dpu_interfaces.links.base import DpuLink
 from dpu_interfaces.links.can_link import CanLink
 from dpu_interfaces.links.pty_pair import PtyNullModem
 from dpu_interfaces.links.serial_link import SerialLink
-from dpu_interfaces.protocol import (
-    DpuMode,
-    LockedStar,
-    LockState,
-    Ping,
-    Pong,
-    Telemetry,
-    encode_packet,
-)
+from dpu_interfaces.protocol import messages as m
 
 N_RTT = 300
 N_THROUGHPUT = 300
 OUT = Path(__file__).resolve().parent / "results" / "link_latency.json"
 
 
-def _telemetry(i: int) -> Telemetry:
-    stars = tuple(LockedStar(1000 + k, 10.0 * k, 5.0 * k, 100.0) for k in range(8))
-    return Telemetry(i, i, 1000, 2.0, DpuMode.TRACK, LockState.FULL_LOCK, (0.0, 0.0, 0.0, 1.0),
-                     True, stars)
+def _telemetry(i: int) -> m.Telemetry:
+    stars = tuple(m.LockedStar(1000 + k, 10.0 * k, 5.0 * k, 100.0) for k in range(8))
+    return m.Telemetry(i, i, 1000, 2.0, m.DpuMode.TRACK, m.LockState.FULL_LOCK,
+                       (0.0, 0.0, 0.0, 1.0), True, stars)
 
 
 def _measure(name: str, make: Callable[[], tuple[DpuLink, DpuLink, Callable[[], None]]]) -> dict:
@@ -52,10 +45,10 @@ def _measure(name: str, make: Callable[[], tuple[DpuLink, DpuLink, Callable[[], 
 
     def far_end() -> None:
         while not stop.is_set():
-            m = b.recv(0.05)
-            if isinstance(m, Ping):
-                b.send(Pong(m.token, m.t_sent_ns, 0))
-            elif isinstance(m, Telemetry):
+            msg = b.recv(0.05)
+            if isinstance(msg, m.Ping):
+                b.send(m.Pong(msg.token, msg.t_sent_ns, 0))
+            elif isinstance(msg, m.Telemetry):
                 received[0] += 1
 
     th = threading.Thread(target=far_end, daemon=True)
@@ -63,11 +56,11 @@ def _measure(name: str, make: Callable[[], tuple[DpuLink, DpuLink, Callable[[], 
     rtt_us = []
     for i in range(N_RTT):
         t0 = time.perf_counter_ns()
-        a.send(Ping(i, t0))
-        reply = a.recv(2.0, accept=(Pong,))
+        a.send(m.Ping(i, t0))
+        reply = a.recv(2.0, accept=(m.Pong,))
         assert reply is not None and reply.token == i, f"{name}: lost pong {i}"
         rtt_us.append((time.perf_counter_ns() - t0) / 1e3)
-    size = len(encode_packet(_telemetry(0), 0))
+    size = len(a.codec.encode(_telemetry(0), 0))
     t0 = time.perf_counter()
     for i in range(N_THROUGHPUT):
         a.send(_telemetry(i), timeout=2.0)
@@ -90,9 +83,9 @@ def _measure(name: str, make: Callable[[], tuple[DpuLink, DpuLink, Callable[[], 
     }
 
 
-def _pty_serial() -> tuple[DpuLink, DpuLink, Callable[[], None]]:
+def _pty_serial(codec: str = "ccsds") -> tuple[DpuLink, DpuLink, Callable[[], None]]:
     cable = PtyNullModem()
-    return SerialLink(cable.port_a), SerialLink(cable.port_b), cable.close
+    return SerialLink(cable.port_a, codec=codec), SerialLink(cable.port_b, codec=codec), cable.close
 
 
 def _can_virtual() -> tuple[DpuLink, DpuLink, Callable[[], None]]:
@@ -112,6 +105,7 @@ def _can_serial_pty() -> tuple[DpuLink, DpuLink, Callable[[], None]]:
 def main() -> None:
     rows = [
         _measure("serial (pyserial, pty null modem)", _pty_serial),
+        _measure("serial, pus codec (PUS-C)", lambda: _pty_serial("pus")),
         _measure("CAN ISO-TP (python-can virtual)", _can_virtual),
         _measure("CAN ISO-TP (python-can serial, pty)", _can_serial_pty),
     ]

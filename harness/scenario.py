@@ -264,6 +264,21 @@ class DpuSettings:
     watchdog_timeout_s: Real | None = Field(default=None, gt=0)  # silence: the DPU is lost
     startup_timeout_s: Real = Field(default=120.0, gt=0)  # until every DPU reports ready
     # -- end links (#16)
+    # -- codec (#20): the wire format by registry name (built in: ccsds, pus; a lab's own by
+    # entry point, group comet_hil.codecs), checked here so a bad name fails at load.
+    codec: str = "ccsds"
+
+    @field_validator("codec")
+    @classmethod
+    def _codec(cls, v: str) -> str:
+        from dpu_interfaces.codecs import codec_names
+
+        names = codec_names()
+        if v not in names:
+            raise ValueError(f"dpu.codec {v!r} is not a registered codec; expected one of "
+                             f"{', '.join(names)}")
+        return v
+    # -- end codec (#20)
     initial_exposure_s: Real = Field(default=0.01, gt=0)
     nso_peak_fraction: Real = Field(default=0.25, ge=0, lt=1)  # CoB threshold vs the peak
     star_centroid_sigma_px: Real = Field(default=0.1, gt=0)  # weights star-tracker solutions

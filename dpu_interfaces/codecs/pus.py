@@ -43,7 +43,6 @@ from spacepackets.ecss import PusTc, PusTm
 
 from dpu_interfaces.codecs.base import Codec
 from dpu_interfaces.protocol import messages as m
-from dpu_interfaces.protocol.crc import crc16_ccitt
 from dpu_interfaces.protocol.errors import ProtocolError
 from dpu_interfaces.protocol.framing import StreamDecoder
 from dpu_interfaces.protocol.packet import (
@@ -51,6 +50,7 @@ from dpu_interfaces.protocol.packet import (
     HEADER_LEN,
     SEQ_COUNT_MODULO,
     body_length_at,
+    check_space_packet,
     parse_primary_header,
 )
 from dpu_interfaces.protocol.received import Received
@@ -195,32 +195,7 @@ class PusCodec(Codec):
 
     def decode(self, packet: bytes | bytearray) -> Received:
         packet = bytes(packet)
-        if len(packet) < MIN_PACKET_LEN:
-            raise ProtocolError(
-                f"A PUS packet is at least {MIN_PACKET_LEN} bytes, got {len(packet)}: "
-                f"{packet.hex()}", offset=len(packet),
-            )
-        header = parse_primary_header(packet)
-        if header.packet_len != len(packet):
-            raise ProtocolError(
-                f"The header's data length says the packet is {header.packet_len} bytes, "
-                f"got {len(packet)}", offset=4,
-            )
-        if crc16_ccitt(packet) != 0:  # over data + its own CRC: residue 0
-            raise ProtocolError(
-                f"CRC-16 mismatch: computed 0x{crc16_ccitt(packet[:-_CRC_LEN]):04X}, the packet "
-                f"carries 0x{packet[-2]:02X}{packet[-1]:02X}", offset=len(packet) - _CRC_LEN,
-            )
-        if header.ccsds_version != 0 or not header.sec_header_flag:
-            raise ProtocolError(
-                f"Expected CCSDS version 0 and a PUS secondary header, got version "
-                f"{header.ccsds_version} and flag {header.sec_header_flag}", offset=0,
-            )
-        if header.seq_flags != SequenceFlags.UNSEGMENTED:
-            raise ProtocolError(
-                f"Expected sequence flags 0b11 (unsegmented), got {int(header.seq_flags):#04b}",
-                offset=2,
-            )
+        header = check_space_packet(packet, MIN_PACKET_LEN, sec_header=True)
         version = packet[HEADER_LEN] >> 4
         if version != PUS_C_VERSION:
             raise ProtocolError(f"Expected PUS version 2 (PUS-C), got {version}", offset=HEADER_LEN)

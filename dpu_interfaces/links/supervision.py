@@ -197,16 +197,22 @@ class SupervisedLink:
             return not asked
         return False
 
+    def _try_ping(self) -> bool:
+        """A start-up ping; False (logged) where the link cannot send it yet."""
+        try:
+            self.ping()
+        except LinkError as err:  # e.g. ISO-TP: no flow control while the DPU starts
+            _log.info("DPU not answering yet: %s", err)
+            return False
+        return True
+
     def wait_ready(self, timeout: float) -> DpuStatus:
         """The start-up handshake: ping until a ``DpuStatus`` says READY or BUSY (processor
         built and warm). Raises ``LinkTimeoutError`` saying what was seen if ``timeout`` s
         pass first. The watchdog is restarted when the DPU is ready."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
-            try:
-                self.ping()
-            except LinkError as err:  # e.g. ISO-TP: no flow control while the DPU starts
-                _log.info("DPU not answering yet: %s", err)
+            self._try_ping()
             period_end = min(deadline, time.monotonic() + self.ping_period_s)
             while (left := period_end - time.monotonic()) > 0:
                 msg = self.link.recv(left)
@@ -234,10 +240,7 @@ class SupervisedLink:
         time in ns. Raises ``LinkTimeoutError`` if no pong comes within ``timeout`` s."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
-            try:
-                self.ping()
-            except LinkError as err:  # e.g. ISO-TP: no flow control while the DPU starts
-                _log.info("DPU not answering yet: %s", err)
+            if not self._try_ping():
                 continue
             self.watchdog.kick(self._clock())
             # Wait out the ping period for *this* ping's pong: answers to earlier pings (sent

@@ -37,6 +37,7 @@ __all__ = [
     "SEQ_COUNT_MODULO",
     "DecodedPacket",
     "body_length_at",
+    "check_space_packet",
     "decode_packet",
     "encode_packet",
     "expected_packet_length",
@@ -150,12 +151,16 @@ def expected_packet_length(
     return expected if declared == expected else -1
 
 
-def decode_packet(packet: bytes | bytearray) -> Received:
-    """Check and decode one whole packet (header to CRC, no sync marker)."""
-    packet = bytes(packet)
-    if len(packet) < MIN_PACKET_LEN:
+def check_space_packet(
+    packet: bytes, min_len: int, sec_header: bool = False
+) -> SpacePacketHeader:
+    """The checks of a whole CCSDS space packet with a CRC-16-CCITT trailer that every codec
+    of such packets makes (``ccsds``: no secondary header; ``pus``: one): length against the
+    header's, the CRC, version 0, the secondary header flag, sequence flags 0b11. Returns the
+    header; raises ``ProtocolError`` with the offending byte's offset."""
+    if len(packet) < min_len:
         raise ProtocolError(
-            f"A packet is at least {MIN_PACKET_LEN} bytes, got {len(packet)}: {packet.hex()}",
+            f"A packet is at least {min_len} bytes, got {len(packet)}: {packet.hex()}",
             offset=len(packet),
         )
     header = parse_primary_header(packet)
@@ -172,10 +177,10 @@ def decode_packet(packet: bytes | bytearray) -> Received:
             f"CRC-16 mismatch: computed 0x{crc:04X}, the packet carries 0x{crc_rx:04X}",
             offset=len(packet) - _CRC_LEN,
         )
-    if header.ccsds_version != 0 or header.sec_header_flag:
+    if header.ccsds_version != 0 or bool(header.sec_header_flag) != sec_header:
         raise ProtocolError(
-            f"Expected CCSDS version 0 and no secondary header, got version "
-            f"{header.ccsds_version} and flag {header.sec_header_flag}",
+            f"Expected CCSDS version 0 and secondary header flag {int(sec_header)}, got "
+            f"version {header.ccsds_version} and flag {int(header.sec_header_flag)}",
             offset=0,
         )
     if header.seq_flags != SequenceFlags.UNSEGMENTED:
@@ -183,6 +188,13 @@ def decode_packet(packet: bytes | bytearray) -> Received:
             f"Expected sequence flags 0b11 (unsegmented), got {int(header.seq_flags):#04b}",
             offset=2,
         )
+    return header
+
+
+def decode_packet(packet: bytes | bytearray) -> Received:
+    """Check and decode one whole packet (header to CRC, no sync marker)."""
+    packet = bytes(packet)
+    header = check_space_packet(packet, MIN_PACKET_LEN)
     version, type_id = packet[HEADER_LEN], packet[HEADER_LEN + 1]
     if version != PROTOCOL_VERSION:
         raise ProtocolError(

@@ -9,7 +9,9 @@ displayed frame at ``--rate-hz`` on its own clock, which ``TimeSync`` sets.
 
 Usage: ``python -m dpu_interfaces.sim.dpu_process --serial /dev/pts/4 --framebuffer fb0
 --mode lockstep --processor-config pipeline.json`` (``comet-hil sim-dpu``; the default
-processor is :func:`dpu_interfaces.sim.pipeline.from_config`).
+processor is :func:`dpu_interfaces.sim.pipeline.from_config`). ``--codec pus`` speaks PUS-C
+instead of the default ``ccsds`` packets; ``--transport NAME --port PORT`` opens any
+registered transport on a pty end, as the harness does.
 
 Assumptions and limitations: in ``STANDBY`` no frame is processed; ``SetExposureMode`` and
 ``SetRoi`` are handed to the processor's optional ``apply_telecommand(msg)`` method if it has
@@ -40,28 +42,18 @@ from typing import NoReturn, Protocol, runtime_checkable
 
 import numpy as np
 
+from dpu_interfaces.codecs import DEFAULT_CODEC, codec_names
 from dpu_interfaces.links.base import DpuLink
-from dpu_interfaces.links.registry import open_link, parse_can_spec
-from dpu_interfaces.protocol import (
-    CommandError,
-    DpuInterfaceError,
-    DpuMode,
-    DpuState,
-    DpuStatus,
-    ErrorCode,
-    LinkOperationError,
-    LinkTimeoutError,
-    Message,
-    Ping,
-    Pong,
-    ProtocolError,
-    SetExposureMode,
-    SetMode,
-    SetRoi,
-    Telemetry,
-    TimeSync,
-    TriggerExposure,
+from dpu_interfaces.links.registry import (
+    open_link,
+    open_link_on_port,
+    parse_can_spec,
+    transport_names,
 )
+from dpu_interfaces.plugins import PluginError
+from dpu_interfaces.protocol import DpuInterfaceError, LinkOperationError, LinkTimeoutError
+from dpu_interfaces.protocol import messages as m
+from dpu_interfaces.protocol.errors import ProtocolError
 from dpu_interfaces.sim.framebuffer import FrameBufferError, SharedFrameBuffer
 
 __all__ = ["FrameProcessor", "ProcessorBuildError", "SimDpu", "load_processor_factory", "main"]
@@ -73,7 +65,7 @@ _log = logging.getLogger(__name__)
 class FrameProcessor(Protocol):
     """What the simulated camera + DPU pipeline offers the process."""
 
-    def process(self, frame_id: int, image: np.ndarray, t_mid_ns: int) -> Telemetry: ...
+    def process(self, frame_id: int, image: np.ndarray, t_mid_ns: int) -> m.Telemetry: ...
 
     def reset(self) -> None: ...
 
@@ -100,12 +92,12 @@ _I64_MAX = 2**63 - 1
 _CLOCK_HEADROOM_NS = 100 * 365 * 86_400 * 10**9  # a TimeSync must leave 100 years of clock
 
 
-def _error_code(err: Exception) -> ErrorCode:
+def _error_code(err: Exception) -> m.ErrorCode:
     if isinstance(err, FrameBufferError):
-        return ErrorCode.FRAME_UNAVAILABLE
+        return m.ErrorCode.FRAME_UNAVAILABLE
     if isinstance(err, ValueError):  # ProtocolError included: a value the wire cannot carry
-        return ErrorCode.INVALID_VALUE
-    return ErrorCode.HANDLER_FAILED
+        return m.ErrorCode.INVALID_VALUE
+    return m.ErrorCode.HANDLER_FAILED
 
 
 class SimDpu:
@@ -145,12 +137,12 @@ class SimDpu:
         self.frame_timeout_s = frame_timeout_s
         self.heartbeat_s = heartbeat_s
         self.boot_id = secrets.randbits(32) if boot_id is None else boot_id
-        self.dpu_mode = DpuMode.SEARCH
-        self.state = DpuState.STARTING
+        self.dpu_mode = m.DpuMode.SEARCH
+        self.state = m.DpuState.STARTING
         self.clock_offset_ns = 0
         self.frames_processed = 0
         self.commands_rejected = 0
-        self._inbox: queue.Queue[tuple[int, Message]] = queue.Queue()
+        self._inbox: queue.Queue[tuple[int, m.Message]] = queue.Queue()
         self._link_error: DpuInterfaceError | None = None
 
     def now_ns(self) -> int:
@@ -158,26 +150,26 @@ class SimDpu:
         return time.monotonic_ns() + self.clock_offset_ns
 
     # -- replies (either thread; the link's send is thread-safe) ------------------------
-    def _send(self, msg: Message) -> None:
+    def _send(self, msg: m.Message) -> None:
         try:
             self.link.send(msg)
         except LinkTimeoutError as err:  # the harness is not reading: drop it, carry on
             _log.warning("Could not send %s: %s", type(msg).__name__, err)
 
-    def _status(self) -> DpuStatus:
-        return DpuStatus(self.boot_id, self.state, self.frames_processed & 0xFFFF_FFFF,
+    def _status(self) -> m.DpuStatus:
+        return m.DpuStatus(self.boot_id, self.state, self.frames_processed & 0xFFFF_FFFF,
                          self.commands_rejected & 0xFFFF_FFFF)
 
-    def _set_state(self, state: DpuState) -> None:
+    def _set_state(self, state: m.DpuState) -> None:
         if state != self.state:
             self.state = state
             self._send(self._status())
 
-    def _reject(self, seq: int, msg: Message, code: ErrorCode, why: object) -> None:
+    def _reject(self, seq: int, msg: m.Message, code: m.ErrorCode, why: object) -> None:
         self.commands_rejected += 1
         _log.warning("Rejected %s (sequence count %d): %s: %s", type(msg).__name__, seq,
                      code.name, why)
-        self._send(CommandError(seq, msg.TYPE_ID, code))
+        self._send(m.CommandError(seq, msg.TYPE_ID, code))
 
     # -- the link thread -----------------------------------------------------------------
     def _link_loop(self, stop: threading.Event) -> None:
@@ -191,14 +183,14 @@ class SimDpu:
                 if packet is None:
                     continue
                 msg = packet.message
-                if isinstance(msg, Ping):
+                if isinstance(msg, m.Ping):
                     try:
-                        self._send(Pong(token=msg.token, t_ping_ns=msg.t_sent_ns,
+                        self._send(m.Pong(token=msg.token, t_ping_ns=msg.t_sent_ns,
                                         t_dpu_ns=self.now_ns()))
                     except ProtocolError as err:
-                        self._reject(packet.seq_count, msg, ErrorCode.INVALID_VALUE, err)
+                        self._reject(packet.seq_count, msg, m.ErrorCode.INVALID_VALUE, err)
                 elif not msg.IS_TELECOMMAND:
-                    self._reject(packet.seq_count, msg, ErrorCode.NOT_A_TELECOMMAND,
+                    self._reject(packet.seq_count, msg, m.ErrorCode.NOT_A_TELECOMMAND,
                                  "telemetry sent to the DPU")
                 else:
                     self._inbox.put((packet.seq_count, msg))
@@ -228,38 +220,38 @@ class SimDpu:
 
     def _expose(self, frame_id: int, image: np.ndarray, t_mid_ns: int) -> None:
         assert self.processor is not None
-        self._set_state(DpuState.BUSY)
+        self._set_state(m.DpuState.BUSY)
         try:
             tm = self.processor.process(frame_id, image, t_mid_ns)
             self.frames_processed += 1
             self._send(dataclasses.replace(tm, mode=self.dpu_mode))
         finally:
-            self._set_state(DpuState.READY)
+            self._set_state(m.DpuState.READY)
 
-    def handle(self, msg: Message) -> None:
+    def handle(self, msg: m.Message) -> None:
         """Carry out one telecommand (the main thread); raises if it cannot."""
         assert self.processor is not None
-        if isinstance(msg, TriggerExposure):
-            if self.timing == "lockstep" and self.dpu_mode != DpuMode.STANDBY:
+        if isinstance(msg, m.TriggerExposure):
+            if self.timing == "lockstep" and self.dpu_mode != m.DpuMode.STANDBY:
                 _, image = self.fb.wait_for(msg.frame_id, self.frame_timeout_s)
                 self._expose(msg.frame_id, image, msg.t_mid_ns)
-        elif isinstance(msg, TimeSync):
+        elif isinstance(msg, m.TimeSync):
             if msg.t_now_ns > _I64_MAX - _CLOCK_HEADROOM_NS:
                 raise ValueError(
                     f"TimeSync.t_now_ns {msg.t_now_ns} would overflow the DPU's signed 64-bit "
                     f"clock within 100 years; the clock is left as it was"
                 )
             self.clock_offset_ns = msg.t_now_ns - time.monotonic_ns()
-        elif isinstance(msg, SetMode):
-            if msg.mode != self.dpu_mode and msg.mode == DpuMode.SEARCH:
+        elif isinstance(msg, m.SetMode):
+            if msg.mode != self.dpu_mode and msg.mode == m.DpuMode.SEARCH:
                 self.processor.reset()
             self.dpu_mode = msg.mode
-        elif isinstance(msg, SetExposureMode | SetRoi):
+        elif isinstance(msg, m.SetExposureMode | m.SetRoi):
             hook = getattr(self.processor, "apply_telecommand", None)
             if hook is not None:
                 hook(msg)
-        elif isinstance(msg, Ping):  # answered by the link thread; kept for direct callers
-            self._send(Pong(token=msg.token, t_ping_ns=msg.t_sent_ns, t_dpu_ns=self.now_ns()))
+        elif isinstance(msg, m.Ping):  # answered by the link thread; kept for direct callers
+            self._send(m.Pong(token=msg.token, t_ping_ns=msg.t_sent_ns, t_dpu_ns=self.now_ns()))
         else:
             raise ValueError(f"{type(msg).__name__} is not a telecommand")
 
@@ -271,8 +263,8 @@ class SimDpu:
         reader.start()
         try:
             self._start_processor()
-            self._set_state(DpuState.READY)
-            _log.info("ready (boot id %08x)", self.boot_id)
+            self._set_state(m.DpuState.READY)
+            _log.info("ready (boot id %08x, codec %s)", self.boot_id, self.link.codec.name)
             self._serve(stop)
         finally:
             stop.set()
@@ -301,7 +293,7 @@ class SimDpu:
             if self.timing == "free" and time.monotonic() >= next_exposure:
                 next_exposure += self.period_s
                 latest = self.fb.read()
-                if latest is not None and self.dpu_mode != DpuMode.STANDBY:
+                if latest is not None and self.dpu_mode != m.DpuMode.STANDBY:
                     self._expose(latest[0], latest[2], self.now_ns())
 
 
@@ -321,6 +313,13 @@ def _parser() -> argparse.ArgumentParser:
     link.add_argument("--serial", metavar="PORT", help="serial port (e.g. /dev/pts/4)")
     link.add_argument("--can", metavar="INTERFACE:CHANNEL", help="python-can bus, e.g. "
                       "socketcan:can0 or serial:/dev/pts/4")
+    link.add_argument("--transport", metavar="NAME", help="a registered transport (built in: "
+                      "serial, can; a lab's by entry point) opened on --port, as the harness "
+                      "starts it")
+    p.add_argument("--port", metavar="PORT", help="the port --transport is opened on")
+    p.add_argument("--codec", default=DEFAULT_CODEC, metavar="NAME",
+                   help=f"the wire format by registry name (default {DEFAULT_CODEC}; built in: "
+                   "ccsds, pus; a lab's by entry point)")
     p.add_argument("--framebuffer", metavar="NAME", required=True,
                    help="name of the shared-memory frame buffer the harness created")
     p.add_argument("--mode", choices=("lockstep", "free"), default="lockstep")
@@ -330,22 +329,34 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--processor-config", metavar="PATH", default=None,
                    help="passed to the factory as config_path= (the pipeline's JSON); "
                    "required by the default processor")
-    p.add_argument("--can-log", metavar="PATH", help="log CAN frames (.asc or .blf)")
+    p.add_argument("--can-log", metavar="PATH", help="log CAN frames (.asc or .blf); with "
+                   "--transport, the transport's own log (if it keeps one)")
     p.add_argument("--can-fd", action="store_true", help="CAN FD frames (64 bytes)")
     return p
 
 
 def _open_dpu_link(args: argparse.Namespace) -> DpuLink:
+    if args.transport is not None:
+        return open_link_on_port(args.transport, args.port, role="dpu", codec=args.codec,
+                                 log_path=args.can_log)
     if args.serial is not None:
-        return open_link("serial", port=args.serial)
+        return open_link("serial", port=args.serial, codec=args.codec)
     from dpu_interfaces.links.can_link import DPU_TO_HARNESS_ID, HARNESS_TO_DPU_ID
 
     interface, channel = parse_can_spec(args.can)
     return open_link("can", interface=interface, channel=channel, tx_id=DPU_TO_HARNESS_ID,
-                     rx_id=HARNESS_TO_DPU_ID, fd=args.can_fd, log_path=args.can_log)
+                     rx_id=HARNESS_TO_DPU_ID, fd=args.can_fd, log_path=args.can_log,
+                     codec=args.codec)
 
 
 def _check_args(p: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    if (args.transport is None) != (args.port is None):
+        p.error("--transport NAME and --port PORT go together")
+    if args.transport is not None and args.transport not in transport_names():
+        p.error(f"--transport {args.transport}: unknown; registered: "
+                f"{', '.join(transport_names())}")
+    if args.codec not in codec_names():
+        p.error(f"--codec {args.codec}: unknown; registered: {', '.join(codec_names())}")
     if not args.rate_hz > 0.0:
         p.error(f"--rate-hz must be > 0, got {args.rate_hz}")
     if args.processor_config is None:
@@ -380,7 +391,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         with _open_dpu_link(args) as link:
             SimDpu(link, fb, build, args.mode, args.rate_hz).run(stop)
-    except ProcessorBuildError as err:
+    except (ProcessorBuildError, PluginError) as err:  # PluginError: a codec that fails to import
         print(f"sim-dpu: {err}", file=sys.stderr)
         return 2
     except DpuInterfaceError as err:

@@ -14,6 +14,12 @@ Start-up (``harness/orchestrator/startup.py``): the constructor only starts the 
 ``wait_ready`` is the handshake (the DPU's ``DpuStatus`` READY: processor built and warm)
 under a start-up time-out of its own, and ``exchange`` calls it if nobody did.
 
+The link's transport and codec are chosen by name through the registries
+(``dpu_interfaces.links.registry``, ``dpu_interfaces.codecs``): the scenario's ``dpu.link`` and
+``dpu.codec``, so a lab's own transport or codec, registered by entry point, is opened the same
+way as the built-in ones (serial, can; ccsds, pus), and the sim-DPU process is started with the
+same names.
+
 Assumptions and limitations: the simulated DPU is started here; for a real DPU the same
 class talks to its port. Time-outs not given are derived from the camera's frame rate
 (``default_response_timeout_s``, ``default_watchdog_timeout_s``).
@@ -27,15 +33,16 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
-from dpu_interfaces.links.can_link import CanLink
+from dpu_interfaces.codecs import DEFAULT_CODEC, make_codec
 from dpu_interfaces.links.pty_pair import PtyNullModem
-from dpu_interfaces.links.serial_link import SerialLink
+from dpu_interfaces.links.registry import open_link_on_port, transport_names
 from dpu_interfaces.links.supervision import DpuLostError, SupervisedLink
 from dpu_interfaces.protocol import (
     DpuMode,
@@ -44,14 +51,13 @@ from dpu_interfaces.protocol import (
     Telemetry,
     TimeSync,
     TriggerExposure,
-    decode_packet,
-    encode_packet,
 )
 from dpu_interfaces.sim.framebuffer import SharedFrameBuffer
 from dpu_interfaces.sim.pipeline import CameraDpuPipeline, PipelineConfig, build_pipeline
 
 __all__ = [
     "DEFAULT_STARTUP_TIMEOUT_S",
+    "DpuLinkOptions",
     "DpuSession",
     "DpuStartupError",
     "InProcessDpu",
@@ -107,11 +113,25 @@ class DpuSession(Protocol):
     def close(self) -> None: ...
 
 
+@dataclass(frozen=True, slots=True)
+class DpuLinkOptions:
+    """How the harness talks to one camera's DPU: transport and codec by registry name, the
+    DPU's timing mode, and the time-outs (None = derived from the frame rate)."""
+
+    link: str = "serial"  # a registered transport (dpu.link)
+    codec: str = DEFAULT_CODEC  # a registered codec (dpu.codec)
+    mode: str = "lockstep"
+    rate_hz: float = 10.0  # [Hz]
+    response_timeout_s: float | None = None  # [s] per frame: late, not lost
+    watchdog_timeout_s: float | None = None  # [s] silence while listening: lost
+
+
 class InProcessDpu:
     """The pipeline called directly: no link, no process (fast, same numbers)."""
 
-    def __init__(self, config: PipelineConfig) -> None:
+    def __init__(self, config: PipelineConfig, codec: str = DEFAULT_CODEC) -> None:
         self.pipeline: CameraDpuPipeline = build_pipeline(config)
+        self.codec = make_codec(codec)
         self.stale_responses = 0
         self.late_frames = 0
 
@@ -122,7 +142,8 @@ class InProcessDpu:
         # Through the wire encoding (float32 fields) so that in-process and linked runs
         # compute exactly the same numbers.
         tm = self.pipeline.process(frame_id, shown, t_mid_ns)
-        decoded = decode_packet(encode_packet(tm, seq_count=frame_id & 0x3FFF)).message
+        seq = frame_id % self.codec.seq_modulo
+        decoded = self.codec.decode(self.codec.encode(tm, seq_count=seq)).message
         assert isinstance(decoded, Telemetry)
         return decoded
 
@@ -131,32 +152,35 @@ class InProcessDpu:
 
 
 class LinkedDpu:
-    """A sim-DPU process over a pty serial link or CAN (python-can ``serial`` on a pty)."""
+    """A sim-DPU process on a pty null modem, over any registered transport that opens on a
+    port (built in: ``serial``; ``can`` = python-can's ``serial`` interface with ISO-TP)."""
 
     def __init__(
         self,
         config_path: Path,
         shape: tuple[int, int],
-        link: str = "serial",
-        response_timeout_s: float | None = None,
-        mode: str = "lockstep",
-        rate_hz: float = 10.0,
+        options: DpuLinkOptions = DpuLinkOptions(),
         log_dir: Path | None = None,
-        watchdog_timeout_s: float | None = None,
         name: str = "dpu",
         events_path: Path | None = None,
     ) -> None:
-        if link not in ("serial", "can"):
-            raise ValueError(f"link must be 'serial' or 'can', got {link!r}")
-        self.link_kind = link
+        if options.link not in transport_names():
+            raise ValueError(
+                f"dpu.link must be 'inprocess' or a registered transport "
+                f"({', '.join(transport_names())}), got {options.link!r}"
+            )
+        make_codec(options.codec)  # an unknown codec fails here, before a process starts
+        self.link_kind = options.link
+        self.codec = options.codec
         self.name = name
+        rate_hz = options.rate_hz
         self.timeout_s = (
-            default_response_timeout_s(rate_hz) if response_timeout_s is None
-            else response_timeout_s
+            default_response_timeout_s(rate_hz) if options.response_timeout_s is None
+            else options.response_timeout_s
         )
         watchdog_s = (
-            default_watchdog_timeout_s(rate_hz) if watchdog_timeout_s is None
-            else watchdog_timeout_s
+            default_watchdog_timeout_s(rate_hz) if options.watchdog_timeout_s is None
+            else options.watchdog_timeout_s
         )
         self.stale_responses = 0
         self.late_frames = 0
@@ -165,16 +189,7 @@ class LinkedDpu:
         self._events_written = 0
         self.fb = SharedFrameBuffer.create(None, shape, "float32")
         self.cable = PtyNullModem()
-        can_log = None if log_dir is None else str(log_dir / "can_dpu.asc")
-        link_args = (
-            ["--serial", self.cable.port_b]
-            if link == "serial"
-            else [
-                "--can",
-                f"serial:{self.cable.port_b}",
-                *(["--can-log", can_log] if can_log else []),
-            ]
-        )
+        dpu_log = None if log_dir is None else str(log_dir / f"{options.link}_dpu.asc")
         env = dict(
             os.environ, PYTHONPATH=os.pathsep.join([str(_ROOT), os.environ.get("PYTHONPATH", "")])
         )
@@ -185,11 +200,17 @@ class LinkedDpu:
                 sys.executable,
                 "-m",
                 "dpu_interfaces.sim.dpu_process",
-                *link_args,
+                "--transport",
+                options.link,
+                "--port",
+                self.cable.port_b,
+                *(["--can-log", dpu_log] if dpu_log else []),
+                "--codec",
+                options.codec,
                 "--framebuffer",
                 self.fb.name,
                 "--mode",
-                mode,
+                options.mode,
                 "--rate-hz",
                 str(rate_hz),
                 "--processor-config",
@@ -201,12 +222,11 @@ class LinkedDpu:
             stderr=self._stderr,
         )
         port = self.cable.port_a
-        harness_log = None if log_dir is None else str(log_dir / "can_harness.asc")
+        harness_log = None if log_dir is None else str(log_dir / f"{options.link}_harness.asc")
 
-        def factory() -> SerialLink | CanLink:
-            if link == "serial":
-                return SerialLink(port)
-            return CanLink(interface="serial", channel=port, log_path=harness_log)
+        def factory():  # noqa: ANN202 - a DpuLink of the registered transport
+            return open_link_on_port(options.link, port, role="harness", codec=options.codec,
+                                     log_path=harness_log)
 
         try:
             self.link = SupervisedLink(factory, silence_timeout_s=watchdog_s)
@@ -216,7 +236,8 @@ class LinkedDpu:
 
     def describe(self) -> str:
         """Which DPU this is, for error messages."""
-        return f"sim-DPU {self.name!r} (pid {self.proc.pid}, {self.link_kind} {self.cable.port_a})"
+        return (f"sim-DPU {self.name!r} (pid {self.proc.pid}, {self.link_kind} "
+                f"{self.cable.port_a}, codec {self.codec})")
 
     def log_tail(self) -> str:
         """The last lines of the DPU's log (stderr), indented, for error messages."""
@@ -331,11 +352,12 @@ def open_dpu_session(
     watchdog_timeout_s: float | None = None,
     name: str = "dpu",
     events_path: Path | None = None,
+    codec: str = DEFAULT_CODEC,
 ) -> InProcessDpu | LinkedDpu:
     """The DPU session a scenario asks for; a linked one is started, not yet ready (see
     ``startup.start_dpus``)."""
     if link == "inprocess":
-        return InProcessDpu(config)
+        return InProcessDpu(config, codec)
     config.to_json(config_path)
-    return LinkedDpu(config_path, shape, link, response_timeout_s, mode, rate_hz, log_dir,
-                     watchdog_timeout_s, name, events_path)
+    options = DpuLinkOptions(link, codec, mode, rate_hz, response_timeout_s, watchdog_timeout_s)
+    return LinkedDpu(config_path, shape, options, log_dir, name, events_path)

@@ -296,6 +296,7 @@ class Orchestrator:
                 watchdog_timeout_s=u.cam.dpu.watchdog_timeout_s,
                 name=u.name,
                 events_path=self.event_log.path,  # link events (a CAN bus-off) join the run's
+                codec=u.cam.dpu.codec,  # dpu.codec (#20)
             )
         # Every DPU started in parallel and ready (DpuStatus READY) before tick 0, so that
         # a slow start (a fresh, busy machine) is not taken for a lost DPU on frame 0.
