@@ -34,15 +34,18 @@ def plugin_names(builtins: dict[str, tuple[str, str]], group: str) -> list[str]:
     return sorted(set(builtins) | set(_entry_points(group)))
 
 
-def load_plugin(builtins: dict[str, tuple[str, str]], group: str, name: str, what: str) -> object:
-    """The object registered as ``name`` (``what`` names the kind in errors, e.g. "codec")."""
+def load_plugin(
+    builtins: dict[str, tuple[str, str]], group: str, name: str, what: str, base: type
+) -> type:
+    """The subclass of ``base`` registered as ``name`` (``what`` names the kind in errors,
+    e.g. "codec")."""
     try:
         if name in builtins:
             module_name, attr = builtins[name]
-            return getattr(importlib.import_module(module_name), attr)
+            return _checked(getattr(importlib.import_module(module_name), attr), base, name, what)
         points = _entry_points(group)
         if name in points:
-            return points[name].load()
+            return _checked(points[name].load(), base, name, what)
     except (ImportError, AttributeError) as err:
         raise PluginError(f"The {what} {name!r} is registered but failed to import: {err}") from err
     raise PluginError(
@@ -50,3 +53,12 @@ def load_plugin(builtins: dict[str, tuple[str, str]], group: str, name: str, wha
         f"{', '.join(plugin_names(builtins, group))} (a lab adds its own by an entry point "
         f"in the group {group!r})"
     )
+
+
+def _checked(obj: object, base: type, name: str, what: str) -> type:
+    if not (isinstance(obj, type) and issubclass(obj, base)):
+        raise PluginError(
+            f"The {what} {name!r} must name a subclass of {base.__module__}.{base.__name__}, "
+            f"got {obj!r}"
+        )
+    return obj

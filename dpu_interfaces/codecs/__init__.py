@@ -49,11 +49,7 @@ def make_codec(name: str | Codec = DEFAULT_CODEC, apid: int = APID_DPU) -> Codec
     if isinstance(name, Codec):
         return name
     try:
-        cls = load_plugin(CODECS, CODEC_GROUP, name, "codec")
+        cls = load_plugin(CODECS, CODEC_GROUP, name, "codec", Codec)
     except PluginError as err:
         raise UnknownCodecError(str(err)) from err
-    if not (isinstance(cls, type) and issubclass(cls, Codec)):
-        raise UnknownCodecError(
-            f"The codec {name!r} must name a subclass of dpu_interfaces.codecs.Codec, got {cls!r}"
-        )
     return cls(apid=apid)

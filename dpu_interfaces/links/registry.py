@@ -41,14 +41,9 @@ def transport_names() -> list[str]:
 
 def _backend_class(kind: str) -> type[DpuLink]:
     try:
-        cls = load_plugin(BACKENDS, TRANSPORT_GROUP, kind, "link kind")
+        return load_plugin(BACKENDS, TRANSPORT_GROUP, kind, "link kind", DpuLink)
     except PluginError as err:
         raise LinkInitializationError(str(err)) from err
-    if not (isinstance(cls, type) and issubclass(cls, DpuLink)):
-        raise LinkInitializationError(
-            f"The link kind {kind!r} must name a DpuLink subclass, got {cls!r}"
-        )
-    return cls
 
 
 def open_link(kind: str, **kwargs: object) -> DpuLink:
