@@ -93,22 +93,23 @@ def test_truncated_packet_over_a_pty_serial_link_does_not_stall_the_next() -> No
 
 
 def test_stale_partial_is_dropped_at_its_deadline_not_at_the_next_read_poll() -> None:
-    """Validation Test Description: a SerialLink whose read poll period (2 s) is ten times
+    """Validation Test Description: a SerialLink whose read poll period (5 s) is 25 times
     its inter-byte time-out (0.2 s) gets a cut packet and a good Pong at once. The decoder
     says when the cut one goes stale (``expires_at_s``: its marker's arrival + the time-out
     + the claimed length at the baud rate) and the link wakes for it, so the Pong must come
-    within 1 s. Before the fix the link slept a whole poll period (2 s) before noticing."""
+    within half a poll period (2.5 s: room for a loaded machine). Before the fix the link
+    slept a whole poll period (5 s) before noticing."""
     import serial
 
     with PtyNullModem() as cable:
         raw = serial.Serial(cable.port_b, timeout=0.1)
-        link = SerialLink(cable.port_a, poll_s=2.0, inter_byte_timeout_s=TIMEOUT_S)
+        link = SerialLink(cable.port_a, poll_s=5.0, inter_byte_timeout_s=TIMEOUT_S)
         try:
             t0 = time.monotonic()
             raw.write(frame(encode_packet(_tm(1), seq_count=0))[:20]
                       + frame(encode_packet(_pong(7), seq_count=1)))
-            assert link.recv(5.0) == _pong(7)
-            assert time.monotonic() - t0 < 1.0
+            assert link.recv(10.0) == _pong(7)
+            assert time.monotonic() - t0 < 2.5
             assert link.decoder.expires_at_s is None  # nothing waits any more
         finally:
             link.close()
@@ -330,3 +331,21 @@ def test_a_packet_completed_late_by_a_reader_that_was_away_is_not_dropped() -> N
     assert dec.feed(pkt[:10], now_s=0.0) == []
     assert [p.message for p in dec.feed(pkt[10:], now_s=1.0)] == [_pong(4)]
     assert dec.stats.stale_partials == 0
+
+
+def test_can_send_to_a_peer_that_does_not_listen_is_a_timeout_not_a_link_failure() -> None:
+    """Validation Test Description: a multi-frame ISO-TP send (a 71-byte telemetry packet)
+    on a virtual bus where nobody answers with flow control, given 3 s, fails after the
+    1 s flow-control time-out as ``LinkTimeoutError`` — what the sim-DPU drops and carries
+    on after (the harness closed its end) — not as a link failure that ends the DPU
+    process (seen as exit status 1 at shutdown of a loaded run before this)."""
+    from dpu_interfaces.protocol import LinkTimeoutError
+
+    bus = can.Bus(interface="virtual", channel=f"nobody{next(_channels)}")
+    link = CanLink(bus, tx_id=0x6D1, rx_id=0x6D0)
+    try:
+        with pytest.raises(LinkTimeoutError, match="no flow control"):
+            link.send(_tm(1), timeout=3.0)
+    finally:
+        link.close()
+        bus.shutdown()

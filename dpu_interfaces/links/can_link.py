@@ -95,6 +95,7 @@ class CanLink(DpuLink):
                 raise LinkInitializationError(f"Cannot log CAN to {log_path!r}: {err}") from err
         self.error_frames = 0
         self.isotp_errors = 0
+        self._last_isotp_error: Exception | None = None
         params = {
             "stmin": 0,
             "blocksize": 0,
@@ -195,6 +196,7 @@ class CanLink(DpuLink):
         self._log_frame(msg)
 
     def _on_isotp_error(self, error: Exception) -> None:
+        self._last_isotp_error = error
         self.isotp_errors += 1
         self.stats.transport_errors += 1
         _log.warning("ISO-TP error on 0x%X: %s", self.rx_id, error)
@@ -254,6 +256,7 @@ class CanLink(DpuLink):
 
     def _send_packet(self, packet: bytes, timeout: float) -> None:
         self._raise_fault()
+        self._last_isotp_error = None
         try:
             self._stack.send(packet, send_timeout=timeout)
         except isotp.BlockingSendTimeout as err:
@@ -266,6 +269,13 @@ class CanLink(DpuLink):
         except isotp.BlockingSendFailure as err:
             self._stack.stop_sending()
             self._raise_fault()
+            if isinstance(self._last_isotp_error, isotp.FlowControlTimeoutError):
+                # The peer did not answer the first frame: it is not listening (gone, or not
+                # yet up), which is a time-out of this send, not a failed link.
+                raise LinkTimeoutError(
+                    f"ISO-TP send of {len(packet)} bytes on 0x{self.tx_id:X}: no flow control "
+                    f"from the peer within its time-out"
+                ) from err
             raise LinkOperationError(f"ISO-TP send on 0x{self.tx_id:X} failed: {err}") from err
 
     def _recv_internal(self, timeout: float) -> Received | None:

@@ -83,7 +83,7 @@ def body_length_at(cls: type, buf: bytes | bytearray, body_start: int) -> int:
 def encode_packet(message: m.Message, seq_count: int, apid: int = APID_DPU) -> bytes:
     """Bytes of one CCSDS packet (no sync marker) holding ``message``.
 
-    >>> encode_packet(Ping(token=7, t_sent_ns=0), seq_count=1).hex()
+    >>> encode_packet(m.Ping(token=7, t_sent_ns=0), seq_count=1).hex()
     '10d0c001000f0185000000070000000000000000921f'
     """
     if type(message) not in _TYPES.values():

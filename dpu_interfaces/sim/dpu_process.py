@@ -183,17 +183,18 @@ class SimDpu:
                 if packet is None:
                     continue
                 msg = packet.message
+                seq = packet.seq_count or 0  # a codec without counts: CommandError says 0
                 if isinstance(msg, m.Ping):
                     try:
                         self._send(m.Pong(token=msg.token, t_ping_ns=msg.t_sent_ns,
                                         t_dpu_ns=self.now_ns()))
                     except ProtocolError as err:
-                        self._reject(packet.seq_count, msg, m.ErrorCode.INVALID_VALUE, err)
+                        self._reject(seq, msg, m.ErrorCode.INVALID_VALUE, err)
                 elif not msg.IS_TELECOMMAND:
-                    self._reject(packet.seq_count, msg, m.ErrorCode.NOT_A_TELECOMMAND,
+                    self._reject(seq, msg, m.ErrorCode.NOT_A_TELECOMMAND,
                                  "telemetry sent to the DPU")
                 else:
-                    self._inbox.put((packet.seq_count, msg))
+                    self._inbox.put((seq, msg))
         except DpuInterfaceError as err:  # the link itself failed (port gone)
             self._link_error = err
             stop.set()
