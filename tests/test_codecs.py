@@ -293,33 +293,30 @@ def test_codec_written_outside_the_package_is_picked_up_by_name(lab_distribution
     assert re.fullmatch(rb"85 0000 [0-9A-F]+ [0-9A-F]{4}", codec.encode(Ping(1, 2), 0))
 
 
-@pytest.mark.slow
-def test_sim_dpu_process_speaks_an_outside_codec(lab_distribution: Path) -> None:
-    """Validation Test Description: ``comet-hil sim-dpu --transport serial --codec hexlines``
-    (a separate process that finds the codec through its entry point) on a pty null modem
-    answers the harness's pings and serves 20 lock-step frames as hex lines: every frame id
-    exact, no packet dropped or corrupt; its log says which codec it speaks."""
+def _sim_dpu_lockstep(transport: str, codec: str, log: Path, frames: int = 20) -> None:
+    """Start ``comet-hil sim-dpu --transport T --codec C`` on a pty null modem, as the harness
+    does, and serve ``frames`` lock-step frames through the same transport and codec."""
     import numpy as np
 
     from dpu_interfaces.sim.framebuffer import SharedFrameBuffer
 
     fb = SharedFrameBuffer.create(None, (32, 32), "uint16")
-    log = lab_distribution / "dpu.log"
     with PtyNullModem() as cable, open(log, "wb") as err:
         proc = subprocess.Popen(
-            [sys.executable, "-m", "dpu_interfaces.sim.dpu_process", "--transport", "serial",
-             "--port", cable.port_b, "--codec", "hexlines", "--framebuffer", fb.name,
+            [sys.executable, "-m", "dpu_interfaces.sim.dpu_process", "--transport", transport,
+             "--port", cable.port_b, "--codec", codec, "--framebuffer", fb.name,
              "--processor", "tests.dpu_double_processor:make_processor"],
-            cwd=ROOT, stderr=err,
+            cwd=ROOT, stderr=err, env=dict(os.environ, PYTHONPATH=os.environ.get(
+                "PYTHONPATH", str(ROOT))),
         )
         link = SupervisedLink(
-            lambda: open_link_on_port("serial", cable.port_a, "harness", codec="hexlines"),
+            lambda: open_link_on_port(transport, cable.port_a, "harness", codec=codec),
             silence_timeout_s=10.0,
         )
         try:
             link.wait_ready(timeout=60.0)
             link.send(m.SetMode(m.DpuMode.TRACK))
-            for i in range(20):
+            for i in range(frames):
                 fb.write(i, np.full((32, 32), i, np.uint16), t_mid_ns=i)
                 link.send(m.TriggerExposure(i, i))
                 tm = link.recv(10.0, accept=(Telemetry,))
@@ -330,7 +327,25 @@ def test_sim_dpu_process_speaks_an_outside_codec(lab_distribution: Path) -> None
             proc.terminate()
             proc.wait(timeout=10)
             fb.close()
-    assert "codec hexlines" in log.read_text()
+    assert f"codec {codec}" in log.read_text()
+
+
+@pytest.mark.slow
+def test_sim_dpu_process_speaks_an_outside_codec(lab_distribution: Path) -> None:
+    """Validation Test Description: ``comet-hil sim-dpu --transport serial --codec hexlines``
+    (a separate process that finds the codec through its entry point) on a pty null modem
+    answers the harness's pings and serves 20 lock-step frames as hex lines: every frame id
+    exact, no packet dropped or corrupt; its log says which codec it speaks."""
+    _sim_dpu_lockstep("serial", "hexlines", lab_distribution / "dpu.log")
+
+
+@pytest.mark.slow
+def test_sim_dpu_process_speaks_pus_over_can(tmp_path: Path) -> None:
+    """Validation Test Description: the sim-DPU process and the harness over CAN (python-can's
+    serial interface on a pty, ISO-TP) with ``--codec pus``, opened by name through the
+    transport registry as the harness opens them: 20 lock-step frames, every frame id exact,
+    no packet dropped or corrupt, and the DPU's log says it spoke pus."""
+    _sim_dpu_lockstep("can", "pus", tmp_path / "dpu.log")
 
 
 # -- the demo's single-camera scenario over PUS ----------------------------------------------
