@@ -1,13 +1,15 @@
 """Serial (RS-422 / pty) backend: sync-marker framing over pyserial.
 
-Each packet goes out as ``ASM + packet``; incoming bytes go through one ``StreamDecoder``,
+Each packet goes out framed by its codec (``ASM + packet`` for ``ccsds`` and ``pus``); incoming
+bytes go through the codec's stream decoder (``StreamDecoder`` for those two),
 which resynchronises after garbage, bad CRCs and bad lengths and counts what it dropped. A
 partial packet is dropped after ``inter_byte_timeout_s`` (plus its own transmission time at
 ``baudrate``), so a truncated packet never holds back the ones after it.
 
 Assumptions and limitations: ``port`` is anything ``serial.serial_for_url`` opens (a device
-path, ``loop://``, ``socket://``); the read poll period bounds how late a timeout can fire
-(default 20 ms); baud rate is the adapter's business (a pty ignores it).
+path, ``loop://``, ``socket://``); the read poll period (default 20 ms) bounds how late a
+``recv`` timeout can fire, but is cut short to a waiting partial packet's stale deadline, so
+that one is dropped on time; baud rate is the adapter's business (a pty ignores it).
 """
 
 from __future__ import annotations
@@ -17,14 +19,13 @@ import time
 
 import serial
 
+from dpu_interfaces.codecs import DEFAULT_CODEC, Codec, StreamDecoding
 from dpu_interfaces.links.base import DpuLink
 from dpu_interfaces.protocol import (
-    DecodedPacket,
     LinkInitializationError,
     LinkOperationError,
     LinkTimeoutError,
-    StreamDecoder,
-    frame,
+    Received,
 )
 
 __all__ = ["DEFAULT_INTER_BYTE_TIMEOUT_S", "SerialLink"]
@@ -33,6 +34,7 @@ __all__ = ["DEFAULT_INTER_BYTE_TIMEOUT_S", "SerialLink"]
 # (a pty forwarder thread), short against the 5 s watchdog.
 DEFAULT_INTER_BYTE_TIMEOUT_S = 0.2
 _BITS_PER_BYTE = 10  # 8N1: start + 8 data + stop
+_EXPIRY_MARGIN_S = 1e-3  # wake just after a deadline, so the check that follows sees it passed
 
 
 class SerialLink(DpuLink):
@@ -45,8 +47,9 @@ class SerialLink(DpuLink):
         poll_s: float = 0.02,
         write_timeout_s: float = 1.0,
         inter_byte_timeout_s: float = DEFAULT_INTER_BYTE_TIMEOUT_S,
+        codec: Codec | str = DEFAULT_CODEC,
     ) -> None:
-        super().__init__()
+        super().__init__(codec=codec)
         if not poll_s > 0.0 or not write_timeout_s > 0.0:
             raise LinkInitializationError(
                 f"poll_s and write_timeout_s must be > 0 s, got {poll_s!r} and "
@@ -61,22 +64,30 @@ class SerialLink(DpuLink):
                 f"Could not open serial port {port!r} at {baudrate} Bd: {err}"
             ) from err
         self.port = port
+        self._poll_s = poll_s
         self._write_timeout_s = write_timeout_s
-        self._decoder = StreamDecoder(
-            inter_byte_timeout_s, byte_time_s=_BITS_PER_BYTE / baudrate, apid=self.apid
+        self._decoder = self.codec.stream_decoder(
+            inter_byte_timeout_s, byte_time_s=_BITS_PER_BYTE / baudrate
         )
-        self._pending: collections.deque[DecodedPacket] = collections.deque()
+        self._pending: collections.deque[Received] = collections.deque()
         self._seen = (0, 0, 0)  # decoder's corrupt, foreign-APID, idle counts already copied
 
+    @classmethod
+    def on_port(
+        cls, port: str, *, role: str, codec: Codec | str = DEFAULT_CODEC,
+        log_path: str | None = None,
+    ) -> SerialLink:
+        return cls(port, codec=codec)
+
     @property
-    def decoder(self) -> StreamDecoder:
+    def decoder(self) -> StreamDecoding:
         return self._decoder
 
     def _send_packet(self, packet: bytes, timeout: float) -> None:
         try:
             if timeout != self._write_timeout_s:
                 self._ser.write_timeout = self._write_timeout_s = max(timeout, 1e-3)
-            self._ser.write(frame(packet))
+            self._ser.write(self.codec.frame(packet))
         except serial.SerialTimeoutException as err:
             raise LinkTimeoutError(
                 f"Writing {len(packet) + 4} bytes to {self.port} took longer than {timeout} s"
@@ -84,9 +95,10 @@ class SerialLink(DpuLink):
         except (serial.SerialException, OSError) as err:
             raise LinkOperationError(f"Writing to {self.port} failed: {err}") from err
 
-    def _recv_internal(self, timeout: float) -> DecodedPacket | None:
+    def _recv_internal(self, timeout: float) -> Received | None:
         deadline = time.monotonic() + timeout
         while not self._pending:
+            self._size_read_timeout()
             try:
                 data = self._ser.read(1)
                 if data and self._ser.in_waiting:
@@ -99,6 +111,17 @@ class SerialLink(DpuLink):
             if not self._pending and time.monotonic() >= deadline:
                 return None
         return self._pending.popleft()
+
+    def _size_read_timeout(self) -> None:
+        """One poll period, cut short to just past the moment a waiting partial packet goes
+        stale: without this the stale packet was dropped up to a poll period late (20 ms),
+        holding back the good packet behind it as long."""
+        wait = self._poll_s
+        expires = self._decoder.expires_at_s
+        if expires is not None:
+            wait = min(wait, max(expires - time.monotonic(), 0.0) + _EXPIRY_MARGIN_S)
+        if wait != self._ser.timeout:  # pyserial reconfigures the port on every set
+            self._ser.timeout = wait
 
     def _copy_decoder_counts(self) -> None:
         d = self._decoder.stats
