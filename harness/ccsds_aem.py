@@ -36,29 +36,14 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from astropy.time import Time
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation, Slerp
 
-from harness.ccsds_kvn import (
-    INERTIAL_FRAMES,
-    KV,
-    CcsdsFileError,
-    SegmentBuilder,
-    exact_offsets_s,
-    norm_name,
-    require_keywords,
-    segment_at,
-    segment_epochs,
-    segment_meta_times,
-    store_keyword,
-    utc_to_tt,
-)
+from harness import ccsds_kvn as kvn
 from harness.text_file import read_text_lines
 
 __all__ = [
@@ -94,25 +79,15 @@ _NUMBER = re.compile(r"^[+-]?(\d*)(?:\.(\d*))?(?:[eE]([+-]?\d+))?$")
 
 
 @dataclass(frozen=True, slots=True)
-class AemSegment:
+class AemSegment(kvn.KvnSegment):
     """A metadata block and its records; ``q_A2B`` scalar last, as the file means it."""
 
-    metadata: Mapping[str, str]
-    meta_line: int
-    comments: tuple[str, ...]
-    epochs: tuple[str, ...]
-    time: Time  # TT
-    useable: tuple[Time, Time]  # USEABLE_START/STOP_TIME, else START/STOP_TIME (TT)
     q_A2B: NDArray[np.float64]  # (n, 4) [Q1, Q2, Q3, QC]
-    lines: NDArray[np.int64]
 
     @property
-    def ref_frame_a(self) -> str:
-        return self.metadata["REF_FRAME_A"]
-
-    @property
-    def ref_frame_b(self) -> str:
-        return self.metadata["REF_FRAME_B"]
+    def ref_frames(self) -> tuple[str, str]:
+        """(REF_FRAME_A, REF_FRAME_B): the quaternions are "from A to B"."""
+        return self.metadata["REF_FRAME_A"], self.metadata["REF_FRAME_B"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -133,42 +108,38 @@ class AttitudeTable:
 
     def q_at(self, t_s: float) -> NDArray[np.float64]:
         """The attitude quaternion q_BN at ``t_s`` (the later segment at a shared endpoint)."""
-        piece = segment_at(self.pieces, t_s, self.source)
+        piece = kvn.segment_at(self.pieces, t_s, self.source)
         return np.asarray(piece.slerp([t_s]).as_quat()[0])
 
 
 @dataclass(frozen=True, slots=True)
-class Aem:
+class Aem(kvn.KvnMessage[AemSegment]):
     """A parsed AEM: ``version``, ``header`` keywords and ``segments``."""
-
-    version: str
-    header: Mapping[str, str]
-    segments: tuple[AemSegment, ...]
-    source: str
 
     def as_attitude_table(self, epoch: str | None = None) -> AttitudeTable:
         """Body attitude wrt the inertial frame; seconds from ``epoch`` (UTC ISO-8601) or,
         if None, from the first record."""
-        t0 = self.segments[0].time[0] if epoch is None else utc_to_tt(epoch)
+        t0 = self.segments[0].time[0] if epoch is None else kvn.utc_to_tt(epoch)
         ts, qs, pieces = [], [], []
         for seg in self.segments:
-            a_inertial = norm_name(seg.ref_frame_a) in INERTIAL_FRAMES
-            b_inertial = norm_name(seg.ref_frame_b) in INERTIAL_FRAMES
+            frame_a, frame_b = seg.ref_frames
+            a_inertial = kvn.norm_name(frame_a) in kvn.INERTIAL_FRAMES
+            b_inertial = kvn.norm_name(frame_b) in kvn.INERTIAL_FRAMES
             if a_inertial == b_inertial:
-                raise CcsdsFileError(
+                raise kvn.CcsdsFileError(
                     f"{self.source}:{seg.meta_line}: exactly one of REF_FRAME_A "
-                    f"({seg.ref_frame_a!r}) and REF_FRAME_B ({seg.ref_frame_b!r}) must be "
-                    f"inertial ({', '.join(INERTIAL_FRAMES)})"
+                    f"({frame_a!r}) and REF_FRAME_B ({frame_b!r}) must be "
+                    f"inertial ({', '.join(kvn.INERTIAL_FRAMES)})"
                 )
             if len(seg.epochs) < 2:
-                raise CcsdsFileError(
+                raise kvn.CcsdsFileError(
                     f"{self.source}:{seg.meta_line}: slerp needs at least 2 records per "
                     f"segment, got {len(seg.epochs)}"
                 )
             q = q_BN_from_ccsds(seg.q_A2B, inertial_is_a=a_inertial)
-            system = seg.metadata["TIME_SYSTEM"]
-            t = exact_offsets_s(seg.time, t0, system)
-            t_lo, t_hi = (float(exact_offsets_s(x, t0, system)) for x in seg.useable)
+            system = seg.time_system
+            t = kvn.exact_offsets_s(seg.time, t0, system)
+            t_lo, t_hi = (float(kvn.exact_offsets_s(x, t0, system)) for x in seg.useable)
             pieces.append(_Piece(t_lo, t_hi, Slerp(t, Rotation.from_quat(q))))
             ts.append(t)
             qs.append(q)
@@ -188,9 +159,10 @@ def q_BN_from_ccsds(q_A2B: ArrayLike, inertial_is_a: bool) -> NDArray[np.float64
 
 
 def read_aem(path: str | Path) -> Aem:
-    """Read and check a KVN AEM; breaches of the standard raise :class:`CcsdsFileError`."""
+    """Read and check a KVN AEM; breaches of the standard raise
+    :class:`~harness.ccsds_kvn.CcsdsFileError`."""
     p = Path(path)
-    return _parse(read_text_lines(p, CcsdsFileError, "AEM"), str(p))
+    return _parse(read_text_lines(p, kvn.CcsdsFileError, "AEM"), str(p))
 
 
 def _half_unit(cell: str) -> float:
@@ -202,99 +174,107 @@ def _half_unit(cell: str) -> float:
     return 0.5 * 10.0 ** (int(m.group(3) or 0) - decimals)
 
 
-class _Builder(SegmentBuilder):
+class _Builder(kvn.SegmentBuilder):
     def __init__(self, meta_line: int) -> None:
         super().__init__(meta_line)
         self.q: list[list[float]] = []
 
 
 def _parse(lines: list[str], src: str) -> Aem:
-    state = "start"
-    version = ""
-    header: dict[str, str] = {}
-    header_lines: dict[str, int] = {}
-    builders: list[_Builder] = []
-    cur: _Builder | None = None
-    for n, raw in enumerate(lines, start=1):
-        line = raw.strip()
-        if not line:
-            continue
-        if line.split(None, 1)[0] == "COMMENT":
-            if state not in ("header", "meta", "data_start"):
-                raise CcsdsFileError(
-                    f"{src}:{n}: COMMENT is allowed only at the start of the header, metadata "
-                    "or data section (504.0-B-2 6.10)"
-                )
-            if cur is not None:
-                cur.comments.append(line[7:].strip())
-            continue
-        m = KV.match(line)
-        if state == "start":
-            if not m or m.group(1) != "CCSDS_AEM_VERS" or m.group(2) not in _VERSIONS:
-                raise CcsdsFileError(
-                    f"{src}:{n}: an AEM must begin with 'CCSDS_AEM_VERS = 1.0' or '= 2.0', "
-                    f"got {line!r}"
-                )
-            version = m.group(2)
-            state = "header"
-        elif line == "META_START":
-            if state == "header":
-                require_keywords(header, header_lines, _HEADER[version][:2], src, n,
-                                 "the header")
-            elif state != "between":
-                raise CcsdsFileError(f"{src}:{n}: META_START inside an open {state} section")
-            cur = _Builder(n)
-            builders.append(cur)
-            state = "meta"
-        elif state == "header":
-            if not m or m.group(1) not in _HEADER[version]:
-                raise CcsdsFileError(
-                    f"{src}:{n}: expected an AEM {version} header keyword "
-                    f"({', '.join(_HEADER[version])}) or META_START, got {line!r}"
-                )
-            store_keyword(header, header_lines, m.group(1), m.group(2), src, n)
-        elif cur is None or state == "between":
-            raise CcsdsFileError(f"{src}:{n}: expected META_START, got {line!r}")
-        elif state == "meta":
-            if line == "META_STOP":
-                _check_meta(cur, version, src, n)
-                state = "meta_done"
-            elif not m or m.group(1) not in _MANDATORY[version] + _OPTIONAL[version]:
-                hint = (
-                    " (version 2.0 fixed the order to scalar last, A to B)"
-                    if m and m.group(1) in ("QUATERNION_TYPE", "ATTITUDE_DIR")
-                    else ""
-                )
-                raise CcsdsFileError(
-                    f"{src}:{n}: {line!r} is not an AEM {version} metadata keyword{hint}"
-                )
-            else:
-                cur.store_meta(m.group(1), m.group(2), src, n)
-        elif state == "meta_done":
-            if line != "DATA_START":
-                raise CcsdsFileError(
-                    f"{src}:{n}: expected DATA_START after META_STOP, got {line!r}"
-                )
-            state = "data_start"
-        elif line == "DATA_STOP":
-            if not cur.epochs:
-                raise CcsdsFileError(f"{src}:{n}: the data section has no records")
-            state = "between"
-        else:
-            _record(cur, version, line, src, n)
-            state = "data"
-    if state != "between":
-        raise CcsdsFileError(
-            f"{src}: the AEM ends inside a {state} section (expected ... DATA_STOP at the end)"
-        )
-    segments = tuple(_finish(b, src) for b in builders)
+    scan = _AemScan(src)
+    scan.scan(enumerate(lines, start=1))
+    segments = tuple(_finish(b, src) for b in scan.builders)
     for a, b in zip(segments, segments[1:], strict=False):
         if a.useable[1] > b.useable[0]:
-            raise CcsdsFileError(
+            raise kvn.CcsdsFileError(
                 f"{src}:{b.meta_line}: this segment's useable span starts before the previous "
                 f"one (line {a.meta_line}) ends (504.0-B-2 table 4-3, USEABLE_START_TIME)"
             )
-    return Aem(version, header, segments, src)
+    return Aem(scan.version, scan.header, segments, src)
+
+
+class _AemScan(kvn.KvnScan[_Builder]):
+    """The AEM's sections: start → header → (meta → meta_done → data_start → data →
+    between)…"""
+
+    def line(self, n: int, line: str) -> None:
+        if line.split(None, 1)[0] == "COMMENT":
+            if self.state not in ("header", "meta", "data_start"):
+                self.fail(
+                    n,
+                    "COMMENT is allowed only at the start of the header, metadata "
+                    "or data section (504.0-B-2 6.10)",
+                )
+            self.add_comment(line)
+            return
+        m = kvn.KV.match(line)
+        if self.state == "start":
+            if not m or m.group(1) != "CCSDS_AEM_VERS" or m.group(2) not in _VERSIONS:
+                self.fail(
+                    n, f"an AEM must begin with 'CCSDS_AEM_VERS = 1.0' or '= 2.0', got {line!r}"
+                )
+            self.version = m.group(2)
+            self.state = "header"
+        elif line == "META_START":
+            self._meta_start(n)
+        elif self.state == "header":
+            allowed = _HEADER[self.version]
+            if not m or m.group(1) not in allowed:
+                self.fail(
+                    n,
+                    f"expected an AEM {self.version} header keyword "
+                    f"({', '.join(allowed)}) or META_START, got {line!r}",
+                )
+            self.store_header(m.group(1), m.group(2), n)
+        elif not self.builders or self.state == "between":
+            self.fail(n, f"expected META_START, got {line!r}")
+        elif self.state == "meta":
+            self._meta(n, line, m, self.builders[-1])
+        else:
+            self._data(n, line, self.builders[-1])
+
+    def end(self) -> None:
+        if self.state != "between":
+            raise kvn.CcsdsFileError(
+                f"{self.src}: the AEM ends inside a {self.state} section (expected ... "
+                "DATA_STOP at the end)"
+            )
+
+    def _meta_start(self, n: int) -> None:
+        if self.state == "header":
+            self.require_header(_HEADER[self.version][:2], n)
+        elif self.state != "between":
+            self.fail(n, f"META_START inside an open {self.state} section")
+        self.builders.append(_Builder(n))
+        self.state = "meta"
+
+    def _meta(self, n: int, line: str, m: re.Match[str] | None, cur: _Builder) -> None:
+        version = self.version
+        if line == "META_STOP":
+            _check_meta(cur, version, self.src, n)
+            self.state = "meta_done"
+        elif not m or m.group(1) not in _MANDATORY[version] + _OPTIONAL[version]:
+            hint = (
+                " (version 2.0 fixed the order to scalar last, A to B)"
+                if m and m.group(1) in ("QUATERNION_TYPE", "ATTITUDE_DIR")
+                else ""
+            )
+            self.fail(n, f"{line!r} is not an AEM {version} metadata keyword{hint}")
+        else:
+            cur.store_meta(m.group(1), m.group(2), self.src, n)
+
+    def _data(self, n: int, line: str, cur: _Builder) -> None:
+        if self.state == "meta_done":
+            if line != "DATA_START":
+                self.fail(n, f"expected DATA_START after META_STOP, got {line!r}")
+            self.state = "data_start"
+        elif line == "DATA_STOP":
+            if not cur.epochs:
+                self.fail(n, "the data section has no records")
+            self.state = "between"
+        else:
+            _record(cur, self.version, line, self.src, n)
+            self.state = "data"
 
 
 def _check_meta(b: _Builder, version: str, src: str, n: int) -> None:
@@ -305,12 +285,12 @@ def _check_meta(b: _Builder, version: str, src: str, n: int) -> None:
     if "INTERPOLATION_METHOD" in b.meta and "INTERPOLATION_DEGREE" not in b.meta:
         missing.append("INTERPOLATION_DEGREE")
     if missing:
-        raise CcsdsFileError(
+        raise kvn.CcsdsFileError(
             f"{src}:{n}: the metadata block opened at line {b.meta_line} ends without the "
             f"mandatory keyword{'s' if len(missing) > 1 else ''} {', '.join(missing)}"
         )
     if kind not in _COLUMNS[version]:
-        raise CcsdsFileError(
+        raise kvn.CcsdsFileError(
             f"{src}:{b.meta_lines['ATTITUDE_TYPE']}: ATTITUDE_TYPE must be one of "
             f"{', '.join(_COLUMNS[version])} (quaternion types only), got "
             f"{b.meta['ATTITUDE_TYPE']!r}"
@@ -318,7 +298,7 @@ def _check_meta(b: _Builder, version: str, src: str, n: int) -> None:
     choices = (("QUATERNION_TYPE", ("FIRST", "LAST")), ("ATTITUDE_DIR", ("A2B", "B2A")))
     for key, allowed in choices:
         if key in b.meta and b.meta[key].upper() not in allowed:
-            raise CcsdsFileError(
+            raise kvn.CcsdsFileError(
                 f"{src}:{b.meta_lines[key]}: {key} must be {' or '.join(allowed)}, "
                 f"got {b.meta[key]!r}"
             )
@@ -329,23 +309,23 @@ def _record(b: _Builder, version: str, line: str, src: str, n: int) -> None:
     kind = b.meta["ATTITUDE_TYPE"].upper()
     want = _COLUMNS[version][kind]
     if len(cells) != want + 1:
-        raise CcsdsFileError(
+        raise kvn.CcsdsFileError(
             f"{src}:{n}: an {kind} record holds an epoch and {want} numbers, "
             f"got {len(cells)} fields: {line!r}"
         )
     try:
         vals = [float(c) for c in cells[1:]]
     except ValueError:
-        raise CcsdsFileError(f"{src}:{n}: a field is not a number: {line!r}") from None
+        raise kvn.CcsdsFileError(f"{src}:{n}: a field is not a number: {line!r}") from None
     if not all(math.isfinite(v) for v in vals):
-        raise CcsdsFileError(f"{src}:{n}: a field is not finite: {line!r}")
+        raise kvn.CcsdsFileError(f"{src}:{n}: a field is not finite: {line!r}")
     q = vals[:4]
     if b.meta.get("QUATERNION_TYPE", "LAST").upper() == "FIRST":
         q = [q[1], q[2], q[3], q[0]]
     norm = math.sqrt(sum(c * c for c in q))
     tol = max(_NORM_TOL_FLOOR, sum(_half_unit(c) for c in cells[1:5]))
     if abs(norm - 1.0) > tol:
-        raise CcsdsFileError(
+        raise kvn.CcsdsFileError(
             f"{src}:{n}: the quaternion {cells[1:5]} has norm {norm:.9g}; a rotation "
             f"quaternion must be unit to within {tol:.2g} (its written precision)"
         )
@@ -357,18 +337,10 @@ def _record(b: _Builder, version: str, line: str, src: str, n: int) -> None:
 
 
 def _finish(b: _Builder, src: str) -> AemSegment:
-    mt = segment_meta_times(b, src)
-    t, _ = segment_epochs(b, mt, src, "epochs must increase and not repeat within a segment "
+    mt = kvn.segment_meta_times(b, src)
+    t, _ = kvn.segment_epochs(b, mt, src, "epochs must increase and not repeat within a segment "
                           "(4.2.4.8.1); {later} follows {earlier}")
-    useable = (mt.get("USEABLE_START_TIME", mt["START_TIME"]),
-               mt.get("USEABLE_STOP_TIME", mt["STOP_TIME"]))
     return AemSegment(
-        metadata=dict(b.meta),
-        meta_line=b.meta_line,
-        comments=tuple(b.comments),
-        epochs=tuple(b.epochs),
-        time=t,
-        useable=useable,
+        **b.segment_fields(t, mt),
         q_A2B=np.asarray(b.q, dtype=np.float64),
-        lines=np.asarray(b.lines, dtype=np.int64),
     )

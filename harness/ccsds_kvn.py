@@ -15,10 +15,11 @@ from __future__ import annotations
 
 import re
 import warnings
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
+from dataclasses import dataclass
 from datetime import date
-from typing import Protocol, TypeVar
+from typing import Generic, NoReturn, Protocol, TypedDict, TypeVar
 
 import numpy as np
 from astropy import units as u
@@ -30,7 +31,11 @@ __all__ = [
     "INERTIAL_FRAMES",
     "KV",
     "CcsdsFileError",
+    "KvnMessage",
+    "KvnSegment",
+    "KvnScan",
     "SegmentBuilder",
+    "SegmentFields",
     "exact_offsets_s",
     "future_utc_ok",
     "norm_name",
@@ -207,6 +212,18 @@ def require_keywords(
         )
 
 
+class SegmentFields(TypedDict):
+    """:class:`KvnSegment`'s fields, as :meth:`SegmentBuilder.segment_fields` gives them."""
+
+    metadata: Mapping[str, str]
+    meta_line: int
+    comments: tuple[str, ...]
+    epochs: tuple[str, ...]
+    time: Time
+    lines: NDArray[np.int64]
+    useable: tuple[Time, Time]
+
+
 class SegmentBuilder:
     """One segment while a message is scanned: its metadata keywords (with their lines),
     comments, and the epoch and line of each data record (a reader adds its values)."""
@@ -222,6 +239,102 @@ class SegmentBuilder:
     def store_meta(self, key: str, value: str, src: str, n: int) -> None:
         """A metadata keyword; given twice or without a value is an error at line ``n``."""
         store_keyword(self.meta, self.meta_lines, key, value, src, n)
+
+    def segment_fields(self, time: Time, meta_times: Mapping[str, Time]) -> SegmentFields:
+        """The :class:`KvnSegment` fields of the segment scanned: its epochs are ``time``,
+        its metadata times ``meta_times`` (:func:`segment_meta_times`); the useable span is
+        USEABLE_START/STOP_TIME where given, else START/STOP_TIME (502.0 5.2.4.4, 504.0
+        table 4-3)."""
+        mt = meta_times
+        return SegmentFields(
+            metadata=dict(self.meta),
+            meta_line=self.meta_line,
+            comments=tuple(self.comments),
+            epochs=tuple(self.epochs),
+            time=time,
+            lines=np.asarray(self.lines, dtype=np.int64),
+            useable=(
+                mt.get("USEABLE_START_TIME", mt["START_TIME"]),
+                mt.get("USEABLE_STOP_TIME", mt["STOP_TIME"]),
+            ),
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class KvnSegment:
+    """What every segment holds: its metadata keywords, the line of its META_START, its
+    comments, the data records' epochs as written, the epochs on the TT scale (``time``)
+    and each record's line."""
+
+    metadata: Mapping[str, str]
+    meta_line: int
+    comments: tuple[str, ...]
+    epochs: tuple[str, ...]
+    time: Time  # TT
+    lines: NDArray[np.int64]  # file line of each data record
+    useable: tuple[Time, Time]  # USEABLE_START/STOP_TIME, else START/STOP_TIME (TT)
+
+    @property
+    def time_system(self) -> str:
+        return self.metadata["TIME_SYSTEM"]
+
+
+_Seg = TypeVar("_Seg", bound=KvnSegment)
+
+
+@dataclass(frozen=True, slots=True)
+class KvnMessage(Generic[_Seg]):
+    """A parsed message: ``version``, ``header`` keywords and ``segments``, from ``source``."""
+
+    version: str
+    header: Mapping[str, str]
+    segments: tuple[_Seg, ...]
+    source: str
+
+
+_B = TypeVar("_B", bound=SegmentBuilder)
+
+
+class KvnScan(Generic[_B]):
+    """One pass over a KVN message's numbered lines: the section it is in (``state``), the
+    version, the header keywords and one builder per segment. A reader writes :meth:`line`
+    (one non-blank, stripped line) and :meth:`end` (the checks once the lines run out)."""
+
+    def __init__(self, src: str) -> None:
+        self.src = src
+        self.state = "start"
+        self.version = ""
+        self.header: dict[str, str] = {}
+        self.header_lines: dict[str, int] = {}
+        self.builders: list[_B] = []
+
+    def scan(self, lines: Iterable[tuple[int, str]]) -> None:
+        for n, raw in lines:
+            line = raw.strip()
+            if line:  # blank lines carry nothing
+                self.line(n, line)
+        self.end()
+
+    def line(self, n: int, line: str) -> None:
+        raise NotImplementedError
+
+    def end(self) -> None:
+        raise NotImplementedError
+
+    def fail(self, n: int, text: str) -> NoReturn:
+        """Refuse the message at line ``n``: ``text`` says what was expected and what came."""
+        raise CcsdsFileError(f"{self.src}:{n}: {text}")
+
+    def add_comment(self, line: str) -> None:
+        """A COMMENT line belongs to the open segment (header comments are not kept)."""
+        if self.builders:
+            self.builders[-1].comments.append(line[7:].strip())
+
+    def store_header(self, key: str, value: str, n: int) -> None:
+        store_keyword(self.header, self.header_lines, key, value, self.src, n)
+
+    def require_header(self, keys: tuple[str, ...], n: int) -> None:
+        require_keywords(self.header, self.header_lines, keys, self.src, n, "the header")
 
 
 class _SegmentText(Protocol):

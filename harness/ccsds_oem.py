@@ -68,6 +68,9 @@ from harness.ccsds_kvn import (
     INERTIAL_FRAMES,
     KV,
     CcsdsFileError,
+    KvnMessage,
+    KvnScan,
+    KvnSegment,
     SegmentBuilder,
     exact_offsets_s,
     future_utc_ok,
@@ -77,7 +80,6 @@ from harness.ccsds_kvn import (
     segment_at,
     segment_epochs,
     segment_meta_times,
-    store_keyword,
     to_yday,
     utc_to_tt,
 )
@@ -147,19 +149,13 @@ class OemCovariance:
 
 
 @dataclass(frozen=True, slots=True)
-class OemSegment:
+class OemSegment(KvnSegment):
     """A metadata block and its ephemeris lines; ``time`` is the epochs on the TT scale."""
 
-    metadata: Mapping[str, str]
     meta_times: Mapping[str, Time]  # START/STOP/USEABLE_* times (TT) of the metadata
-    meta_line: int
-    comments: tuple[str, ...]
-    epochs: tuple[str, ...]
-    time: Time
     r_km: NDArray[np.float64]  # (n, 3)
     v_km_s: NDArray[np.float64]  # (n, 3)
     a_km_s2: NDArray[np.float64]  # (n, 3); NaN where a line carries no accelerations
-    lines: NDArray[np.int64]  # file line of each ephemeris record
     covariances: tuple[OemCovariance, ...]
 
     @property
@@ -171,10 +167,6 @@ class OemSegment:
         return self.metadata["REF_FRAME"]
 
     @property
-    def time_system(self) -> str:
-        return self.metadata["TIME_SYSTEM"]
-
-    @property
     def interpolation(self) -> str | None:
         m = self.metadata.get("INTERPOLATION")
         return m.upper() if m else None
@@ -183,13 +175,6 @@ class OemSegment:
     def interpolation_degree(self) -> int | None:
         d = self.metadata.get("INTERPOLATION_DEGREE")
         return int(d) if d else None
-
-    def useable_span(self) -> tuple[Time, Time]:
-        """USEABLE_START/STOP_TIME (TT) where given, else START/STOP_TIME (5.2.4.4)."""
-        return (
-            _meta_time(self, "USEABLE_START_TIME", "START_TIME"),
-            _meta_time(self, "USEABLE_STOP_TIME", "STOP_TIME"),
-        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -263,13 +248,8 @@ class OemTrajectory(Trajectory):
 
 
 @dataclass(frozen=True, slots=True)
-class Oem:
+class Oem(KvnMessage[OemSegment]):
     """A parsed OEM: ``version``, ``header`` keywords and ``segments``."""
-
-    version: str
-    header: Mapping[str, str]
-    segments: tuple[OemSegment, ...]
-    source: str
 
     def as_trajectory(self, epoch: str | None = None, center: str | None = None) -> OemTrajectory:
         """The spacecraft's states relative to the segments' centre, as seconds from ``epoch``.
@@ -304,7 +284,7 @@ class Oem:
         pieces = []
         system = self.segments[0].time_system
         for seg in self.segments:
-            start, stop = seg.useable_span()
+            start, stop = seg.useable
             t = exact_offsets_s(seg.time, t0, system)
             method = seg.interpolation or "HERMITE"
             nodes = _nodes_needed(method, seg.interpolation_degree)
@@ -370,10 +350,6 @@ def _nodes_needed(method: str, degree: int | None) -> int:
     return max(2, math.ceil(((degree or 3) + 1) / 2))
 
 
-def _meta_time(seg: OemSegment, key: str, fallback: str) -> Time:
-    return seg.meta_times[key] if key in seg.meta_times else seg.meta_times[fallback]
-
-
 class _Builder(SegmentBuilder):
     """Collects one segment while the file is scanned (mutable; frozen into OemSegment)."""
 
@@ -384,126 +360,132 @@ class _Builder(SegmentBuilder):
 
 
 def _parse(lines: Sequence[tuple[int, str]], src: str, max_step_ratio: float | None) -> Oem:
-    state = "start"
-    version = ""
-    header: dict[str, str] = {}
-    header_lines: dict[str, int] = {}
-    segs: list[_Builder] = []
-    cur: _Builder | None = None
-    cov: dict[str, Any] | None = None
-    for n, raw in lines:
-        line = raw.strip()
-        if not line:
-            continue
-        word = line.split(None, 1)[0]
-        if word == "COMMENT" and state != "start":  # before the version line: refused below
-            if cur is not None:
-                cur.comments.append(line[7:].strip())
-            continue
-        if state == "start":
-            m = KV.match(line)
-            if not m or m.group(1) != "CCSDS_OEM_VERS":
-                raise CcsdsFileError(
-                    f"{src}:{n}: an OEM must begin with 'CCSDS_OEM_VERS = x.y', got {line!r}"
-                )
-            version = m.group(2)
-            if version not in _VERSIONS:
-                raise CcsdsFileError(
-                    f"{src}:{n}: CCSDS_OEM_VERS must be one of {', '.join(_VERSIONS)}, "
-                    f"got {version!r}"
-                )
-            state = "header"
-            continue
-        if line == "META_START":
-            if state == "header":
-                require_keywords(header, header_lines, _HEADER_MANDATORY, src, n, "the header")
-            elif state in ("meta", "cov"):
-                raise CcsdsFileError(
-                    f"{src}:{n}: META_START inside an open {state} block (opened at line "
-                    f"{cur.meta_line if cur and state == 'meta' else cov and cov['line']})"
-                )
-            elif cur is not None and not cur.rows:
-                raise CcsdsFileError(
-                    f"{src}:{n}: the segment opened at line {cur.meta_line} has no ephemeris lines"
-                )
-            cur = _Builder(n)
-            segs.append(cur)
-            state = "meta"
-            continue
-        if state == "header":
-            m = KV.match(line)
-            if not m:
-                raise CcsdsFileError(
-                    f"{src}:{n}: expected 'KEYWORD = value' or META_START, got {line!r}"
-                )
-            key = m.group(1)
-            allowed = _HEADER_MANDATORY + (_HEADER_OPTIONAL if version == "3.0" else ())
-            if key not in allowed:
-                raise CcsdsFileError(
-                    f"{src}:{n}: {key} is not an OEM {version} header keyword "
-                    f"(expected one of {', '.join(allowed)})"
-                )
-            store_keyword(header, header_lines, key, m.group(2), src, n)
-            continue
-        assert cur is not None
-        if state == "meta":
-            if line == "META_STOP":
-                _check_meta(cur, src, n)
-                state = "data"
-                continue
-            m = KV.match(line)
-            if not m:
-                raise CcsdsFileError(
-                    f"{src}:{n}: expected 'KEYWORD = value' or META_STOP in the metadata block "
-                    f"opened at line {cur.meta_line}, got {line!r}"
-                )
-            if m.group(1) not in _META_MANDATORY + _META_OPTIONAL:
-                raise CcsdsFileError(
-                    f"{src}:{n}: {m.group(1)} is not an OEM metadata keyword (5.2.3.2)"
-                )
-            cur.store_meta(m.group(1), m.group(2), src, n)
-            continue
-        if state == "cov":
-            cov = _cov_line(cov, cur, line, src, n)
-            if cov is None:
-                state = "after_cov"
-            continue
-        if line == "COVARIANCE_START":
-            if state == "after_cov":
-                raise CcsdsFileError(
-                    f"{src}:{n}: a segment may hold one covariance block (5.2.5.1)"
-                )
-            cov = {"line": n, "epoch": None, "frame": None, "rows": [], "mline": n}
-            state = "cov"
-            continue
-        if state == "after_cov":
-            raise CcsdsFileError(
-                f"{src}:{n}: ephemeris lines after a covariance block need a new META_START "
-                f"(5.2.4.6), got {line!r}"
-            )
-        if KV.match(line) or line in ("META_STOP", "COVARIANCE_STOP"):
-            raise CcsdsFileError(
-                f"{src}:{n}: keyword line {line!r} inside the ephemeris data of the segment "
-                f"opened at line {cur.meta_line}"
-            )
-        _data_line(cur, line, src, n)
-    if state in ("start", "header"):
-        raise CcsdsFileError(f"{src}: the OEM has no segment (no META_START)")
-    if state == "meta" and cur is not None:
-        raise CcsdsFileError(
-            f"{src}: the metadata block opened at line {cur.meta_line} has no META_STOP"
-        )
-    if state == "cov" and cov is not None:
-        raise CcsdsFileError(
-            f"{src}: the covariance block opened at line {cov['line']} has no COVARIANCE_STOP"
-        )
-    segments = tuple(_finish(b, src, max_step_ratio) for b in segs)
+    scan = _OemScan(src)
+    scan.scan(lines)
+    segments = tuple(_finish(b, src, max_step_ratio) for b in scan.builders)
     _check_between(segments, src)
-    return Oem(version=version, header=dict(header), segments=segments, source=src)
+    return Oem(version=scan.version, header=dict(scan.header), segments=segments, source=src)
 
 
+class _OemScan(KvnScan[_Builder]):
+    """The OEM's sections: start → header → (meta → data [→ cov → after_cov])…"""
 
+    def __init__(self, src: str) -> None:
+        super().__init__(src)
+        self.cov: dict[str, Any] | None = None
 
+    def line(self, n: int, line: str) -> None:
+        if line.split(None, 1)[0] == "COMMENT" and self.state != "start":
+            self.add_comment(line)  # before the version line: refused by _version
+        elif self.state == "start":
+            self._version(n, line)
+        elif line == "META_START":
+            self._meta_start(n)
+        elif self.state == "header":
+            self._header(n, line)
+        elif self.state == "meta":
+            self._meta(n, line, self.builders[-1])
+        elif self.state == "cov":
+            self.cov = _cov_line(self.cov, self.builders[-1], line, self.src, n)
+            if self.cov is None:
+                self.state = "after_cov"
+        else:
+            self._data(n, line, self.builders[-1])
+
+    def end(self) -> None:
+        src = self.src
+        if self.state in ("start", "header"):
+            raise CcsdsFileError(f"{src}: the OEM has no segment (no META_START)")
+        if self.state == "meta":
+            raise CcsdsFileError(
+                f"{src}: the metadata block opened at line {self.builders[-1].meta_line} has "
+                "no META_STOP"
+            )
+        if self.state == "cov" and self.cov is not None:
+            raise CcsdsFileError(
+                f"{src}: the covariance block opened at line {self.cov['line']} has no "
+                "COVARIANCE_STOP"
+            )
+
+    def _version(self, n: int, line: str) -> None:
+        m = KV.match(line)
+        if not m or m.group(1) != "CCSDS_OEM_VERS":
+            self.fail(n, f"an OEM must begin with 'CCSDS_OEM_VERS = x.y', got {line!r}")
+        self.version = m.group(2)
+        if self.version not in _VERSIONS:
+            self.fail(
+                n, f"CCSDS_OEM_VERS must be one of {', '.join(_VERSIONS)}, got {self.version!r}"
+            )
+        self.state = "header"
+
+    def _meta_start(self, n: int) -> None:
+        if self.state == "header":
+            self.require_header(_HEADER_MANDATORY, n)
+        elif self.state in ("meta", "cov"):
+            opened = self.builders[-1].meta_line if self.state == "meta" else self.cov_line
+            self.fail(n, f"META_START inside an open {self.state} block (opened at line {opened})")
+        elif self.builders and not self.builders[-1].rows:
+            self.fail(
+                n,
+                f"the segment opened at line {self.builders[-1].meta_line} has no ephemeris lines",
+            )
+        self.builders.append(_Builder(n))
+        self.state = "meta"
+
+    @property
+    def cov_line(self) -> int | None:
+        return self.cov["line"] if self.cov else None
+
+    def _header(self, n: int, line: str) -> None:
+        m = KV.match(line)
+        if not m:
+            self.fail(n, f"expected 'KEYWORD = value' or META_START, got {line!r}")
+        key = m.group(1)
+        allowed = _HEADER_MANDATORY + (_HEADER_OPTIONAL if self.version == "3.0" else ())
+        if key not in allowed:
+            self.fail(
+                n,
+                f"{key} is not an OEM {self.version} header keyword "
+                f"(expected one of {', '.join(allowed)})",
+            )
+        self.store_header(key, m.group(2), n)
+
+    def _meta(self, n: int, line: str, cur: _Builder) -> None:
+        if line == "META_STOP":
+            _check_meta(cur, self.src, n)
+            self.state = "data"
+            return
+        m = KV.match(line)
+        if not m:
+            self.fail(
+                n,
+                "expected 'KEYWORD = value' or META_STOP in the metadata block "
+                f"opened at line {cur.meta_line}, got {line!r}",
+            )
+        if m.group(1) not in _META_MANDATORY + _META_OPTIONAL:
+            self.fail(n, f"{m.group(1)} is not an OEM metadata keyword (5.2.3.2)")
+        cur.store_meta(m.group(1), m.group(2), self.src, n)
+
+    def _data(self, n: int, line: str, cur: _Builder) -> None:
+        if line == "COVARIANCE_START":
+            if self.state == "after_cov":
+                self.fail(n, "a segment may hold one covariance block (5.2.5.1)")
+            self.cov = {"line": n, "epoch": None, "frame": None, "rows": [], "mline": n}
+            self.state = "cov"
+        elif self.state == "after_cov":
+            self.fail(
+                n,
+                "ephemeris lines after a covariance block need a new META_START "
+                f"(5.2.4.6), got {line!r}",
+            )
+        elif KV.match(line) or line in ("META_STOP", "COVARIANCE_STOP"):
+            self.fail(
+                n,
+                f"keyword line {line!r} inside the ephemeris data of the segment "
+                f"opened at line {cur.meta_line}",
+            )
+        else:
+            _data_line(cur, line, self.src, n)
 
 
 def _check_meta(b: _Builder, src: str, n: int) -> None:
@@ -646,16 +628,11 @@ def _finish(b: _Builder, src: str, max_step_ratio: float | None) -> OemSegment:
             )
     a = np.asarray(b.rows, dtype=np.float64)
     return OemSegment(
-        metadata=dict(b.meta),
+        **b.segment_fields(t, mt),
         meta_times=mt,
-        meta_line=b.meta_line,
-        comments=tuple(b.comments),
-        epochs=tuple(b.epochs),
-        time=t,
         r_km=a[:, 0:3],
         v_km_s=a[:, 3:6],
         a_km_s2=a[:, 6:9],
-        lines=np.asarray(b.lines, dtype=np.int64),
         covariances=tuple(b.covs),
     )
 
@@ -670,7 +647,7 @@ def _check_between(segments: tuple[OemSegment, ...], src: str) -> None:
                 f"(5.2.4.5), got {seg.time_system!r}"
             )
     for a, b in zip(segments, segments[1:], strict=False):
-        if a.useable_span()[1] > b.useable_span()[0]:
+        if a.useable[1] > b.useable[0]:
             raise CcsdsFileError(
                 f"{src}:{b.meta_line}: this segment's useable span starts before the previous "
                 f"segment's (line {a.meta_line}) ends; consecutive useable spans must not "

@@ -71,7 +71,7 @@ def test_g4_example_v2() -> None:
     aem = read_aem(DATA / "aem_v2_g4.aem")
     s1, s2 = aem.segments
     assert aem.version == "2.0" and aem.header["MESSAGE_ID"] == "A7015Z3"
-    assert (s1.ref_frame_a, s1.ref_frame_b) == ("EME2000", "SC_BODY_1")
+    assert s1.ref_frames == ("EME2000", "SC_BODY_1")
     assert_allclose(s1.q_A2B[0], G4_FIRST)
     assert_allclose(s2.q_A2B[-1], [-0.25485, 0.58745, -0.36845, 0.67394])
     assert s2.comments == ("This block begins after trajectory correction maneuver TCM-3.",)
