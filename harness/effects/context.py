@@ -18,6 +18,7 @@ from __future__ import annotations
 import functools
 import math
 from functools import cached_property
+from typing import Generic, TypeVar, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -42,6 +43,8 @@ from renderer.scene import Scene
 from renderer.tail import TailConfig, field_within_join_radius, tail_peak_radiance
 
 __all__ = ["BoundSource", "FrameContext", "half_step_radiance"]
+
+_T = TypeVar("_T")
 
 
 @functools.lru_cache(maxsize=8)
@@ -82,6 +85,17 @@ class BoundSource:
         return expected_grains_in_frame(frame.scene, frame.exposure_s, sigma)
 
 
+class _Input(Generic[_T]):
+    """A :class:`FrameContext` attribute that reads the frame's :class:`EffectContext`
+    field of the same name (read-only, like the frozen inputs themselves)."""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, ctx: FrameContext, owner: type | None = None) -> _T:
+        return cast(_T, getattr(ctx.inputs, self.name))
+
+
 class FrameContext:
     """One frame as the models see it (module docstring)."""
 
@@ -94,41 +108,15 @@ class FrameContext:
         self._grains: dict[float, float] = {}
 
     # ---------------------------------------------------------------- the inputs
-    @property
-    def scene(self) -> Scene:
-        return self.inputs.scene
-
-    @property
-    def camera_model(self) -> CameraModel:
-        return self.inputs.camera_model
-
-    @property
-    def exposure_s(self) -> float:
-        return self.inputs.exposure_s
-
-    @property
-    def budget(self) -> ErrorBudget:
-        return self.inputs.budget
-
-    @property
-    def omega(self) -> NDArray[np.float64]:
-        return self.inputs.omega
-
-    @property
-    def display(self) -> DisplayModel | None:
-        return self.inputs.display
-
-    @property
-    def frame_interval_s(self) -> float:
-        return self.inputs.frame_interval_s
-
-    @property
-    def dust(self) -> DustImpactParams | None:
-        return self.inputs.dust
-
-    @property
-    def spacecraft(self) -> SpacecraftParams:
-        return self.inputs.spacecraft
+    scene = _Input[Scene]()
+    camera_model = _Input[CameraModel]()
+    exposure_s = _Input[float]()
+    budget = _Input[ErrorBudget]()
+    omega = _Input[NDArray[np.float64]]()
+    display = _Input[DisplayModel | None]()
+    frame_interval_s = _Input[float]()
+    dust = _Input[DustImpactParams | None]()
+    spacecraft = _Input[SpacecraftParams]()
 
     @cached_property
     def dn_per_radiance(self) -> float:

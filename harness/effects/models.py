@@ -60,6 +60,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -93,12 +94,15 @@ _MS_PER_64K = {
     "noise": 5.0,
     "display_quantisation": 3.0,
     "dust_impacts": 0.5,
+    "noise.dark": 0.2,
+    "noise.hot_pixels": 0.2,
+    # Measured at 128² on the development machine (tests/… and docs/accuracy_and_cost.md
+    # give the 1024² figures): a tail-map refresh (its 256² sky-plane grid, independent of
+    # the image size; a cached map costs one resampling, ~ the smear step's cost) and the
+    # grains' sampling + streaks per 64k px.
+    "tail": 340.0,
+    "grains": 5.0,
 }
-# Measured at 128² on the development machine (tests/… and docs/accuracy_and_cost.md give
-# the 1024² figures): a tail-map refresh (its 256² sky-plane grid, independent of the image
-# size) and the grains' sampling + streaks per 64k px.
-_TAIL_REFRESH_MS = 340.0
-_GRAINS_MS_PER_64K = 5.0
 _UNRESOLVED_BELOW_PX = 1.5  # renderer.nucleus.render_nucleus's default
 # Share of the DN budget the adaptive coma grid may use: the rest stays for the other
 # skipped effects (each is judged against the whole budget alone, but those skipped in the
@@ -106,29 +110,57 @@ _UNRESOLVED_BELOW_PX = 1.5  # renderer.nucleus.render_nucleus's default
 COMA_GRID_SHARE = 0.5
 
 
+@dataclass(frozen=True, slots=True)
 class EffectModel:
     """What the planner asks of every effect: its cost, its bounds and why.
 
-    ``name`` is the Effects field or a sub-term such as ``noise.dark``. A subclass sets
-    ``name`` and writes :meth:`bound_dn` and :meth:`basis`; :meth:`bound_px` is None (an
-    additive layer) unless it moves a centroid, and :meth:`cost_ms` is ``ms_per_64k``
-    scaled by the pixel count (``per_pixel``) or flat.
+    ``name`` is the Effects field or a sub-term such as ``noise.dark``. A subclass names
+    itself in its class line (``class PsfModel(EffectModel, name="psf", per_pixel=True)``)
+    and writes ``_dn`` (the pixel bound) and ``_basis`` (the sentence); ``_px`` (the centroid
+    bound) only if the effect moves a centroid (None: an additive layer), and :meth:`idle`
+    if the effect can do nothing in some frames: then both bounds are 0 and the basis is
+    the reason. :meth:`cost_ms` is the name's ``_MS_PER_64K`` entry scaled by the pixel
+    count (``per_pixel``) or flat.
     """
 
-    name: str = ""
-    ms_per_64k: float = math.nan
-    per_pixel: bool = False
+    name: ClassVar[str] = ""
+    ms_per_64k: ClassVar[float] = math.nan
+    per_pixel: ClassVar[bool] = False
+
+    def __init_subclass__(cls, name: str | None = None, per_pixel: bool = False) -> None:
+        super(EffectModel, cls).__init_subclass__()  # the slotted class, not the original
+        if name is not None:
+            cls.name = name
+            cls.ms_per_64k = _MS_PER_64K.get(name, math.nan)
+            cls.per_pixel = per_pixel
 
     def cost_ms(self, ctx: FrameContext) -> float:
         return self.ms_per_64k * (ctx.pixel_scale if self.per_pixel else 1.0)
 
-    def bound_dn(self, ctx: FrameContext) -> float:
-        raise NotImplementedError(f"{type(self).__name__} has no bound_dn")
-
-    def bound_px(self, ctx: FrameContext) -> float | None:
+    def idle(self, ctx: FrameContext) -> str | None:
+        """Why the effect changes nothing in this frame, or None when it may."""
         return None
 
+    def bound_dn(self, ctx: FrameContext) -> float:
+        """Largest change [DN] the effect makes to any pixel of the expected image."""
+        return 0.0 if self.idle(ctx) else self._dn(ctx)
+
+    def bound_px(self, ctx: FrameContext) -> float | None:
+        """Largest centroid shift [px]; None for an additive layer (measured, not claimed)."""
+        px = self._px(ctx)
+        return 0.0 if px is not None and self.idle(ctx) else px
+
     def basis(self, ctx: FrameContext) -> str:
+        """The physics behind the bound, in a sentence."""
+        return self.idle(ctx) or self._basis(ctx)
+
+    def _dn(self, ctx: FrameContext) -> float:
+        raise NotImplementedError(f"{type(self).__name__} has no bound_dn")
+
+    def _px(self, ctx: FrameContext) -> float | None:
+        return None
+
+    def _basis(self, ctx: FrameContext) -> str:
         raise NotImplementedError(f"{type(self).__name__} has no basis")
 
 
@@ -136,15 +168,16 @@ def _fmt(x: float) -> str:
     return f"{x:.3g}"
 
 
-@dataclass(frozen=True, slots=True)
-class StarsModel(EffectModel):
-    name: str = "stars"
-    ms_per_64k: float = _MS_PER_64K["stars"]
+def _dark_dn(ctx: FrameContext, rate_e_s: float) -> float:
+    """The mean signal [DN] of a dark rate [e⁻/s] over the exposure (a bias, not noise)."""
+    return rate_e_s * ctx.exposure_s / ctx.camera_model.gain_e_per_dn
 
-    def bound_dn(self, ctx: FrameContext) -> float:
+
+class StarsModel(EffectModel, name="stars"):
+    def _dn(self, ctx: FrameContext) -> float:
         return ctx.star_peak_dn
 
-    def basis(self, ctx: FrameContext) -> str:
+    def _basis(self, ctx: FrameContext) -> str:
         if ctx.n_stars == 0:
             return "no catalogue star brighter than the limit is in the field"
         return (
@@ -153,73 +186,58 @@ class StarsModel(EffectModel):
         )
 
 
-@dataclass(frozen=True, slots=True)
-class AberrationModel(EffectModel):
-    name: str = "aberration"
-    ms_per_64k: float = _MS_PER_64K["aberration"]
+class AberrationModel(EffectModel, name="aberration"):
+    def idle(self, ctx: FrameContext) -> str | None:
+        if ctx.decided.get("stars", True):
+            return None
+        return "the stars are off, and aberration moves only stars"
 
-    def _shift_px(self, ctx: FrameContext) -> float:
+    def _px(self, ctx: FrameContext) -> float:
         v = float(np.linalg.norm(ctx.scene.pose.v_CN_N_km_s))
         return v / C_LIGHT_KM_S / ctx.scene.camera.ifov_rad
 
-    def bound_dn(self, ctx: FrameContext) -> float:
-        if not ctx.decided.get("stars", True):
-            return 0.0
-        shift = self._shift_px(ctx) / ctx.scene.stars.psf_sigma_px
-        return ctx.star_peak_dn * min(1.0, shift)
+    def _dn(self, ctx: FrameContext) -> float:
+        return ctx.star_peak_dn * min(1.0, self._px(ctx) / ctx.scene.stars.psf_sigma_px)
 
-    def bound_px(self, ctx: FrameContext) -> float | None:
-        return self._shift_px(ctx) if ctx.decided.get("stars", True) else 0.0
-
-    def basis(self, ctx: FrameContext) -> str:
-        if not ctx.decided.get("stars", True):
-            return "the stars are off, and aberration moves only stars"
+    def _basis(self, ctx: FrameContext) -> str:
         v = float(np.linalg.norm(ctx.scene.pose.v_CN_N_km_s))
         return (
-            f"v/c at {v:.3g} km/s moves the stars by up to {_fmt(self._shift_px(ctx))} px "
-            f"({ctx.scene.camera.ifov_rad * 206264.806:.3g}″ pixels)"
+            f"v/c at {v:.3g} km/s moves the stars by up to {_fmt(self._px(ctx))} px "
+            f"({math.degrees(ctx.scene.camera.ifov_rad) * 3600.0:.3g}″ pixels)"
         )
 
 
-@dataclass(frozen=True, slots=True)
-class NucleusMeshModel(EffectModel):
-    name: str = "nucleus_mesh"
-
+class NucleusMeshModel(EffectModel, name="nucleus_mesh"):
     def cost_ms(self, ctx: FrameContext) -> float:
         return _MS_PER_64K["nucleus_mesh"] if ctx.scene.comet.nucleus.shape == "mesh" else 5.0
 
-    def _disc_anyway(self, ctx: FrameContext) -> bool:
-        return ctx.geometry.bounding_diameter_px < _UNRESOLVED_BELOW_PX
-
-    def bound_dn(self, ctx: FrameContext) -> float:
-        return 0.0 if self._disc_anyway(ctx) else ctx.nucleus_peak_dn
-
-    def bound_px(self, ctx: FrameContext) -> float | None:
-        return 0.0 if self._disc_anyway(ctx) else ctx.geometry.bounding_diameter_px / 2
-
-    def basis(self, ctx: FrameContext) -> str:
-        g = ctx.geometry
-        if self._disc_anyway(ctx):
-            return (
-                f"the nucleus spans {g.bounding_diameter_px:.3g} px (< {_UNRESOLVED_BELOW_PX} "
-                "px), which the renderer draws as its flux-equivalent disc either way"
-            )
+    def idle(self, ctx: FrameContext) -> str | None:
+        d_px = ctx.geometry.bounding_diameter_px
+        if d_px >= _UNRESOLVED_BELOW_PX:
+            return None
         return (
-            f"the nucleus spans {g.bounding_diameter_px:.3g} px and peaks at up to "
+            f"the nucleus spans {d_px:.3g} px (< {_UNRESOLVED_BELOW_PX} "
+            "px), which the renderer draws as its flux-equivalent disc either way"
+        )
+
+    def _dn(self, ctx: FrameContext) -> float:
+        return ctx.nucleus_peak_dn
+
+    def _px(self, ctx: FrameContext) -> float:
+        return ctx.geometry.bounding_diameter_px / 2
+
+    def _basis(self, ctx: FrameContext) -> str:
+        return (
+            f"the nucleus spans {ctx.geometry.bounding_diameter_px:.3g} px and peaks at up to "
             f"{_fmt(ctx.nucleus_peak_dn)} DN"
         )
 
 
-@dataclass(frozen=True, slots=True)
-class ShadowModel(EffectModel):
-    name: str = "shadow"
-    ms_per_64k: float = _MS_PER_64K["shadow"]
-    per_pixel: bool = True
-
-    def bound_dn(self, ctx: FrameContext) -> float:
+class ShadowModel(EffectModel, name="shadow", per_pixel=True):
+    def _dn(self, ctx: FrameContext) -> float:
         return ctx.shadow_peak_dn if ctx.scene.effects.is_on("coma") else 0.0
 
-    def basis(self, ctx: FrameContext) -> str:
+    def _basis(self, ctx: FrameContext) -> str:
         alpha = math.degrees(ctx.geometry.alpha_nucleus_rad)
         return (
             f"the shadow cylinder's column removes at most {_fmt(self.bound_dn(ctx))} "
@@ -227,49 +245,40 @@ class ShadowModel(EffectModel):
         )
 
 
-@dataclass(frozen=True, slots=True)
-class JetsModel(EffectModel):
-    name: str = "jets"
-    ms_per_64k: float = _MS_PER_64K["jets"]
-
+class JetsModel(EffectModel, name="jets"):
     def _strength(self, ctx: FrameContext) -> float:
         jets = ctx.scene.comet.jets
         return jets.strength if jets.sources else 0.0
 
-    def bound_dn(self, ctx: FrameContext) -> float:
-        s = self._strength(ctx)
-        return 0.0 if s == 0 else (1.0 + s) * ctx.coma_peak_dn
+    def idle(self, ctx: FrameContext) -> str | None:
+        if self._strength(ctx) != 0:
+            return None
+        return "the jets' strength is 0 (or there are no sources), so they add no dust"
 
-    def basis(self, ctx: FrameContext) -> str:
+    def _dn(self, ctx: FrameContext) -> float:
+        return (1.0 + self._strength(ctx)) * ctx.coma_peak_dn
+
+    def _basis(self, ctx: FrameContext) -> str:
         s = self._strength(ctx)
-        if s == 0:
-            return "the jets' strength is 0 (or there are no sources), so they add no dust"
         return f"jets of strength {s:.3g} raise the coma by up to {1 + s:.3g}×"
 
 
-@dataclass(frozen=True, slots=True)
-class ComaPerPixelModel(EffectModel):
-    name: str = "coma_per_pixel"
-    ms_per_64k: float = _MS_PER_64K["coma_per_pixel"]
-    per_pixel: bool = True
-
+class ComaPerPixelModel(EffectModel, name="coma_per_pixel", per_pixel=True):
     def _needs_every_pixel(self, ctx: FrameContext) -> bool:
         jets = ctx.scene.comet.jets
         return bool(ctx.decided.get("jets", False) and jets.strength > 0 and jets.sources)
 
-    def _no_coma(self, ctx: FrameContext) -> bool:
-        return not ctx.scene.effects.is_on("coma") or not ctx.scene.comet.coma.bins
+    def idle(self, ctx: FrameContext) -> str | None:
+        if ctx.scene.effects.is_on("coma") and ctx.scene.comet.coma.bins:
+            return None
+        return "there is no coma to integrate"
 
-    def bound_dn(self, ctx: FrameContext) -> float:
-        if self._no_coma(ctx):
-            return 0.0
+    def _dn(self, ctx: FrameContext) -> float:
         if self._needs_every_pixel(ctx) or ctx.budget.dn == 0.0:
             return math.inf
         return COMA_GRID_SHARE * ctx.budget.dn
 
-    def basis(self, ctx: FrameContext) -> str:
-        if self._no_coma(ctx):
-            return "there is no coma to integrate"
+    def _basis(self, ctx: FrameContext) -> str:
         if self._needs_every_pixel(ctx):
             return "the jets' cone edges are not smooth on any grid, so every pixel is integrated"
         if ctx.budget.dn == 0.0:
@@ -281,32 +290,23 @@ class ComaPerPixelModel(EffectModel):
         )
 
 
-@dataclass(frozen=True, slots=True)
-class PsfModel(EffectModel):
-    name: str = "psf"
-    ms_per_64k: float = _MS_PER_64K["psf"]
-    per_pixel: bool = True
-
-    def _has_psf(self, ctx: FrameContext) -> bool:
+class PsfModel(EffectModel, name="psf", per_pixel=True):
+    def idle(self, ctx: FrameContext) -> str | None:
         m = ctx.camera_model
-        return m.psf_kernel is not None or m.psf_sigma_px > 0
+        has_psf = m.psf_kernel is not None or m.psf_sigma_px > 0
+        return None if has_psf else "the camera model has no PSF"
 
-    def bound_dn(self, ctx: FrameContext) -> float:
-        return ctx.image_peak_dn if self._has_psf(ctx) else 0.0
+    def _dn(self, ctx: FrameContext) -> float:
+        return ctx.image_peak_dn
 
-    def basis(self, ctx: FrameContext) -> str:
-        if not self._has_psf(ctx):
-            return "the camera model has no PSF"
+    def _basis(self, ctx: FrameContext) -> str:
         return (
             f"a blur of σ {ctx.camera_model.psf_sigma_px:.3g} px can move up to the image's "
             f"peak of {_fmt(ctx.image_peak_dn)} DN"
         )
 
 
-@dataclass(frozen=True, slots=True)
-class SmearModel(EffectModel):
-    name: str = "smear"
-
+class SmearModel(EffectModel, name="smear"):
     def _smear_px(self, ctx: FrameContext) -> float:
         return float(np.linalg.norm(ctx.omega)) * ctx.exposure_s * ctx.scene.camera.fx_px
 
@@ -314,16 +314,16 @@ class SmearModel(EffectModel):
         steps = min(max(math.ceil(self._smear_px(ctx) / 0.25), 1), 64)
         return _MS_PER_64K["smear_step"] * steps * ctx.pixel_scale
 
-    def bound_dn(self, ctx: FrameContext) -> float:
+    def _dn(self, ctx: FrameContext) -> float:
         s = self._smear_px(ctx)
         # dpu_interfaces.sim.camera leaves the image untouched below 1e-3 px of smear.
         return 0.0 if s < 1e-3 else ctx.image_peak_dn * min(1.0, s)
 
-    def bound_px(self, ctx: FrameContext) -> float | None:
+    def _px(self, ctx: FrameContext) -> float:
         s = self._smear_px(ctx)
         return 0.0 if s < 1e-3 else s / 2
 
-    def basis(self, ctx: FrameContext) -> str:
+    def _basis(self, ctx: FrameContext) -> str:
         rate = float(np.linalg.norm(ctx.omega))
         return (
             f"{math.degrees(rate):.3g}°/s over {ctx.exposure_s:.3g} s smears "
@@ -331,19 +331,14 @@ class SmearModel(EffectModel):
         )
 
 
-@dataclass(frozen=True, slots=True)
-class NoiseModel(EffectModel):
-    name: str = "noise"
-    ms_per_64k: float = _MS_PER_64K["noise"]
-    per_pixel: bool = True
-
-    def bound_dn(self, ctx: FrameContext) -> float:
+class NoiseModel(EffectModel, name="noise", per_pixel=True):
+    def _dn(self, ctx: FrameContext) -> float:
         m = ctx.camera_model
         shot_e = ctx.image_peak_dn * m.gain_e_per_dn
         var_e = m.read_noise_e**2 + m.dark_current_e_s * ctx.exposure_s + shot_e
         return math.sqrt(var_e) / m.gain_e_per_dn
 
-    def basis(self, ctx: FrameContext) -> str:
+    def _basis(self, ctx: FrameContext) -> str:
         m = ctx.camera_model
         return (
             f"read noise alone is {m.read_noise_e / m.gain_e_per_dn:.3g} DN rms; shot noise "
@@ -351,72 +346,53 @@ class NoiseModel(EffectModel):
         )
 
 
-@dataclass(frozen=True, slots=True)
-class DarkCurrentModel(EffectModel):
+class DarkCurrentModel(EffectModel, name="noise.dark", per_pixel=True):
     """The mean dark signal (a bias); its shot noise is part of ``noise``."""
 
-    name: str = "noise.dark"
-    ms_per_64k: float = 0.2
-    per_pixel: bool = True
+    def _dn(self, ctx: FrameContext) -> float:
+        return _dark_dn(ctx, ctx.camera_model.dark_current_e_s)
 
-    def bound_dn(self, ctx: FrameContext) -> float:
+    def _basis(self, ctx: FrameContext) -> str:
+        return f"{ctx.camera_model.dark_current_e_s:.3g} e⁻/s over {ctx.exposure_s:.3g} s"
+
+
+class HotPixelModel(EffectModel, name="noise.hot_pixels", per_pixel=True):
+    def _dn(self, ctx: FrameContext) -> float:
         m = ctx.camera_model
-        return m.dark_current_e_s * ctx.exposure_s / m.gain_e_per_dn
+        return 0.0 if m.hot_pixel_fraction == 0 else _dark_dn(ctx, m.hot_pixel_dark_e_s)
 
-    def basis(self, ctx: FrameContext) -> str:
+    def _basis(self, ctx: FrameContext) -> str:
         m = ctx.camera_model
-        return f"{m.dark_current_e_s:.3g} e⁻/s over {ctx.exposure_s:.3g} s"
+        share, rate = m.hot_pixel_fraction, m.hot_pixel_dark_e_s
+        return f"hot pixels ({share:.2g} of them) collect {rate:.3g} e⁻/s"
 
 
-@dataclass(frozen=True, slots=True)
-class HotPixelModel(EffectModel):
-    name: str = "noise.hot_pixels"
-    ms_per_64k: float = 0.2
-    per_pixel: bool = True
-
-    def bound_dn(self, ctx: FrameContext) -> float:
-        m = ctx.camera_model
-        if m.hot_pixel_fraction == 0:
-            return 0.0
-        return m.hot_pixel_dark_e_s * ctx.exposure_s / m.gain_e_per_dn
-
-    def basis(self, ctx: FrameContext) -> str:
-        m = ctx.camera_model
-        return (
-            f"hot pixels ({m.hot_pixel_fraction:.2g} of them) collect "
-            f"{m.hot_pixel_dark_e_s:.3g} e⁻/s"
-        )
-
-
-@dataclass(frozen=True, slots=True)
-class DisplayQuantisationModel(EffectModel):
+class DisplayQuantisationModel(EffectModel, name="display_quantisation", per_pixel=True):
     """The display in the loop emits the scene radiance (scene gain 1) quantised to its
     drive levels; the bound is half the largest step up to the frame's peak."""
 
-    name: str = "display_quantisation"
-    ms_per_64k: float = _MS_PER_64K["display_quantisation"]
-    per_pixel: bool = True
+    def idle(self, ctx: FrameContext) -> str | None:
+        if ctx.display is not None:
+            return None
+        return "no display is in this loop: the camera sees the rendered radiance"
 
-    def bound_dn(self, ctx: FrameContext) -> float:
-        if ctx.display is None:
-            return 0.0
+    def _dn(self, ctx: FrameContext) -> float:
+        assert ctx.display is not None  # idle otherwise
         peak_radiance = ctx.image_peak_dn / ctx.dn_per_radiance
         return half_step_radiance(ctx.display, peak_radiance) * ctx.dn_per_radiance
 
-    def basis(self, ctx: FrameContext) -> str:
-        if ctx.display is None:
-            return "no display is in this loop: the camera sees the rendered radiance"
+    def _basis(self, ctx: FrameContext) -> str:
         d = ctx.display
+        assert d is not None  # idle otherwise
         return (
             f"a {d.bit_depth}-bit display (γ {d.gamma:.3g}, dither {d.dither}) steps by up to "
             f"{_fmt(2 * self.bound_dn(ctx))} DN"
         )
 
 
-@dataclass(frozen=True, slots=True)
-class DustImpactsModel(EffectModel):
-    name: str = "dust_impacts"
-    ms_per_64k: float = _MS_PER_64K["dust_impacts"]
+class DustImpactsModel(EffectModel, name="dust_impacts"):
+    def idle(self, ctx: FrameContext) -> str | None:
+        return "no dust model is in this loop" if ctx.dust is None else None
 
     def _expected(self, ctx: FrameContext) -> tuple[float, float]:
         """(expected impacts, expected pointing change [px]) over the frame interval."""
@@ -439,16 +415,14 @@ class DustImpactsModel(EffectModel):
         shift_px = d_omega * ctx.frame_interval_s * scene.camera.fx_px
         return float(np.sum(n_i)), float(np.sum(n_i * shift_px))
 
-    def bound_dn(self, ctx: FrameContext) -> float:
+    def _dn(self, ctx: FrameContext) -> float:
         n, shift = self._expected(ctx)
         return 0.0 if n == 0 else ctx.image_peak_dn * min(1.0, shift)
 
-    def bound_px(self, ctx: FrameContext) -> float | None:
+    def _px(self, ctx: FrameContext) -> float:
         return self._expected(ctx)[1]
 
-    def basis(self, ctx: FrameContext) -> str:
-        if ctx.dust is None:
-            return "no dust model is in this loop"
+    def _basis(self, ctx: FrameContext) -> str:
         n, shift = self._expected(ctx)
         return (
             f"{n:.3g} impacts expected in {ctx.frame_interval_s:.3g} s, moving the pointing "
@@ -457,52 +431,46 @@ class DustImpactsModel(EffectModel):
 
 
 @dataclass(frozen=True, slots=True)
-class TailModel(EffectModel):
+class TailModel(EffectModel, name="tail"):
     """The Finson–Probstein tail layer (renderer.tail)."""
 
     config: TailConfig = TailConfig()
-    name: str = "tail"
-    # A map refresh; a cached map costs one resampling (~ the smear step's cost).
-    ms_per_64k: float = _TAIL_REFRESH_MS
 
-    def bound_dn(self, ctx: FrameContext) -> float:
+    def _dn(self, ctx: FrameContext) -> float:
         if not ctx.scene.effects.is_on("coma") or ctx.field_within_join_radius(self.config):
             return 0.0  # exact: the layer is zero wherever the field meets the plane
         return ctx.tail_peak_dn(self.config)
 
-    def basis(self, ctx: FrameContext) -> str:
+    def _basis(self, ctx: FrameContext) -> str:
         peak = self.bound_dn(ctx)
-        if peak == 0.0:
-            rho_j = join_radius_km(ctx.scene.sun.r_h_au, self.config)
-            if ctx.geometry.range_km < 3.0 * rho_j:
-                return (
-                    f"at {ctx.geometry.range_km:.3g} km the camera is within 3 join radii of "
-                    "the nucleus, where the tail layer is zero (the coma is the solution there)"
-                )
-            if ctx.field_within_join_radius(self.config):
-                return (
-                    f"the whole field lies within the join radius ({rho_j:.3g} km on the sky "
-                    "plane), where the tail layer is zero (the coma is the solution there)"
-                )
-            return "the tail layer's coarse map is zero throughout this field"
-        return f"the radiation-pressure tail reaches {_fmt(peak)} DN in this field"
+        if peak != 0.0:
+            return f"the radiation-pressure tail reaches {_fmt(peak)} DN in this field"
+        rho_j = join_radius_km(ctx.scene.sun.r_h_au, self.config)
+        if ctx.geometry.range_km < 3.0 * rho_j:
+            return (
+                f"at {ctx.geometry.range_km:.3g} km the camera is within 3 join radii of "
+                "the nucleus, where the tail layer is zero (the coma is the solution there)"
+            )
+        if ctx.field_within_join_radius(self.config):
+            return (
+                f"the whole field lies within the join radius ({rho_j:.3g} km on the sky "
+                "plane), where the tail layer is zero (the coma is the solution there)"
+            )
+        return "the tail layer's coarse map is zero throughout this field"
 
 
 @dataclass(frozen=True, slots=True)
-class GrainsModel(EffectModel):
+class GrainsModel(EffectModel, name="grains", per_pixel=True):
     """Individual resolved grains (renderer.grains)."""
 
     p_exceed: float = 0.01  # per-frame probability that the claimed bound fails
-    name: str = "grains"
-    ms_per_64k: float = _GRAINS_MS_PER_64K
-    per_pixel: bool = True
 
-    def bound_dn(self, ctx: FrameContext) -> float:
+    def _dn(self, ctx: FrameContext) -> float:
         if not ctx.scene.comet.coma.bins or ctx.expected_grains(self.p_exceed) <= self.p_exceed:
             return 0.0
         return ctx.grain_peak_dn(self.p_exceed)
 
-    def basis(self, ctx: FrameContext) -> str:
+    def _basis(self, ctx: FrameContext) -> str:
         n = ctx.expected_grains(self.p_exceed)
         sigma_dn = ctx.read_noise_radiance * ctx.dn_per_radiance
         return (
@@ -515,15 +483,15 @@ class GrainsModel(EffectModel):
 class NoBoundModel(EffectModel):
     """An effect nobody has bounded yet: it cannot be shown negligible, so it runs."""
 
-    name: str = ""
+    name: str = ""  # type: ignore[misc]  # an instance field here: the effect it stands for
 
-    def bound_dn(self, ctx: FrameContext) -> float:
+    def _dn(self, ctx: FrameContext) -> float:
         return math.inf
 
-    def bound_px(self, ctx: FrameContext) -> float | None:
+    def _px(self, ctx: FrameContext) -> float:
         return math.inf
 
-    def basis(self, ctx: FrameContext) -> str:
+    def _basis(self, ctx: FrameContext) -> str:
         return f"no bound model is registered for {self.name}, so it cannot be shown negligible"
 
 
