@@ -10,39 +10,27 @@ Writes benchmarks/results/integrator_accuracy.json and .png.
 from __future__ import annotations
 
 import json
+import sys
 import time
 from pathlib import Path
 
 import matplotlib
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the repo root: tests._rigid_body
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from scipy.integrate import solve_ivp  # noqa: E402
 from scipy.spatial.transform import Rotation  # noqa: E402
 
 from gnc.dynamics import AttitudeDynamics, IntegratorSettings, SpacecraftParams  # noqa: E402
-from gnc.frames import skew  # noqa: E402
+from tests._rigid_body import H0, Q0, W0, reference_tumble  # noqa: E402
 
 T_END_S = 1000.0
-W0 = np.array([0.05, 0.1, -0.03])
-H0 = np.array([1.0, -2.0, 0.5])
-Q0 = Rotation.from_euler("xyz", [10, -20, 30], degrees=True).as_quat()
 OUT = Path(__file__).resolve().parent / "results"
 
 
 def reference_dcm(params: SpacecraftParams) -> np.ndarray:
-    inertia = params.inertia
-
-    def f(_t: float, y: np.ndarray) -> np.ndarray:
-        w = y[:3]
-        c = y[3:].reshape(3, 3)
-        w_dot = np.linalg.solve(inertia, -np.cross(w, inertia @ w + H0))
-        return np.concatenate([w_dot, (-skew(w) @ c).ravel()])
-
-    y0 = np.concatenate([W0, Rotation.from_quat(Q0).as_matrix().ravel()])
-    sol = solve_ivp(f, (0, T_END_S), y0, method="DOP853", rtol=1e-13, atol=1e-14)
-    return sol.y[3:, -1].reshape(3, 3)
+    return reference_tumble(params, T_END_S)[1]
 
 
 def time_call(dyn: AttitudeDynamics, x0: np.ndarray, repeats: int) -> tuple[np.ndarray, float]:

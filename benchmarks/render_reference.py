@@ -44,8 +44,10 @@ def main() -> None:
         results[name] = row
         print(f"{name:8s} " + " ".join(f"{row[f'ms_{s}']:11.0f}" for s in SIZES))
     summary = {
-        "ms_per_frame_512": statistics.median(r["ms_512"] for r in results.values()),
-        "ms_per_frame_1024": statistics.median(r["ms_1024"] for r in results.values()),
+        **{
+            f"ms_per_frame_{size}": statistics.median(r[f"ms_{size}"] for r in results.values())
+            for size in SIZES
+        },
         "per_scene": results,
         "machine": platform.platform(),
         "python": platform.python_version(),
@@ -53,10 +55,8 @@ def main() -> None:
     out = ROOT / "benchmarks" / "results" / "render_reference.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(summary, indent=2) + "\n")
-    print(
-        f"median over scenes: {summary['ms_per_frame_512']:.0f} ms at 512², "
-        f"{summary['ms_per_frame_1024']:.0f} ms at 1024² → {out.relative_to(ROOT)}"
-    )
+    medians = ", ".join(f"{summary[f'ms_per_frame_{s}']:.0f} ms at {s}²" for s in SIZES)
+    print(f"median over scenes: {medians} → {out.relative_to(ROOT)}")
 
 
 if __name__ == "__main__":

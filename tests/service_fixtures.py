@@ -8,6 +8,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import httpx
 from campaign_fixtures import DATA_DIR, TESTS_DIR, TOY_RUNNER
@@ -72,3 +73,17 @@ def start_service(tmp: Path, db_url: str, port: int, campaigns_dir: Path = DATA_
         time.sleep(0.2)
     proc.kill()
     raise RuntimeError("service did not answer /health within 60 s")
+
+
+def headless_chrome(window_size: str) -> Any:
+    """Debian's chromium through its chromedriver (Selenium), headless, with a window of
+    ``window_size`` ("W,H" px); the caller quits it."""
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    opts = webdriver.ChromeOptions()
+    opts.binary_location = "/usr/bin/chromium"
+    for arg in ("--headless=new", "--no-sandbox", "--disable-dev-shm-usage", "--disable-gpu",
+                f"--window-size={window_size}"):
+        opts.add_argument(arg)
+    return webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=opts)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
+from _rigid_body import H0, Q0, W0, reference_tumble
 from scipy.spatial.transform import Rotation
 
 from gnc.dynamics import (
@@ -17,30 +17,8 @@ from gnc.dynamics import (
     body_kinetic_energy_J,
     inertial_momentum_N,
 )
-from gnc.frames import skew
 
 S = 1_000_000_000
-W0 = np.array([0.05, 0.1, -0.03])  # [rad/s] a tumble near the intermediate axis
-H0 = np.array([1.0, -2.0, 0.5])  # [N m s]
-Q0 = Rotation.from_euler("xyz", [10, -20, 30], degrees=True).as_quat()
-
-
-def _reference_dcm(params: SpacecraftParams, t_end: float) -> tuple[np.ndarray, np.ndarray]:
-    """Euler's equations and the DCM kinematics Ċ = −[ω×]C with DOP853 (independent of the
-    quaternion form)."""
-    inertia = params.inertia
-
-    def f(_t: float, y: np.ndarray) -> np.ndarray:
-        w = y[:3]
-        c = y[3:].reshape(3, 3)
-        w_dot = np.linalg.solve(inertia, -np.cross(w, inertia @ w + H0))
-        return np.concatenate([w_dot, (-skew(w) @ c).ravel()])
-
-    y0 = np.concatenate([W0, Rotation.from_quat(Q0).as_matrix().ravel()])
-    sol = solve_ivp(f, (0, t_end), y0, method="DOP853", rtol=1e-13, atol=1e-14)
-    return sol.y[:3, -1], sol.y[3:, -1].reshape(3, 3)
-
-
 def test_torque_free_conservation_against_invariants() -> None:
     """Validation Test Description: torque-free with constant wheel momentum, ½ωᵀIω and the
     inertial angular momentum dcm_NB(Iω + h) are invariants (Markley & Crassidis §3.3); at the
@@ -69,7 +47,7 @@ def test_attitude_against_dcm_kinematics_with_dop853() -> None:
     dyn = AttitudeDynamics(params, TIGHT)
     dyn.reset(0, Q0, W0, H0)
     st = dyn.update(200 * S)
-    w_ref, c_ref = _reference_dcm(params, 200.0)
+    w_ref, c_ref = reference_tumble(params, 200.0)
     c = Rotation.from_quat(st.q_BN).as_matrix()
     err = Rotation.from_matrix(c @ c_ref.T).magnitude()
     assert err < 1e-8

@@ -43,14 +43,11 @@ def test_example_scenes_render_finite_and_layered(name: str) -> None:
         on = (xi >= 0) & (xi < 128) & (yi >= 0) & (yi < 128)
         assert not np.any(img.nucleus.mask[yi[on], xi[on]])  # no star drawn behind the nucleus
     s_stop = None if scene.comet.nucleus.shape == "sphere" else img.nucleus.depth_km.reshape(-1)
-    expected = coma_radiance(
-        scene.comet.coma,
-        scene.sun,
-        scene.pose.r_C,
-        camera_rays_N(scene),
-        equivalent_radius_km(scene.comet.nucleus),
-        s_stop_km=s_stop,
-    ).reshape(img.coma.shape)
+    comet = scene.comet
+    rays = camera_rays_N(scene)
+    inner_km = equivalent_radius_km(comet.nucleus)
+    expected = coma_radiance(comet.coma, scene.sun, scene.pose.r_C, rays, inner_km, s_stop)
+    expected = expected.reshape(img.coma.shape)
     np.testing.assert_allclose(img.coma, expected, rtol=1e-12)
 
 

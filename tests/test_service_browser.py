@@ -9,12 +9,10 @@ from pathlib import Path
 
 import pytest
 from campaign_fixtures import toy_campaign_text
-from selenium import webdriver
-from selenium.webdriver.chrome.service import Service
 from selenium.webdriver.common.by import By
 from selenium.webdriver.support import expected_conditions as ec
 from selenium.webdriver.support.ui import WebDriverWait
-from service_fixtures import TOKEN, free_port, start_service
+from service_fixtures import TOKEN, free_port, headless_chrome, start_service
 
 
 @pytest.mark.slow
@@ -26,12 +24,7 @@ def test_page_submits_and_shows_a_finished_campaign(tmp_path: Path) -> None:
     (default: the test's tmp dir)."""
     port = free_port()
     proc = start_service(tmp_path, f"sqlite:///{tmp_path / 'web.db'}", port)
-    opts = webdriver.ChromeOptions()
-    opts.binary_location = "/usr/bin/chromium"
-    for arg in ("--headless=new", "--no-sandbox", "--disable-dev-shm-usage", "--disable-gpu",
-                "--window-size=1280,1400"):
-        opts.add_argument(arg)
-    driver = webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=opts)
+    driver = headless_chrome("1280,1400")
     try:
         driver.get(f"http://127.0.0.1:{port}/")
         token = driver.find_element(By.ID, "token")

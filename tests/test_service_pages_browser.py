@@ -24,12 +24,10 @@ import httpx
 import numpy as np
 import pytest
 from campaign_fixtures import TESTS_DIR, TOY_RUNNER, TOY_SCENARIO
-from selenium import webdriver
-from selenium.webdriver.chrome.service import Service
 from selenium.webdriver.common.by import By
 from selenium.webdriver.remote.webdriver import WebDriver
 from selenium.webdriver.support.ui import WebDriverWait
-from service_fixtures import AUTH, REPO, TOKEN, YAML, free_port, start_service
+from service_fixtures import AUTH, REPO, TOKEN, YAML, free_port, headless_chrome, start_service
 
 pytestmark = pytest.mark.slow
 
@@ -141,12 +139,7 @@ def service(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Service_]:
 
 @pytest.fixture(scope="module")
 def driver() -> Iterator[WebDriver]:
-    opts = webdriver.ChromeOptions()
-    opts.binary_location = "/usr/bin/chromium"
-    for arg in ("--headless=new", "--no-sandbox", "--disable-dev-shm-usage", "--disable-gpu",
-                "--window-size=1400,1600"):
-        opts.add_argument(arg)
-    d = webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=opts)
+    d = headless_chrome("1400,1600")
     try:
         yield d
     finally:

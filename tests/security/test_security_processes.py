@@ -95,13 +95,7 @@ def test_workers_and_their_children_die_when_the_service_is_killed(tmp_path: Pat
     mid-campaign: both worker processes and the child process each run started are gone
     within 10 s (old code: the workers ran on, ~37 % CPU each, and wrote into the run
     folders the resumed runs used)."""
-    proc, _, workers, children = _running_service(tmp_path)
-    try:
-        os.kill(proc.pid, signal.SIGKILL)  # type: ignore[attr-defined]
-        proc.wait(timeout=10)  # type: ignore[attr-defined]
-        assert _gone_within(workers + children, 10.0) == []
-    finally:
-        _cleanup(proc, workers + children)
+    _signal_mid_campaign(tmp_path, signal.SIGKILL, exit_within_s=10)
 
 
 @pytest.mark.slow
@@ -109,10 +103,16 @@ def test_sigterm_stops_the_service_and_its_workers(tmp_path: Path) -> None:
     """Validation Test Description: SIGTERM to the service while two 60 s runs are in
     flight: the service exits within 15 s (a time-out on the wait, not a timing claim) and
     no worker or run child process is left."""
+    _signal_mid_campaign(tmp_path, signal.SIGTERM, exit_within_s=15)
+
+
+def _signal_mid_campaign(tmp_path: Path, sig: int, exit_within_s: float) -> None:
+    """Send ``sig`` to the service alone while its runs are in flight; it must exit within
+    ``exit_within_s`` and leave no worker or run child process after a further 10 s."""
     proc, _, workers, children = _running_service(tmp_path)
     try:
-        os.kill(proc.pid, signal.SIGTERM)  # type: ignore[attr-defined]
-        proc.wait(timeout=15)  # type: ignore[attr-defined]
+        os.kill(proc.pid, sig)  # type: ignore[attr-defined]
+        proc.wait(timeout=exit_within_s)  # type: ignore[attr-defined]
         assert _gone_within(workers + children, 10.0) == []
     finally:
         _cleanup(proc, workers + children)
