@@ -30,7 +30,15 @@ from typing import Annotated, Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import BeforeValidator, ConfigDict, Field, field_validator, model_validator
+from pydantic import (
+    AfterValidator,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
 from pydantic.dataclasses import dataclass
 from scipy.spatial.transform import Rotation
 
@@ -115,6 +123,15 @@ def _check_unit(name: str, v: tuple[float, ...]) -> tuple[float, ...]:
             f"{name} must be a unit vector (|{name}| = 1 ± {_UNIT_TOL}), got norm {norm:.9g}"
         )
     return v
+
+
+def _unit_field(v: tuple[float, ...], info: ValidationInfo) -> tuple[float, ...]:
+    return _check_unit(str(info.field_name), v)
+
+
+# A direction or an attitude quaternion: refused unless unit to _UNIT_TOL (named in the error).
+UnitVec3 = Annotated[Vec3, AfterValidator(_unit_field)]
+UnitQuat = Annotated[Quat, AfterValidator(_unit_field)]
 
 
 @dataclass(frozen=True, slots=True, config=_CONFIG)
@@ -240,14 +257,8 @@ class CameraPose:
     """
 
     r_CN_N_km: Vec3
-    q_CN: Quat = (0.0, 0.0, 0.0, 1.0)
+    q_CN: UnitQuat = (0.0, 0.0, 0.0, 1.0)
     v_CN_N_km_s: Vec3 = (0.0, 0.0, 0.0)
-
-    @field_validator("q_CN")
-    @classmethod
-    def _unit_quaternion(cls, q: Quat) -> Quat:
-        _check_unit("q_CN", q)
-        return q
 
     @property
     def dcm_CN(self) -> NDArray[np.float64]:
@@ -289,14 +300,8 @@ class CameraPose:
 class Sun:
     """Sun direction (unit vector nucleus → Sun, N frame) and heliocentric distance [au]."""
 
-    s_hat_N: Vec3 = (1.0, 0.0, 0.0)
+    s_hat_N: UnitVec3 = (1.0, 0.0, 0.0)
     r_h_au: Real = Field(default=1.0, gt=0)
-
-    @field_validator("s_hat_N")
-    @classmethod
-    def _unit(cls, s: Vec3) -> Vec3:
-        _check_unit("s_hat_N", s)
-        return s
 
     @property
     def s_hat(self) -> NDArray[np.float64]:
@@ -380,7 +385,7 @@ class Nucleus:
     radius_km: Real | None = Field(default=2.0, gt=0)
     semi_axes_km: Vec3 | None = None
     mesh: str | None = None
-    q_PN: Quat = (0.0, 0.0, 0.0, 1.0)
+    q_PN: UnitQuat = (0.0, 0.0, 0.0, 1.0)
     albedo: Real = Field(default=0.05, ge=0, le=1)
     shading: Literal["lommel-seeliger", "lunar-lambert"] = "lommel-seeliger"
     lunar_lambert_L: Real = Field(default=0.5, ge=0, le=1)
@@ -392,12 +397,6 @@ class Nucleus:
         if ax is not None and min(ax) <= 0:
             raise ValueError(f"semi_axes_km must be positive, got {ax}")
         return ax
-
-    @field_validator("q_PN")
-    @classmethod
-    def _unit_quaternion(cls, q: Quat) -> Quat:
-        _check_unit("q_PN", q)
-        return q
 
     @model_validator(mode="after")
     def _shape_has_its_parameters(self) -> Nucleus:

@@ -217,11 +217,18 @@ def hp_to_v(hp_mag: ArrayLike, b_v_mag: ArrayLike) -> NDArray[np.float64]:
     >>> round(float(hp_to_v(2.1077, 0.636)), 2)  # Polaris; BSC V = 2.02
     1.97
     """
-    hp = np.asarray(hp_mag, dtype=np.float64)
+    return np.asarray(hp_mag, dtype=np.float64) - _colour_term(b_v_mag, _HP_MINUS_V_COEFFS)
+
+
+def _colour_term(
+    b_v_mag: ArrayLike, coeffs: tuple[float, float, float]
+) -> NDArray[np.float64]:
+    """``c0 + c1 x + c2 x²`` of a band's quadratic in x = B−V, with a missing colour (NaN)
+    counted as solar and x clipped to the range the fits were made over."""
     x = np.asarray(b_v_mag, dtype=np.float64)
     x = np.clip(np.where(np.isnan(x), _DEFAULT_B_V, x), *_HP_FIT_BV_RANGE)
-    c0, c1, c2 = _HP_MINUS_V_COEFFS
-    return hp - (c0 + x * (c1 + x * c2))
+    c0, c1, c2 = coeffs
+    return c0 + x * (c1 + x * c2)
 
 
 # --------------------------------------------------------------------------- parsing
@@ -551,11 +558,7 @@ def g_to_v(g_mag: ArrayLike, b_v_mag: ArrayLike) -> NDArray[np.float64]:
     >>> round(float(g_to_v(5.0, 0.65)), 2)
     5.11
     """
-    g = np.asarray(g_mag, dtype=np.float64)
-    x = np.asarray(b_v_mag, dtype=np.float64)
-    x = np.clip(np.where(np.isnan(x), _DEFAULT_B_V, x), *_HP_FIT_BV_RANGE)
-    c0, c1, c2 = _G_MINUS_V_COEFFS
-    return g - (c0 + x * (c1 + x * c2))
+    return np.asarray(g_mag, dtype=np.float64) - _colour_term(b_v_mag, _G_MINUS_V_COEFFS)
 
 
 def _unit_vectors(ra_rad: NDArray[np.float64], dec_rad: NDArray[np.float64]) -> NDArray:
