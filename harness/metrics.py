@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 from numpy.typing import NDArray
@@ -245,13 +245,9 @@ class KickResponse:
     reacquired: bool  # reacquisition_time_s finite and within the limit
 
     def as_metrics(self) -> dict[str, float]:
-        return {
-            "lock_lost_s": self.lock_lost_s,
-            "reacquisition_time_s": self.reacquisition_time_s,
-            "peak_boresight_error_deg": self.peak_boresight_error_deg,
-            "peak_pointing_offset_deg": self.peak_pointing_offset_deg,
-            "reacquired": float(self.reacquired),
-        }
+        """Every field by its name, the flag as 0.0/1.0 (campaign metrics are numbers)."""
+        values = {f.name: getattr(self, f.name) for f in fields(self)}
+        return values | {"reacquired": float(self.reacquired)}
 
 
 def _attitude_angle_rad(a: dict[str, NDArray], b: dict[str, NDArray]) -> F64:

@@ -28,9 +28,9 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import ConfigDict, Field, field_validator, model_validator
+from pydantic import AfterValidator, ConfigDict, Field, field_validator, model_validator
 from pydantic.dataclasses import dataclass
 
 from harness.campaigns.overrides import OverrideError, apply_overrides
@@ -82,6 +82,9 @@ def _utc(v: str | None) -> str | None:
     return v
 
 
+UtcEpoch = Annotated[str | None, AfterValidator(_utc)]
+
+
 @dataclass(frozen=True, slots=True, config=_CONFIG)
 class TrajectorySettings:
     """The truth trajectory, by source name (:mod:`harness.sources.trajectory`).
@@ -101,17 +104,12 @@ class TrajectorySettings:
     v_hat_N: Vec3 = (1.0, 0.0, 0.0)  # direction of the relative velocity
     b_hat_N: Vec3 = (0.0, 1.0, 0.0)  # direction nucleus → closest-approach point
     file: str | None = None
-    epoch_utc: str | None = None
+    epoch_utc: UtcEpoch = None
     lsk: str | None = None  # SPK: leap-seconds kernel (SPICE's own UTC → ET)
     target: Count | str | None = None  # SPK: the spacecraft (NAIF id or name)
     observer: Count | str | None = None  # SPK: the comet (NAIF id or name)
     frame: str = "J2000"  # SPK: SPICE frame with the N frame's (EME2000) axes
     step_s: Real = Field(default=1.0, gt=0)  # SPK: sampling step [s]
-
-    @field_validator("epoch_utc")
-    @classmethod
-    def _epoch(cls, v: str | None) -> str | None:
-        return _utc(v)
 
     @model_validator(mode="after")
     def _needs(self) -> TrajectorySettings:
@@ -137,12 +135,7 @@ class AttitudeSettings:
 
     kind: Literal["closed-loop", "aem"] = "closed-loop"
     file: str | None = None
-    epoch_utc: str | None = None
-
-    @field_validator("epoch_utc")
-    @classmethod
-    def _epoch(cls, v: str | None) -> str | None:
-        return _utc(v)
+    epoch_utc: UtcEpoch = None
 
     @model_validator(mode="after")
     def _needs(self) -> AttitudeSettings:

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from _close_scenario import close_scenario
 
 from gnc import AngularImpulse, AttitudeDynamics, IntegratorSettings, SpacecraftParams
 from gnc.dynamics import WheelTorqueCmd
@@ -25,23 +26,11 @@ from harness.orchestrator.records import TickRecord
 from harness.orchestrator.schedule import CameraSchedule, ConfigurationError
 from harness.orchestrator.telemetry import read_rows
 from harness.orchestrator.truth import TruthStage
-from harness.scenario import scenario_from_dict
 from harness.sources import attitude_source, trajectory_source
-
-ROOT = Path(__file__).resolve().parents[1]
-SCENE = ROOT / "campaigns" / "scenes" / "close.yaml"
 
 
 def _scenario(tmp: Path, **extra: Any) -> Any:
-    data = {
-        "scene": str(SCENE),
-        "seed": 7,
-        "time": {"t_start_s": -20.0, "t_end_s": -19.7, "camera_rate_hz": 10.0},
-        "render": {"backend": "gl", "size_px": 64},
-        "dpu": {"link": "inprocess"},
-        **extra,
-    }
-    return scenario_from_dict(data, str(tmp / "scenario.yaml"))
+    return close_scenario(tmp, -19.7, **extra)
 
 
 def test_schedule_exposes_each_camera_on_its_own_period() -> None:

@@ -17,6 +17,7 @@ from typing import Any
 
 import pytest
 import yaml
+from _close_scenario import close_scenario
 
 from harness.orchestrator.loop import Orchestrator
 from harness.orchestrator.visibility import target_signal_snr
@@ -24,20 +25,11 @@ from harness.report import write_report
 from harness.scenario import scenario_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
-SCENE = ROOT / "campaigns" / "scenes" / "close.yaml"
 DEMO = ROOT / "campaigns" / "scenarios" / "flyby.yaml"
 
 
 def _scenario(tmp: Path, **extra: Any) -> Any:
-    data = {
-        "scene": str(SCENE),
-        "seed": 7,
-        "time": {"t_start_s": -20.0, "t_end_s": -19.5, "camera_rate_hz": 10.0},
-        "render": {"backend": "gl", "size_px": 64},
-        "dpu": {"link": "inprocess"},
-        **extra,
-    }
-    return scenario_from_dict(data, str(tmp / "scenario.yaml"))
+    return close_scenario(tmp, -19.5, **extra)
 
 
 def _events(out: Path) -> list[dict[str, Any]]:

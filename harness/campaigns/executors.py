@@ -45,7 +45,7 @@ from collections import deque
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from multiprocessing.connection import Connection, wait
-from typing import Any, Protocol
+from typing import Any
 
 from harness.campaigns.runner import RunResult, RunSpec, resolve_runner
 
@@ -77,13 +77,25 @@ class RunOutcome:
     attempts: int
 
 
-class Executor(Protocol):
+class Executor:
+    """Runs specs, yielding each outcome as it finishes. A backend writes :meth:`_map`;
+    the public :meth:`map_unordered` hands it the specs as an iterator and a stop event
+    (a set event: finish what runs, start nothing more, yield the rest as interrupted)."""
+
+    __slots__ = ()
+
     def map_unordered(
         self,
         specs: Iterable[RunSpec],
         runner: str,
         stop: threading.Event | None = None,
-    ) -> Iterator[RunOutcome]: ...
+    ) -> Iterator[RunOutcome]:
+        return self._map(iter(specs), runner, stop or threading.Event())
+
+    def _map(
+        self, specs: Iterator[RunSpec], runner: str, stop: threading.Event
+    ) -> Iterator[RunOutcome]:
+        raise NotImplementedError
 
 
 def call_runner(runner: str, spec: RunSpec) -> RunResult:
@@ -150,7 +162,7 @@ class _Worker:
 
 
 @dataclass(slots=True)
-class LocalExecutor:
+class LocalExecutor(Executor):
     """Local worker processes (``spawn``), one run per worker at a time."""
 
     workers: int = 2
@@ -177,14 +189,9 @@ class LocalExecutor:
         w.proc.join(timeout=5)
         w.conn.close()
 
-    def map_unordered(
-        self,
-        specs: Iterable[RunSpec],
-        runner: str,
-        stop: threading.Event | None = None,
+    def _map(
+        self, pending: Iterator[RunSpec], runner: str, stop: threading.Event
     ) -> Iterator[RunOutcome]:
-        stop = stop or threading.Event()
-        pending = iter(specs)
         retries: deque[tuple[RunSpec, int]] = deque()
         exhausted = False
         pool = [self._start(runner) for _ in range(self.workers)]
@@ -339,7 +346,7 @@ def join_ray(address: str | None, timeout_s: float) -> None:
 
 
 @dataclass(slots=True)
-class RayExecutor:
+class RayExecutor(Executor):
     """Ray tasks; joins ``address`` (or the already initialised Ray) when first used."""
 
     address: str | None = None
@@ -350,16 +357,12 @@ class RayExecutor:
     run_timeout_s: float | None = None
     connect_timeout_s: float = 10.0
 
-    def map_unordered(
-        self,
-        specs: Iterable[RunSpec],
-        runner: str,
-        stop: threading.Event | None = None,
+    def _map(
+        self, specs: Iterator[RunSpec], runner: str, stop: threading.Event
     ) -> Iterator[RunOutcome]:
         import ray
         from ray.exceptions import RayError
 
-        stop = stop or threading.Event()
         join_ray(self.address, self.connect_timeout_s)
         limit = self.max_in_flight or max(2, 2 * int(ray.cluster_resources().get("CPU", 1)))
         task = ray.remote(_ray_task).options(

@@ -36,16 +36,10 @@ class ConfiguredExecutors:
                 f"(configured: {sorted(s.executors)})"
             )
         timeout = min(opts.run_timeout_s or s.default_run_timeout_s, s.max_run_timeout_s)
+        retry = {"max_retries": opts.max_retries, "run_timeout_s": timeout}  # either backend
         if conf.kind == "ray":
             return RayExecutor(
-                address=conf.address,
-                num_gpus=opts.num_gpus,
-                max_retries=opts.max_retries,
-                run_timeout_s=timeout,
-                connect_timeout_s=conf.connect_timeout_s,
+                address=conf.address, num_gpus=opts.num_gpus,
+                connect_timeout_s=conf.connect_timeout_s, **retry,
             )
-        return LocalExecutor(
-            workers=min(opts.workers, conf.max_workers),
-            max_retries=opts.max_retries,
-            run_timeout_s=timeout,
-        )
+        return LocalExecutor(workers=min(opts.workers, conf.max_workers), **retry)

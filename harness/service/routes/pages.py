@@ -30,7 +30,7 @@ from harness.campaigns.store import CampaignView, RunView, Store
 from harness.service.deps import AuthDep, StoreDep
 from harness.service.routes import page_html
 from harness.service.routes.history import history_for
-from harness.service.routes.web import STATIC_DIR
+from harness.service.routes.web import STATIC_DIR, html_page
 
 __all__ = ["CampaignId", "RunIndex", "found", "router", "shell"]
 
@@ -44,8 +44,8 @@ router = APIRouter(prefix="/pages", tags=["pages"], dependencies=[AuthDep])
 
 
 @shell.get("/view/{rest:path}")
-async def view_shell(rest: str) -> FileResponse:  # noqa: ARG001 - the script reads the URL
-    return FileResponse(STATIC_DIR / "view.html", media_type="text/html")
+async def view_shell(rest: str) -> HTMLResponse:  # noqa: ARG001 - the script reads the URL
+    return html_page("view.html", "comet-hil results")
 
 
 @shell.get("/favicon.ico")
