@@ -42,6 +42,7 @@ Boxes are padded by ``_PAD_REL`` of the mesh extent so rounding cannot drop a ca
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -54,6 +55,24 @@ _PIECE_CELLS = 2  # a swept box spans at most this many cells along its long sid
 _Z_ASPECT = 16.0  # cell height / width: the rays run along z
 _MAX_CELLS_PER_SIDE = 2048
 _DEFAULT_MAX_PAIRS = 1 << 19  # candidate entries per chunk (≈ 50–100 MB of temporaries)
+
+
+_F64 = NDArray[np.float64]
+
+
+class _Pieces(NamedTuple):
+    """Pieces of the clipped segments: each one's ray and bounding box (padded) [km]."""
+
+    ray: NDArray[np.int64]
+    lo: NDArray[np.float64]
+    hi: NDArray[np.float64]
+
+
+class _Nearest(NamedTuple):
+    """Each ray's nearest hit so far (t, face), updated in place."""
+
+    t: NDArray[np.float64]
+    face: NDArray[np.int64]
 
 
 def _ragged_arange(starts: NDArray[np.int64], counts: NDArray[np.int64]) -> NDArray[np.int64]:
@@ -169,14 +188,14 @@ class RayMeshGrid:
         ray, t_a, t_b = self._clip_to_box(o, d)
         if ray.size == 0:
             return best_face, best_t
-        piece_ray, piece_lo, piece_hi = self._pieces(o, d, ray, t_a, t_b)
-        q0 = np.stack(self._cell(piece_lo), axis=1)
-        qix1, qiy1, qiz1 = self._cell(piece_hi)
+        pieces = self._pieces(o, d, ray, t_a, t_b)
+        q0 = np.stack(self._cell(pieces.lo), axis=1)
+        qix1, qiy1, qiz1 = self._cell(pieces.hi)
         # (piece, grid row) ranges: one contiguous CSR slice per (iz, iy) row of a box.
         nx, ny = int(self._n[0]), int(self._n[1])
         wy = qiy1 - q0[:, 1] + 1
         rows = wy * (qiz1 - q0[:, 2] + 1)
-        row_piece = np.repeat(np.arange(len(piece_ray), dtype=np.int64), rows)
+        row_piece = np.repeat(np.arange(len(pieces.ray), dtype=np.int64), rows)
         local = _ragged_arange(np.zeros(len(rows), dtype=np.int64), rows)
         wy_r = wy[row_piece]
         row = (q0[row_piece, 2] + local // wy_r) * ny + q0[row_piece, 1] + local % wy_r
@@ -185,11 +204,9 @@ class RayMeshGrid:
         # Chunks of whole rows, each starting within its own block of max_pairs entries.
         chunk_of = (np.cumsum(count) - count) // max_pairs
         edges = np.flatnonzero(np.diff(chunk_of)) + 1
+        best = _Nearest(best_t, best_face)
         for sel in np.split(np.arange(len(count)), edges):
-            self._chunk(
-                o, d, piece_ray, piece_lo, piece_hi, q0,
-                row_piece[sel], start[sel], count[sel], best_t, best_face,
-            )
+            self._chunk(o, d, pieces, q0, row_piece[sel], start[sel], count[sel], best)
         return best_face, best_t
 
     def _clip_to_box(
@@ -210,13 +227,8 @@ class RayMeshGrid:
         return ray, t_a[ray], t_b[ray]
 
     def _pieces(
-        self,
-        o: NDArray[np.float64],
-        d: NDArray[np.float64],
-        ray: NDArray[np.int64],
-        t_a: NDArray[np.float64],
-        t_b: NDArray[np.float64],
-    ) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]:
+        self, o: _F64, d: _F64, ray: NDArray[np.int64], t_a: _F64, t_b: _F64
+    ) -> _Pieces:
         """Cut each clipped segment into pieces whose boxes span ≤ _PIECE_CELLS cells."""
         p_a = o[ray] + t_a[:, None] * d[ray]
         p_b = o[ray] + t_b[:, None] * d[ray]
@@ -230,23 +242,22 @@ class RayMeshGrid:
         s1 = np.where(j + 1.0 == kk, tb, ta + (tb - ta) * ((j + 1.0) / kk))
         q0 = o[piece_ray] + s0[:, None] * d[piece_ray]
         q1 = o[piece_ray] + s1[:, None] * d[piece_ray]
-        return piece_ray, np.minimum(q0, q1) - self._pad, np.maximum(q0, q1) + self._pad
+        return _Pieces(piece_ray, np.minimum(q0, q1) - self._pad, np.maximum(q0, q1) + self._pad)
 
     def _chunk(
         self,
         o: NDArray[np.float64],
         d: NDArray[np.float64],
-        piece_ray: NDArray[np.int64],
-        piece_lo: NDArray[np.float64],
-        piece_hi: NDArray[np.float64],
+        pieces: _Pieces,
         q0: NDArray[np.int64],
         row_piece: NDArray[np.int64],
         start: NDArray[np.int64],
         count: NDArray[np.int64],
-        best_t: NDArray[np.float64],
-        best_face: NDArray[np.int64],
+        best: _Nearest,
     ) -> None:
-        """Test one chunk of candidate pairs and merge its nearest hits into best_*."""
+        """Test one chunk of candidate pairs and merge its nearest hits into ``best``."""
+        piece_ray, piece_lo, piece_hi = pieces
+        best_t, best_face = best
         entry = _ragged_arange(start, count)
         piece = np.repeat(row_piece, count)
         face = self._entry_face[entry]
