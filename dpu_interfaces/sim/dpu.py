@@ -166,14 +166,6 @@ class SimulatedDpu:
         cam = self.config.intrinsics
         self.roi = None if roi is None else roi.check_inside(cam.width_px, cam.height_px)
 
-    @property
-    def lock_state(self) -> LockState:
-        return self._lock.state
-
-    @property
-    def nso_mode(self) -> NsoMode:
-        return self._nso.mode
-
     def _check_image(self, image: NDArray[Any]) -> NDArray[Any]:
         cam = self.config.intrinsics
         arr = np.asarray(image)

@@ -143,14 +143,6 @@ class FrameContext:
     def star_peak_dn(self) -> float:
         return self.star_bound.peak_radiance * self.dn_per_radiance
 
-    @property
-    def brightest_vmag(self) -> float:
-        return self.star_bound.brightest_vmag
-
-    @property
-    def n_stars(self) -> int:
-        return self.star_bound.n_stars
-
     @cached_property
     def coma_peak_dn(self) -> float:
         return coma_peak_radiance(self.scene, self.geometry) * self.dn_per_radiance

@@ -178,10 +178,11 @@ class StarsModel(EffectModel, name="stars"):
         return ctx.star_peak_dn
 
     def _basis(self, ctx: FrameContext) -> str:
-        if ctx.n_stars == 0:
+        stars = ctx.star_bound
+        if stars.n_stars == 0:
             return "no catalogue star brighter than the limit is in the field"
         return (
-            f"{ctx.n_stars} stars in the field, the brightest (V {ctx.brightest_vmag:.2f}) "
+            f"{stars.n_stars} stars in the field, the brightest (V {stars.brightest_vmag:.2f}) "
             f"peaks at {_fmt(ctx.star_peak_dn)} DN in {ctx.exposure_s:.3g} s"
         )
 
