@@ -24,7 +24,12 @@ def test_page_submits_and_shows_a_finished_campaign(tmp_path: Path) -> None:
     (default: the test's tmp dir)."""
     port = free_port()
     proc = start_service(tmp_path, f"sqlite:///{tmp_path / 'web.db'}", port)
-    driver = headless_chrome("1280,1400")
+    try:
+        driver = headless_chrome("1280,1400")
+    except BaseException:  # no browser: stop the service before the error propagates
+        os.killpg(proc.pid, signal.SIGTERM)
+        proc.wait(timeout=20)
+        raise
     try:
         driver.get(f"http://127.0.0.1:{port}/")
         token = driver.find_element(By.ID, "token")
