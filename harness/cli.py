@@ -103,6 +103,23 @@ def _parse_set(text: str) -> tuple[str, object]:
     return key.strip(), yaml.safe_load(value)
 
 
+def _cmd_calibrate_display(args: argparse.Namespace) -> int:
+    from harness.display.calibrate_bench import calibrate_scenario_display
+    from harness.display.calibrate_geometry import SpotSettings
+
+    spots = SpotSettings(spacing_px=args.spacing, n_frames=args.frames)
+    cal = calibrate_scenario_display(args.scenario, args.out, args.camera, spots, args.seed)
+    g = cal.geometry
+    k1, k2, p1, p2, k3 = g.distortion
+    print(
+        f"{len(cal.spots_uv_px)} spots; focal {g.focal_px:.3f} px, axis ({g.cu_px:.3f}, "
+        f"{g.cv_px:.3f}) px, roll {g.rotvec_rad[2] * 206264.806:.2f}″, k1 {k1:.4g}, k2 {k2:.4g}, "
+        f"p1 {p1:.4g}, p2 {p2:.4g}, k3 {k3:.4g}; residual {cal.residual_arcsec_rms:.3f}″ rms "
+        f"→ {args.out}"
+    )
+    return 0
+
+
 def _cmd_sim_dpu(args: list[str]) -> int:
     from dpu_interfaces.sim.dpu_process import main as sim_dpu_main
 
@@ -166,6 +183,20 @@ def _parser() -> argparse.ArgumentParser:
     cs.add_argument("--size", type=int, default=512, help="frame size in pixels (N×N)")
     cs.add_argument("--frames", type=int, default=12, help="frames along the fly-by")
     cs.set_defaults(func=_cmd_contact_sheet)
+
+    cd = sub.add_parser(
+        "calibrate-display",
+        help="geometric calibration of a camera's stimulator: show a grid of spots, centroid "
+        "them in the camera's raw frames, fit the collimator (homography + distortion) and "
+        "write the file that display.geometry_calibration names",
+    )
+    cd.add_argument("scenario", type=Path, help="scenario YAML (its display and camera)")
+    cd.add_argument("--out", type=Path, required=True, help="calibration file to write (.json)")
+    cd.add_argument("--camera", default=None, help="camera name (default: first navigation one)")
+    cd.add_argument("--spacing", type=int, default=32, help="spot spacing [display px]")
+    cd.add_argument("--frames", type=int, default=4, help="raw frames averaged")
+    cd.add_argument("--seed", type=int, default=0)
+    cd.set_defaults(func=_cmd_calibrate_display)
 
     for name in ("campaign", "serve", "accuracy-report"):
         sub.add_parser(name, help=f"see comet-hil {name} --help", add_help=False)

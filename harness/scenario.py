@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import ConfigDict, Field, field_validator, model_validator
 from pydantic.dataclasses import dataclass
@@ -51,6 +51,7 @@ __all__ = [
     "CameraSettings",
     "CameraSpec",
     "CatalogueSettings",
+    "CollimatorSettings",
     "CometOverrides",
     "DisplaySettings",
     "DpuSettings",
@@ -178,6 +179,25 @@ class RenderSettings:
 
 
 @dataclass(frozen=True, slots=True, config=_CONFIG)
+class CollimatorSettings:
+    """SIL: the stimulator's injected geometry (harness.display.geometry); identity default.
+    ``distortion`` is OpenCV's (k1, k2, p1, p2, k3); ``rotation_arcsec`` a rotation vector
+    of the display/collimator frame from the camera frame; ``offset_px`` and ``scale`` the
+    panel's decentre and magnification."""
+
+    distortion: tuple[Real, Real, Real, Real, Real] = (0.0, 0.0, 0.0, 0.0, 0.0)
+    rotation_arcsec: tuple[
+        Annotated[Real, Field(ge=-3600, le=3600)],
+        Annotated[Real, Field(ge=-3600, le=3600)],
+        Annotated[Real, Field(ge=-3600, le=3600)],
+    ] = (0.0, 0.0, 0.0)
+    offset_px: tuple[
+        Annotated[Real, Field(ge=-100, le=100)], Annotated[Real, Field(ge=-100, le=100)]
+    ] = (0.0, 0.0)
+    scale: Real = Field(default=1.0, gt=0.5, lt=2.0)
+
+
+@dataclass(frozen=True, slots=True, config=_CONFIG)
 class DisplaySettings:
     """The stimulator's OLED (harness.display.DisplayModel) and how frames are scaled onto it.
 
@@ -193,6 +213,8 @@ class DisplaySettings:
     black_radiance: Real = Field(default=1e-7, ge=0)
     auto_gain: bool = True
     headroom: Real = Field(default=0.9, gt=0, le=1)
+    collimator: CollimatorSettings = CollimatorSettings()  # SIL: injected geometric errors
+    geometry_calibration: str | None = None  # calibrate-display file: pre-warp every frame
 
 
 @dataclass(frozen=True, slots=True, config=_CONFIG)
@@ -461,7 +483,14 @@ def _referenced_files(sc: Scenario) -> list[tuple[tuple[str | int, ...], str]]:
         out.append((("stars", "path"), sc.stars.path))
     if sc.dpu.onboard.path is not None:
         out.append((("dpu", "onboard", "path"), sc.dpu.onboard.path))
+    if sc.display.geometry_calibration is not None:
+        out.append((("display", "geometry_calibration"), sc.display.geometry_calibration))
     for i, cam in enumerate(sc.cameras):
+        if cam.display is not None and cam.display.geometry_calibration is not None:
+            out.append(
+                (("cameras", i, "display", "geometry_calibration"),
+                 cam.display.geometry_calibration)
+            )
         if cam.dpu is not None and cam.dpu.onboard.path is not None:
             out.append((("cameras", i, "dpu", "onboard", "path"), cam.dpu.onboard.path))
     return out
@@ -473,10 +502,17 @@ def _check_files(sc: Scenario, lines: LineMap, source: str) -> None:
     problems = []
     for key, path in _referenced_files(sc):
         resolved = sc.resolve(path)
+        dotted = ".".join(f"[{k}]" if isinstance(k, int) else str(k) for k in key)
+        dotted = dotted.replace(".[", "[")
         if not resolved.is_file():
-            dotted = ".".join(f"[{k}]" if isinstance(k, int) else str(k) for k in key)
-            dotted = dotted.replace(".[", "[")
             problems.append((lines.line_of(key), dotted, f"no such file: {resolved}"))
+        elif key[-1] == "geometry_calibration":  # the pre-warp's file must parse, too
+            from harness.display.geometry_calibration import load_geometry
+
+            try:
+                load_geometry(resolved)
+            except ValueError as err:
+                problems.append((lines.line_of(key), dotted, str(err)))
     if problems:
         raise ConfigError(source, problems)
 

@@ -24,9 +24,15 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from harness.display.model import DisplayError
+from harness.display.model import DisplayError, DisplayModel
 
-__all__ = ["DisplayCalibration", "fit_calibration", "load_calibration", "save_calibration"]
+__all__ = [
+    "DisplayCalibration",
+    "fit_calibration",
+    "load_calibration",
+    "nominal_calibration",
+    "save_calibration",
+]
 
 _FORMAT = "comet-hil display calibration"
 
@@ -79,6 +85,15 @@ def fit_calibration(
         levels = range(top + 1) if bit_depth <= 8 else np.unique(np.linspace(0, top, 257).round())
     lv = tuple(int(v) for v in levels)
     return DisplayCalibration(bit_depth, lv, tuple(float(measure_radiance(v)) for v in lv))
+
+
+def nominal_calibration(model: DisplayModel) -> DisplayCalibration:
+    """The calibration of a display that behaves as its model says (the configured case)."""
+    levels = np.arange(model.max_drive + 1)
+    radiance = model.emitted_radiance(levels)
+    return DisplayCalibration(
+        model.bit_depth, tuple(int(v) for v in levels), tuple(radiance.tolist())
+    )
 
 
 def save_calibration(cal: DisplayCalibration, path: str | Path) -> None:

@@ -10,20 +10,32 @@ the camera's band,
 with g the power law x^γ (the sRGB-like default) or a measured LUT (linear interpolation in
 drive, g monotonic from 0 to 1).
 
+Geometric errors (SIL; identity by default): the collimator's Brown–Conrady distortion
+(``distortion``, OpenCV's (k1, k2, p1, p2, k3)), a small rotation of the display/collimator
+frame with respect to the camera (``rotation_arcsec``, a rotation vector), and a panel offset
+(``offset_px``) and scale (``scale``: a focal-length or pitch error) — the model of
+:mod:`harness.display.geometry`, which the virtual display applies and
+``comet-hil calibrate-display`` measures.
+
 Assumptions and limitations: a grey (monochrome) response, the same for every pixel (no
-mura / non-uniformity map); the collimator is distortion-free; luminance does not depend on
-the picture content (no OLED power limiting).
+mura / non-uniformity map); luminance does not depend on the picture content (no OLED power
+limiting).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
+if TYPE_CHECKING:
+    from harness.display.geometry import CollimatorGeometry
+
 __all__ = ["DisplayError", "DisplayModel"]
+
+_RAD_PER_ARCSEC = np.pi / (180 * 3600)
 
 
 class DisplayError(ValueError):
@@ -42,6 +54,10 @@ class DisplayModel:
     lut: tuple[float, ...] | None = None  # g(d) for every drive level 0..d_max, measured
     bit_depth: Literal[8, 10, 12] = 8
     dither: Literal["none", "temporal", "spatial"] = "none"
+    distortion: tuple[float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0)
+    rotation_arcsec: tuple[float, float, float] = (0.0, 0.0, 0.0)  # [″] C → display frame
+    offset_px: tuple[float, float] = (0.0, 0.0)  # [display px] collimator axis off centre
+    scale: float = 1.0  # [-] display px per nominal display px (focal / pitch error)
 
     def __post_init__(self) -> None:
         if self.bit_depth not in (8, 10, 12):
@@ -61,6 +77,29 @@ class DisplayModel:
                 )
 
     @property
+    def ideal_geometry(self) -> bool:
+        """No injected distortion or misalignment: the nominal collimator."""
+        return (
+            not any(self.distortion)
+            and not any(self.rotation_arcsec)
+            and not any(self.offset_px)
+            and self.scale == 1.0
+        )
+
+    @property
+    def geometry(self) -> CollimatorGeometry:
+        """The collimator's field direction → display pixel map (harness.display.geometry)."""
+        from harness.display.geometry import CollimatorGeometry
+
+        return CollimatorGeometry(
+            focal_px=self.scale / self.ifov_rad,
+            cu_px=(self.width_px - 1) / 2 + self.offset_px[0],
+            cv_px=(self.height_px - 1) / 2 + self.offset_px[1],
+            rotvec_rad=tuple(float(a) * _RAD_PER_ARCSEC for a in self.rotation_arcsec),
+            distortion=tuple(float(k) for k in self.distortion),
+        )
+
+    @property
     def max_drive(self) -> int:
         return 2**self.bit_depth - 1
 
@@ -73,6 +112,11 @@ class DisplayModel:
         self, u_px: NDArray[np.float64], v_px: NDArray[np.float64]
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Field angles (x right, y down) of display pixel positions [rad]."""
+        if not self.ideal_geometry:
+            from harness.display.geometry import field_directions
+
+            x, y = field_directions(self.geometry, u_px, v_px)
+            return np.arctan(x), np.arctan(y)
         cu, cv = (self.width_px - 1) / 2, (self.height_px - 1) / 2
         f_um = self.collimator_focal_mm * 1e3
         return (

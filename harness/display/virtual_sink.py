@@ -10,9 +10,12 @@ The emitted radiance of each drive level is tabulated once (2^bits entries, the 
 :meth:`~DisplayModel.emitted_radiance`), and a frame is a table look-up (``np.take``) — the
 same numbers, without a power law per pixel.
 
-Assumptions and limitations: display and camera axes aligned (no roll or decentre of the
-stimulator); bilinear resampling (``cv2.warpAffine``) when the grids differ, which smooths
-the quantisation steps a little.
+A display model with an injected collimator distortion or misalignment
+(:mod:`harness.display.geometry`) is resampled through that map instead (``cv2.remap``).
+
+Assumptions and limitations: without an injected geometry, display and camera axes are
+aligned (no roll or decentre of the stimulator); bilinear resampling (``cv2.warpAffine``)
+when the grids differ, which smooths the quantisation steps a little.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from harness.display.geometry import camera_to_display_maps, remap_radiance
 from harness.display.model import DisplayModel
 from renderer.scene import CameraIntrinsics
 
@@ -33,6 +37,10 @@ class VirtualDisplaySink:
         self.camera = camera
         self.last_drive: NDArray[np.uint16] | None = None
         self._emitted_lut = model.emitted_radiance(np.arange(model.max_drive + 1))
+        # an injected collimator distortion / misalignment (harness.display.geometry)
+        self._optics = None if model.ideal_geometry else camera_to_display_maps(
+            model.geometry, camera.K, camera.width_px, camera.height_px
+        )
 
     def show(self, drive: NDArray[np.integer]) -> NDArray[np.float64]:
         """Show a drive frame; returns the radiance on the camera's ideal pixel grid."""
@@ -41,6 +49,10 @@ class VirtualDisplaySink:
             emitted = np.take(self._emitted_lut, d)
         else:
             emitted = self.model.emitted_radiance(d)  # validates; raises on a bad frame
+        if self._optics is not None:
+            return remap_radiance(emitted, self._optics, self.model.black_radiance).astype(
+                np.float64
+            )
         m, cam = self.model, self.camera
         same_grid = (m.width_px, m.height_px) == (cam.width_px, cam.height_px)
         if same_grid and abs(m.ifov_rad / cam.ifov_rad - 1) < 1e-6:

@@ -13,9 +13,13 @@ Several cameras: each has its own chain (display, calibration, dither seed); the
 one GL renderer (one context, one framebuffer per image size). The chain draws the stars of
 the catalogue it is given (the scenario's rendered catalogue), else the scene's own.
 
+With a geometric calibration (``display.geometry_calibration``) every smeared frame is
+pre-warped onto the display (harness.display.geometry_calibration) before its drive levels,
+so that the collimator's distortion and misalignment put it back at the true field angles.
+
 Assumptions and limitations: the display has the camera's pixel grid and pixel scale (one
-display pixel per camera pixel through the collimator); the scene's distortion-free image
-is displayed and the simulated camera adds its own distortion.
+display pixel per camera pixel through the collimator, up to the injected geometry); the
+scene's distortion-free image is displayed and the simulated camera adds its own distortion.
 """
 
 from __future__ import annotations
@@ -23,14 +27,16 @@ from __future__ import annotations
 import dataclasses
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from dpu_interfaces.sim.camera import CameraModel, SimulatedCamera
-from harness.display.calibration import DisplayCalibration
+from harness.display.calibration import nominal_calibration
 from harness.display.driver import DisplayDriver
-from harness.display.model import DisplayModel
+from harness.display.geometry_calibration import GeometryCalibration, Prewarp
+from harness.display.model import DisplayError, DisplayModel
 from harness.display.virtual_sink import VirtualDisplaySink
 from harness.effects.budget import read_noise_radiance
 from harness.scenario import DisplaySettings
@@ -54,9 +60,11 @@ class ChainOutput:
 
 
 def display_for_camera(settings: DisplaySettings, cam: CameraIntrinsics) -> DisplayModel:
-    """An OLED model with the camera's grid, one display pixel per camera pixel."""
+    """An OLED model with the camera's grid, one display pixel per camera pixel (and the
+    injected collimator geometry, SIL)."""
     pitch_um = 6.3
-    return DisplayModel(
+    coll = settings.collimator
+    model = DisplayModel(
         width_px=cam.width_px,
         height_px=cam.height_px,
         pixel_pitch_um=pitch_um,
@@ -66,16 +74,18 @@ def display_for_camera(settings: DisplaySettings, cam: CameraIntrinsics) -> Disp
         gamma=settings.gamma,
         bit_depth=settings.bit_depth,
         dither=settings.dither,
+        distortion=tuple(float(k) for k in coll.distortion),  # type: ignore[arg-type]
+        rotation_arcsec=tuple(float(a) for a in coll.rotation_arcsec),  # type: ignore[arg-type]
+        offset_px=tuple(float(o) for o in coll.offset_px),  # type: ignore[arg-type]
+        scale=float(coll.scale),
     )
-
-
-def _nominal_calibration(model: DisplayModel) -> DisplayCalibration:
-    """The calibration of a display that behaves as its model says (the configured case)."""
-    levels = np.arange(model.max_drive + 1)
-    radiance = model.emitted_radiance(levels)
-    return DisplayCalibration(
-        model.bit_depth, tuple(int(v) for v in levels), tuple(radiance.tolist())
-    )
+    if any(coll.distortion):
+        corner_tan = float(np.hypot(cam.width_px, cam.height_px)) / 2 * cam.ifov_rad
+        try:
+            model.geometry.check_monotonic(corner_tan)
+        except DisplayError as err:
+            raise DisplayError(f"display.collimator.distortion: {err}") from err
+    return model
 
 
 class ImageChain:
@@ -90,21 +100,28 @@ class ImageChain:
         catalogue: StarCatalogue | None = None,
         gl_renderer: object | None = None,
         camera_model: CameraModel | None = None,
+        geometry: GeometryCalibration | None = None,
     ) -> None:
-        """``gl_renderer``: a shared ``renderer.gl.frame.GLRenderer`` (its owner releases it)."""
+        """``gl_renderer``: a shared ``renderer.gl.frame.GLRenderer`` (its owner releases it);
+        ``geometry``: the display's geometric calibration, to pre-warp every frame with."""
         self.camera = camera
         self.catalogue = catalogue
         self.settings = settings
         self.backend = backend
         self.display = display_for_camera(settings, camera)
-        self.driver = DisplayDriver(self.display, _nominal_calibration(self.display), seed=seed)
+        self.driver = DisplayDriver(self.display, nominal_calibration(self.display), seed=seed)
         self.sink = VirtualDisplaySink(self.display, camera)
+        # the geometric pre-warp (render → pre-warp → drive levels → sink)
+        self.prewarp = None if geometry is None else Prewarp(
+            geometry, camera.K, (self.display.width_px, self.display.height_px)
+        )
         self._camera_model = camera_model or CameraModel(intrinsics=camera)
         self._smearer = SimulatedCamera(CameraModel(intrinsics=camera), seed=0)
         self._tail_cache = TailCache()
         self._frames = 0
         self._gl = gl_renderer
         self._owns_gl = gl_renderer is None
+        self._gl_prewarp: Any = None  # renderer.gl.prewarp_pass.PrewarpPass, on first use
 
     def _render(
         self, scene: Scene, exposure_s: float, coma_tolerance: float | None = None
@@ -174,7 +191,11 @@ class ImageChain:
         smeared = radiance.astype(np.float32)
         if smear:
             smeared = self._smearer.smear(smeared, exposure_s, omega_CN_C_rad_s)
-        if not quantise:
+        if self.prewarp is not None:
+            smeared = self._prewarped(smeared)
+        # a pre-warped frame, or a display with an injected geometry, goes through the
+        # display: its geometry is not an effect the planner may skip
+        if not quantise and self.prewarp is None and self.display.ideal_geometry:
             t2 = time.perf_counter()
             return ChainOutput(radiance, smeared, 1.0, 0.0, 1e3 * (t1 - t0), 1e3 * (t2 - t1))
         peak = float(np.max(smeared))
@@ -193,13 +214,35 @@ class ImageChain:
             display_ms=1e3 * (t2 - t1),
         )
 
+    def _prewarped(self, image: NDArray[np.float32]) -> NDArray[np.float32]:
+        """The pre-warp: on the GPU for the gl backend (renderer.gl.prewarp_pass), else
+        ``cv2.remap``."""
+        assert self.prewarp is not None
+        if self.backend != "gl" or self._gl is None:
+            return self.prewarp.warp(image)
+        if self._gl_prewarp is None:
+            from renderer.gl.prewarp_pass import PrewarpPass
+
+            cam = self.camera
+            self._gl_prewarp = PrewarpPass(
+                self._gl.ctx, *self.prewarp.maps, (cam.width_px, cam.height_px)
+            )
+        return self._gl_prewarp.warp_array(image)
+
+    def _release_prewarp(self) -> None:
+        if self._gl_prewarp is not None:
+            self._gl_prewarp.release()
+            self._gl_prewarp = None
+
     def use_renderer(self, gl_renderer: object) -> None:
         """Render with a shared GL renderer from now on (its owner releases it)."""
+        self._release_prewarp()
         if self._gl is not None and self._owns_gl:
             self._gl.release()
         self._gl, self._owns_gl = gl_renderer, False
 
     def close(self) -> None:
+        self._release_prewarp()
         if self._gl is not None and self._owns_gl:
             self._gl.release()
         self._gl = None

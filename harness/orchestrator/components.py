@@ -25,6 +25,7 @@ from gnc import AngularImpulse, DustImpactParams, SpacecraftParams, scripted_kic
 from gnc.dust import grain_bins
 from gnc.sensors import LatencyLine
 from gnc.timebase import NS_PER_MS, NS_PER_S
+from harness.display.geometry_calibration import load_geometry
 from harness.orchestrator.cameras import ResolvedCamera, onboard_catalogue_arrays
 from harness.orchestrator.chain import ImageChain
 from harness.orchestrator.dust_swarm import DustInLoop
@@ -204,9 +205,10 @@ def build_units(
         suffix = "" if not multi else f"_{cam.name}"
         npz = out_dir / f"onboard_catalogue{suffix}.npz"
         model = CameraModel(intrinsics=cam.intrinsics, **dataclasses.asdict(cam.camera))
+        geo = cam.display.geometry_calibration
         chain = ImageChain(
             cam.intrinsics, cam.display, sc.render.backend, chain_seed, catalogue,
-            camera_model=model,
+            camera_model=model, geometry=None if geo is None else load_geometry(sc.resolve(geo)),
         )
         # (the GL renderer honours coma_per_pixel too: renderer.gl.coma_reduced)
         scene = dataclasses.replace(base_scene, camera=cam.intrinsics)
