@@ -38,7 +38,7 @@ from dpu_interfaces.sim.camera import SimulatedCamera
 from harness.display.calibration import nominal_calibration
 from harness.display.driver import DisplayDriver
 from harness.display.geometry import CollimatorGeometry, display_pixels
-from harness.display.geometry_calibration import GeometryCalibration
+from harness.display.geometry_calibration import GeometryCalibration, Prewarp
 from harness.display.model import DisplayError, DisplayModel
 from harness.display.virtual_sink import VirtualDisplaySink
 
@@ -47,9 +47,11 @@ __all__ = [
     "calibrate_display_geometry",
     "sil_show_and_grab",
     "fit_geometry",
+    "jittered_star_grid",
     "spot_centroids",
     "spot_grid",
     "spot_radiance",
+    "star_field_errors_px",
 ]
 
 ShowAndGrab = Callable[[NDArray[np.float64]], NDArray[np.floating]]
@@ -57,6 +59,8 @@ ShowAndGrab = Callable[[NDArray[np.float64]], NDArray[np.floating]]
 
 _CENTROID_HALF_PX = 5  # ±5 px: > 3.5σ of a spot of σ 1.2 px through a 0.8 px PSF
 _MIN_SPOTS = 12
+# cv2.undistortPoints runs 5 iterations unless told: iterate to 1e-12 px instead
+_UNDISTORT = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
 
 
 @dataclass(frozen=True, slots=True)
@@ -89,14 +93,18 @@ def spot_grid(model: DisplayModel, spacing_px: int, margin_px: int) -> NDArray[n
 def spot_radiance(
     model: DisplayModel, spots_uv: NDArray[np.float64], sigma_px: float, peak: float
 ) -> NDArray[np.float64]:
-    """A display radiance frame [W m⁻² sr⁻¹ nm⁻¹]: black plus a Gaussian at each spot."""
+    """A display radiance frame [W m⁻² sr⁻¹ nm⁻¹]: black plus a Gaussian of peak ``peak``
+    centred on each (sub-pixel) spot, sampled at pixel centres."""
     img = np.full((model.height_px, model.width_px), model.black_radiance)
     h = int(np.ceil(5 * sigma_px))
     o = np.arange(-h, h + 1, dtype=np.float64)
-    g = np.exp(-0.5 * (o / sigma_px) ** 2)
-    patch = (peak - model.black_radiance) * np.outer(g, g)
-    for u, v in spots_uv.astype(int):
-        img[v - h : v + h + 1, u - h : u + h + 1] += patch
+    for u, v in np.asarray(spots_uv, dtype=np.float64):
+        iu, iv = round(u), round(v)
+        gx = np.exp(-0.5 * ((o - (u - iu)) / sigma_px) ** 2)
+        gy = np.exp(-0.5 * ((o - (v - iv)) / sigma_px) ** 2)
+        img[iv - h : iv + h + 1, iu - h : iu + h + 1] += (peak - model.black_radiance) * np.outer(
+            gy, gx
+        )
     return img
 
 
@@ -206,7 +214,9 @@ def calibrate_display_geometry(
             f"found {int(ok.sum())} of {len(spots)} calibration spots in the camera frame "
             f"(need >= {_MIN_SPOTS}): is the display visible to the camera?"
         )
-    xy_C = cv2.undistortPoints(centroids[ok].reshape(-1, 1, 2), K, dist).reshape(-1, 2)
+    xy_C = cv2.undistortPoints(
+        centroids[ok].reshape(-1, 1, 2), K, dist, None, None, None, _UNDISTORT
+    ).reshape(-1, 2)
     geometry, sigma = fit_geometry(spots[ok], xy_C, settings.fit_k3)
     return GeometryCalibration(
         geometry=geometry,
@@ -238,3 +248,51 @@ def sil_show_and_grab(
         return camera.expose(shown, exposure_s).image_dn.astype(np.float64)
 
     return show_and_grab
+
+
+def jittered_star_grid(
+    width_px: int, height_px: int, spacing_px: int, margin_px: int, seed: int = 0
+) -> NDArray[np.float64]:
+    """(N, 2) sub-pixel star positions: a grid ``spacing_px`` apart, each moved by a seeded
+    uniform offset of up to a quarter spacing (so every pixel phase is sampled)."""
+    rng = np.random.default_rng(seed)
+    xs = np.arange(margin_px, width_px - margin_px, spacing_px, dtype=np.float64)
+    ys = np.arange(margin_px, height_px - margin_px, spacing_px, dtype=np.float64)
+    x, y = np.meshgrid(xs, ys)
+    xy = np.stack([x.ravel(), y.ravel()], axis=1)
+    return xy + rng.uniform(-spacing_px / 4, spacing_px / 4, size=xy.shape)
+
+
+def star_field_errors_px(
+    model: DisplayModel,
+    camera: SimulatedCamera,
+    truth_xy: NDArray[np.float64],
+    prewarp: Prewarp | None,
+    sigma_px: float = 1.0,
+    search_half_px: int = 8,
+) -> NDArray[np.float64]:
+    """(N, 2) measured − true ideal camera pixel of stars rendered at ``truth_xy`` and sent
+    through the loop's display path (pre-warp if any → drive levels → virtual display with
+    the model's geometry) to the camera's noise-free focal plane (its distortion and PSF),
+    centroided (:func:`spot_centroids`) and undistorted with the camera's intrinsics: the
+    geometric error of the stimulator alone (NaN: a star not found)."""
+    cam = camera.model.intrinsics
+    rendered = spot_radiance(model, truth_xy, sigma_px, 0.5 * model.max_radiance)
+    shown_frame = rendered if prewarp is None else prewarp.warp(rendered).astype(np.float64)
+    driver = DisplayDriver(model, nominal_calibration(model), seed=0)
+    sink = VirtualDisplaySink(model, cam)
+    shown = sink.show(driver.drive_levels(np.maximum(shown_frame, model.black_radiance)))
+    optical = camera.optical_image(shown, 1e-3, np.zeros(3))
+    K, dist = cam.K, np.asarray(cam.distortion, dtype=np.float64)
+    pts = np.stack([(truth_xy[:, 0] - K[0, 2]) / K[0, 0], (truth_xy[:, 1] - K[1, 2]) / K[1, 1]])
+    expected, _ = cv2.projectPoints(
+        np.vstack([pts, np.ones(len(truth_xy))]).T, np.zeros(3), np.zeros(3), K, dist
+    )
+    found, ok = spot_centroids(optical, expected.reshape(-1, 2), search_half_px)
+    err = np.full(truth_xy.shape, np.nan)
+    if ok.any():
+        ideal = cv2.undistortPoints(
+            found[ok].reshape(-1, 1, 2), K, dist, None, None, K, _UNDISTORT
+        ).reshape(-1, 2)
+        err[ok] = ideal - truth_xy[ok]
+    return err
