@@ -11,8 +11,8 @@ display's drive-level pass; :meth:`PrewarpPass.warp_array` uploads and reads bac
 callers and tests.
 
 Assumptions and limitations: single-channel float32 frames; the source keeps pixel centres
-at integers (as OpenCV); float32 positions resolve 1/2¹⁶ px on a 1024-px frame, finer than
-``cv2.remap``'s 1/32 px (tests/test_display_geometry.py compares both with
+at integers (as OpenCV); float32 positions resolve 1/2¹⁴ px on a 1024-px frame
+(tests/test_display_prewarp_gl.py compares the pass and ``cv2.remap`` with
 ``scipy.ndimage.map_coordinates``).
 """
 
@@ -80,15 +80,18 @@ class PrewarpPass:
     def run(self, src: moderngl.Texture) -> moderngl.Texture:
         """Pre-warp the R32F texture ``src`` (of ``src_size``); returns the display texture
         (owned by the pass, overwritten by the next call)."""
-        with self.ctx:
-            self.fbo.use()
-            self.ctx.viewport = (0, 0, *self.size)
-            src.use(location=0)
-            self.map.use(location=1)
-            self.prog["u_src"] = 0
-            self.prog["u_map"] = 1
-            self.vao.render(moderngl.TRIANGLES, vertices=3)
+        with self.ctx:  # (not nested: leaving a nested ``with`` leaves no context current)
+            self._draw(src)
         return self.out
+
+    def _draw(self, src: moderngl.Texture) -> None:
+        self.fbo.use()
+        self.ctx.viewport = (0, 0, *self.size)
+        src.use(location=0)
+        self.map.use(location=1)
+        self.prog["u_src"] = 0
+        self.prog["u_map"] = 1
+        self.vao.render(moderngl.TRIANGLES, vertices=3)
 
     def warp_array(self, image: NDArray[np.floating]) -> NDArray[np.float32]:
         """Upload ``image``, pre-warp it, read the display frame back."""
@@ -100,8 +103,8 @@ class PrewarpPass:
             )
         with self.ctx:
             self.src.write(img.tobytes())
-            out = self.run(self.src)
-            data = out.read()
+            self._draw(self.src)
+            data = self.out.read()
         return np.frombuffer(data, dtype=np.float32).reshape(self.size[1], self.size[0]).copy()
 
     def release(self) -> None:
