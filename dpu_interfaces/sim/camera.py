@@ -56,7 +56,6 @@ nearest rendered pixel (border replication) rather than darkening towards the ed
 from __future__ import annotations
 
 import math
-import threading
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
@@ -83,21 +82,13 @@ __all__ = [
 _MAX_SMEAR_STEPS = 64
 _FULL_WELL_MARGIN_SIGMA = 8.0  # the normal path keeps P(Poisson ≥ full well) below 1e-15
 _FULL_WELL_SURE_SIGMA = 40.0  # means this far above the full well fill it (P > 1 − 1e-300)
-_NOISE_POOL: ThreadPoolExecutor | None = None  # one worker for every camera's prefetch
-_NOISE_POOL_LOCK = threading.Lock()
+# one worker for every camera's prefetch; its thread starts on the first submit
+_NOISE_POOL = ThreadPoolExecutor(1, thread_name_prefix="camera-noise")
 # poisson_quantile sums the pmf upward below this mean (≤ ~40 terms) and inverts the
 # regularised incomplete gamma function (scipy.special.pdtrik, ~µs a pixel) above it.
 _SUMMED_QUANTILE_MAX_MEAN = 16.0
 _QUANTILE_CHUNK = 1 << 15  # pixels per pass of the summation: the arrays stay in cache
 _QUANTILE_MAX_TERMS = 100  # P(X ≥ 100 | λ < 16) < 1e-45: only round-off could reach it
-
-
-def _noise_pool() -> ThreadPoolExecutor:
-    global _NOISE_POOL
-    with _NOISE_POOL_LOCK:
-        if _NOISE_POOL is None:
-            _NOISE_POOL = ThreadPoolExecutor(1, thread_name_prefix="camera-noise")
-        return _NOISE_POOL
 
 
 def shot_and_read_noise_e(
@@ -303,7 +294,7 @@ class SimulatedCamera:
         # Submitted after this frame's draw, collected before the next frame's: the
         # generator is never used by two threads at once.
         if self.prefetch_noise:
-            self._next_z = _noise_pool().submit(self._draw_deviates, shape, dtype)
+            self._next_z = _NOISE_POOL.submit(self._draw_deviates, shape, dtype)
 
     @property
     def hot_pixel_mask(self) -> NDArray[np.bool_]:

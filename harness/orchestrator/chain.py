@@ -27,7 +27,6 @@ from __future__ import annotations
 import dataclasses
 import time
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -121,7 +120,6 @@ class ImageChain:
         self._frames = 0
         self._gl = gl_renderer
         self._owns_gl = gl_renderer is None
-        self._gl_prewarp: Any = None  # renderer.gl.prewarp_pass.PrewarpPass, on first use
 
     def _render(
         self, scene: Scene, exposure_s: float, coma_tolerance: float | None = None
@@ -192,7 +190,7 @@ class ImageChain:
         if smear:
             smeared = self._smearer.smear(smeared, exposure_s, omega_CN_C_rad_s)
         if self.prewarp is not None:
-            smeared = self._prewarped(smeared)
+            smeared = self.prewarp.warp(smeared)  # on the CPU: the frame is here now
         # a pre-warped frame, or a display with an injected geometry, goes through the
         # display: its geometry is not an effect the planner may skip
         if not quantise and self.prewarp is None and self.display.ideal_geometry:
@@ -214,35 +212,13 @@ class ImageChain:
             display_ms=1e3 * (t2 - t1),
         )
 
-    def _prewarped(self, image: NDArray[np.float32]) -> NDArray[np.float32]:
-        """The pre-warp: on the GPU for the gl backend (renderer.gl.prewarp_pass), else
-        ``cv2.remap``."""
-        assert self.prewarp is not None
-        if self.backend != "gl" or self._gl is None:
-            return self.prewarp.warp(image)
-        if self._gl_prewarp is None:
-            from renderer.gl.prewarp_pass import PrewarpPass
-
-            cam = self.camera
-            self._gl_prewarp = PrewarpPass(
-                self._gl.ctx, *self.prewarp.maps, (cam.width_px, cam.height_px)
-            )
-        return self._gl_prewarp.warp_array(image)
-
-    def _release_prewarp(self) -> None:
-        if self._gl_prewarp is not None:
-            self._gl_prewarp.release()
-            self._gl_prewarp = None
-
     def use_renderer(self, gl_renderer: object) -> None:
         """Render with a shared GL renderer from now on (its owner releases it)."""
-        self._release_prewarp()
         if self._gl is not None and self._owns_gl:
             self._gl.release()
         self._gl, self._owns_gl = gl_renderer, False
 
     def close(self) -> None:
-        self._release_prewarp()
         if self._gl is not None and self._owns_gl:
             self._gl.release()
         self._gl = None
