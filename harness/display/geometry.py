@@ -25,11 +25,12 @@ frame (:func:`prewarp_maps`: which rendered pixel each display pixel must show),
 
 Assumptions and limitations: the collimator is a thin optical system with one centre of
 projection (no pupil aberration); a tip/tilt of D with respect to C is, to second order in
-the field angle (< 0.01 px over a 5° field for 100″), a shift of (c_u, c_v) — a calibration
-cannot separate them and fits the shift (:mod:`harness.display.calibrate_geometry`);
-bilinear resampling (``cv2.remap``; OpenCV 5 interpolates float32 frames with float weights,
-tests/test_display_prewarp_gl.py) keeps a star's intensity-weighted centroid where the map
-puts it, to first order in the map's variation across the star, and widens it a little.
+the field angle, a shift of (c_u, c_v) — a calibration cannot separate them and fits the
+shift (:mod:`harness.display.calibrate_geometry`; what is left after the fit: < 0.01 px
+over a 5° field for 100″ of tip and of tilt); bilinear resampling (``cv2.remap``; OpenCV 5
+interpolates float32 frames with float weights, tests/test_display_prewarp_gl.py) keeps a
+star's intensity-weighted centroid where the map puts it, to first order in the map's
+variation across the star, and widens it a little.
 """
 
 from __future__ import annotations
