@@ -254,7 +254,8 @@ def test_scenario_keys_validated_at_load_with_file_and_key(tmp_path: Path) -> No
     """Validation Test Description: the defaults leave the display geometry the identity
     (the nominal bench, so existing runs are unchanged); a rotation beyond 1° and a
     calibration file that does not exist or does not parse are refused at load, each
-    error naming the scenario file and the key."""
+    error naming the scenario file and the key; a radial distortion that folds the field
+    is refused when the display is built for the camera (its field is known then)."""
     sc = load_scenario(FLYBY)
     assert display_for_camera(sc.display, CAM).ideal_geometry
     assert sc.display.geometry_calibration is None
@@ -263,6 +264,9 @@ def test_scenario_keys_validated_at_load_with_file_and_key(tmp_path: Path) -> No
     missing = str(tmp_path / "nope.json")
     with pytest.raises(ConfigError, match=r"display.geometry_calibration.*no such file"):
         load_scenario(FLYBY, {"display.geometry_calibration": missing})
+    folding = CollimatorSettings(distortion=(-300.0, 0.0, 0.0, 0.0, 0.0))  # folds at 1.9° off axis
+    with pytest.raises(DisplayError, match="display.collimator.distortion.*monotonic"):
+        _model(folding)
     junk = tmp_path / "junk.json"
     junk.write_text('{"format": "x"}')
     with pytest.raises(ConfigError, match=r"display.geometry_calibration.*expected format"):
