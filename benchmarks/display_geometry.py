@@ -68,14 +68,15 @@ def _time_prewarp(prewarp: Prewarp, n: int, repeats: int = 5) -> dict[str, float
         from renderer.gl.prewarp_pass import PrewarpPass
 
         ctx = create_context()
-        gl = PrewarpPass(ctx, *prewarp.maps, (n, n))
-        gl.warp_array(frame)  # compile and first upload
-        t0 = time.perf_counter()
-        for _ in range(repeats):
-            gl.warp_array(frame)
-        out["prewarp_gl_roundtrip_ms"] = 1e3 * (time.perf_counter() - t0) / repeats
-        out["gl_renderer"] = ctx.info.get("GL_RENDERER", "?")
-        gl.release()
+        with ctx:
+            gl = PrewarpPass(ctx, *prewarp.maps, (n, n))
+            gl.warp_array(frame)  # compile and first upload
+            t0 = time.perf_counter()
+            for _ in range(repeats):
+                gl.warp_array(frame)
+            out["prewarp_gl_roundtrip_ms"] = 1e3 * (time.perf_counter() - t0) / repeats
+            out["gl_renderer"] = ctx.info.get("GL_RENDERER", "?")
+            gl.release()
         ctx.release()
     except Exception as err:  # no GL here: the CPU figure stands alone
         out["gl_error"] = str(err)

@@ -40,16 +40,21 @@ def test_gl_prewarp_against_scipy_bilinear_map_coordinates(gl_ctx: moderngl.Cont
     distorted, rotated, decentred pre-warp map as float64 bilinear interpolation does
     (``map_coordinates`` order 1, 0 beyond the edge: "grid-constant") to 2e-6 of the
     frame's range (float32 weights and positions), including the pixels the map sends
-    outside the source."""
+    outside the source; texture → texture (``run``) gives the same numbers."""
     image, maps = _case()
     ref = ndimage.map_coordinates(
         image.astype(np.float64), [maps[1], maps[0]], order=1, mode="grid-constant", cval=0.0
     )
     pw = PrewarpPass(gl_ctx, *maps, (image.shape[1], image.shape[0]))
+    src = gl_ctx.texture((image.shape[1], image.shape[0]), 1, image.tobytes(), dtype="f4")
     try:
         got = pw.warp_array(image)
+        # the GPU-resident path: texture in, texture out, the same numbers
+        on_gpu = np.frombuffer(pw.run(src).read(), np.float32).reshape(image.shape)
     finally:
+        src.release()
         pw.release()
+    np.testing.assert_array_equal(on_gpu, got)
     outside = (maps[0] < 0) | (maps[1] < 0)
     assert outside.any()  # the case exercises the border
     np.testing.assert_allclose(got, ref, rtol=0, atol=2e-6)

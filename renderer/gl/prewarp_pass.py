@@ -10,6 +10,10 @@ The pass reads and writes GL textures, so a GPU frame is pre-warped where it is,
 display's drive-level pass; :meth:`PrewarpPass.warp_array` uploads and reads back for CPU
 callers and tests.
 
+Like the other passes it leaves the context to its owner: call it with ``ctx`` current (the
+GL renderer enters its context around a frame; a nested ``with ctx`` would leave none
+current on exit).
+
 Assumptions and limitations: single-channel float32 frames; the source keeps pixel centres
 at integers (as OpenCV); float32 positions resolve 1/2¹⁴ px on a 1024-px frame
 (tests/test_display_prewarp_gl.py compares the pass and ``cv2.remap`` with
@@ -67,24 +71,18 @@ class PrewarpPass:
         self.ctx = ctx
         self.size = (mx.shape[1], mx.shape[0])  # (width, height) of the display
         self.src_size = (int(src_size[0]), int(src_size[1]))
-        with ctx:
-            self.prog = ctx.program(vertex_shader=FULLSCREEN_VS, fragment_shader=_PREWARP_FS)
-            self.vao = ctx.vertex_array(self.prog, [])
-            self.map = ctx.texture(self.size, 2, np.stack([mx, my], axis=-1).tobytes(), dtype="f4")
-            self.out = ctx.texture(self.size, 1, dtype="f4")
-            self.fbo = ctx.framebuffer([self.out])
-            self.src = ctx.texture(self.src_size, 1, dtype="f4")
-            for t in (self.map, self.out, self.src):
-                t.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        self.prog = ctx.program(vertex_shader=FULLSCREEN_VS, fragment_shader=_PREWARP_FS)
+        self.vao = ctx.vertex_array(self.prog, [])
+        self.map = ctx.texture(self.size, 2, np.stack([mx, my], axis=-1).tobytes(), dtype="f4")
+        self.out = ctx.texture(self.size, 1, dtype="f4")
+        self.fbo = ctx.framebuffer([self.out])
+        self.src = ctx.texture(self.src_size, 1, dtype="f4")
+        for t in (self.map, self.out, self.src):
+            t.filter = (moderngl.NEAREST, moderngl.NEAREST)
 
     def run(self, src: moderngl.Texture) -> moderngl.Texture:
         """Pre-warp the R32F texture ``src`` (of ``src_size``); returns the display texture
         (owned by the pass, overwritten by the next call)."""
-        with self.ctx:  # (not nested: leaving a nested ``with`` leaves no context current)
-            self._draw(src)
-        return self.out
-
-    def _draw(self, src: moderngl.Texture) -> None:
         self.fbo.use()
         self.ctx.viewport = (0, 0, *self.size)
         src.use(location=0)
@@ -92,6 +90,7 @@ class PrewarpPass:
         self.prog["u_src"] = 0
         self.prog["u_map"] = 1
         self.vao.render(moderngl.TRIANGLES, vertices=3)
+        return self.out
 
     def warp_array(self, image: NDArray[np.floating]) -> NDArray[np.float32]:
         """Upload ``image``, pre-warp it, read the display frame back."""
@@ -101,13 +100,10 @@ class PrewarpPass:
                 f"the pre-warp expected a frame of {self.src_size[0]}×{self.src_size[1]} px; "
                 f"got shape {img.shape}"
             )
-        with self.ctx:
-            self.src.write(img.tobytes())
-            self._draw(self.src)
-            data = self.out.read()
+        self.src.write(img.tobytes())
+        data = self.run(self.src).read()
         return np.frombuffer(data, dtype=np.float32).reshape(self.size[1], self.size[0]).copy()
 
     def release(self) -> None:
-        with self.ctx:
-            for obj in (self.fbo, self.out, self.map, self.src, self.vao, self.prog):
-                obj.release()
+        for obj in (self.fbo, self.out, self.map, self.src, self.vao, self.prog):
+            obj.release()
