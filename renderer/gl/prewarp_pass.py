@@ -83,6 +83,10 @@ class PrewarpPass:
     def run(self, src: moderngl.Texture) -> moderngl.Texture:
         """Pre-warp the R32F texture ``src`` (of ``src_size``); returns the display texture
         (owned by the pass, overwritten by the next call)."""
+        # the caller's framebuffer (or the default one) is bound again after the draw:
+        # moderngl rebinds the current one when it creates another, which fails with
+        # GL_INVALID_OPERATION once this pass is released
+        previous = self.ctx.fbo or self.ctx.detect_framebuffer(0)
         self.fbo.use()
         self.ctx.viewport = (0, 0, *self.size)
         src.use(location=0)
@@ -90,6 +94,7 @@ class PrewarpPass:
         self.prog["u_src"] = 0
         self.prog["u_map"] = 1
         self.vao.render(moderngl.TRIANGLES, vertices=3)
+        previous.use()
         return self.out
 
     def warp_array(self, image: NDArray[np.floating]) -> NDArray[np.float32]:
