@@ -13,17 +13,21 @@ Several cameras: each has its own chain (display, calibration, dither seed); the
 one GL renderer (one context, one framebuffer per image size). The chain draws the stars of
 the catalogue it is given (the scenario's rendered catalogue), else the scene's own.
 
+With a geometric calibration (``display.geometry_calibration``) every smeared frame is
+pre-warped onto the display (harness.display.geometry_calibration) before its drive levels,
+so that the collimator's distortion and misalignment put it back at the true field angles.
+
 With the GL renderer on a hardware GPU the drive-level mapping runs there
 (:mod:`renderer.gl.display_pass`, the renderer's context): the same levels as the CPU
 driver, bit for bit, read back once as uint16. On software GL (Mesa llvmpipe) the CPU
-driver is the faster (benchmarks/closed_loop.py --display-ab: 19 vs 36 ms of CPU per 1024²
-frame), so ``gpu_display=None`` picks by the context's renderer string; either way the
-light the camera receives is one table look-up per pixel (the emitted radiance of each
-level over the gain, in float32).
+driver is the faster (benchmarks/closed_loop.py --display-ab: 22 vs 41 ms of CPU per 1024²
+frame), so ``gpu_display=None`` picks by the context's renderer string. With an ideal
+display geometry the light the camera receives is one table look-up per pixel (the emitted
+radiance of each level over the gain, in float32); otherwise the sink resamples it.
 
 Assumptions and limitations: the display has the camera's pixel grid and pixel scale (one
-display pixel per camera pixel through the collimator); the scene's distortion-free image
-is displayed and the simulated camera adds its own distortion.
+display pixel per camera pixel through the collimator, up to the injected geometry); the
+scene's distortion-free image is displayed and the simulated camera adds its own distortion.
 """
 
 from __future__ import annotations
@@ -36,9 +40,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dpu_interfaces.sim.camera import CameraModel, SimulatedCamera
-from harness.display.calibration import DisplayCalibration
+from harness.display.calibration import nominal_calibration
 from harness.display.driver import DisplayDriver
-from harness.display.model import DisplayModel
+from harness.display.geometry_calibration import GeometryCalibration, Prewarp
+from harness.display.model import DisplayError, DisplayModel
 from harness.display.virtual_sink import VirtualDisplaySink
 from harness.effects.budget import read_noise_radiance
 from harness.scenario import DisplaySettings
@@ -62,9 +67,11 @@ class ChainOutput:
 
 
 def display_for_camera(settings: DisplaySettings, cam: CameraIntrinsics) -> DisplayModel:
-    """An OLED model with the camera's grid, one display pixel per camera pixel."""
+    """An OLED model with the camera's grid, one display pixel per camera pixel (and the
+    injected collimator geometry, SIL)."""
     pitch_um = 6.3
-    return DisplayModel(
+    coll = settings.collimator
+    model = DisplayModel(
         width_px=cam.width_px,
         height_px=cam.height_px,
         pixel_pitch_um=pitch_um,
@@ -74,16 +81,18 @@ def display_for_camera(settings: DisplaySettings, cam: CameraIntrinsics) -> Disp
         gamma=settings.gamma,
         bit_depth=settings.bit_depth,
         dither=settings.dither,
+        distortion=tuple(float(k) for k in coll.distortion),  # type: ignore[arg-type]
+        rotation_arcsec=tuple(float(a) for a in coll.rotation_arcsec),  # type: ignore[arg-type]
+        offset_px=tuple(float(o) for o in coll.offset_px),  # type: ignore[arg-type]
+        scale=float(coll.scale),
     )
-
-
-def _nominal_calibration(model: DisplayModel) -> DisplayCalibration:
-    """The calibration of a display that behaves as its model says (the configured case)."""
-    levels = np.arange(model.max_drive + 1)
-    radiance = model.emitted_radiance(levels)
-    return DisplayCalibration(
-        model.bit_depth, tuple(int(v) for v in levels), tuple(radiance.tolist())
-    )
+    if any(coll.distortion):
+        corner_tan = float(np.hypot(cam.width_px, cam.height_px)) / 2 * cam.ifov_rad
+        try:
+            model.geometry.check_monotonic(corner_tan)
+        except DisplayError as err:
+            raise DisplayError(f"display.collimator.distortion: {err}") from err
+    return model
 
 
 class ImageChain:
@@ -98,9 +107,11 @@ class ImageChain:
         catalogue: StarCatalogue | None = None,
         gl_renderer: object | None = None,
         camera_model: CameraModel | None = None,
+        geometry: GeometryCalibration | None = None,
         gpu_display: bool | None = None,
     ) -> None:
-        """``gl_renderer``: a shared ``renderer.gl.frame.GLRenderer`` (its owner releases it).
+        """``gl_renderer``: a shared ``renderer.gl.frame.GLRenderer`` (its owner releases it);
+        ``geometry``: the display's geometric calibration, to pre-warp every frame with;
         ``gpu_display``: map drive levels on the GPU (GL backend only; None: unless the GL
         context is software, where the CPU is faster; the levels are the same)."""
         self.camera = camera
@@ -108,8 +119,12 @@ class ImageChain:
         self.settings = settings
         self.backend = backend
         self.display = display_for_camera(settings, camera)
-        self.driver = DisplayDriver(self.display, _nominal_calibration(self.display), seed=seed)
+        self.driver = DisplayDriver(self.display, nominal_calibration(self.display), seed=seed)
         self.sink = VirtualDisplaySink(self.display, camera)
+        # the geometric pre-warp (render → pre-warp → drive levels → sink)
+        self.prewarp = None if geometry is None else Prewarp(
+            geometry, camera.K, (self.display.width_px, self.display.height_px)
+        )
         self._camera_model = camera_model or CameraModel(intrinsics=camera)
         self._smearer = SimulatedCamera(CameraModel(intrinsics=camera), seed=0)
         self._tail_cache = TailCache()
@@ -187,7 +202,11 @@ class ImageChain:
         smeared = radiance.astype(np.float32)
         if smear:
             smeared = self._smearer.smear(smeared, exposure_s, omega_CN_C_rad_s)
-        if not quantise:
+        if self.prewarp is not None:
+            smeared = self.prewarp.warp(smeared)  # on the CPU: the frame is here now
+        # a pre-warped frame, or a display with an injected geometry, goes through the
+        # display: its geometry is not an effect the planner may skip
+        if not quantise and self.prewarp is None and self.display.ideal_geometry:
             t2 = time.perf_counter()
             return ChainOutput(radiance, smeared, 1.0, 0.0, 1e3 * (t1 - t0), 1e3 * (t2 - t1))
         peak = float(np.max(smeared))
@@ -223,9 +242,8 @@ class ImageChain:
     def _shown(self, drive: NDArray[np.uint16], gain: float) -> NDArray[np.float32]:
         """The light the camera receives, gain removed: (emitted[d] / gain) as float32."""
         m, cam = self.display, self.camera
-        if (m.width_px, m.height_px) != (cam.width_px, cam.height_px) or abs(
-            m.ifov_rad / cam.ifov_rad - 1
-        ) >= 1e-6:
+        same_grid = (m.width_px, m.height_px) == (cam.width_px, cam.height_px)
+        if not (m.ideal_geometry and same_grid and abs(m.ifov_rad / cam.ifov_rad - 1) < 1e-6):
             return (self.sink.show(drive) / gain).astype(np.float32)
         self.sink.last_drive = drive
         # the same float64 division per level as per pixel, then the same rounding
