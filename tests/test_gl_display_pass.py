@@ -152,17 +152,53 @@ def test_image_chain_gpu_display_against_cpu_display(gl_renderer) -> None:  # no
     from renderer.scene import NAVCAM, CameraPose, Comet, Nucleus, Scene, Sun
 
     cam = NAVCAM.with_size(80, 64)
-    scene = Scene(pose=CameraPose.looking_at((1000.0, 50.0, 20.0)), camera=cam,
-                  sun=Sun(s_hat_N=(0.6, 0.8, 0.0)),
-                  comet=Comet(nucleus=Nucleus(radius_km=2.0), coma=default_coma()))
-    chains = [ImageChain(cam, DisplaySettings(), backend="gl", seed=3, gl_renderer=gl_renderer,
-                         gpu_display=on) for on in (False, True)]
+    scene = Scene(
+        pose=CameraPose.looking_at((1000.0, 50.0, 20.0)),
+        camera=cam,
+        sun=Sun(s_hat_N=(0.6, 0.8, 0.0)),
+        comet=Comet(nucleus=Nucleus(radius_km=2.0), coma=default_coma()),
+    )
+    chains = [
+        ImageChain(
+            cam, DisplaySettings(), backend="gl", seed=3, gl_renderer=gl_renderer, gpu_display=on
+        )
+        for on in (False, True)
+    ]
     omega = np.array([1e-4, -2e-4, 0.0])
     for _ in range(3):
         cpu, gpu = (c.frame(scene, omega, 0.05) for c in chains)
         np.testing.assert_array_equal(gpu.shown, cpu.shown)
-        assert (gpu.display_gain, gpu.clipped_fraction) == (cpu.display_gain,
-                                                            cpu.clipped_fraction)
+        assert (gpu.display_gain, gpu.clipped_fraction) == (cpu.display_gain, cpu.clipped_fraction)
     np.testing.assert_array_equal(chains[1].sink.last_drive, chains[0].sink.last_drive)
     for c in chains:
         c.close()
+
+
+def test_prewarp_and_marker_hooks_run_in_frame_order(display_pass: DisplayPass) -> None:
+    """Validation Test Description: with a pre-warp hook that swaps in another frame (as
+    renderer.gl.prewarp_pass.PrewarpPass.run returns its warped texture) the levels are
+    those of the hook's frame, equal to the CPU driver's on that frame; the marker hook is
+    called once, after the mapping, with the drive-level framebuffer it may stamp."""
+    model = DisplayModel(width_px=W, height_px=H, bit_depth=10, dither="none")
+    cal = nominal(model)
+    rng = np.random.default_rng(5)
+    shown, warped = (hard_frame(cal, 1.0, rng) for _ in range(2))
+    warped_tex = display_pass.ctx.texture((W, H), 1, warped.tobytes(), dtype="f4")
+    calls: list[str] = []
+
+    def prewarp(src):  # noqa: ANN001, ANN202
+        calls.append("prewarp")
+        return warped_tex
+
+    def marker(fbo):  # noqa: ANN001, ANN202
+        calls.append("marker")
+        assert fbo.size == (W, H)
+
+    display_pass.prewarp, display_pass.marker = prewarp, marker
+    try:
+        got = DisplayDriver(model, cal).drive_levels(shown, gpu=display_pass)
+    finally:
+        display_pass.prewarp = display_pass.marker = None
+    assert calls == ["prewarp", "marker"]
+    want = DisplayDriver(model, cal).drive_levels(warped.astype(np.float64))
+    np.testing.assert_array_equal(got, want)

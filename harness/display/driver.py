@@ -162,6 +162,10 @@ class DisplayDriver:
             )
         gpu.set_table(table)
         fbo = gpu.render(gpu.upload(arr), self.scene_gain, m.max_drive, m.dither, u)
+        # with a GPU pre-warp the mapped frame is the warped one: read it back once (the
+        # clipped count and the flagged levels need it)
+        if gpu.prewarp is not None:
+            arr = gpu.read_source()
         # the clipped count on the host while the GL queue runs
         t_lo, t_hi = clip_thresholds(self.scene_gain, cal.radiance[0], cal.radiance[-1])
         clipped = np.count_nonzero(arr < t_lo) + np.count_nonzero(arr > t_hi)

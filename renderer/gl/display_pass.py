@@ -23,7 +23,8 @@ Frame order (the hooks): render (a GL texture) → ``prewarp`` (helper calib's g
 pre-warp, :mod:`renderer.gl.prewarp_pass`, a texture → texture callable) → drive-level
 mapping (this pass) → ``marker`` (helper hilrt's frame marker, stamped into the drive-level
 framebuffer) → the sink (a window shows the drive texture; the simulated camera reads the
-levels back once, as uint16).
+levels back once, as uint16). ``prewarp`` fits ``PrewarpPass.run``; with it set the driver
+also reads the warped frame back once (its flagged levels and clipped count need it).
 
 Assumptions and limitations: a table of at most 8192 nodes with finite, strictly
 increasing radiances (``DisplayCalibration`` checks this) and a float32 error bound under
@@ -189,6 +190,7 @@ class DisplayPass:
         self._targets: dict[tuple[int, int], tuple[moderngl.Texture, moderngl.Framebuffer]] = {}
         self._spatial_id: int | None = None
         self._eps = 0.0
+        self.last_source: moderngl.Texture | None = None  # what the last render mapped
 
     def _texture(
         self, name: str, size: tuple[int, int], comps: int, dtype: str, data: bytes
@@ -290,6 +292,7 @@ class DisplayPass:
             )
         if self.prewarp is not None:
             src = self.prewarp(src)
+        self.last_source = src
         w, h = src.width, src.height
         _, fbo = self._target(w, h)
         prog, vao = self._program(mode)
@@ -327,6 +330,13 @@ class DisplayPass:
         if self.marker is not None:
             self.marker(fbo)
         return fbo
+
+    def read_source(self) -> NDArray[np.float32]:
+        """The frame the last render mapped (after the pre-warp), read back (h, w)."""
+        if self.last_source is None:
+            raise RuntimeError("DisplayPass.read_source before any render")
+        src = self.last_source
+        return np.frombuffer(src.read(), dtype=np.float32).reshape(src.height, src.width)
 
     def read(
         self, fbo: moderngl.Framebuffer, out: NDArray[np.uint16] | None = None
