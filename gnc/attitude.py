@@ -43,7 +43,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation
 from scipy.stats import chi2
 
-from gnc.filter import AttitudeMeasurement, record_gyro
+from gnc.filter import AttitudeMeasurement, GyroCarried
 from gnc.sensors import GyroParams
 from gnc.timebase import NS_PER_S
 
@@ -152,7 +152,7 @@ def mekf_update(
 
 
 @dataclass
-class AttitudeMekf:
+class AttitudeMekf(GyroCarried):
     """Module: ``reset(t_ns, q_BN, sigma_rad)``; per tick ``propagate(t_ns, ω̃_B)`` with the
     gyro's mean rate over the tick and ``update(t_ns, solutions)`` with the star-tracker
     solutions delivered by then; ``q_BN_at(t_ns)`` / ``cov_N_at(t_ns)`` for the attitude a
@@ -201,30 +201,23 @@ class AttitudeMekf:
         return float(np.sqrt(np.linalg.eigvalsh(self._P[0:3, 0:3]).max()))
 
     def propagate(self, t_ns: int, omega_B_rad_s: ArrayLike) -> None:
-        t_ns = int(t_ns)
-        dt = (t_ns - self._t_ns) / NS_PER_S
-        if dt <= 0:
-            raise ValueError(f"propagate must advance in time: at {self._t_ns}, asked {t_ns}")
+        dt = self._dt_to(t_ns)
         w_hat = np.asarray(omega_B_rad_s, dtype=np.float64) - self._bias_B
         R = Rotation.from_rotvec(-dt * w_hat).as_matrix()
         self._P = mekf_predict(self._P, w_hat, dt, self.gyro)
         phi = 1.0 if not np.isfinite(self.gyro.bias_corr_time_s) else float(
             np.exp(-dt / self.gyro.bias_corr_time_s))
         self._bias_B = phi * self._bias_B  # the Gauss–Markov bias's conditional mean
-        self._G = R @ self._G
-        self._dcm_BN = R @ self._dcm_BN
-        self._t_ns = t_ns
-        record_gyro(self._gyro, t_ns, self._G, self.history_s)
+        self._advance(t_ns, R)
 
     def update(self, t_ns: int, solutions: Sequence[AttitudeMeasurement]) -> None:
         """Process the solutions delivered by ``t_ns``, each carried to now by the gyro."""
         if int(t_ns) != self._t_ns:
             raise ValueError(f"update at the propagated time {self._t_ns}, got {t_ns}")
         for m in solutions:
-            G_m = self._gyro.get(int(m.t_ns))
-            if G_m is None:
-                continue  # exposed before the history kept (or between ticks)
-            dcm = self._G @ G_m.T @ Rotation.from_quat(m.q_BN).as_matrix()
+            dcm = self._carried_to_now(m)
+            if dcm is None:
+                continue
             z = Rotation.from_matrix(dcm @ self._dcm_BN.T).as_rotvec()
             R = (
                 np.asarray(m.cov_B, dtype=np.float64).reshape(3, 3)
@@ -241,16 +234,6 @@ class AttitudeMekf:
             self._dcm_BN = Rotation.from_rotvec(dx[0:3]).as_matrix() @ self._dcm_BN
             self._bias_B = self._bias_B + dx[3:6]
             self.n_updates[m.source] = self.n_updates.get(m.source, 0) + 1
-
-    def q_BN_at(self, t_ns: int | None = None) -> NDArray[np.float64]:
-        """The estimate at ``t_ns`` (a propagated tick; None: now), scalar-last quaternion:
-        the estimate then, corrected by every later update (carried back with the gyro)."""
-        if t_ns is None or int(t_ns) == self._t_ns:
-            return Rotation.from_matrix(self._dcm_BN).as_quat()
-        G_t = self._gyro.get(int(t_ns))
-        if G_t is None:
-            raise KeyError(f"no attitude kept for t = {t_ns} ns (kept: {self.history_s} s)")
-        return Rotation.from_matrix(G_t @ self._G.T @ self._dcm_BN).as_quat()
 
     def cov_N_at(self, t_ns: int | None = None) -> NDArray[np.float64]:
         """Covariance (3×3, N components) [rad²] of the attitude error at ``t_ns``: a LOS

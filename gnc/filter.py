@@ -97,6 +97,7 @@ __all__ = [
     "AttitudeMeasurement",
     "FusedNavFilter",
     "GaussMarkovBlock",
+    "GyroCarried",
     "LosMeasurement",
     "SourceCounts",
     "NavEstimate",
@@ -158,6 +159,51 @@ def record_gyro(
     oldest = t_ns - round(history_s * NS_PER_S)
     for t in [t for t in history if t < oldest]:
         del history[t]
+
+
+class GyroCarried:
+    """What the attitude estimators share (this one and gnc.attitude.AttitudeMekf): the
+    estimate dcm_BN carried over a tick by the gyro's rotation, the history of gyro-integrated
+    rotations G(t) that carries a past exposure's attitude to now and back, and the estimate
+    at a past tick. A mixin of methods; the dataclass using it holds the attributes."""
+
+    history_s: float
+    _t_ns: int
+    _dcm_BN: NDArray[np.float64]
+    _G: NDArray[np.float64]
+    _gyro: dict[int, NDArray[np.float64]]
+
+    def _dt_to(self, t_ns: int) -> float:
+        """[s] from the estimate's time to ``t_ns`` (> 0, else an error)."""
+        dt = (int(t_ns) - self._t_ns) / NS_PER_S
+        if dt <= 0:
+            raise ValueError(f"propagate must advance in time: at {self._t_ns}, asked {t_ns}")
+        return dt
+
+    def _advance(self, t_ns: int, R: NDArray[np.float64]) -> None:
+        """Turn the estimate by the tick's gyro rotation R (dcm_BN(t+Δt) = R dcm_BN(t))."""
+        self._G = R @ self._G
+        self._dcm_BN = R @ self._dcm_BN
+        self._t_ns = int(t_ns)
+        record_gyro(self._gyro, self._t_ns, self._G, self.history_s)
+
+    def _carried_to_now(self, m: AttitudeMeasurement) -> NDArray[np.float64] | None:
+        """A solution's dcm_BN carried from its exposure to now by the gyro (None: exposed
+        before the history kept, or between ticks)."""
+        G_m = self._gyro.get(int(m.t_ns))
+        if G_m is None:
+            return None
+        return self._G @ G_m.T @ Rotation.from_quat(m.q_BN).as_matrix()
+
+    def q_BN_at(self, t_ns: int | None = None) -> NDArray[np.float64]:
+        """The estimate at ``t_ns`` (a propagated tick; None: now), scalar-last quaternion:
+        the estimate then, corrected by every later update (carried back with the gyro)."""
+        if t_ns is None or int(t_ns) == self._t_ns:
+            return Rotation.from_matrix(self._dcm_BN).as_quat()
+        G_t = self._gyro.get(int(t_ns))
+        if G_t is None:
+            raise KeyError(f"no attitude kept for t = {t_ns} ns (kept: {self.history_s} s)")
+        return Rotation.from_matrix(G_t @ self._G.T @ self._dcm_BN).as_quat()
 
 
 def cv_transition(dt_s: float) -> NDArray[np.float64]:
@@ -727,7 +773,7 @@ class AttitudeMeasurement:
 
 
 @dataclass
-class AttitudeEstimator:
+class AttitudeEstimator(GyroCarried):
     """Module: ``reset(t_ns, q_BN)``, then per tick ``propagate(t_ns, ω̃_B)`` with the gyro's
     mean rate over the tick and ``update(t_ns, solutions)`` with the star-tracker solutions
     delivered by then; ``q_BN_at(t_ns)`` for a past tick (the exposure of a LOS)."""
@@ -752,16 +798,9 @@ class AttitudeEstimator:
         self.n_rejected = {}
 
     def propagate(self, t_ns: int, omega_B_rad_s: ArrayLike) -> None:
-        t_ns = int(t_ns)
-        dt = (t_ns - self._t_ns) / NS_PER_S
-        if dt <= 0:
-            raise ValueError(f"propagate must advance in time: at {self._t_ns}, asked {t_ns}")
+        dt = self._dt_to(t_ns)
         step = Rotation.from_rotvec(-dt * np.asarray(omega_B_rad_s, dtype=np.float64))
-        R = step.as_matrix()
-        self._G = R @ self._G
-        self._dcm_BN = R @ self._dcm_BN
-        self._t_ns = t_ns
-        record_gyro(self._gyro, t_ns, self._G, self.history_s)
+        self._advance(t_ns, step.as_matrix())
 
     def update(self, t_ns: int, solutions: Sequence[AttitudeMeasurement]) -> None:
         """Reset to the (weighted mean of the) solutions carried to ``t_ns`` by the gyro."""
@@ -769,10 +808,9 @@ class AttitudeEstimator:
             raise ValueError(f"update at the propagated time {self._t_ns}, got {t_ns}")
         carried, weights = [], []
         for m in solutions:
-            G_m = self._gyro.get(int(m.t_ns))
-            if G_m is None:
-                continue  # exposed before the history kept (or between ticks)
-            dcm = self._G @ G_m.T @ Rotation.from_quat(m.q_BN).as_matrix()
+            dcm = self._carried_to_now(m)
+            if dcm is None:
+                continue
             if Rotation.from_matrix(dcm @ self._dcm_BN.T).magnitude() > self.gate_rad:
                 # a misidentified star field: degrees off, not arcseconds
                 self.n_rejected[m.source] = self.n_rejected.get(m.source, 0) + 1
@@ -785,15 +823,3 @@ class AttitudeEstimator:
         mean = Rotation.from_matrix(np.stack(carried)).mean(weights=np.asarray(weights))
         self._dcm_BN = mean.as_matrix()
         self.sigma_rad = float(1.0 / np.sqrt(np.sum(weights)))
-
-    def q_BN_at(self, t_ns: int | None = None) -> NDArray[np.float64]:
-        """The estimate at ``t_ns`` (a propagated tick; None: now), scalar-last quaternion.
-
-        For a past tick: the estimate then, corrected by any later reset (carried back
-        with the gyro)."""
-        if t_ns is None or int(t_ns) == self._t_ns:
-            return Rotation.from_matrix(self._dcm_BN).as_quat()
-        G_t = self._gyro.get(int(t_ns))
-        if G_t is None:
-            raise KeyError(f"no attitude kept for t = {t_ns} ns (kept: {self.history_s} s)")
-        return Rotation.from_matrix(G_t @ self._G.T @ self._dcm_BN).as_quat()
