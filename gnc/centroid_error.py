@@ -37,10 +37,25 @@ equal-volume radius; a bilobed shape adds a shape term the model does not know);
 term is fitted at one K1 (0.7) and one Afρ per activity, and the benchmark's table detects the
 NSO with a σ-only threshold (``detect_nsos``'s default ``peak_fraction`` = 0) that lets the
 whole asymmetric coma into the CoB. The DPU in the closed loop thresholds at 25 % of the peak
-as well (README, notes), which keeps the coma out: there the coma term is not seen and the CoB
-error past closest approach follows the nucleus term (262 vs 261 and 323 vs 331 µrad at
-CA + 4 s and + 6 s in a 128² run of the demo's geometry), so the loop's model
-:data:`IN_LOOP` has ``coma_weight`` = 0.
+as well (README, notes), which keeps the coma out while the nucleus is resolved: there the
+coma term is not seen and the CoB error past closest approach follows the nucleus term (262
+vs 261 and 323 vs 331 µrad at CA + 4 s and + 6 s in a 128² run of the demo's geometry), so the
+loop's model :data:`IN_LOOP` has ``coma_weight`` = 0. While the nucleus spans a pixel or two,
+though, its peak no longer dominates the coma around it and part of the coma's asymmetry
+comes back into the CoB (gnc issue #21: 0.8 px sunward at 5000 km in a 128² run at 70 km/s,
+1.4 px at 3000–4000 km past CA, against a 0.3 px floor). The share of the coma term that
+enters is modelled as
+
+    w = min(1, coma_weight + k_u / (n_px · Φ_LS(α))),     n_px = 2R / (ρ · IFOV)
+
+with n_px the nucleus's diameter in pixels and Φ_LS the disc-integrated Lommel–Seeliger phase
+function (:func:`lommel_seeliger_phase`, the nucleus's brightness against the coma's);
+``unresolved_k`` = k_u = 0.16 fits the shares measured in that run on both branches of the
+fly-by (α = 41–49° before CA, 83–106° after; 0.13–0.19 in 7.5 s windows, 0.93–1.9 px:
+``benchmarks/nav_consistency.py --keep``). The disc-integrated brightness with the
+renderer's linear phase coefficient would predict a steeper phase law than the runs show:
+the DPU's threshold is relative to the peak, so the coma's share is not proportional to the
+contrast; k_u is an empirical fit at one activity and Afρ (the close scene's: 1, 1000 cm).
 """
 
 from __future__ import annotations
@@ -55,7 +70,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-__all__ = ["DPU_BENCHMARK", "IN_LOOP", "CentroidErrorModel", "phase_angle_rad"]
+__all__ = [
+    "DPU_BENCHMARK",
+    "IN_LOOP",
+    "CentroidErrorModel",
+    "lommel_seeliger_phase",
+    "phase_angle_rad",
+]
 
 
 def phase_angle_rad(r_BN_N_km: ArrayLike, s_hat_N: ArrayLike) -> float:
@@ -64,6 +85,18 @@ def phase_angle_rad(r_BN_N_km: ArrayLike, s_hat_N: ArrayLike) -> float:
     s = np.asarray(s_hat_N, dtype=np.float64)
     c = float(r @ s / (np.linalg.norm(r) * np.linalg.norm(s)))
     return math.acos(max(-1.0, min(1.0, c)))
+
+
+def lommel_seeliger_phase(phase_rad: float) -> float:
+    """Disc-integrated phase function of a Lommel–Seeliger sphere, 1 at opposition:
+    Φ(α) = 1 − sin(α/2) tan(α/2) ln cot(α/4) (Lumme & Bowell 1981; Fairbairn 2005, eq. 24),
+    0 at α = π."""
+    a = min(max(float(phase_rad), 0.0), math.pi)
+    if a < 1e-9:
+        return 1.0
+    if a > math.pi - 1e-9:
+        return 0.0
+    return 1.0 - math.sin(a / 2) * math.tan(a / 2) * math.log(1.0 / math.tan(a / 4))
 
 
 @dataclass(frozen=True, slots=True)
@@ -75,9 +108,11 @@ class CentroidErrorModel:
     scatter_px: float = 0.3  # [px] white scatter (≈ 1/√12 px of pixel quantisation)
     floor_px: float = 0.3  # [px] sub-pixel-phase bias, persistent
     coma_weight: float = 1.0  # [-] share of the coma term applied
+    unresolved_k: float = 0.0  # [px] coma share regained by a small nucleus (docstring)
 
     def __post_init__(self) -> None:
-        for name in ("k_nucleus", "k_coma", "scatter_px", "floor_px", "coma_weight"):
+        for name in ("k_nucleus", "k_coma", "scatter_px", "floor_px", "coma_weight",
+                     "unresolved_k"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"CentroidErrorModel.{name} must be finite and ≥ 0, got {v}")
@@ -88,8 +123,20 @@ class CentroidErrorModel:
     ) -> float:
         """1σ of the CoB bias [rad]: nucleus, coma and sub-pixel terms in quadrature."""
         b_n = self.k_nucleus * (1.0 - math.cos(phase_rad)) * R_nucleus_km / range_km
-        b_c = self.coma_weight * self.k_coma * activity * math.sin(phase_rad)
+        w = self.coma_share(range_km, phase_rad, R_nucleus_km, ifov_rad)
+        b_c = w * self.k_coma * activity * math.sin(phase_rad)
         return math.sqrt(b_n * b_n + b_c * b_c + (self.floor_px * ifov_rad) ** 2)
+
+    def coma_share(
+        self, range_km: float, phase_rad: float, R_nucleus_km: float, ifov_rad: float
+    ) -> float:
+        """Share w of the coma term in the CoB: ``coma_weight`` plus what a nucleus of
+        n_px = 2R/(ρ·IFOV) pixels lets back in, k_u / (n_px Φ_LS(α)), at most 1."""
+        if self.unresolved_k == 0.0:
+            return min(1.0, self.coma_weight)
+        n_px = 2.0 * R_nucleus_km / (range_km * ifov_rad)
+        lit = n_px * lommel_seeliger_phase(phase_rad)
+        return 1.0 if lit <= 0 else min(1.0, self.coma_weight + self.unresolved_k / lit)
 
     def scatter_rad(self, ifov_rad: float) -> float:
         """1σ per axis of the white part [rad]."""
@@ -153,6 +200,7 @@ class CentroidErrorModel:
 # Fitted by CentroidErrorModel.from_dpu_benchmark("benchmarks/results/dpu_accuracy.json")
 # (tests/test_gnc_centroid_error.py checks that the fit gives these).
 DPU_BENCHMARK = CentroidErrorModel(k_nucleus=0.5626, k_coma=2.320e-3)
-# What the closed loop uses: the coma term off (module docstring, limitations).
+# What the closed loop uses: the coma term off while the nucleus is resolved, coming back
+# as it shrinks to a pixel or two (module docstring, limitations).
 IN_LOOP = CentroidErrorModel(k_nucleus=DPU_BENCHMARK.k_nucleus, k_coma=DPU_BENCHMARK.k_coma,
-                             coma_weight=0.0)
+                             coma_weight=0.0, unresolved_k=0.16)
