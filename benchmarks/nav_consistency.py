@@ -25,6 +25,9 @@ Metrics per model (all runs of both speeds pooled), written to
 - ``fused_los_error_close_urad_median``: median over runs of the fused LOS error's RMS
   where the range is below twice its minimum (the metric of harness.metrics).
 
+Each run prints (and ``nav_err_over_sigma_max_at`` keeps) where its largest error/σ happens:
+the axis, the time from CA and the range — where to look for what the filter does not model.
+
 Assumptions and limitations: one camera, no star tracker (the LOS is referred to the
 truth perturbed by the scenario's attitude knowledge σ, white); the demo's three-camera
 chain is checked separately (README, navigation consistency).
@@ -100,7 +103,8 @@ def summarise(tels: list[dict[str, np.ndarray]]) -> dict[str, float]:
         e = np.stack([tel[f"nav_err_N_{c}_km"] / tel[f"nav_sigma_N_{c}_km"] for c in "xyz"], 1)
         eos.append(float(np.max(np.abs(e[ca]))))
         i = int(np.argmax(np.max(np.abs(np.where(ca[:, None], e, 0.0)), axis=1)))
-        where.append([float(t[i]), "xyz"[int(np.argmax(np.abs(e[i])))]])
+        where.append([float(t[i]), "xyz"[int(np.argmax(np.abs(e[i])))],
+                      float(tel["range_km"][i])])
         final.append(float(tel["nav_err_km"][-1]))
         los.append(_los_close_rms(tel))
     return {
@@ -113,7 +117,7 @@ def summarise(tels: list[dict[str, np.ndarray]]) -> dict[str, float]:
         "final_position_error_km_median": float(np.median(final)),
         "fused_los_error_close_urad_median": float(np.median(los)),
         "nav_err_over_sigma_max_per_run": eos,
-        "nav_err_over_sigma_max_at": where,  # [t_s, axis] of each run's largest
+        "nav_err_over_sigma_max_at": where,  # [t − t_CA [s], axis, range [km]] of each run's
     }
 
 
@@ -144,8 +148,16 @@ def main(argv: list[str] | None = None) -> int:
             per_speed: dict[str, dict[str, float]] = {}
             t_wall = time.perf_counter()
             for v in sorted(WINDOWS_S):
-                runs = [_run(v, 1000 + k, errors, args.size, args.rate, Path(tmp))
-                        for k in range(args.runs)]
+                runs = []
+                for k in range(args.runs):
+                    runs.append(_run(v, 1000 + k, errors, args.size, args.rate, Path(tmp)))
+                    one = summarise(runs[-1:])
+                    t_at, axis, rng_at = one["nav_err_over_sigma_max_at"][0]  # type: ignore[index]
+                    # where each run's worst error/σ happens: the place to look for its cause
+                    print(f"{errors} {v:g} km/s seed {1000 + k}: error/σ max "
+                          f"{one['nav_err_over_sigma_max_median']:.2f} on {axis} at CA "
+                          f"{t_at:+.2f} s ({rng_at:.0f} km), NEES inside "
+                          f"{one['nees_inside_fraction_ca']:.3f}", flush=True)
                 per_speed[f"{v:g}"] = summarise(runs)
                 tels += runs
             res = summarise(tels)
