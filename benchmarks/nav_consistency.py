@@ -1,7 +1,7 @@
 """Navigation consistency through the whole image chain: Monte Carlo closed-loop fly-bys.
 
 Usage: ``python benchmarks/nav_consistency.py [--runs N] [--out PATH] [--size PX]
-[--rate HZ] [--errors gauss_markov white ...]``
+[--rate HZ] [--errors gauss_markov white ...] [--speeds 15 70]``
 
 For each fly-by speed (15 and 70 km/s, 1000 km miss, the demo's scene) and each navigation
 error model, N seeded closed-loop runs of the single-NAVCAM campaign scenario
@@ -130,6 +130,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--keep", type=Path, default=None, help="keep the run folders here")
     ap.add_argument("--errors", nargs="+", default=["white", "gauss_markov"],
                     choices=["white", "gauss_markov"])
+    ap.add_argument("--speeds", nargs="+", type=float, default=sorted(WINDOWS_S),
+                    choices=sorted(WINDOWS_S), help="fly-by speeds [km/s] (default: all)")
     args = ap.parse_args(argv)
     if args.runs < 1:
         ap.error(f"--runs must be ≥ 1, got {args.runs}")
@@ -137,7 +139,7 @@ def main(argv: list[str] | None = None) -> int:
         "runs_per_speed": args.runs,
         "size_px": args.size,
         "camera_rate_hz": args.rate,
-        "speeds_km_s": sorted(WINDOWS_S),
+        "speeds_km_s": sorted(args.speeds),
         "windows_s": {f"{v:g}": w for v, w in WINDOWS_S.items()},
         "nees_band_95": BAND,
     }
@@ -147,7 +149,7 @@ def main(argv: list[str] | None = None) -> int:
             tels: list[dict[str, np.ndarray]] = []
             per_speed: dict[str, dict[str, float]] = {}
             t_wall = time.perf_counter()
-            for v in sorted(WINDOWS_S):
+            for v in sorted(args.speeds):
                 runs = []
                 for k in range(args.runs):
                     runs.append(_run(v, 1000 + k, errors, args.size, args.rate, Path(tmp)))
