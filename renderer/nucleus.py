@@ -69,12 +69,17 @@ __all__ = [
     "MeshModel",
     "NucleusImage",
     "NucleusMeshError",
+    "bounding_diameter_px",
     "bounding_radius_km",
+    "edge_pixels",
+    "edge_supersample",
     "equivalent_radius_km",
     "i_over_f",
     "intersect",
     "load_mesh",
+    "near_bounding_disc",
     "render_nucleus",
+    "small_disc",
 ]
 
 SHIPPED_MESHES: dict[str, Path] = {
@@ -425,23 +430,65 @@ def render_nucleus(
         raise ValueError(f"supersample must be a positive integer, got {supersample}")
     if not scene.effects.is_on("nucleus"):
         return _empty(scene, resolved=False)
-    r_N = scene.pose.r_C
-    range_km = float(np.linalg.norm(r_N))
-    r_bound = bounding_radius_km(scene.comet.nucleus)
-    if range_km <= r_bound:
-        theta_b = math.pi
-    else:
-        theta_b = math.asin(r_bound / range_km)
-    diameter_px = 2.0 * theta_b / scene.camera.ifov_rad
+    range_km = float(np.linalg.norm(scene.pose.r_C))
+    theta_b, diameter_px = _bounding_angle(scene)
     forced_disc = scene.effects.nucleus_mesh is False
     if forced_disc or diameter_px < unresolved_below_px:
         return _render_unresolved(scene, range_km, theta_b)
-    return _render_resolved(scene, supersample, theta_b, diameter_px)
+    return _render_resolved(scene, supersample, diameter_px)
 
 
-def _render_resolved(
-    scene: Scene, supersample: int, theta_b: float, diameter_px: float
-) -> NucleusImage:
+def _bounding_angle(scene: Scene) -> tuple[float, float]:
+    """[rad] the bounding sphere's angular radius (π from inside it), and [px] its diameter."""
+    range_km = float(np.linalg.norm(scene.pose.r_C))
+    r_bound = bounding_radius_km(scene.comet.nucleus)
+    theta_b = math.pi if range_km <= r_bound else math.asin(r_bound / range_km)
+    return theta_b, 2.0 * theta_b / scene.camera.ifov_rad
+
+
+def bounding_diameter_px(scene: Scene) -> float:
+    """[px] the angular diameter of the nucleus's bounding sphere."""
+    return _bounding_angle(scene)[1]
+
+
+def edge_supersample(diameter_px: float, supersample: int = 4) -> int:
+    """ss (ss × ss samples) of a silhouette pixel of a disc ``diameter_px`` across (its
+    bounding sphere's): at least ``supersample``, and ≥ 128 samples across the disc."""
+    return min(max(supersample, math.ceil(_MIN_SAMPLES_ACROSS / diameter_px)), _MAX_SUPERSAMPLE)
+
+
+def small_disc(diameter_px: float) -> bool:
+    """Below this every pixel near the bounding disc (:func:`near_bounding_disc`) is
+    supersampled."""
+    return diameter_px <= _SMALL_DISC_PX
+
+
+def near_bounding_disc(scene: Scene, d_C: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Which unit camera-frame pixel rays ``d_C`` (..., 3) pass within the bounding
+    sphere's angular radius plus one pixel of the nucleus centre (ifov exceeds a pixel's
+    half-diagonal angle everywhere): the only pixels that can see the nucleus; none when
+    it is behind the camera and small."""
+    theta_b, _ = _bounding_angle(scene)
+    r_N = scene.pose.r_C
+    centre_C = scene.pose.dcm_CN @ (-r_N / np.linalg.norm(r_N))
+    cos_limit = math.cos(min(theta_b + scene.camera.ifov_rad, math.pi))
+    return np.asarray(d_C @ centre_C >= cos_limit)
+
+
+def edge_pixels(hit: NDArray[np.bool_], radiance: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """The pixels supersampled in a resolved disc larger than :func:`small_disc`, from the
+    pixel-centre samples: the silhouette (within one pixel, 3 × 3, of a hit/miss boundary)
+    and the cast-shadow edges and sharp terminators (3 × 3 neighbourhoods whose radiance
+    spans more than 20 % of their maximum). The GL nucleus pass uses the same rule on its
+    own centre samples (renderer/gl/nucleus_pass.py)."""
+    block = np.ones((3, 3), dtype=bool)
+    edge = ndimage.binary_dilation(hit, block) & ~ndimage.binary_erosion(hit, block)
+    peak = ndimage.maximum_filter(radiance, size=3)
+    edge |= (peak - ndimage.minimum_filter(radiance, size=3)) > _CONTRAST_EDGE * peak
+    return np.asarray(edge)
+
+
+def _render_resolved(scene: Scene, supersample: int, diameter_px: float) -> NucleusImage:
     cam = scene.camera
     h, w = cam.height_px, cam.width_px
     dcm_CN = scene.pose.dcm_CN
@@ -449,30 +496,21 @@ def _render_resolved(
     radiance = np.zeros(h * w)
     depth = np.full(h * w, np.inf)
     d_C = cam.ray_directions_C().reshape(-1, 3)
-    centre_C = dcm_CN @ (-r_N / np.linalg.norm(r_N))
-    # One pixel of margin (ifov exceeds a pixel's half-diagonal angle everywhere).
-    cos_limit = math.cos(min(theta_b + cam.ifov_rad, math.pi))
-    candidate = d_C @ centre_C >= cos_limit
+    candidate = near_bounding_disc(scene, d_C)
     idx = np.flatnonzero(candidate)
     if idx.size == 0:
         return _empty(scene, resolved=True)
     d_N = d_C[idx] @ dcm_CN  # rows: dcm_CN.T @ d_C
     radiance[idx], depth[idx] = _radiance_of_rays(scene, r_N, d_N)
     hit = np.isfinite(depth).reshape(h, w)
-    if diameter_px <= _SMALL_DISC_PX:
+    if small_disc(diameter_px):
         edge = candidate.reshape(h, w)
     else:
-        block = np.ones((3, 3), dtype=bool)
-        edge = ndimage.binary_dilation(hit, block) & ~ndimage.binary_erosion(hit, block)
-        # Cast-shadow edges and sharp terminators inside the disc: neighbourhoods whose
-        # radiance spans more than a fraction of their maximum are supersampled too.
-        image = radiance.reshape(h, w)
-        peak = ndimage.maximum_filter(image, size=3)
-        edge |= (peak - ndimage.minimum_filter(image, size=3)) > _CONTRAST_EDGE * peak
+        edge = edge_pixels(hit, radiance.reshape(h, w))
     mask = hit.copy()
     edge_idx = np.flatnonzero(edge)
     if edge_idx.size:
-        ss = min(max(supersample, math.ceil(_MIN_SAMPLES_ACROSS / diameter_px)), _MAX_SUPERSAMPLE)
+        ss = edge_supersample(diameter_px, supersample)
         offsets = (np.arange(ss) + 0.5) / ss - 0.5
         du, dv = np.meshgrid(offsets, offsets)
         rows, cols = np.divmod(edge_idx, w)

@@ -14,10 +14,11 @@ import math
 import numpy as np
 import pytest
 from gl_fixtures import gl_errors, gl_renderer  # noqa: F401
+from scipy import ndimage
 
 from renderer.gl.frame import GLRenderer, disc_irradiance_W_m2_nm
 from renderer.gl.nucleus_mesh import nucleus_mesh
-from renderer.nucleus import render_nucleus
+from renderer.nucleus import edge_pixels, render_nucleus
 from renderer.radiometry import radiance_from_i_over_f
 from renderer.scene import NAVCAM, CameraPose, Coma, Comet, Effects, Nucleus, Scene, Sun
 
@@ -84,7 +85,9 @@ def test_radiance_against_photometric_law(gl_renderer: GLRenderer, shading: str)
     (LS: I/F = 2pμ0/(μ0+μ) f(α); LL: p f(α)[2Lμ0/(μ0+μ) + (1−L)·1.5μ0], the reference's
     normalisation; f = 10^(−0.4βα°); L = I/F·E_sun/π) at the exact ellipsoid surface
     point, to 2e-3 relative (GL steps onto the exact surface and takes its normal) where
-    μ0, μ > 0.2, and is zero on the night side."""
+    μ0, μ > 0.2, and is zero on the night side — in the pixels that take their centre
+    sample (the silhouette and sharp-terminator pixels, renderer.nucleus.edge_pixels, take
+    an ss × ss mean as in the reference: tests/test_gl_scenes.py)."""
     axes = np.array([3.0, 2.0, 1.5])
     nuc = Nucleus(shape="ellipsoid", semi_axes_km=tuple(axes), radius_km=1.4, shading=shading,
                   lunar_lambert_L=0.3, albedo=0.06, phase_coeff_mag_deg=0.035)
@@ -97,8 +100,12 @@ def test_radiance_against_photometric_law(gl_renderer: GLRenderer, shading: str)
     i_f = 0.06 * f * (ls if shading == "lommel-seeliger" else 0.3 * ls + 0.7 * 1.5 * mu0)
     ref = radiance_from_i_over_f(i_f, 1.0).reshape(128, 128)
     got = gl_renderer.render(scene).radiance
-    good = hit & (mu0.reshape(128, 128) > 0.2) & (mu.reshape(128, 128) > 0.2)
-    night = hit & (mu0.reshape(128, 128) < -0.05)
+    lit = hit & (mu0.reshape(128, 128) > 0) & (mu.reshape(128, 128) > 0)
+    # GL picks them from its own centre samples: one pixel of margin for the borderline ones
+    edge = edge_pixels(hit, np.where(lit, ref, 0.0))
+    centre = ~ndimage.binary_dilation(edge, np.ones((3, 3), dtype=bool))
+    good = hit & centre & (mu0.reshape(128, 128) > 0.2) & (mu.reshape(128, 128) > 0.2)
+    night = hit & centre & (mu0.reshape(128, 128) < -0.05)
     assert good.sum() > 1000 and night.sum() > 100
     np.testing.assert_allclose(got[good], ref[good], rtol=2e-3)
     assert np.all(got[night] == 0.0)

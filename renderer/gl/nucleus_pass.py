@@ -21,14 +21,40 @@ the flat facet normal (the reference's), from the screen derivatives of the inte
 position. Meshes shadow themselves through a depth map from the Sun
 (:mod:`renderer.gl.shadow_map`); the convex shapes need none.
 
-Assumptions and limitations: coverage is decided at pixel centres (the reference
-supersamples edge pixels; fluxes agree, single limb pixels do not); shadow details under
-a shadow-map texel are lost.
+Silhouette and edge pixels, as the reference (renderer.nucleus._render_resolved): from the
+pixel-centre samples the pass picks the pixels the reference picks — one rule,
+:func:`renderer.nucleus.edge_pixels` (within a pixel of the silhouette, or a 3 × 3 radiance
+span over 20 % of its maximum: cast-shadow edges, sharp terminators), or for a disc ≤ 4 px
+every pixel near the bounding disc (:func:`renderer.nucleus.near_bounding_disc`) — and gives
+them the mean of ss × ss samples at j + (k + ½)/ss − ½, the reference's grid (ss from
+:func:`renderer.nucleus.edge_supersample`). The hit geometry stays the pixel centre's: it
+ends the coma's rays as the reference's centre depth does, so a silhouette pixel is the
+centre ray's coma plus the mean nucleus radiance, exactly the reference's definition.
+
+They are drawn again on that grid in tiles of 32² sub-pixels (at least a pixel) holding
+edge pixels, each with only the faces whose projected box reaches it, packed in one fixed
+2048² R32F atlas read back once per 2048² and block-averaged; the other pixels' sub-pixels
+are discarded at once.
+
+Bounded cost (:func:`plan_supersample`): at most ``_MAX_TILES`` tiles (coarser tiles
+beyond), at most :func:`subsample_budget` sub-pixels — 4 × the frame's pixels plus 2²⁰ —
+(ss lowered beyond: the only approximation, reached by no shipped geometry), face lists of
+at most faces × ``_MAX_FACE_TILES`` entries (a larger face, or one behind the camera, is
+listed once and drawn in every tile), one fixed atlas. :class:`SupersamplePlan` and
+``last_draws`` record what a frame drew. (The atlas before this had no such bound: a
+resolved nucleus behind a 512² star tracker counted every pixel as "near a small disc",
+262 144 tiles each drawing the whole mesh — minutes per frame.)
+
+Assumptions and limitations: the nucleus mask (and the stars' occlusion) is the pixel
+centre's, where the reference's counts any sub-sample hit; shadow details under a
+shadow-map texel are lost; a sphere or ellipsoid's sub-samples see the inscribed mesh's
+silhouette (≤ 0.05 px inside the quadric's).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import moderngl
 import numpy as np
@@ -38,12 +64,33 @@ from renderer.gl.glsl import COMMON, RAY
 from renderer.gl.nucleus_mesh import NucleusMesh
 from renderer.gl.shadow_map import SHADOW_GLSL, SunShadowMap, shadow_map_size, sun_basis
 from renderer.gl.view import FrameGeometry
+from renderer.nucleus import (
+    bounding_diameter_px,
+    edge_pixels,
+    edge_supersample,
+    near_bounding_disc,
+    small_disc,
+)
 from renderer.radiometry import solar_irradiance_W_m2_nm
 from renderer.scene import Scene
 
-__all__ = ["NucleusPass", "PixelBox", "covered_box"]
+__all__ = [
+    "NucleusPass",
+    "PixelBox",
+    "SupersamplePlan",
+    "covered_box",
+    "faces_by_tile",
+    "plan_supersample",
+    "subsample_budget",
+]
 
 PixelBox = tuple[int, int, int, int]  # x0, y0, x1, y1: pixels x0 ≤ x < x1, y0 ≤ y < y1
+_TILE_SUBPX = 32  # [sub-px] a tile's side (at least one pixel): the unit drawn at ss × ss
+_ATLAS_SUBPX = 2048  # [sub-px] side of the one R32F + depth target tiles are packed in
+_MAX_TILES = 1024  # tiles drawn per frame, at most (each one or two draws): coarser beyond
+_SUBSAMPLES_PER_PIXEL = 4  # sub-pixels drawn per frame pixel at most, plus a floor of:
+_SUBSAMPLES_FLOOR = 1 << 20  # [sub-px] (a small frame's small disc at ss up to 64)
+_MAX_FACE_TILES = 16  # a face whose box reaches more tiles is drawn in every tile instead
 
 
 def covered_box(proj: np.ndarray, width_px: int, height_px: int) -> PixelBox:
@@ -61,16 +108,111 @@ def covered_box(proj: np.ndarray, width_px: int, height_px: int) -> PixelBox:
     y1 = int(np.clip(math.ceil(proj[:, 1].max()) + 2, 0, height_px))
     return (x0, y0, x1, y1) if x1 > x0 and y1 > y0 else (0, 0, 0, 0)
 
+
+@dataclass(frozen=True)
+class SupersamplePlan:
+    """What one frame's silhouette supersampling draws: ``edge_pixels`` pixels at ``ss`` ×
+    ``ss`` sub-samples, in ``tiles`` (x, y of each tile's first pixel, from the box corner)
+    of ``side_px`` pixels; ``sub_samples`` the sub-pixels those tiles cover."""
+
+    ss: int
+    side_px: int
+    edge_pixels: int
+    tiles: tuple[tuple[int, int], ...]
+
+    @property
+    def sub_samples(self) -> int:
+        return len(self.tiles) * (self.side_px * self.ss) ** 2
+
+
+def subsample_budget(frame_px: int) -> int:
+    """[sub-px] the most one frame's supersampling draws: a constant factor of the frame."""
+    return _SUBSAMPLES_PER_PIXEL * frame_px + _SUBSAMPLES_FLOOR
+
+
+def plan_supersample(edge: np.ndarray, ss: int, frame_px: int) -> SupersamplePlan:
+    """The tiles that cover the edge pixels ``edge`` (a mask) at ``ss`` × ``ss``: tiles of
+    ``_TILE_SUBPX``/ss pixels (at least one), doubled while there are more than
+    ``_MAX_TILES``, and ss lowered while their sub-pixels exceed
+    :func:`subsample_budget` — the bounds the pass keeps whatever the geometry (ss 1: no
+    tile, the centre samples stand). No edge pixel: no tile."""
+    rows, cols = np.nonzero(edge)
+    budget = subsample_budget(frame_px)
+    while rows.size and ss > 1:
+        side = max(1, _TILE_SUBPX // ss)
+        while True:
+            keys = np.unique((rows // side) * (edge.shape[1] // side + 1) + cols // side)
+            if keys.size <= _MAX_TILES:
+                break
+            side *= 2
+        ty, tx = np.divmod(keys, edge.shape[1] // side + 1)
+        tiles = tuple(zip((tx * side).tolist(), (ty * side).tolist(), strict=True))
+        plan = SupersamplePlan(ss, side, int(rows.size), tiles)
+        if plan.sub_samples <= budget:
+            return plan
+        ss -= 1
+    return SupersamplePlan(ss, 1, int(rows.size), ())
+
+
+def faces_by_tile(
+    proj: np.ndarray, faces: np.ndarray, origin: tuple[int, int], side: int,
+    tiles: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """The faces each tile (``tiles``: (n, 2) first pixels x, y of ``side`` px tiles, from
+    pixel ``origin``) can touch: (int32 (k, 3) faces — first the ``n_every`` that every tile
+    draws, then the others sorted by tile; start of tile t's run there, and the end, (n + 1,);
+    ``n_every``). A face is in every tile that its projected box, widened by a pixel,
+    overlaps (a sub-pixel sample lies within ½ px of its pixel's centre). A face with a
+    vertex at or behind the camera plane (unbounded projection), or whose box reaches more
+    than ``_MAX_FACE_TILES`` tiles of the grid, is one of the ``n_every``, listed once: the
+    lists hold at most faces × ``_MAX_FACE_TILES`` entries."""
+    tiles = np.asarray(tiles, dtype=np.int64).reshape(-1, 2)
+    p = proj[faces]  # (n_faces, 3 vertices, xyz)
+    behind = np.any(p[..., 2] <= 0, axis=1)
+    with np.errstate(invalid="ignore"):
+        lo = np.floor((p[..., :2].min(axis=1) - 1.0 - np.asarray(origin)) / side)
+        hi = np.floor((p[..., :2].max(axis=1) + 1.0 - np.asarray(origin)) / side)
+    t_lo, t_hi = tiles.min(axis=0) // side, tiles.max(axis=0) // side
+    inside = ~behind & np.all(hi >= t_lo, axis=1) & np.all(lo <= t_hi, axis=1)
+    lo = np.clip(np.where(inside[:, None], lo, 0), t_lo, t_hi).astype(np.int64)
+    hi = np.clip(np.where(inside[:, None], hi, 0), t_lo, t_hi).astype(np.int64)
+    wx, wy = hi[:, 0] - lo[:, 0] + 1, hi[:, 1] - lo[:, 1] + 1
+    big = inside & (wx * wy > _MAX_FACE_TILES)
+    every_mask = behind | big
+    keep = inside & ~big
+    idx = np.flatnonzero(keep)
+    wx, wy, lo = wx[keep], wy[keep], lo[keep]
+    count = wx * wy
+    face = np.repeat(idx, count)
+    # the k-th grid tile of a face's box: (k mod wx, k div wx) from its lower corner
+    k = np.arange(face.size) - np.repeat(np.cumsum(count) - count, count)
+    rep_wx = np.repeat(wx, count)
+    gx = np.repeat(lo[:, 0], count) + k % rep_wx
+    gy = np.repeat(lo[:, 1], count) + k // rep_wx
+    # grid tile → its index in ``tiles`` (−1: not drawn)
+    nx = int(t_hi[0] - t_lo[0] + 1)
+    lookup = np.full(nx * int(t_hi[1] - t_lo[1] + 1), -1, dtype=np.int64)
+    g = tiles // side - t_lo
+    lookup[g[:, 1] * nx + g[:, 0]] = np.arange(len(tiles))
+    slot = lookup[(gy - t_lo[1]) * nx + (gx - t_lo[0])]
+    face, slot = face[slot >= 0], slot[slot >= 0]
+    order = np.argsort(slot, kind="stable")
+    every = faces[every_mask]
+    starts = np.searchsorted(slot[order], np.arange(len(tiles) + 1)) + len(every)
+    tri = np.concatenate([every, faces[face[order]]]).astype(np.int32)
+    return tri, starts, len(every)
+
+
 NUCLEUS_VS = """
 #version 430
 in vec3 in_proj;     // (x_px, y_px, z_C [km]) projected in float64 on the CPU
 in vec3 in_rel;      // vertex relative to the nucleus centre, C [km]
-uniform vec2 u_size;
+uniform vec4 u_box;           // the drawn pixel rectangle: x0, y0, width, height [px]
 uniform vec2 u_depth_range;   // near, far [km] along z_C
 out vec3 v_rel;
 void main() {
     float z = in_proj.z;
-    vec2 ndc = (in_proj.xy + 0.5) / u_size * 2.0 - 1.0;
+    vec2 ndc = (in_proj.xy - u_box.xy + 0.5) / u_box.zw * 2.0 - 1.0;
     float zn = (z - u_depth_range.x) / (u_depth_range.y - u_depth_range.x) * 2.0 - 1.0;
     gl_Position = vec4(ndc * z, zn * z, z);
     v_rel = in_rel;
@@ -93,10 +235,25 @@ uniform float u_L;
 uniform float u_e_over_pi;
 uniform int u_analytic;      // 1: sphere/ellipsoid, surface point and normal from u_M
 uniform mat3 u_M;            // ellipsoid p^T M p = 1 in C, M = dcm_CP diag(a^-2) dcm_CP^T
+uniform vec2 u_sub_origin;   // supersampling: the chunk's first camera pixel
+uniform float u_ss;          // supersampling: sub-pixels per pixel (0: the frame itself)
+uniform sampler2D u_edge;    // supersampling: 1 on the pixels to supersample, from u_edge_origin
+uniform ivec2 u_edge_origin;
 in vec3 v_rel;
-out vec4 out_geom;   // (x_hit, s_hit, hit, radiance): one fetch for the coma pass
+out vec4 out_geom;   // (x_hit, s_hit, hit, radiance): one fetch for the coma pass;
+                     // supersampling: (radiance, 0, 0, 0)
 void main() {
-    vec3 w = ray_uv1(pixel_coords());
+    // a sub-pixel k of pixel j samples j + (k + 0.5)/ss - 0.5, the reference's grid
+    vec2 px = u_ss > 0.0 ? u_sub_origin + gl_FragCoord.xy / u_ss - 0.5 : pixel_coords();
+    if (u_ss > 0.0) {
+        ivec2 parent = ivec2(floor(px + 0.5)) - u_edge_origin;
+        // a tile may reach past the box: nothing to supersample there
+        if (any(lessThan(parent, ivec2(0))) || any(greaterThanEqual(parent, textureSize(u_edge, 0)))
+            || texelFetch(u_edge, parent, 0).r < 0.5) {
+            discard;  // not an edge pixel: its centre sample stands
+        }
+    }
+    vec3 w = ray_uv1(px);
     vec3 d = w / sqrt(dot(w, w));
     vec3 rel = v_rel;
     vec3 nrm;
@@ -132,7 +289,8 @@ void main() {
         if (u_cast_shadows == 1) i_f *= sun_visibility(rel, mu0);
     }
     vec3 p_cam = u_n + rel;
-    out_geom = vec4(dot(rel, d), sqrt(dot(p_cam, p_cam)), 1.0, i_f * u_e_over_pi);
+    out_geom = u_ss > 0.0 ? vec4(i_f * u_e_over_pi, 0.0, 0.0, 0.0)
+                          : vec4(dot(rel, d), sqrt(dot(p_cam, p_cam)), 1.0, i_f * u_e_over_pi);
 }
 """
 )
@@ -158,6 +316,15 @@ class NucleusPass:
         self.shadow_vao = shadows.vertex_array(self.vbo, self.ibo) if shadows else None
         self._shadow_tex: moderngl.Texture | None = None
         self._shadow_uniforms: tuple[np.ndarray, float, int] | None = None
+        self._box: PixelBox = (0, 0, 0, 0)
+        self._proj = np.zeros((0, 3))
+        self._tile_fbo: moderngl.Framebuffer | None = None
+        self._edge_tex: moderngl.Texture | None = None
+        self._tile_ibo: moderngl.Buffer | None = None
+        self._tile_vao: moderngl.VertexArray | None = None
+        # the last frame's supersampling (None: not drawn lit) and its draw calls
+        self.last_plan: SupersamplePlan | None = None
+        self.last_draws = 0
 
     def vertex_data(self, scene: Scene, g: FrameGeometry) -> np.ndarray:
         """Per-vertex (x_px, y_px, z_C, rel_C), float64 → float32."""
@@ -183,7 +350,9 @@ class NucleusPass:
         # The convex shapes cast no shadow on themselves.
         if self_shadowing and self.shadows is not None and scene.comet.nucleus.shape == "mesh":
             self._render_shadow_map(g)
-        return covered_box(data[:, :3].astype(np.float64), g.width_px, g.height_px)
+        self._proj = data[:, :3].astype(np.float64)
+        self._box = covered_box(self._proj, g.width_px, g.height_px)
+        return self._box
 
     def _render_shadow_map(self, g: FrameGeometry) -> None:
         assert self.shadows is not None and self.shadow_vao is not None
@@ -207,7 +376,9 @@ class NucleusPass:
         rb = self.mesh.bounding_radius_km * 1.01
         near = max(g.n_C_km[2] - rb, 1e-3 * rb, 1e-6)
         far = max(g.n_C_km[2] + rb, near * 2.0, dist + rb)
-        p["u_size"].value = (g.width_px, g.height_px)
+        p["u_box"].value = (0.0, 0.0, g.width_px, g.height_px)
+        p["u_sub_origin"].value = (0.0, 0.0)
+        p["u_ss"].value = 0.0
         p["u_depth_range"].value = (near, far)
         p["u_albedo"].value = nuc.albedo
         p["u_beta_ln"].value = 0.4 * math.log(10.0) * nuc.phase_coeff_mag_deg
@@ -234,9 +405,148 @@ class NucleusPass:
         self.ctx.enable(moderngl.DEPTH_TEST)
         self.ctx.disable(moderngl.CULL_FACE)
         self.vao.render(moderngl.TRIANGLES)
+        self.last_plan = None
+        if light:
+            self._supersample_edges(scene, g)
         self.ctx.disable(moderngl.DEPTH_TEST)
 
+    def _edge_mask(self, scene: Scene, crop: np.ndarray, x0: int, y0: int) -> np.ndarray:
+        """The reference's supersampled pixels in the box from (x0, y0), from the pixel-centre
+        samples ``crop`` (h, w, 4) (module docstring)."""
+        bh, bw = crop.shape[:2]
+        if small_disc(bounding_diameter_px(scene)):
+            # the reference's own pixel rays (cached per camera), so the same pixels
+            d_C = scene.camera.ray_directions_C()[y0 : y0 + bh, x0 : x0 + bw]
+            return near_bounding_disc(scene, d_C)
+        return edge_pixels(crop[..., 2] > 0.5, crop[..., 3].astype(np.float64))
+
+    def _supersample_edges(self, scene: Scene, g: FrameGeometry) -> None:
+        """The edge pixels' radiance channel rewritten with their ss × ss means: the tiles
+        of :func:`plan_supersample`, each with only the faces that reach it
+        (:func:`faces_by_tile`), drawn at ss × the resolution into an atlas of our own,
+        read back once per ``_ATLAS_SUBPX``² and block-averaged; the bound target's hit
+        geometry is left as drawn."""
+        x0, y0, x1, y1 = self._box
+        if x1 <= x0 or y1 <= y0:
+            return
+        ctx = self.ctx
+        target, viewport = ctx.fbo, ctx.viewport
+        bw, bh = x1 - x0, y1 - y0
+        crop = np.frombuffer(
+            target.read(viewport=(x0, y0, bw, bh), components=4, dtype="f4"), np.float32
+        ).reshape(bh, bw, 4).copy()
+        edge = self._edge_mask(scene, crop, x0, y0)
+        plan = plan_supersample(edge, edge_supersample(bounding_diameter_px(scene)),
+                                g.width_px * g.height_px)
+        self.last_plan = plan
+        self.last_draws = 0
+        if not plan.tiles:
+            return
+        self._upload_edges(edge, x0, y0)
+        side, ss = plan.side_px, plan.ss
+        tiles = np.asarray(plan.tiles, dtype=np.int64)
+        tri, starts, n_every = faces_by_tile(self._proj, self.mesh.faces, (x0, y0), side, tiles)
+        self._upload_tile_faces(tri)
+        per_row = _ATLAS_SUBPX // (side * ss)
+        per_atlas = per_row * per_row
+        radiance = crop[..., 3]
+        offs = np.arange(side)
+        for b in range(0, len(tiles), per_atlas):
+            batch = tiles[b : b + per_atlas]
+            runs = np.stack([starts[b : b + len(batch)], starts[b + 1 : b + len(batch) + 1]], 1)
+            mean = self._draw_atlas(x0, y0, batch, runs, side, ss, per_row, n_every)
+            # tile n's pixels (i, j) → their means; outside the box, or not edge: skipped
+            ys = batch[:, 1, None, None] + offs[None, :, None]
+            xs = batch[:, 0, None, None] + offs[None, None, :]
+            ys, xs = np.broadcast_arrays(ys, xs)
+            ok = (ys < bh) & (xs < bw)
+            ok[ok] = edge[ys[ok], xs[ok]]
+            radiance[ys[ok], xs[ok]] = mean[ok]
+        target.use()
+        ctx.viewport = viewport
+        target.color_attachments[0].write(crop.tobytes(), viewport=(x0, y0, bw, bh))
+
+    def _upload_tile_faces(self, tri: np.ndarray) -> None:
+        data = tri.tobytes()
+        if self._tile_ibo is None or self._tile_ibo.size < max(len(data), 12):
+            for obj in (self._tile_vao, self._tile_ibo):
+                if obj is not None:
+                    obj.release()
+            self._tile_ibo = self.ctx.buffer(reserve=max(len(data), 12) * 2)
+            self._tile_vao = self.ctx.vertex_array(
+                self.prog, [(self.vbo, "3f 3f", "in_proj", "in_rel")], self._tile_ibo
+            )
+        self._tile_ibo.write(data)
+
+    def _upload_edges(self, edge: np.ndarray, x0: int, y0: int) -> None:
+        """The edge mask of the box from (x0, y0), on texture unit 5: the other pixels'
+        sub-pixels return at once."""
+        h, w = edge.shape
+        if self._edge_tex is None or self._edge_tex.size != (w, h):
+            if self._edge_tex is not None:
+                self._edge_tex.release()
+            self._edge_tex = self.ctx.texture((w, h), 1, dtype="f1")
+            self._edge_tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        self._edge_tex.write((edge.astype(np.uint8) * 255).tobytes())
+        self._edge_tex.use(5)
+        self.prog["u_edge"].value = 5
+        self.prog["u_edge_origin"].value = (x0, y0)
+
+    def _draw_atlas(
+        self, x0: int, y0: int, tiles: np.ndarray, runs: np.ndarray, side: int, ss: int,
+        per_row: int, n_every: int,
+    ) -> np.ndarray:
+        """Draw each tile (x, y from the box corner (x0, y0); faces ``runs`` = [first, end)
+        of the tile index buffer, after the ``n_every`` drawn in every tile) of ``side`` px
+        at ss × ss sub-pixels into its slot of the atlas (slot n at row n // ``per_row``,
+        column n % ``per_row``); one read back: [W m⁻² sr⁻¹ nm⁻¹] (n, side, side) each
+        tile's pixel means, float64 of the float32 samples."""
+        ctx = self.ctx
+        if self._tile_fbo is None:
+            n = _ATLAS_SUBPX
+            self._tile_fbo = ctx.framebuffer(
+                [ctx.texture((n, n), 1, dtype="f4")], ctx.depth_renderbuffer((n, n))
+            )
+        fbo = self._tile_fbo
+        pitch = side * ss
+        rows = (len(tiles) - 1) // per_row + 1
+        used = (0, 0, per_row * pitch, rows * pitch)
+        fbo.use()
+        fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0, viewport=used)
+        assert self._tile_vao is not None
+        p = self.prog
+        p["u_ss"].value = float(ss)
+        for n, ((tx, ty), (first, end)) in enumerate(zip(tiles.tolist(), runs.tolist(),
+                                                          strict=True)):
+            sy, sx = divmod(n, per_row)
+            px0, py0 = x0 + tx, y0 + ty
+            ctx.viewport = (sx * pitch, sy * pitch, pitch, pitch)
+            p["u_box"].value = (float(px0), float(py0), float(side), float(side))
+            # gl_FragCoord counts from the atlas corner: the slot's offset is side px
+            p["u_sub_origin"].value = (float(px0 - sx * side), float(py0 - sy * side))
+            if n_every:
+                self._tile_vao.render(moderngl.TRIANGLES, vertices=3 * n_every, first=0)
+                self.last_draws += 1
+            if end > first:
+                self._tile_vao.render(moderngl.TRIANGLES, vertices=3 * (end - first),
+                                      first=3 * first)
+                self.last_draws += 1
+        p["u_ss"].value = 0.0
+        data = np.frombuffer(fbo.read(viewport=used, components=1, dtype="f4"), np.float32)
+        blocks = data.reshape(rows, side, ss, per_row, side, ss).astype(np.float64)
+        mean = blocks.mean(axis=(2, 5)).transpose(0, 2, 1, 3).reshape(-1, side, side)
+        return mean[: len(tiles)]
+
     def release(self) -> None:
+        for obj in (self._edge_tex, self._tile_vao, self._tile_ibo):
+            if obj is not None:
+                obj.release()
+        if self._tile_fbo is not None:
+            for att in self._tile_fbo.color_attachments:
+                att.release()
+            if self._tile_fbo.depth_attachment is not None:
+                self._tile_fbo.depth_attachment.release()
+            self._tile_fbo.release()
         if self.shadow_vao is not None:
             self.shadow_vao.release()
         for obj in (self.vao, self.vbo, self.ibo, self.prog):
