@@ -18,6 +18,12 @@ from scipy import ndimage
 
 from renderer.gl.frame import GLRenderer, disc_irradiance_W_m2_nm
 from renderer.gl.nucleus_mesh import nucleus_mesh
+from renderer.gl.nucleus_pass import (
+    SupersamplePlan,
+    faces_by_tile,
+    plan_supersample,
+    subsample_budget,
+)
 from renderer.nucleus import edge_pixels, render_nucleus
 from renderer.radiometry import radiance_from_i_over_f
 from renderer.scene import NAVCAM, CameraPose, Coma, Comet, Effects, Nucleus, Scene, Sun
@@ -168,3 +174,62 @@ def test_mesh_self_shadowing_flux_against_reference(gl_renderer: GLRenderer, pos
     finally:
         gl_renderer.self_shadowing = True
     assert unshadowed / ref - 1 > 3e-2
+
+
+def _covered(plan: SupersamplePlan, shape: tuple[int, int]) -> np.ndarray:
+    out = np.zeros(shape, dtype=bool)
+    for x, y in plan.tiles:
+        out[y : y + plan.side_px, x : x + plan.side_px] = True
+    return out
+
+
+def test_supersample_plan_covers_the_edges_within_its_bounds() -> None:
+    """Validation Test Description: the supersampling plan (renderer.gl.nucleus_pass) for
+    a 1 px ring of radius 300 px in a 1024² frame at ss = 4 keeps ss, covers every edge
+    pixel with a tile of 32/ss = 8 px, and its tiles are those of the 8 px grid that hold
+    an edge pixel (brute force); for the worst mask (every pixel an edge) at ss = 64 it
+    stays within the bounds — ≤ 1024 tiles, sub-pixels ≤ 4 × the frame + 2²⁰ — by coarser
+    tiles and a lower ss, and still covers every pixel."""
+    yy, xx = np.mgrid[:1024, :1024]
+    ring = np.abs(np.hypot(xx - 500.3, yy - 520.7) - 300.0) < 0.5
+    plan = plan_supersample(ring, 4, 1024 * 1024)
+    assert plan.ss == 4 and plan.side_px == 8 and plan.edge_pixels == int(ring.sum())
+    assert np.all(_covered(plan, ring.shape)[ring])
+    want = {(8 * (x // 8), 8 * (y // 8)) for y, x in zip(*np.nonzero(ring), strict=True)}
+    assert set(plan.tiles) == want
+    full = np.ones((1024, 1024), dtype=bool)
+    worst = plan_supersample(full, 64, full.size)
+    assert len(worst.tiles) <= 1024 and worst.sub_samples <= subsample_budget(full.size)
+    assert 1 < worst.ss < 64 and np.all(_covered(worst, full.shape))
+
+
+def test_faces_by_tile_lists_every_face_that_reaches_a_tile() -> None:
+    """Validation Test Description: 300 random triangles (some with a vertex behind the
+    camera, some spanning many tiles) binned into 12 of the 8 px tiles of a 6 × 5 grid from
+    (10, 20): each tile's run plus the faces listed for every tile holds every face whose
+    projected box widened by 1 px overlaps the tile (brute force over faces × tiles), a run
+    holds no other face, faces behind the camera are among those listed once for all, and
+    the runs hold at most faces × 16 entries (the memory bound)."""
+    rng = np.random.default_rng(3)
+    proj = np.column_stack([rng.uniform(0, 70, 400), rng.uniform(10, 70, 400),
+                            rng.uniform(-0.2, 5.0, 400)])
+    faces = rng.integers(0, 400, (300, 3))
+    origin, side = (10, 20), 8
+    grid = [(8 * i, 8 * j) for j in range(5) for i in range(6)]
+    tiles = np.array([grid[k] for k in rng.choice(len(grid), 12, replace=False)])
+    tri, starts, n_every = faces_by_tile(proj, faces, origin, side, tiles)
+    every = {tuple(f) for f in tri[:n_every]}
+    assert {tuple(f) for f in faces if np.any(proj[f, 2] <= 0)} <= every
+    assert len(tri) - n_every <= 16 * len(faces)
+    for t, (tx, ty) in enumerate(tiles):
+        run = {tuple(f) for f in tri[starts[t] : starts[t + 1]]}
+        lo_x, lo_y = origin[0] + tx, origin[1] + ty
+        reach = set()
+        for f in faces:
+            p = proj[f]
+            if (p[:, 0].max() + 1 >= lo_x and p[:, 0].min() - 1 < lo_x + side
+                    and p[:, 1].max() + 1 >= lo_y and p[:, 1].min() - 1 < lo_y + side
+                    and np.all(p[:, 2] > 0)):
+                reach.add(tuple(f))
+        assert reach <= run | every, (tx, ty)
+        assert run <= reach, (tx, ty)

@@ -140,18 +140,23 @@ def plan_supersample(edge: np.ndarray, ss: int, frame_px: int) -> SupersamplePla
     budget = subsample_budget(frame_px)
     while rows.size and ss > 1:
         side = max(1, _TILE_SUBPX // ss)
-        while True:
-            keys = np.unique((rows // side) * (edge.shape[1] // side + 1) + cols // side)
-            if keys.size <= _MAX_TILES:
-                break
+        tx, ty = _unique_tiles(cols // side, rows // side)
+        while tx.size > _MAX_TILES:  # coarser: from the tiles, not the pixels, again
             side *= 2
-        ty, tx = np.divmod(keys, edge.shape[1] // side + 1)
+            tx, ty = _unique_tiles(tx // 2, ty // 2)
         tiles = tuple(zip((tx * side).tolist(), (ty * side).tolist(), strict=True))
         plan = SupersamplePlan(ss, side, int(rows.size), tiles)
         if plan.sub_samples <= budget:
             return plan
-        ss -= 1
-    return SupersamplePlan(ss, 1, int(rows.size), ())
+        # sub-pixels go as ss² at a fixed tiling: jump close to the ss that fits
+        ss = min(ss - 1, int(ss * math.sqrt(budget / plan.sub_samples)))
+    return SupersamplePlan(max(ss, 1), 1, int(rows.size), ())
+
+
+def _unique_tiles(tx: np.ndarray, ty: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct (tx, ty) pairs, sorted by row then column."""
+    key = np.unique(ty.astype(np.int64) * (int(tx.max()) + 1) + tx)
+    return key % (int(tx.max()) + 1), key // (int(tx.max()) + 1)
 
 
 def faces_by_tile(
