@@ -160,7 +160,7 @@ def _unique_tiles(tx: np.ndarray, ty: np.ndarray) -> tuple[np.ndarray, np.ndarra
 
 
 def faces_by_tile(
-    proj: np.ndarray, faces: np.ndarray, origin: tuple[int, int], side: int,
+    proj: np.ndarray, faces: np.ndarray, origin: tuple[int, int] | np.ndarray, side: int,
     tiles: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, int]:
     """The faces each tile (``tiles``: (n, 2) first pixels x, y of ``side`` px tiles, from
@@ -172,21 +172,24 @@ def faces_by_tile(
     than ``_MAX_FACE_TILES`` tiles of the grid, is one of the ``n_every``, listed once: the
     lists hold at most faces × ``_MAX_FACE_TILES`` entries."""
     tiles = np.asarray(tiles, dtype=np.int64).reshape(-1, 2)
-    p = proj[faces]  # (n_faces, 3 vertices, xyz)
-    behind = np.any(p[..., 2] <= 0, axis=1)
-    with np.errstate(invalid="ignore"):
-        lo = np.floor((p[..., :2].min(axis=1) - 1.0 - np.asarray(origin)) / side)
-        hi = np.floor((p[..., :2].max(axis=1) + 1.0 - np.asarray(origin)) / side)
+    z = proj[:, 2][faces]
+    behind = np.any(z <= 0, axis=1)
+    px, py = proj[:, 0][faces], proj[:, 1][faces]
     t_lo, t_hi = tiles.min(axis=0) // side, tiles.max(axis=0) // side
+    with np.errstate(invalid="ignore"):
+        lo = np.floor((np.stack([px.min(axis=1), py.min(axis=1)], 1) - 1.0 - origin) / side)
+        hi = np.floor((np.stack([px.max(axis=1), py.max(axis=1)], 1) + 1.0 - origin) / side)
     inside = ~behind & np.all(hi >= t_lo, axis=1) & np.all(lo <= t_hi, axis=1)
-    lo = np.clip(np.where(inside[:, None], lo, 0), t_lo, t_hi).astype(np.int64)
-    hi = np.clip(np.where(inside[:, None], hi, 0), t_lo, t_hi).astype(np.int64)
+    # only the faces that reach the tiles' grid go on (most of a large disc's do not)
+    near = np.flatnonzero(inside)
+    lo = np.clip(lo[near], t_lo, t_hi).astype(np.int64)
+    hi = np.clip(hi[near], t_lo, t_hi).astype(np.int64)
     wx, wy = hi[:, 0] - lo[:, 0] + 1, hi[:, 1] - lo[:, 1] + 1
-    big = inside & (wx * wy > _MAX_FACE_TILES)
-    every_mask = behind | big
-    keep = inside & ~big
-    idx = np.flatnonzero(keep)
-    wx, wy, lo = wx[keep], wy[keep], lo[keep]
+    big_near = wx * wy > _MAX_FACE_TILES
+    every_mask = behind.copy()
+    every_mask[near[big_near]] = True
+    idx = near[~big_near]
+    wx, wy, lo = wx[~big_near], wy[~big_near], lo[~big_near]
     count = wx * wy
     face = np.repeat(idx, count)
     # the k-th grid tile of a face's box: (k mod wx, k div wx) from its lower corner
@@ -304,6 +307,10 @@ void main() {
 class NucleusPass:
     """Rasterises one :class:`NucleusMesh` into (radiance, geometry) colour attachments."""
 
+    # False: the silhouette keeps its pixel-centre samples (benchmarks/gl_silhouette.py
+    # measures the supersampling's cost against it)
+    supersample_silhouette = True
+
     def __init__(
         self, ctx: moderngl.Context, mesh: NucleusMesh, shadows: SunShadowMap | None = None
     ) -> None:
@@ -411,7 +418,7 @@ class NucleusPass:
         self.ctx.disable(moderngl.CULL_FACE)
         self.vao.render(moderngl.TRIANGLES)
         self.last_plan = None
-        if light:
+        if light and self.supersample_silhouette:
             self._supersample_edges(scene, g)
         self.ctx.disable(moderngl.DEPTH_TEST)
 
