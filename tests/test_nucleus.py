@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from reference_mpmath import quadric_first_root_mp as _mp_first_root
 from scipy import integrate
 from scipy.spatial.transform import Rotation
+from scipy.special import roots_legendre
 
 from renderer.nucleus import (
     NucleusMeshError,
@@ -439,3 +440,71 @@ def test_mesh_loading_is_cached_per_path():
     by_name = load_mesh("67p-like")
     assert load_mesh("67p-like") is by_name
     assert load_mesh(str(by_name.path)) is by_name
+
+
+def _limb_pixel_mean(radiance, rho, cx, cy, i, j, n=32):
+    """[W m⁻² sr⁻¹ nm⁻¹] the area mean over pixel (row i, column j) of ``radiance(u, v)``
+    inside the circle of radius ``rho`` px about (cx, cy): Gauss–Legendre (scipy) in u over
+    the pieces between the circle's crossings of the pixel's edges, and in v between the
+    pixel's edges and the circle (the integrand is smooth on each piece)."""
+    x, w = roots_legendre(n)
+    cuts = {j - 0.5, j + 0.5, cx - rho, cx + rho}
+    for v_edge in (i - 0.5, i + 0.5):
+        h = rho * rho - (v_edge - cy) ** 2
+        if h > 0:
+            cuts |= {cx - math.sqrt(h), cx + math.sqrt(h)}
+    cuts = sorted(c for c in cuts if j - 0.5 <= c <= j + 0.5)
+    total = 0.0
+    for a, b in zip(cuts[:-1], cuts[1:], strict=False):
+        u = (a + b) / 2 + (b - a) / 2 * x
+        half = np.sqrt(np.maximum(rho * rho - (u - cx) ** 2, 0.0))
+        lo = np.maximum(i - 0.5, cy - half)
+        hi = np.maximum(np.minimum(i + 0.5, cy + half), lo)
+        v = (lo + hi)[:, None] / 2 + (hi - lo)[:, None] / 2 * x[None, :]
+        inner = (radiance(np.broadcast_to(u[:, None], v.shape), v) * w).sum(axis=1)
+        total += float((inner * (hi - lo) / 2 * w).sum() * (b - a) / 2)
+    return total
+
+
+def test_limb_pixels_against_area_quadrature():
+    """Validation Test Description: the silhouette pixels of a sphere (R = 2 km, 60 px
+    across, 200 km, Lommel–Seeliger, phase 30°) are pixel-area means. Reference: each
+    pixel's radiance integrated over the part of its square inside the limb (an exact
+    circle about the principal point: the sphere is on the boresight), by Gauss–Legendre
+    quadrature on the pieces where the integrand is smooth, the radiance written out in the
+    test (ray–sphere quadratic, the LS law). Tolerances: the reference averages ss × ss =
+    4 × 4 rays, whose coverage of a straight edge is off by at most 1/(2 ss) of the pixel:
+    each pixel within 1/8 of the peak radiance; the errors average out along the limb, so
+    the limb's summed radiance within 1e-3 (measured 3e-4; 32 vs 48 nodes agree to 1e-5)."""
+    radius, range_km, alpha = 2.0, 200.0, math.radians(30.0)
+    nucleus = Nucleus(shape="sphere", radius_km=radius, phase_coeff_mag_deg=0.0)
+    camera = _narrow_camera(60.0, radius, range_km)
+    scene = _scene(nucleus, range_km, 30.0, camera)
+    image = render_nucleus(scene).radiance
+    f = camera.fx_px
+    cx, cy = camera.principal_point_px
+    dcm = np.asarray(scene.pose.dcm_CN)
+    o = np.array([0.0, 0.0, range_km])
+    s_hat = np.array([math.sin(alpha), 0.0, math.cos(alpha)])
+
+    def radiance(u, v):
+        d = np.stack([(u - cx) / f, (v - cy) / f, np.ones_like(u)], axis=-1) @ dcm
+        d /= np.linalg.norm(d, axis=-1, keepdims=True)
+        b = d @ o
+        t = -b - np.sqrt(np.maximum(b * b - (o @ o - radius**2), 0.0))
+        n = (o + t[..., None] * d) / radius
+        mu0, mu = n @ s_hat, -np.einsum("...i,...i", n, d)
+        lit = (mu0 > 0) & (mu > 0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            i_f = np.where(lit, _ls(mu0, mu, 0.0, nucleus.albedo), 0.0)
+        return i_f * E_SUN / math.pi
+
+    rho = f * math.tan(math.asin(radius / range_km))
+    rows, cols = np.indices(image.shape)
+    limb = np.abs(np.hypot(cols - cx, rows - cy) - rho) < 0.75  # every partly covered pixel
+    want = np.array([_limb_pixel_mean(radiance, rho, cx, cy, i, j)
+                     for i, j in zip(*np.nonzero(limb), strict=True)])
+    got = image[limb]
+    assert limb.sum() > 300
+    assert np.max(np.abs(got - want)) <= image.max() / 8
+    assert abs(got.sum() / want.sum() - 1) <= 1e-3
