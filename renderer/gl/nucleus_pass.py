@@ -427,8 +427,14 @@ class NucleusPass:
         samples ``crop`` (h, w, 4) (module docstring)."""
         bh, bw = crop.shape[:2]
         if small_disc(bounding_diameter_px(scene)):
-            # the reference's own pixel rays (cached per camera), so the same pixels
-            d_C = scene.camera.ray_directions_C()[y0 : y0 + bh, x0 : x0 + bw]
+            # the box's pixel rays, by the reference's formula (renderer.scene.grid_rays_C,
+            # elementwise: the same bits), without the whole frame's
+            cam = scene.camera
+            cx, cy = cam.principal_point_px
+            u, v = np.meshgrid((np.arange(x0, x0 + bw, dtype=np.float64) - cx) / cam.fx_px,
+                               (np.arange(y0, y0 + bh, dtype=np.float64) - cy) / cam.fy_px)
+            d_C = np.stack([u, v, np.ones_like(u)], axis=-1)
+            d_C /= np.linalg.norm(d_C, axis=-1, keepdims=True)
             return near_bounding_disc(scene, d_C)
         return edge_pixels(crop[..., 2] > 0.5, crop[..., 3].astype(np.float64))
 
