@@ -2,8 +2,12 @@
 report reads tables written with the old column names.
 
 Reference: ``tests/data/tick_fixture.npz``, written by ``tests/data/make_tick_fixture.py``
-against the code before the stage refactor (commit recorded in the file): the demo scenario's
-first 10 s (200 ticks at 20 Hz, three cameras, GL renderer, sampled dust, DPUs in process).
+(commit recorded in the file): the demo scenario's first 10 s (200 ticks at 20 Hz, three
+cameras, GL renderer, sampled dust, DPUs in process). It was written against the code before
+the stage refactor until the GL silhouette supersampling (issue #18) changed the demo's
+frames; since then it is the branch's own, and the refactor's equivalence stands on the
+earlier fixture, kept as ``tests/data/tick_fixture_pre_refactor.npz``: the old column names
+the report must still read are tested on it.
 """
 
 from __future__ import annotations
@@ -25,14 +29,15 @@ sys.path.insert(0, str(ROOT / "tests" / "data"))
 from make_tick_fixture import run_window, table_texts  # noqa: E402
 
 FIXTURE = ROOT / "tests" / "data" / "tick_fixture.npz"
+PRE_REFACTOR = ROOT / "tests" / "data" / "tick_fixture_pre_refactor.npz"  # old column names
 #: wall-clock and CPU-time fields (differ between runs of the same seed)
 _WALL_CLOCK_KEYS = ("planning_ms", "planning_cpu_ms")
 #: grows with the scenario schema; read by the report, not compared
 _NOT_COMPARED = ("scenario.json",)
 
 
-def _fixture() -> dict[str, str]:
-    with np.load(FIXTURE) as f:
+def _fixture(path: Path = FIXTURE) -> dict[str, str]:
+    with np.load(path) as f:
         return {k: f[k].tobytes().decode() for k in f.files if not k.startswith("_")}
 
 
@@ -77,7 +82,9 @@ def test_demo_first_10_s_telemetry_and_metrics_against_pre_refactor_fixture(
         elif name.endswith(".jsonl"):
             assert _jsonl(text) == _jsonl(old), name
         elif name == "metrics.json":
-            got_m, want_m = _old_metrics(json.loads(text)), json.loads(old)
+            got_m, want_m = json.loads(text), json.loads(old)
+            if not any(k.endswith(_NEW_METRICS) for k in want_m):  # a pre-refactor fixture
+                got_m = _old_metrics(got_m)
             assert set(got_m) == set(want_m), name
             for key, value in want_m.items():
                 np.testing.assert_equal(got_m[key], value, err_msg=key)
@@ -100,7 +107,7 @@ def test_report_metrics_from_old_column_names_against_fixture(tmp_path: Path) ->
     ``r_x_km``, ``nav_err_x_km``, ``frame_id`` as the tick, ``cam_frame_id``) is reported by
     today's ``comet-hil report``: every metric equals the one the old code wrote (exactly:
     the same strings parsed by the same arithmetic; NaN where the old one was NaN)."""
-    ref = _fixture()
+    ref = _fixture(PRE_REFACTOR)
     run = tmp_path / "old_run"
     (run / "cameras").mkdir(parents=True)
     for name, text in ref.items():
@@ -127,7 +134,7 @@ def test_current_columns_maps_every_old_telemetry_name() -> None:
     letters and units appear (q_x → q_BN_x, omega_x_rad_s → omega_BN_B_x_rad_s, r_x_km →
     r_BN_N_x_km), the tick index is ``tick`` and ``frame_id`` is the camera's own id (from
     ``cam_frame_id``); a current header is left as it is."""
-    old = _csv_columns(_fixture()["telemetry.csv"])
+    old = _csv_columns(_fixture(PRE_REFACTOR)["telemetry.csv"])
     new = current_columns(old)
     for a in "xyz":
         assert new[f"q_BN_{a}"] == old[f"q_{a}"]
