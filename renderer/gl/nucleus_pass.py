@@ -172,14 +172,17 @@ def faces_by_tile(
     than ``_MAX_FACE_TILES`` tiles of the grid, is one of the ``n_every``, listed once: the
     lists hold at most faces × ``_MAX_FACE_TILES`` entries."""
     tiles = np.asarray(tiles, dtype=np.int64).reshape(-1, 2)
-    z = proj[:, 2][faces]
-    behind = np.any(z <= 0, axis=1)
-    px, py = proj[:, 0][faces], proj[:, 1][faces]
+    v = proj[faces]  # (n_faces, 3 vertices, xyz)
+    # elementwise over the three vertices: numpy's reductions over an axis of 3 are slow
+    mn = np.minimum(np.minimum(v[:, 0], v[:, 1]), v[:, 2])
+    mx = np.maximum(np.maximum(v[:, 0], v[:, 1]), v[:, 2])
+    behind = mn[:, 2] <= 0
     t_lo, t_hi = tiles.min(axis=0) // side, tiles.max(axis=0) // side
     with np.errstate(invalid="ignore"):
-        lo = np.floor((np.stack([px.min(axis=1), py.min(axis=1)], 1) - 1.0 - origin) / side)
-        hi = np.floor((np.stack([px.max(axis=1), py.max(axis=1)], 1) + 1.0 - origin) / side)
-    inside = ~behind & np.all(hi >= t_lo, axis=1) & np.all(lo <= t_hi, axis=1)
+        lo = np.floor((mn[:, :2] - 1.0 - origin) / side)
+        hi = np.floor((mx[:, :2] + 1.0 - origin) / side)
+    inside = ~behind & (hi[:, 0] >= t_lo[0]) & (hi[:, 1] >= t_lo[1])
+    inside &= (lo[:, 0] <= t_hi[0]) & (lo[:, 1] <= t_hi[1])
     # only the faces that reach the tiles' grid go on (most of a large disc's do not)
     near = np.flatnonzero(inside)
     lo = np.clip(lo[near], t_lo, t_hi).astype(np.int64)
