@@ -184,6 +184,11 @@ class DisplaySettings:
     ``auto_gain``: each frame is scaled so its peak sits at ``headroom`` of the panel's
     maximum (the bench's brightness control); the camera sees the displayed light divided by
     the same gain, so the scene's radiometry is kept up to the display's quantisation.
+    ``frame_marker``: the frame id coded in a corner patch of every displayed frame and read
+    back from the camera's image (harness.display.frame_marker; the DPU ignores the patch):
+    display-to-exposure latency in ``marker.csv``. ``sink``: ``window`` also shows every
+    frame full-screen on X monitor 0 (the HDMI path, harness.display.window_sink) and the
+    camera sees the screen's read-back.
     """
 
     bit_depth: Literal[8, 10, 12] = 10
@@ -193,6 +198,8 @@ class DisplaySettings:
     black_radiance: Real = Field(default=1e-7, ge=0)
     auto_gain: bool = True
     headroom: Real = Field(default=0.9, gt=0, le=1)
+    frame_marker: bool = False
+    sink: Literal["virtual", "window"] = "virtual"
 
 
 @dataclass(frozen=True, slots=True, config=_CONFIG)

@@ -8,6 +8,14 @@ runs in the simulated-DPU process (``--processor dpu_interfaces.sim.pipeline:fro
 or in the harness's own process for fast lock-step runs, so both paths compute the same
 numbers.
 
+A frame marker (harness.display.frame_marker) in a corner of the display is no scene content:
+with ``marker`` configured (``window``: x0, y0, width, height in pixels) the camera's pixels
+in that window are handed out as read (``last_readout``; over shared memory to the harness
+when ``readout`` names a buffer it created) with the exposure's instant on the machine's
+monotonic clock, then blanked to the background around the window before the DPU sees the
+frame — the exclusion window a bench DPU is given, so the patch is neither a star nor the
+comet nor part of the shutter's statistics.
+
 Assumptions and limitations: motion smear is not applied here — on a bench the camera is
 static and the harness draws the smear into the displayed frame; one NSO (the brightest)
 is reported as the comet; the protocol's lock state combines the star tracker's lock
@@ -30,10 +38,12 @@ from dpu_interfaces.protocol import DpuMode, LockState, Nso, Telemetry
 from dpu_interfaces.protocol import LockedStar as WireStar
 from dpu_interfaces.sim.camera import CameraModel, SimulatedCamera
 from dpu_interfaces.sim.dpu import DpuReport, NsoMode, SimulatedDpu, TargetView, make_processor
+from dpu_interfaces.sim.framebuffer import SharedFrameBuffer
 from renderer.scene import CameraIntrinsics
 
 __all__ = [
     "CameraDpuPipeline",
+    "MarkerReadout",
     "PipelineConfig",
     "from_config",
     "lock_state_of",
@@ -42,6 +52,7 @@ __all__ = [
 
 _MAX_WIRE_STARS = 100
 _MAX_WIRE_NSOS = 32
+_RING_PX = 2  # [px] the ring around the marker window whose median blanks it
 
 
 @dataclass(frozen=True, slots=True)
@@ -58,6 +69,7 @@ class PipelineConfig:
     camera: dict[str, Any] = field(default_factory=dict)  # CameraModel fields (scalars)
     dpu: dict[str, Any] = field(default_factory=dict)  # DpuConfig fields (scalars)
     seed: int = 0
+    marker: dict[str, Any] = field(default_factory=dict)  # window [x0, y0, w, h], readout
 
     def to_json(self, path: str | Path) -> Path:
         p = Path(path)
@@ -69,6 +81,7 @@ class PipelineConfig:
                     "camera": self.camera,
                     "dpu": self.dpu,
                     "seed": self.seed,
+                    **({"marker": self.marker} if self.marker else {}),
                 },
                 indent=2,
             )
@@ -131,12 +144,48 @@ def lock_state_of(report: DpuReport) -> LockState:
     return LockState.STARS_LOCKED if report.q_valid else LockState.NO_LOCK
 
 
+class MarkerReadout:
+    """The camera pixels of the frame marker's window, handed out before the DPU sees the
+    frame (the DPU ignores the window): the last ones, and into a shared buffer if named."""
+
+    def __init__(self, window: tuple[int, int, int, int], buffer_name: str | None) -> None:
+        self.window = window
+        self.last: tuple[int, int, NDArray[np.integer]] | None = None  # id, t_ns, pixels
+        self._buffer = None if buffer_name is None else SharedFrameBuffer.attach(buffer_name)
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> MarkerReadout:
+        # the sim-DPU's warm-up copy of the processor must not write the harness's buffer
+        return MarkerReadout(self.window, None)
+
+    def take(self, frame_id: int, t_exposure_ns: int, image_dn: NDArray[np.integer]) -> None:
+        """Hand out the window's pixels, then blank them (in place) to the median of the
+        ring of pixels just outside it (the sky the patch covers)."""
+        x0, y0, w, h = self.window
+        pixels = image_dn[y0 : y0 + h, x0 : x0 + w]
+        self.last = (frame_id, t_exposure_ns, pixels.copy())
+        if self._buffer is not None:
+            self._buffer.write(frame_id, pixels, t_exposure_ns)
+        ry, rx = max(y0 - _RING_PX, 0), max(x0 - _RING_PX, 0)
+        around = image_dn[ry : y0 + h + _RING_PX, rx : x0 + w + _RING_PX]
+        outside = np.ones(around.shape, dtype=bool)
+        outside[y0 - ry : y0 - ry + h, x0 - rx : x0 - rx + w] = False
+        pixels[...] = np.median(around[outside]) if outside.any() else 0
+
+    def close(self) -> None:
+        if self._buffer is not None:
+            self._buffer.close()
+            self._buffer = None
+
+
 class CameraDpuPipeline:
     """A :class:`~dpu_interfaces.sim.dpu_process.FrameProcessor`: expose, then process."""
 
-    def __init__(self, camera: SimulatedCamera, dpu: SimulatedDpu) -> None:
+    def __init__(
+        self, camera: SimulatedCamera, dpu: SimulatedDpu, marker: MarkerReadout | None = None
+    ) -> None:
         self.camera = camera
         self.dpu = dpu
+        self.marker = marker
         self.last_report: DpuReport | None = None
         self.last_saturated_px = 0
         self.last_camera_ms = 0.0
@@ -148,8 +197,11 @@ class CameraDpuPipeline:
     def process(self, frame_id: int, image: NDArray[np.floating], t_mid_ns: int) -> Telemetry:
         """``image``: the displayed radiance on the camera's grid [W m⁻² sr⁻¹ nm⁻¹]."""
         exposure_s = self.dpu.next_exposure_s
+        t_exposure_ns = time.monotonic_ns()  # the sim's exposure: the frame as read just now
         t0 = time.perf_counter()
         frame = self.camera.expose(np.asarray(image, dtype=np.float32), exposure_s, t_mid_ns)
+        if self.marker is not None:
+            self.marker.take(frame_id, t_exposure_ns, frame.image_dn)
         t1 = time.perf_counter()
         self.last_saturated_px = frame.saturated_px
         report = self.dpu.process(frame_id, frame.image_dn, t_mid_ns, exposure_s)
@@ -164,7 +216,11 @@ def build_pipeline(cfg: PipelineConfig) -> CameraDpuPipeline:
     cat = np.load(cfg.catalogue_npz)
     dpu = make_processor(cat["u_N"], cat["ids"], cat["mags"], intrinsics=intr, **cfg.dpu)
     camera = SimulatedCamera(CameraModel(intrinsics=intr, **cfg.camera), seed=cfg.seed)
-    return CameraDpuPipeline(camera, dpu)
+    marker = None
+    if cfg.marker:
+        x0, y0, w, h = (int(v) for v in cfg.marker["window"])
+        marker = MarkerReadout((x0, y0, w, h), cfg.marker.get("readout"))
+    return CameraDpuPipeline(camera, dpu, marker)
 
 
 def from_config(config_path: str) -> CameraDpuPipeline:

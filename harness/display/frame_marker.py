@@ -21,12 +21,12 @@ Code (8 × 8 cells of ``cell_px`` display pixels, in one corner, ``margin_px`` f
 Reading: each cell is the median of its inner pixels (a hot pixel or a noise spike does not
 flip it); the threshold is half-way between the bright and dark references, so the panel's
 gamma, the auto-gain and the camera's exposure and gain only scale the code; a reading is
-accepted only when the references stand ``min_contrast_sigma`` noise σ apart (σ from the
-guard ring's outer pixels, MAD), every data cell lies clearly on one side of the threshold
-(``min_margin`` of the contrast), and the CRC matches: a blank, noisy or half-covered
-patch reads as nothing (a wrong reading needs 16 bits of CRC to agree: 2⁻¹⁶ for a random
-pattern that passes the other tests). A small misalignment of the camera on the display
-(collimator, distortion in the corner) is searched for: ±``search_px`` pixels.
+accepted only when the references stand ``min_contrast_sigma`` noise σ apart (σ: the MAD
+of the cells' inner pixels about their cell's value), every data cell lies clearly on one
+side of the threshold (``min_margin`` of the contrast), and the CRC matches: a blank, noisy
+or half-covered patch reads as nothing (a wrong reading needs 16 bits of CRC to agree:
+2⁻¹⁶ for a random pattern that passes the other tests). A small misalignment of the camera
+on the display (collimator, distortion in the corner) is searched for: ±``search_px`` px.
 
 >>> import numpy as np
 >>> lay = MarkerLayout.for_image(256, 256)
@@ -81,6 +81,7 @@ _DATA_CELLS = tuple(
 )
 _MIN_CELL_PX = 3  # a cell of 3 px keeps its centre pixel through a PSF of σ ≈ 0.8 px
 _DEFAULT_CELL_PX = 4  # ... and 4 px its inner 2 × 2 through σ ≈ 1.2 px (tests)
+_MAD_TO_SIGMA = 1.4826  # σ of a normal distribution per median absolute deviation
 _CELLS_PER_IMAGE_SIDE = 128  # cell = image side / 128: an 8-cell patch is 1/16 of the side
 
 Corner = Literal["top_left", "top_right", "bottom_left", "bottom_right"]
@@ -186,23 +187,19 @@ def stamp(
     return out
 
 
-def _cell_values(code: NDArray[np.floating], cell_px: int) -> NDArray[np.float64]:
-    """(6, 6) medians of each cell's inner pixels: a rim of max(1, cell/4) px is left out,
-    where the camera's blur mixes in the neighbouring cells (a 3 px cell: its centre)."""
+def _cell_values(code: NDArray[np.floating], cell_px: int) -> tuple[NDArray[np.float64], float]:
+    """(6, 6) medians of each cell's inner pixels — a rim of max(1, cell/4) px is left out,
+    where the camera's blur mixes in the neighbouring cells (a 3 px cell: its centre) — and
+    the pixel noise σ: the MAD of the inner pixels about their cell's median (0 when a cell
+    has one inner pixel). The guard ring is no place to measure noise: a bright (saturated)
+    scene next to the patch bleeds into its outer pixels, the code into its inner ones."""
     c = cell_px
     rim = max(1, c // 4)
     blocks = code.reshape(CODE_CELLS, c, CODE_CELLS, c)[:, rim : c - rim, :, rim : c - rim]
     inner = blocks.transpose(0, 2, 1, 3).reshape(CODE_CELLS, CODE_CELLS, -1)
-    return np.median(inner, axis=2)
-
-
-def _guard_sigma(patch: NDArray[np.floating], cell_px: int) -> float:
-    """Noise σ of the guard ring's outer half (MAD), away from the code's blurred edge."""
-    h = max(1, cell_px // 2)
-    ring = np.concatenate(
-        [patch[:h].ravel(), patch[-h:].ravel(), patch[h:-h, :h].ravel(), patch[h:-h, -h:].ravel()]
-    )
-    return float(1.4826 * np.median(np.abs(ring - np.median(ring))))
+    med = np.median(inner, axis=2)
+    sigma = float(_MAD_TO_SIGMA * np.median(np.abs(inner - med[..., None])))
+    return med, sigma
 
 
 def read_marker(
@@ -248,13 +245,12 @@ def _read_at(
     """(gap, frame id mod 2¹⁶, contrast, contrast in σ) of the patch read at one shift — the
     gap is the worst data cell's distance from the threshold, in image units —, or
     None if its references, its cells or its CRC do not pass."""
-    v = _cell_values(patch[c:-c, c:-c], c)
+    v, sigma = _cell_values(patch[c:-c, c:-c], c)
     bright = float(np.median([v[i] for i in _BRIGHT_REFS]))
     dark = float(np.median([v[i] for i in _DARK_REFS]))
     contrast = bright - dark
     if contrast <= 0:
         return None
-    sigma = _guard_sigma(patch, c)
     n_sigma = contrast / sigma if sigma > 0 else float("inf")
     if n_sigma < min_contrast_sigma:
         return None

@@ -9,6 +9,12 @@ each frame is scaled to fill the panel, and the light is divided by the same gai
 the camera sees it — the bench's brightness control, which keeps the radiometry and
 leaves the display's quantisation.
 
+With the frame marker on (``display.frame_marker``, harness.orchestrator.marker_probe) the
+frame id is stamped on the drive levels after every other display step, the display runs
+even where the effect planner would skip it, and the instant the sink showed the frame is
+noted. With ``display.sink: window`` the drive frame is also shown full-screen on X monitor
+0 (harness.display.window_sink) and the camera sees what the screen holds (its read-back).
+
 Several cameras: each has its own chain (display, calibration, dither seed); they may share
 one GL renderer (one context, one framebuffer per image size). The chain draws the stars of
 the catalogue it is given (the scenario's rendered catalogue), else the scene's own.
@@ -33,6 +39,7 @@ from harness.display.driver import DisplayDriver
 from harness.display.model import DisplayModel
 from harness.display.virtual_sink import VirtualDisplaySink
 from harness.effects.budget import read_noise_radiance
+from harness.orchestrator.marker_probe import FrameMarkerProbe
 from harness.scenario import DisplaySettings
 from renderer.scene import CameraIntrinsics, Scene
 from renderer.stars import StarCatalogue
@@ -50,7 +57,7 @@ class ChainOutput:
     display_gain: float
     clipped_fraction: float
     render_ms: float
-    display_ms: float
+    display_ms: float  # smear, display mapping, marker and sink, up to the sink's show
 
 
 def display_for_camera(settings: DisplaySettings, cam: CameraIntrinsics) -> DisplayModel:
@@ -90,8 +97,10 @@ class ImageChain:
         catalogue: StarCatalogue | None = None,
         gl_renderer: object | None = None,
         camera_model: CameraModel | None = None,
+        marker: FrameMarkerProbe | None = None,
     ) -> None:
-        """``gl_renderer``: a shared ``renderer.gl.frame.GLRenderer`` (its owner releases it)."""
+        """``gl_renderer``: a shared ``renderer.gl.frame.GLRenderer`` (its owner releases it);
+        ``marker``: the camera's frame-marker probe (closed with the chain)."""
         self.camera = camera
         self.catalogue = catalogue
         self.settings = settings
@@ -99,6 +108,12 @@ class ImageChain:
         self.display = display_for_camera(settings, camera)
         self.driver = DisplayDriver(self.display, _nominal_calibration(self.display), seed=seed)
         self.sink = VirtualDisplaySink(self.display, camera)
+        self.marker = marker
+        self.window = None
+        if settings.sink == "window":
+            from harness.display.window_sink import WindowSink
+
+            self.window = WindowSink(self.display)
         self._camera_model = camera_model or CameraModel(intrinsics=camera)
         self._smearer = SimulatedCamera(CameraModel(intrinsics=camera), seed=0)
         self._tail_cache = TailCache()
@@ -156,12 +171,14 @@ class ImageChain:
         smear: bool = True,
         quantise: bool = True,
         coma_tolerance: float | None = None,
+        frame_id: int = 0,
     ) -> ChainOutput:
         """Render, smear over ``exposure_s`` at the body rate, display, and hand over.
 
         ``smear``/``quantise`` False skip the smear and the display (the effect planner's
         choice when they are below the frame's error budget); ``coma_tolerance`` is the
-        adaptive coma's (``effects.coma_per_pixel`` off; the GL renderer's reduced rate)."""
+        adaptive coma's (``effects.coma_per_pixel`` off; the GL renderer's reduced rate);
+        ``frame_id`` is what the frame marker codes."""
         if (scene.camera.width_px, scene.camera.height_px) != (
             self.camera.width_px,
             self.camera.height_px,
@@ -174,7 +191,7 @@ class ImageChain:
         smeared = radiance.astype(np.float32)
         if smear:
             smeared = self._smearer.smear(smeared, exposure_s, omega_CN_C_rad_s)
-        if not quantise:
+        if not quantise and self.marker is None and self.window is None:
             t2 = time.perf_counter()
             return ChainOutput(radiance, smeared, 1.0, 0.0, 1e3 * (t1 - t0), 1e3 * (t2 - t1))
         peak = float(np.max(smeared))
@@ -182,8 +199,18 @@ class ImageChain:
         gain = s.headroom * s.max_radiance / peak if (s.auto_gain and peak > 0) else 1.0
         self.driver.scene_gain = gain
         drive = self.driver.drive_levels(smeared.astype(np.float64))
+        if self.marker is not None:
+            level = self.marker.bright_drive(
+                self.driver.calibration, gain, exposure_s, self._camera_model
+            )
+            drive = self.marker.stamp(drive, frame_id, level)
+        if self.window is not None:
+            self.window.show(drive)
+            drive = self.window.read_back()  # the camera sees the screen
         shown = (self.sink.show(drive) / gain).astype(np.float32)
         t2 = time.perf_counter()
+        if self.marker is not None:
+            self.marker.shown(frame_id, time.monotonic_ns())
         return ChainOutput(
             radiance=radiance,
             shown=shown,
@@ -203,3 +230,8 @@ class ImageChain:
         if self._gl is not None and self._owns_gl:
             self._gl.release()
         self._gl = None
+        if self.window is not None:
+            self.window.close()
+            self.window = None
+        if self.marker is not None:
+            self.marker.close()

@@ -28,6 +28,7 @@ from gnc.timebase import NS_PER_MS, NS_PER_S
 from harness.orchestrator.cameras import ResolvedCamera, onboard_catalogue_arrays
 from harness.orchestrator.chain import ImageChain
 from harness.orchestrator.dust_swarm import DustInLoop
+from harness.orchestrator.marker_probe import FrameMarkerProbe
 from harness.orchestrator.schedule import ConfigurationError
 from harness.orchestrator.units import CameraUnit
 from harness.scenario import Scenario
@@ -144,8 +145,10 @@ def _pipeline_config(
     npz: Path,
     epoch_jyear: float,
     v_obc_N_km_s: np.ndarray,
+    marker: dict[str, Any] | None = None,
 ) -> PipelineConfig:
-    """The DPU's configuration: onboard catalogue (written to ``npz``), intrinsics, camera."""
+    """The DPU's configuration: onboard catalogue (written to ``npz``), intrinsics, camera,
+    the frame marker's window (``marker``: harness.orchestrator.marker_probe)."""
     u_N, ids, mags = onboard_catalogue_arrays(
         cam.dpu.onboard, cam.dpu.onboard_mag_limit, epoch_jyear, sc.resolve, v_obc_N_km_s
     )
@@ -176,7 +179,19 @@ def _pipeline_config(
         # A star tracker is the attitude source: it keeps trying lost-in-space every frame
         # (the back-off is for navigation cameras under a bright coma, where it is futile).
         dpu["lis_backoff_after"] = _NEVER_BACK_OFF
-    return PipelineConfig(str(npz), intr, camera, dpu, seed=int(seed.generate_state(1)[0]))
+    return PipelineConfig(
+        str(npz), intr, camera, dpu, seed=int(seed.generate_state(1)[0]), marker=marker or {}
+    )
+
+
+def _marker_probe(cam: ResolvedCamera, out_dir: Path, multi: bool) -> FrameMarkerProbe | None:
+    """The camera's frame-marker probe if its display stamps one (``display.frame_marker``)."""
+    if not cam.display.frame_marker:
+        return None
+    c = cam.intrinsics
+    table = out_dir / (f"marker_{cam.name}.csv" if multi else "marker.csv")
+    return FrameMarkerProbe(c.height_px, c.width_px, 2**cam.display.bit_depth - 1, table,
+                            linked=cam.dpu.link != "inprocess")
 
 
 def build_units(
@@ -204,9 +219,10 @@ def build_units(
         suffix = "" if not multi else f"_{cam.name}"
         npz = out_dir / f"onboard_catalogue{suffix}.npz"
         model = CameraModel(intrinsics=cam.intrinsics, **dataclasses.asdict(cam.camera))
+        marker = _marker_probe(cam, out_dir, multi)
         chain = ImageChain(
             cam.intrinsics, cam.display, sc.render.backend, chain_seed, catalogue,
-            camera_model=model,
+            camera_model=model, marker=marker,
         )
         # (the GL renderer honours coma_per_pixel too: renderer.gl.coma_reduced)
         scene = dataclasses.replace(base_scene, camera=cam.intrinsics)
@@ -216,7 +232,8 @@ def build_units(
                 chain=chain,
                 model=model,
                 config=_pipeline_config(
-                    sc, cam, pipe_seed, npz, base_scene.stars.epoch_jyear, v_obc
+                    sc, cam, pipe_seed, npz, base_scene.stars.epoch_jyear, v_obc,
+                    {} if marker is None else marker.pipeline_marker(),
                 ),
                 scene=scene,
                 latency=LatencyLine(round(cam.dpu.latency_ms * NS_PER_MS)),

@@ -162,6 +162,7 @@ class ExposeStage:
                 smear=fp.plan.is_on("smear"),
                 quantise=fp.plan.is_on("display_quantisation"),
                 coma_tolerance=fp.plan.coma_tolerance_radiance,
+                frame_id=fid,
             )
             u.frames_shown += 1
             render_ms, display_ms = out.render_ms, out.display_ms
@@ -169,6 +170,8 @@ class ExposeStage:
             bright = (float(bx), float(by))
             truth = {"x_true_px": x_true, "y_true_px": y_true, "q_BN": state.q_BN}
             rep = self._exchange(u, fid, out, t_ns, truth)
+            if u.chain.marker is not None:  # display-to-exposure from the frame marker
+                u.chain.marker.note(k, fid, render_ms + display_ms, u.session)
             dpu_ms = rep.dpu_ms
             tm = None if down == "link" else rep.tm  # processed, but never reaches us
             if tm is None:
