@@ -9,8 +9,13 @@ picture is read back as the X server holds it after the swap — an X screenshot
 compares what is on the screen, not what GL thinks it drew. (Mesa's software GLX keeps no
 readable front buffer, so ``glReadBuffer(GL_FRONT)`` would read zeros.)
 
-Assumptions and limitations: X11 (GLX) — glfw is initialised for the X11 platform, which
-also covers Xvfb; the monitor's video mode must have the display model's size and at least
+The window's GL context is an EGL one (glfw's EGL context API on X11), as the renderer's
+headless context is: a GLX and an EGL context in one process fight over the GL dispatch
+(GLX BadAccess on make-current, a black read-back), so the loop could not render and show
+in one process otherwise.
+
+Assumptions and limitations: X11 — glfw is initialised for the X11 platform, which also
+covers Xvfb; the monitor's video mode must have the display model's size and at least
 its bit depth per channel (a 10/12-bit panel needs a deep-colour visual; otherwise the sink
 refuses to start rather than dropping bits silently); grey drive on all three channels.
 """
@@ -129,6 +134,9 @@ class WindowSink:
                 (glfw.GREEN_BITS, mode.bits.green),
                 (glfw.BLUE_BITS, mode.bits.blue),
                 (glfw.DOUBLEBUFFER, True),
+                # EGL, as the renderer's headless context: GLX and EGL contexts in one
+                # process fight over the GL dispatch (GLX BadAccess on make-current)
+                (glfw.CONTEXT_CREATION_API, glfw.EGL_CONTEXT_API),
             ):
                 glfw.window_hint(hint, value)
             self._window = glfw.create_window(
@@ -140,7 +148,8 @@ class WindowSink:
                 )
             glfw.make_context_current(self._window)
             glfw.swap_interval(1)
-            self._ctx = moderngl.create_context()
+            moderngl.init_context()  # on the window's current EGL context (made the default)
+            self._ctx = moderngl.get_context()
         except BaseException:
             glfw.terminate()
             raise
@@ -163,7 +172,7 @@ class WindowSink:
                 f"the window expected ({m.height_px}, {m.width_px}) unsigned drive levels <= "
                 f"{m.max_drive}; got shape {d.shape}, dtype {d.dtype}, max {d.max()}"
             )
-        self._glfw.make_context_current(self._window)
+        self._glfw.make_context_current(self._window)  # the renderer's may be current
         self._tex.write(np.ascontiguousarray(d, dtype=np.uint16).tobytes())
         self._tex.use(0)
         self._ctx.viewport = (0, 0, m.width_px, m.height_px)
