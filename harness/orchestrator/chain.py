@@ -220,6 +220,21 @@ class ImageChain:
             display_ms=1e3 * (t2 - t1),
         )
 
+    def warm_up(self, scene: Scene, exposure_s: float) -> None:
+        """Render ``scene`` once and drop it (the real-time modes, before tick 0): the GL
+        programs and meshes are built, and no state a frame depends on is touched (a tail
+        cache of its own, the grain seed and the display's dither left as they were)."""
+        if (scene.camera.width_px, scene.camera.height_px) != (
+            self.camera.width_px,
+            self.camera.height_px,
+        ):
+            scene = dataclasses.replace(scene, camera=self.camera)
+        kept, self._tail_cache = self._tail_cache, TailCache()
+        try:
+            self._render(scene, exposure_s)
+        finally:
+            self._tail_cache = kept
+
     def use_renderer(self, gl_renderer: object) -> None:
         """Render with a shared GL renderer from now on (its owner releases it)."""
         if self._gl is not None and self._owns_gl:

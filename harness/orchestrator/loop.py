@@ -301,6 +301,9 @@ class Orchestrator:
         # a slow start (a fresh, busy machine) is not taken for a lost DPU on frame 0.
         start_dpus([(u.name, u.dpu) for u in self.units],
                    max(u.cam.dpu.startup_timeout_s for u in self.units), self.progress)
+        if self.pacer.realtime:  # shaders compiled, meshes uploaded before the wall clock runs
+            for u in self.units:
+                u.chain.warm_up(u.scene, u.exposure_s)
         plan = PlanStage(sc, self.planner, self._dust_params, self.params, self._effects_log)
         self.expose = ExposeStage(
             plan, self.event_log, sc.mode == "sil-free", self.t0_ns, self.gnc.att,
@@ -387,6 +390,7 @@ class Orchestrator:
     def _run_ticks(self) -> int:
         """Every tick; the number of ticks run."""
         bar = _progress(self.n_ticks) if self.progress else None
+        self.pacer.t_wall0 = time.perf_counter()  # tick 0's slot: start-up is not charged to it
         for k in range(self.n_ticks):
             self.pacer.wait(k)
             self.tick(k)
