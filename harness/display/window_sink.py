@@ -24,14 +24,21 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import os
+import shutil
+import subprocess
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 import numpy as np
 from numpy.typing import NDArray
 
 from harness.display.model import DisplayError, DisplayModel
 
-__all__ = ["WindowSink"]
+__all__ = ["WindowSink", "xvfb_screen"]
 
+_XVFB_START_S = 10.0  # [s] for a private Xvfb to open its socket
 _ALL_PLANES = ctypes.c_ulong(0xFFFFFFFFFFFFFFFF)
 _Z_PIXMAP = 2
 
@@ -215,3 +222,33 @@ class WindowSink:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+@contextmanager
+def xvfb_screen(width_px: int, height_px: int) -> Iterator[str]:
+    """A private Xvfb server with one ``width_px`` × ``height_px`` × 24 screen (the monitor a
+    :class:`WindowSink` of that size needs, headless); ``DISPLAY`` points at it inside the
+    block. Xvfb comes from scripts/ensure_system_packages.sh (Debian's ``xvfb``)."""
+    if shutil.which("Xvfb") is None:
+        raise DisplayError("Xvfb is not installed (scripts/ensure_system_packages.sh)")
+    number = 300 + (os.getpid() * 7 + width_px + height_px) % 600
+    proc = subprocess.Popen(
+        ["Xvfb", f":{number}", "-screen", "0", f"{width_px}x{height_px}x24", "-nolisten", "tcp"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    sock = f"/tmp/.X11-unix/X{number}"
+    deadline = time.monotonic() + _XVFB_START_S
+    while not os.path.exists(sock) and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    old = os.environ.get("DISPLAY")
+    os.environ["DISPLAY"] = f":{number}"
+    try:
+        yield f":{number}"
+    finally:
+        if old is None:
+            os.environ.pop("DISPLAY", None)
+        else:
+            os.environ["DISPLAY"] = old
+        proc.terminate()
+        proc.wait(timeout=10)
