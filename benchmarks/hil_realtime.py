@@ -31,12 +31,15 @@ Key names in benchmarks/results/hil_realtime.json (``<what>`` one of the three l
 - the reference configuration, the bench's stand-in (virtual sink, serial link), also
   without the suffix: ``miss_fraction_<size>_<rate>hz``, ``latency_p50_ms_<what>_<size>_
   <rate>hz``, ``latency_p99_ms_<what>_<size>_<rate>hz``;
-- ``load_average_1m_start``/``_end``, ``cpu_count``, ``duration_s``; ``cases`` holds
-  each case's figures and errors.
+- ``load_average_1m_start``/``_end``, ``cpu_count``, ``frames_per_case``/``duration_s``;
+  ``cases`` holds each case's figures (and ``wall_s``, ``frames``) or its error.
 
-``--duration`` sets the simulated seconds per case (default 5: the 36 cases take about
-5 minutes on a quiet 2-core machine, most of it start-up). Wall-clock figures on a shared
-machine: state the load average beside them.
+``--frames`` sets the frames per case (default 60: 6 s at 10 Hz, 1 s at 60 Hz, a miss
+fraction resolved to 1/60 at every rate); ``--duration`` the simulated seconds instead. A
+real-time run that cannot hold its rate takes its frames × its tick time on the wall clock:
+the 36 cases at 60 frames take about 5 minutes on a quiet 2-core machine (estimated from
+benchmarks/results/closed_loop.json's tick times plus ~3 s of start-up per case).
+Wall-clock figures on a shared machine: state the load average beside them.
 """
 
 from __future__ import annotations
@@ -46,6 +49,8 @@ import json
 import math
 import os
 import shutil
+import signal
+import sys
 import tempfile
 import time
 from collections.abc import Iterator
@@ -188,13 +193,21 @@ def _plot(cases: dict[str, dict[str, Any]], path: Path, load: float) -> None:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--duration", type=float, default=5.0, help="simulated seconds per case")
+    p.add_argument("--frames", type=int, default=60, help="frames per case (default 60)")
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        help="simulated seconds per case instead (the same at every rate)",
+    )
     p.add_argument("--sizes", type=int, nargs="+", default=list(SIZES))
     p.add_argument("--rates", type=int, nargs="+", default=list(RATES_HZ))
     p.add_argument("--sinks", nargs="+", default=list(SINKS), choices=SINKS)
     p.add_argument("--links", nargs="+", default=list(LINKS), choices=LINKS)
     p.add_argument("--out", type=Path, default=OUT)
     args = p.parse_args()
+    # a SIGTERM unwinds (sim-DPU processes and Xvfb servers closed), as Ctrl-C does
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     load0 = os.getloadavg()[0]
     t0 = time.perf_counter()
     cases: dict[str, dict[str, Any]] = {}
@@ -209,14 +222,16 @@ def main() -> None:
                                 cases[case] = {"error": "Xvfb is not installed"}
                                 continue
                             try:
+                                duration = args.duration or args.frames / rate
                                 cases[case] = run_case(
-                                    size, rate, sink, link, args.duration, Path(tmp) / case
+                                    size, rate, sink, link, duration, Path(tmp) / case
                                 )
                             except (OSError, ValueError, RuntimeError) as err:
                                 cases[case] = {"error": f"{type(err).__name__}: {err}"}
                             _print_row(case, cases[case])
     load1 = os.getloadavg()[0]
     result: dict[str, Any] = {
+        "frames_per_case": None if args.duration else args.frames,
         "duration_s": args.duration,
         "load_average_1m_start": load0,
         "load_average_1m_end": load1,
