@@ -69,6 +69,7 @@ from harness.scenario import load_scenario
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = ROOT / "campaigns" / "scenarios" / "flyby_navcam.yaml"
 OUT = ROOT / "benchmarks" / "results" / "hil_realtime.json"
+PLOT = ROOT / "docs" / "images" / "hil_realtime.png"  # the README's (results/*.png: ignored)
 SIZES = (256, 512, 1024)
 RATES_HZ = (10, 30, 60)
 SINKS = ("virtual", "window")
@@ -242,7 +243,7 @@ def main() -> None:
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2, allow_nan=True) + "\n")
-    _plot(cases, args.out.with_suffix(".png"), max(load0, load1))
+    _plot(cases, PLOT if args.out == OUT else args.out.with_suffix(".png"), max(load0, load1))
     print(
         f"load average (1 min) {load0:.1f} at the start, {load1:.1f} at the end; "
         f"{os.cpu_count()} CPUs → {args.out}"
