@@ -28,9 +28,9 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import ConfigDict, Field, field_validator, model_validator
+from pydantic import AfterValidator, ConfigDict, Field, field_validator, model_validator
 from pydantic.dataclasses import dataclass
 
 from harness.campaigns.overrides import OverrideError, apply_overrides
@@ -51,6 +51,7 @@ __all__ = [
     "CameraSettings",
     "CameraSpec",
     "CatalogueSettings",
+    "CollimatorSettings",
     "CometOverrides",
     "DisplaySettings",
     "DpuSettings",
@@ -82,6 +83,9 @@ def _utc(v: str | None) -> str | None:
     return v
 
 
+UtcEpoch = Annotated[str | None, AfterValidator(_utc)]
+
+
 @dataclass(frozen=True, slots=True, config=_CONFIG)
 class TrajectorySettings:
     """The truth trajectory, by source name (:mod:`harness.sources.trajectory`).
@@ -101,17 +105,12 @@ class TrajectorySettings:
     v_hat_N: Vec3 = (1.0, 0.0, 0.0)  # direction of the relative velocity
     b_hat_N: Vec3 = (0.0, 1.0, 0.0)  # direction nucleus → closest-approach point
     file: str | None = None
-    epoch_utc: str | None = None
+    epoch_utc: UtcEpoch = None
     lsk: str | None = None  # SPK: leap-seconds kernel (SPICE's own UTC → ET)
     target: Count | str | None = None  # SPK: the spacecraft (NAIF id or name)
     observer: Count | str | None = None  # SPK: the comet (NAIF id or name)
     frame: str = "J2000"  # SPK: SPICE frame with the N frame's (EME2000) axes
     step_s: Real = Field(default=1.0, gt=0)  # SPK: sampling step [s]
-
-    @field_validator("epoch_utc")
-    @classmethod
-    def _epoch(cls, v: str | None) -> str | None:
-        return _utc(v)
 
     @model_validator(mode="after")
     def _needs(self) -> TrajectorySettings:
@@ -137,12 +136,7 @@ class AttitudeSettings:
 
     kind: Literal["closed-loop", "aem"] = "closed-loop"
     file: str | None = None
-    epoch_utc: str | None = None
-
-    @field_validator("epoch_utc")
-    @classmethod
-    def _epoch(cls, v: str | None) -> str | None:
-        return _utc(v)
+    epoch_utc: UtcEpoch = None
 
     @model_validator(mode="after")
     def _needs(self) -> AttitudeSettings:
@@ -178,6 +172,25 @@ class RenderSettings:
 
 
 @dataclass(frozen=True, slots=True, config=_CONFIG)
+class CollimatorSettings:
+    """SIL: the stimulator's injected geometry (harness.display.geometry); identity default.
+    ``distortion`` is OpenCV's (k1, k2, p1, p2, k3); ``rotation_arcsec`` a rotation vector
+    of the display/collimator frame from the camera frame; ``offset_px`` and ``scale`` the
+    panel's decentre and magnification."""
+
+    distortion: tuple[Real, Real, Real, Real, Real] = (0.0, 0.0, 0.0, 0.0, 0.0)
+    rotation_arcsec: tuple[
+        Annotated[Real, Field(ge=-3600, le=3600)],
+        Annotated[Real, Field(ge=-3600, le=3600)],
+        Annotated[Real, Field(ge=-3600, le=3600)],
+    ] = (0.0, 0.0, 0.0)
+    offset_px: tuple[
+        Annotated[Real, Field(ge=-100, le=100)], Annotated[Real, Field(ge=-100, le=100)]
+    ] = (0.0, 0.0)
+    scale: Real = Field(default=1.0, gt=0.5, lt=2.0)
+
+
+@dataclass(frozen=True, slots=True, config=_CONFIG)
 class DisplaySettings:
     """The stimulator's OLED (harness.display.DisplayModel) and how frames are scaled onto it.
 
@@ -198,6 +211,8 @@ class DisplaySettings:
     black_radiance: Real = Field(default=1e-7, ge=0)
     auto_gain: bool = True
     headroom: Real = Field(default=0.9, gt=0, le=1)
+    collimator: CollimatorSettings = CollimatorSettings()  # SIL: injected geometric errors
+    geometry_calibration: str | None = None  # calibrate-display file: pre-warp every frame
     frame_marker: bool = False
     sink: Literal["virtual", "window"] = "virtual"
 
@@ -271,6 +286,21 @@ class DpuSettings:
     watchdog_timeout_s: Real | None = Field(default=None, gt=0)  # silence: the DPU is lost
     startup_timeout_s: Real = Field(default=120.0, gt=0)  # until every DPU reports ready
     # -- end links (#16)
+    # -- codec (#20): the wire format by registry name (built in: ccsds, pus; a lab's own by
+    # entry point, group comet_hil.codecs), checked here so a bad name fails at load.
+    codec: str = "ccsds"
+
+    @field_validator("codec")
+    @classmethod
+    def _codec(cls, v: str) -> str:
+        from dpu_interfaces.codecs import codec_names
+
+        names = codec_names()
+        if v not in names:
+            raise ValueError(f"dpu.codec {v!r} is not a registered codec; expected one of "
+                             f"{', '.join(names)}")
+        return v
+    # -- end codec (#20)
     initial_exposure_s: Real = Field(default=0.01, gt=0)
     nso_peak_fraction: Real = Field(default=0.25, ge=0, lt=1)  # CoB threshold vs the peak
     star_centroid_sigma_px: Real = Field(default=0.1, gt=0)  # weights star-tracker solutions
@@ -468,7 +498,14 @@ def _referenced_files(sc: Scenario) -> list[tuple[tuple[str | int, ...], str]]:
         out.append((("stars", "path"), sc.stars.path))
     if sc.dpu.onboard.path is not None:
         out.append((("dpu", "onboard", "path"), sc.dpu.onboard.path))
+    if sc.display.geometry_calibration is not None:
+        out.append((("display", "geometry_calibration"), sc.display.geometry_calibration))
     for i, cam in enumerate(sc.cameras):
+        if cam.display is not None and cam.display.geometry_calibration is not None:
+            out.append(
+                (("cameras", i, "display", "geometry_calibration"),
+                 cam.display.geometry_calibration)
+            )
         if cam.dpu is not None and cam.dpu.onboard.path is not None:
             out.append((("cameras", i, "dpu", "onboard", "path"), cam.dpu.onboard.path))
     return out
@@ -480,10 +517,17 @@ def _check_files(sc: Scenario, lines: LineMap, source: str) -> None:
     problems = []
     for key, path in _referenced_files(sc):
         resolved = sc.resolve(path)
+        dotted = ".".join(f"[{k}]" if isinstance(k, int) else str(k) for k in key)
+        dotted = dotted.replace(".[", "[")
         if not resolved.is_file():
-            dotted = ".".join(f"[{k}]" if isinstance(k, int) else str(k) for k in key)
-            dotted = dotted.replace(".[", "[")
             problems.append((lines.line_of(key), dotted, f"no such file: {resolved}"))
+        elif key[-1] == "geometry_calibration":  # the pre-warp's file must parse, too
+            from harness.display.geometry_calibration import load_geometry
+
+            try:
+                load_geometry(resolved)
+            except ValueError as err:
+                problems.append((lines.line_of(key), dotted, str(err)))
     if problems:
         raise ConfigError(source, problems)
 

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from dpu_interfaces.sim.camera import CameraModel, SimulatedCamera
+from harness.display.calibration import nominal_calibration
 from harness.display.driver import DisplayDriver
 from harness.display.frame_marker import (
     CODE_CELLS,
@@ -19,7 +20,6 @@ from harness.display.frame_marker import (
 )
 from harness.display.model import DisplayModel
 from harness.display.virtual_sink import VirtualDisplaySink
-from harness.orchestrator.chain import _nominal_calibration
 from renderer.scene import CameraIntrinsics
 
 _EXPOSURE_S = 2e-5  # [s] puts the bright cells at ~1000 DN over the bias (not saturated)
@@ -36,7 +36,7 @@ def _bench(n: int, gamma: float, psf_px: float, seed: int):
     """Display (10-bit, temporal dither, the given gamma) → virtual sink → noisy camera."""
     disp = DisplayModel(width_px=n, height_px=n, gamma=gamma, bit_depth=10, dither="temporal")
     cam = CameraIntrinsics(width_px=n, height_px=n)
-    driver = DisplayDriver(disp, _nominal_calibration(disp), seed=seed)
+    driver = DisplayDriver(disp, nominal_calibration(disp), seed=seed)
     sink = VirtualDisplaySink(disp, cam)
     camera = SimulatedCamera(CameraModel(intrinsics=cam, psf_sigma_px=psf_px), seed=seed)
     return disp, driver, sink, camera
