@@ -23,6 +23,14 @@ With a geometric calibration (``display.geometry_calibration``) every smeared fr
 pre-warped onto the display (harness.display.geometry_calibration) before its drive levels,
 so that the collimator's distortion and misalignment put it back at the true field angles.
 
+With the GL renderer on a hardware GPU the drive-level mapping runs there
+(:mod:`renderer.gl.display_pass`, the renderer's context): the same levels as the CPU
+driver, bit for bit, read back once as uint16. On software GL (Mesa llvmpipe) the CPU
+driver is the faster (benchmarks/closed_loop.py --display-ab: 22 vs 41 ms of CPU per 1024²
+frame), so ``gpu_display=None`` picks by the context's renderer string. With an ideal
+display geometry the light the camera receives is one table look-up per pixel (the emitted
+radiance of each level over the gain, in float32); otherwise the sink resamples it.
+
 Assumptions and limitations: the display has the camera's pixel grid and pixel scale (one
 display pixel per camera pixel through the collimator, up to the injected geometry); the
 scene's distortion-free image is displayed and the simulated camera adds its own distortion.
@@ -107,10 +115,13 @@ class ImageChain:
         gl_renderer: object | None = None,
         camera_model: CameraModel | None = None,
         geometry: GeometryCalibration | None = None,
+        gpu_display: bool | None = None,
         marker: FrameMarkerProbe | None = None,
     ) -> None:
         """``gl_renderer``: a shared ``renderer.gl.frame.GLRenderer`` (its owner releases it);
         ``geometry``: the display's geometric calibration, to pre-warp every frame with;
+        ``gpu_display``: map drive levels on the GPU (GL backend only; None: unless the GL
+        context is software, where the CPU is faster; the levels are the same);
         ``marker``: the camera's frame-marker probe (closed with the chain)."""
         self.camera = camera
         self.catalogue = catalogue
@@ -135,6 +146,8 @@ class ImageChain:
         self._frames = 0
         self._gl = gl_renderer
         self._owns_gl = gl_renderer is None
+        self._emitted = self.display.emitted_radiance(np.arange(self.display.max_drive + 1))
+        self.gpu_display = gpu_display
 
     def _render(
         self, scene: Scene, exposure_s: float, coma_tolerance: float | None = None
@@ -223,8 +236,8 @@ class ImageChain:
         s = self.settings
         gain = s.headroom * s.max_radiance / peak if (s.auto_gain and peak > 0) else 1.0
         self.driver.scene_gain = gain
-        drive = self.driver.drive_levels(smeared.astype(np.float64))
-        if self.marker is not None:
+        drive = self._drive_levels(smeared)
+        if self.marker is not None:  # the last display step: stamped on the drive levels
             level = self.marker.bright_drive(
                 self.driver.calibration, gain, exposure_s, self._camera_model
             )
@@ -232,7 +245,7 @@ class ImageChain:
         if self.window is not None:
             self.window.show(drive)
             drive = self.window.read_back()  # the camera sees the screen
-        shown = (self.sink.show(drive) / gain).astype(np.float32)
+        shown = self._shown(drive, gain)
         t2 = time.perf_counter()
         if self.marker is not None:
             self.marker.shown(frame_id, time.monotonic_ns())
@@ -244,6 +257,30 @@ class ImageChain:
             render_ms=1e3 * (t1 - t0),
             display_ms=1e3 * (t2 - t1),
         )
+
+    def _drive_levels(self, smeared: NDArray[np.float32]) -> NDArray[np.uint16]:
+        """The display's drive levels: on the GPU with the GL renderer's context (the same
+        levels as the CPU driver's), else on the CPU."""
+        gl = self._gl
+        if self.backend != "gl" or gl is None:
+            return self.driver.drive_levels(smeared.astype(np.float64))
+        if self.gpu_display is None:
+            renderer = gl.ctx.info.get("GL_RENDERER", "")  # type: ignore[attr-defined]
+            self.gpu_display = "llvmpipe" not in renderer and "softpipe" not in renderer
+        if not self.gpu_display:
+            return self.driver.drive_levels(smeared.astype(np.float64))
+        with gl.ctx:  # type: ignore[attr-defined]
+            return self.driver.drive_levels(smeared, gpu=gl.display_pass())  # type: ignore[attr-defined]
+
+    def _shown(self, drive: NDArray[np.uint16], gain: float) -> NDArray[np.float32]:
+        """The light the camera receives, gain removed: (emitted[d] / gain) as float32."""
+        m, cam = self.display, self.camera
+        same_grid = (m.width_px, m.height_px) == (cam.width_px, cam.height_px)
+        if not (m.ideal_geometry and same_grid and abs(m.ifov_rad / cam.ifov_rad - 1) < 1e-6):
+            return (self.sink.show(drive) / gain).astype(np.float32)
+        self.sink.last_drive = drive
+        # the same float64 division per level as per pixel, then the same rounding
+        return np.take((self._emitted / gain).astype(np.float32), drive)
 
     def warm_up(self, scene: Scene, exposure_s: float) -> None:
         """Render ``scene`` once and drop it (the real-time modes, before tick 0): the GL

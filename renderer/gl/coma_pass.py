@@ -41,7 +41,7 @@ from renderer.gl.coma_reduced import (
     worth_it,
     zone_uniforms,
 )
-from renderer.gl.glsl import COLUMN, COMMON, PHASE, RAY
+from renderer.gl.glsl import COLUMN, COMMON, NUCLEUS_RAY, PHASE, RAY
 from renderer.gl.tail_layer import TAIL_GLSL, TailLayer
 from renderer.gl.view import FrameGeometry
 from renderer.phase import halley_marcus_table
@@ -61,12 +61,6 @@ void main() {
 """
 
 RAY_GEOMETRY = """
-uniform vec3 u_n;        // nucleus relative to the camera, C [km]
-uniform vec3 u_s;        // nucleus -> Sun, C
-uniform int u_projected;
-uniform vec2 u_uv_n;
-uniform vec2 u_px_int;
-uniform vec2 u_px_frac;
 // t0 = o.d, b = |o x d| (and 1/b, 1 where b = 0), gamma = q^.s, delta = d.s, unit d.
 // q: the closest-approach point relative to the nucleus, C [km]; c = n x d (|c| = b).
 void ray_geometry(vec2 px, out vec3 d, out float t0, out float b, out float inv_b, out float g,
@@ -74,14 +68,7 @@ void ray_geometry(vec2 px, out vec3 d, out float t0, out float b, out float inv_
     vec3 w = ray_uv1(px);
     float inv_norm = inversesqrt(dot(w, w));
     d = w * inv_norm;
-    if (u_projected == 1) {
-        vec2 duv = ((px - u_px_int) - u_px_frac) * u_inv_f;
-        c = u_n.z * vec3(-duv.y, duv.x, u_uv_n.x * duv.y - u_uv_n.y * duv.x) * inv_norm;
-        t0 = -u_n.z * (u_uv_n.x * w.x + u_uv_n.y * w.y + 1.0) * inv_norm;
-    } else {
-        c = cross(u_n, d);
-        t0 = -dot(u_n, d);
-    }
+    nucleus_ray(px, w, inv_norm, d, c, t0);
     b = sqrt(dot(c, c));
     inv_b = b > 0.0 ? 1.0 / b : 1.0;
     q = cross(c, d);
@@ -89,6 +76,7 @@ void ray_geometry(vec2 px, out vec3 d, out float t0, out float b, out float inv_
     dl = dot(d, u_s);
 }
 """
+
 
 _CONE_TEMPLATE = r"""
 // Port of renderer.jets.cone_intervals: (lo1, hi1, lo2, hi2), empty as hi <= lo.
@@ -389,7 +377,8 @@ def coma_fragment_shader(
         defines += f"#define N_JETS {n_jets}\n"
     main = COMA_MAIN.replace("CONE_GLSL\n", CONE_GLSL)
     tail_src = TAIL_GLSL if tail else ""
-    return ("#version 430\n" + defines + COMMON + COLUMN + PHASE + RAY + RAY_GEOMETRY + tail_src
+    return ("#version 430\n" + defines + COMMON + COLUMN + PHASE + RAY + NUCLEUS_RAY + RAY_GEOMETRY
+            + tail_src
             + main)
 
 

@@ -29,8 +29,9 @@ from __future__ import annotations
 import functools
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypeVar
 
 import moderngl
 import numpy as np
@@ -38,6 +39,7 @@ from numpy.typing import NDArray
 
 from renderer.gl.coma_pass import ComaPass
 from renderer.gl.context import create_context
+from renderer.gl.display_pass import DisplayPass
 from renderer.gl.nucleus_mesh import NucleusMesh, nucleus_mesh
 from renderer.gl.nucleus_pass import NucleusPass
 from renderer.gl.shadow_map import SunShadowMap
@@ -60,6 +62,7 @@ __all__ = [
 UNRESOLVED_RADIUS_PX = 0.5
 SAGITTA_PX = 0.05  # largest facet-to-surface gap of a sphere/ellipsoid mesh, in pixels
 F32 = NDArray[np.float32]
+_R = TypeVar("_R")
 
 
 @dataclass(frozen=True, slots=True)
@@ -145,6 +148,17 @@ class _Targets:
             obj.release()
 
 
+def _context_current(method: Callable[..., _R]) -> Callable[..., _R]:
+    """Runs a GLRenderer method with the renderer's context current."""
+
+    @functools.wraps(method)
+    def run(self: GLRenderer, *args: object, **kwargs: object) -> _R:
+        with self.ctx:
+            return method(self, *args, **kwargs)
+
+    return run
+
+
 class GLRenderer:
     """moderngl renderer of a :class:`~renderer.scene.Scene`.
 
@@ -172,6 +186,7 @@ class GLRenderer:
             self.stars = StarPass(self.ctx)
             self.tail = TailLayer(self.ctx)
         self._grains: StarPass | None = None  # own buffer: built on the first grains frame
+        self._display: DisplayPass | None = None  # drive-level mapping, built on first use
         self._targets: dict[tuple[int, int], _Targets] = {}
         self._nucleus: dict[tuple[Nucleus, int], NucleusPass] = {}
 
@@ -216,6 +231,7 @@ class GLRenderer:
         dist = float(np.linalg.norm(g.n_C_km))
         return mesh.bounding_radius_km / dist * max(g.f_px)
 
+    @_context_current
     def render(
         self,
         scene: Scene,
@@ -226,22 +242,8 @@ class GLRenderer:
         grains: GrainStreaks | None = None,
         coma_tolerance: float | None = None,
     ) -> GLFrame:
-        """Render ``scene`` with this renderer's context current (see :meth:`_render`)."""
-        with self.ctx:
-            return self._render(scene, stars, read_geometry, pass_ms, tail_map, grains,
-                                coma_tolerance)
-
-    def _render(
-        self,
-        scene: Scene,
-        stars: StarSplats | None = None,
-        read_geometry: bool = True,
-        pass_ms: dict[str, float] | None = None,
-        tail_map: TailMap | None = None,
-        grains: GrainStreaks | None = None,
-        coma_tolerance: float | None = None,
-    ) -> GLFrame:
-        """Render ``scene`` (plus ``stars`` if given and the stars effect is on).
+        """Render ``scene`` (plus ``stars`` if given and the stars effect is on), with this
+        renderer's context current.
 
         ``coma_tolerance`` [W m⁻² sr⁻¹ nm⁻¹] with ``effects.coma_per_pixel`` off: the coma
         at a reduced rate, interpolated where the measured error is within it
@@ -354,6 +356,14 @@ class GLRenderer:
         depth = np.where(mask, geom[..., 1], np.float32(np.inf)).astype(np.float32)
         return GLFrame(radiance, depth, geom[..., 0].copy(), mask)
 
+    def display_pass(self) -> DisplayPass:
+        """This context's drive-level pass (:mod:`renderer.gl.display_pass`), kept for the
+        renderer's life (framebuffers are never released mid-session on Mesa, see
+        _targets_for); call with the context current."""
+        if self._display is None:
+            self._display = DisplayPass(self.ctx)
+        return self._display
+
     def release(self) -> None:
         """Free the GL objects (the context too, if this renderer created it)."""
         with self.ctx:
@@ -368,6 +378,9 @@ class GLRenderer:
         if self._grains is not None:
             self._grains.release()
             self._grains = None
+        if self._display is not None:
+            self._display.release()
+            self._display = None
         for t in self._targets.values():
             t.release()
         self._targets.clear()
