@@ -158,9 +158,8 @@ class FrameMarkerProbe:
         self._writer.write(row)
 
     def close(self) -> None:
-        if self._writer is not None:
-            self._writer.close()
-            self._writer = None
-        if self._buffer is not None:
-            self._buffer.close()
-            self._buffer = None
+        """Close marker.csv and free the shared readout buffer (idempotent)."""
+        for part in (self._writer, self._buffer):
+            if part is not None:
+                part.close()
+        self._writer = self._buffer = None
