@@ -24,7 +24,11 @@ mapped through the DPU's ``TimeSync``, and the displayed instant the window's bu
 
 Assumptions and limitations: the simulated exposure is instantaneous (it reads the frame
 buffer when triggered); in free-running mode only the DPU's latest exposure is read, once
-per tick; 512 shown instants are kept (older frames read back give no latency).
+per tick; 512 shown instants are kept (older frames read back give no latency); the
+readout window is where the patch is drawn on the display: an injected collimator offset or
+distortion (``display.collimator``) that moves the patch by more than half a cell in the
+camera's image leaves it unread (−1, never a wrong id; 1.5 px reads, 10 px does not) — the
+window would have to be placed through the geometric calibration.
 """
 
 from __future__ import annotations
