@@ -17,7 +17,11 @@ The display is 8-bit in every case (an Xvfb screen has 8 bits per channel; the s
 
 Figures per case, from the run's ``timing.csv`` and ``marker.csv``:
 
-- ``miss_fraction``: ticks that ended after their wall-clock slot / ticks;
+- ``miss_fraction``: in steady state, ticks that ended after their wall-clock slot / ticks,
+  from the first tick that met its slot on (the first ticks run late — the DPU's first
+  frames, caches — and the pacer catches up by running ticks back to back: that start-up
+  transient is ``startup_late_ticks``; a case that never meets a slot has 1.0);
+  ``miss_fraction_all_ticks`` counts every tick (the loop's own ``deadline_misses``);
 - latency percentiles (p50, p99) [ms] of ``render_to_shown`` (render start to the sink's
   ``show`` returning), ``shown_to_telemetry`` (the sink's ``show`` to the DPU's telemetry in
   the harness) and ``display_to_exposure`` (the frame shown to the exposure that saw it,
@@ -26,7 +30,7 @@ Figures per case, from the run's ``timing.csv`` and ``marker.csv``:
 
 Key names in benchmarks/results/hil_realtime.json (``<what>`` one of the three latencies):
 
-- ``miss_fraction_<size>_<rate>hz_<sink>_<link>``,
+- ``miss_fraction_<size>_<rate>hz_<sink>_<link>`` (and ``miss_fraction_all_ticks_…``),
   ``latency_p50_ms_<what>_<size>_<rate>hz_<sink>_<link>`` and ``latency_p99_ms_…``;
 - the reference configuration, the bench's stand-in (virtual sink, serial link), also
   without the suffix: ``miss_fraction_<size>_<rate>hz``, ``latency_p50_ms_<what>_<size>_
@@ -34,11 +38,11 @@ Key names in benchmarks/results/hil_realtime.json (``<what>`` one of the three l
 - ``load_average_1m_start``/``_end``, ``cpu_count``, ``frames_per_case``/``duration_s``;
   ``cases`` holds each case's figures (and ``wall_s``, ``frames``) or its error.
 
-``--frames`` sets the frames per case (default 60: 6 s at 10 Hz, 1 s at 60 Hz, a miss
-fraction resolved to 1/60 at every rate); ``--duration`` the simulated seconds instead. A
+``--frames`` sets the frames per case (default 50: 5 s at 10 Hz, 0.8 s at 60 Hz, a miss
+fraction resolved to 1/50 at every rate); ``--duration`` the simulated seconds instead. A
 real-time run that cannot hold its rate takes its frames × its tick time on the wall clock:
-the 36 cases at 60 frames take about 5 minutes on a quiet 2-core machine (estimated from
-benchmarks/results/closed_loop.json's tick times plus ~3 s of start-up per case).
+the 36 cases took 271 s at 40 frames per case at load average 3–5 on this 2-core machine,
+so about 5.5 minutes at the default 50.
 Wall-clock figures on a shared machine: state the load average beside them.
 """
 
@@ -121,7 +125,14 @@ def run_case(
         return {**row, "error": summary.error}
     timing = table_arrays(read_rows(out / "timing.csv"))
     marker = table_arrays(read_rows(out / "marker.csv"))
-    row["miss_fraction"] = float(np.mean(timing["deadline_missed"]))
+    missed = np.asarray(timing["deadline_missed"], dtype=bool)
+    met = np.flatnonzero(~missed)
+    # the start-up transient: the first ticks (caches, the DPU's first frames) run late and
+    # the pacer catches up by running ticks back to back; steady state is from the first
+    # tick that met its slot on (a case that never does: every tick missed)
+    row["startup_late_ticks"] = int(met[0]) if met.size else int(missed.size)
+    row["miss_fraction"] = float(np.mean(missed[met[0] :])) if met.size else 1.0
+    row["miss_fraction_all_ticks"] = float(np.mean(missed))
     row["marker_read_fraction"] = float(np.mean(marker["marker_frame_id"] == marker["frame_id"]))
     for what in LATENCIES:
         p50, p99 = _percentiles(np.asarray(marker[f"{what}_ms"], dtype=float))
@@ -143,7 +154,7 @@ def flat_keys(cases: dict[str, dict[str, Any]]) -> dict[str, float]:
     for case, row in cases.items():
         size, rate, sink, link = case.split("_")
         for k, v in row.items():
-            if k == "miss_fraction" or k.startswith("latency_"):
+            if k.startswith(("miss_fraction", "latency_")):
                 flat[f"{k}_{case}"] = v
                 if (sink, link) == REFERENCE:
                     flat[f"{k}_{size}_{rate}"] = v
@@ -194,7 +205,7 @@ def _plot(cases: dict[str, dict[str, Any]], path: Path, load: float) -> None:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--frames", type=int, default=60, help="frames per case (default 60)")
+    p.add_argument("--frames", type=int, default=50, help="frames per case (default 50)")
     p.add_argument(
         "--duration",
         type=float,
