@@ -197,6 +197,11 @@ class DisplaySettings:
     ``auto_gain``: each frame is scaled so its peak sits at ``headroom`` of the panel's
     maximum (the bench's brightness control); the camera sees the displayed light divided by
     the same gain, so the scene's radiometry is kept up to the display's quantisation.
+    ``frame_marker``: the frame id coded in a corner patch of every displayed frame and read
+    back from the camera's image (harness.display.frame_marker; the DPU ignores the patch):
+    display-to-exposure latency in ``marker.csv``. ``sink``: ``window`` also shows every
+    frame full-screen on X monitor 0 (the HDMI path, harness.display.window_sink) and the
+    camera sees the screen's read-back.
     """
 
     bit_depth: Literal[8, 10, 12] = 10
@@ -208,6 +213,8 @@ class DisplaySettings:
     headroom: Real = Field(default=0.9, gt=0, le=1)
     collimator: CollimatorSettings = CollimatorSettings()  # SIL: injected geometric errors
     geometry_calibration: str | None = None  # calibrate-display file: pre-warp every frame
+    frame_marker: bool = False
+    sink: Literal["virtual", "window"] = "virtual"
 
 
 @dataclass(frozen=True, slots=True, config=_CONFIG)

@@ -9,8 +9,13 @@ picture is read back as the X server holds it after the swap — an X screenshot
 compares what is on the screen, not what GL thinks it drew. (Mesa's software GLX keeps no
 readable front buffer, so ``glReadBuffer(GL_FRONT)`` would read zeros.)
 
-Assumptions and limitations: X11 (GLX) — glfw is initialised for the X11 platform, which
-also covers Xvfb; the monitor's video mode must have the display model's size and at least
+The window's GL context is an EGL one (glfw's EGL context API on X11), as the renderer's
+headless context is: a GLX and an EGL context in one process fight over the GL dispatch
+(GLX BadAccess on make-current, a black read-back), so the loop could not render and show
+in one process otherwise.
+
+Assumptions and limitations: X11 — glfw is initialised for the X11 platform, which also
+covers Xvfb; the monitor's video mode must have the display model's size and at least
 its bit depth per channel (a 10/12-bit panel needs a deep-colour visual; otherwise the sink
 refuses to start rather than dropping bits silently); grey drive on all three channels.
 """
@@ -19,14 +24,21 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import os
+import shutil
+import subprocess
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 import numpy as np
 from numpy.typing import NDArray
 
 from harness.display.model import DisplayError, DisplayModel
 
-__all__ = ["WindowSink"]
+__all__ = ["WindowSink", "xvfb_screen"]
 
+_XVFB_START_S = 10.0  # [s] for a private Xvfb to open its socket
 _ALL_PLANES = ctypes.c_ulong(0xFFFFFFFFFFFFFFFF)
 _Z_PIXMAP = 2
 
@@ -129,6 +141,9 @@ class WindowSink:
                 (glfw.GREEN_BITS, mode.bits.green),
                 (glfw.BLUE_BITS, mode.bits.blue),
                 (glfw.DOUBLEBUFFER, True),
+                # EGL, as the renderer's headless context: GLX and EGL contexts in one
+                # process fight over the GL dispatch (GLX BadAccess on make-current)
+                (glfw.CONTEXT_CREATION_API, glfw.EGL_CONTEXT_API),
             ):
                 glfw.window_hint(hint, value)
             self._window = glfw.create_window(
@@ -140,7 +155,8 @@ class WindowSink:
                 )
             glfw.make_context_current(self._window)
             glfw.swap_interval(1)
-            self._ctx = moderngl.create_context()
+            moderngl.init_context()  # on the window's current EGL context (made the default)
+            self._ctx = moderngl.get_context()
         except BaseException:
             glfw.terminate()
             raise
@@ -163,7 +179,7 @@ class WindowSink:
                 f"the window expected ({m.height_px}, {m.width_px}) unsigned drive levels <= "
                 f"{m.max_drive}; got shape {d.shape}, dtype {d.dtype}, max {d.max()}"
             )
-        self._glfw.make_context_current(self._window)
+        self._glfw.make_context_current(self._window)  # the renderer's may be current
         self._tex.write(np.ascontiguousarray(d, dtype=np.uint16).tobytes())
         self._tex.use(0)
         self._ctx.viewport = (0, 0, m.width_px, m.height_px)
@@ -206,3 +222,33 @@ class WindowSink:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+@contextmanager
+def xvfb_screen(width_px: int, height_px: int) -> Iterator[str]:
+    """A private Xvfb server with one ``width_px`` × ``height_px`` × 24 screen (the monitor a
+    :class:`WindowSink` of that size needs, headless); ``DISPLAY`` points at it inside the
+    block. Xvfb comes from scripts/ensure_system_packages.sh (Debian's ``xvfb``)."""
+    if shutil.which("Xvfb") is None:
+        raise DisplayError("Xvfb is not installed (scripts/ensure_system_packages.sh)")
+    number = 300 + (os.getpid() * 7 + width_px + height_px) % 600
+    proc = subprocess.Popen(
+        ["Xvfb", f":{number}", "-screen", "0", f"{width_px}x{height_px}x24", "-nolisten", "tcp"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    sock = f"/tmp/.X11-unix/X{number}"
+    deadline = time.monotonic() + _XVFB_START_S
+    while not os.path.exists(sock) and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    old = os.environ.get("DISPLAY")
+    os.environ["DISPLAY"] = f":{number}"
+    try:
+        yield f":{number}"
+    finally:
+        if old is None:
+            os.environ.pop("DISPLAY", None)
+        else:
+            os.environ["DISPLAY"] = old
+        proc.terminate()
+        proc.wait(timeout=10)

@@ -9,6 +9,12 @@ each frame is scaled to fill the panel, and the light is divided by the same gai
 the camera sees it — the bench's brightness control, which keeps the radiometry and
 leaves the display's quantisation.
 
+With the frame marker on (``display.frame_marker``, harness.orchestrator.marker_probe) the
+frame id is stamped on the drive levels after every other display step, the display runs
+even where the effect planner would skip it, and the instant the sink showed the frame is
+noted. With ``display.sink: window`` the drive frame is also shown full-screen on X monitor
+0 (harness.display.window_sink) and the camera sees what the screen holds (its read-back).
+
 Several cameras: each has its own chain (display, calibration, dither seed); they may share
 one GL renderer (one context, one framebuffer per image size). The chain draws the stars of
 the catalogue it is given (the scenario's rendered catalogue), else the scene's own.
@@ -46,6 +52,7 @@ from harness.display.geometry_calibration import GeometryCalibration, Prewarp
 from harness.display.model import DisplayError, DisplayModel
 from harness.display.virtual_sink import VirtualDisplaySink
 from harness.effects.budget import read_noise_radiance
+from harness.orchestrator.marker_probe import FrameMarkerProbe
 from harness.scenario import DisplaySettings
 from renderer.scene import CameraIntrinsics, Scene
 from renderer.stars import StarCatalogue
@@ -63,7 +70,7 @@ class ChainOutput:
     display_gain: float
     clipped_fraction: float
     render_ms: float
-    display_ms: float
+    display_ms: float  # smear, display mapping, marker and sink, up to the sink's show
 
 
 def display_for_camera(settings: DisplaySettings, cam: CameraIntrinsics) -> DisplayModel:
@@ -109,11 +116,13 @@ class ImageChain:
         camera_model: CameraModel | None = None,
         geometry: GeometryCalibration | None = None,
         gpu_display: bool | None = None,
+        marker: FrameMarkerProbe | None = None,
     ) -> None:
         """``gl_renderer``: a shared ``renderer.gl.frame.GLRenderer`` (its owner releases it);
         ``geometry``: the display's geometric calibration, to pre-warp every frame with;
         ``gpu_display``: map drive levels on the GPU (GL backend only; None: unless the GL
-        context is software, where the CPU is faster; the levels are the same)."""
+        context is software, where the CPU is faster; the levels are the same);
+        ``marker``: the camera's frame-marker probe (closed with the chain)."""
         self.camera = camera
         self.catalogue = catalogue
         self.settings = settings
@@ -125,6 +134,12 @@ class ImageChain:
         self.prewarp = None if geometry is None else Prewarp(
             geometry, camera.K, (self.display.width_px, self.display.height_px)
         )
+        self.marker = marker
+        self.window = None
+        if settings.sink == "window":
+            from harness.display.window_sink import WindowSink
+
+            self.window = WindowSink(self.display)
         self._camera_model = camera_model or CameraModel(intrinsics=camera)
         self._smearer = SimulatedCamera(CameraModel(intrinsics=camera), seed=0)
         self._tail_cache = TailCache()
@@ -184,12 +199,14 @@ class ImageChain:
         smear: bool = True,
         quantise: bool = True,
         coma_tolerance: float | None = None,
+        frame_id: int = 0,
     ) -> ChainOutput:
         """Render, smear over ``exposure_s`` at the body rate, display, and hand over.
 
         ``smear``/``quantise`` False skip the smear and the display (the effect planner's
         choice when they are below the frame's error budget); ``coma_tolerance`` is the
-        adaptive coma's (``effects.coma_per_pixel`` off; the GL renderer's reduced rate)."""
+        adaptive coma's (``effects.coma_per_pixel`` off; the GL renderer's reduced rate);
+        ``frame_id`` is what the frame marker codes."""
         if (scene.camera.width_px, scene.camera.height_px) != (
             self.camera.width_px,
             self.camera.height_px,
@@ -206,7 +223,13 @@ class ImageChain:
             smeared = self.prewarp.warp(smeared)  # on the CPU: the frame is here now
         # a pre-warped frame, or a display with an injected geometry, goes through the
         # display: its geometry is not an effect the planner may skip
-        if not quantise and self.prewarp is None and self.display.ideal_geometry:
+        if (
+            not quantise
+            and self.prewarp is None
+            and self.display.ideal_geometry
+            and self.marker is None
+            and self.window is None
+        ):
             t2 = time.perf_counter()
             return ChainOutput(radiance, smeared, 1.0, 0.0, 1e3 * (t1 - t0), 1e3 * (t2 - t1))
         peak = float(np.max(smeared))
@@ -214,8 +237,18 @@ class ImageChain:
         gain = s.headroom * s.max_radiance / peak if (s.auto_gain and peak > 0) else 1.0
         self.driver.scene_gain = gain
         drive = self._drive_levels(smeared)
+        if self.marker is not None:  # the last display step: stamped on the drive levels
+            level = self.marker.bright_drive(
+                self.driver.calibration, gain, exposure_s, self._camera_model
+            )
+            drive = self.marker.stamp(drive, frame_id, level)
+        if self.window is not None:
+            self.window.show(drive)
+            drive = self.window.read_back()  # the camera sees the screen
         shown = self._shown(drive, gain)
         t2 = time.perf_counter()
+        if self.marker is not None:
+            self.marker.shown(frame_id, time.monotonic_ns())
         return ChainOutput(
             radiance=radiance,
             shown=shown,
@@ -249,6 +282,21 @@ class ImageChain:
         # the same float64 division per level as per pixel, then the same rounding
         return np.take((self._emitted / gain).astype(np.float32), drive)
 
+    def warm_up(self, scene: Scene, exposure_s: float) -> None:
+        """Render ``scene`` once and drop it (the real-time modes, before tick 0): the GL
+        programs and meshes are built, and no state a frame depends on is touched (a tail
+        cache of its own, the grain seed and the display's dither left as they were)."""
+        if (scene.camera.width_px, scene.camera.height_px) != (
+            self.camera.width_px,
+            self.camera.height_px,
+        ):
+            scene = dataclasses.replace(scene, camera=self.camera)
+        kept, self._tail_cache = self._tail_cache, TailCache()
+        try:
+            self._render(scene, exposure_s)
+        finally:
+            self._tail_cache = kept
+
     def use_renderer(self, gl_renderer: object) -> None:
         """Render with a shared GL renderer from now on (its owner releases it)."""
         if self._gl is not None and self._owns_gl:
@@ -259,3 +307,8 @@ class ImageChain:
         if self._gl is not None and self._owns_gl:
             self._gl.release()
         self._gl = None
+        if self.window is not None:
+            self.window.close()
+            self.window = None
+        if self.marker is not None:
+            self.marker.close()
