@@ -28,6 +28,7 @@ from dpu_interfaces.protocol import (
     DpuState,
     DpuStatus,
     LinkOperationError,
+    LockedStar,
     LockState,
     Ping,
     Pong,
@@ -43,10 +44,11 @@ _channels = itertools.count()
 TIMEOUT_S = 0.2  # inter-byte time-out used below
 
 
-def _tm(frame_id: int) -> Telemetry:
+def _tm(frame_id: int, n_stars: int = 0) -> Telemetry:
     return Telemetry(frame_id=frame_id, t_mid_ns=frame_id * 10**8, exposure_time_us=100,
                      gain_e_per_dn=2.0, mode=DpuMode.TRACK, lock_state=LockState.NO_LOCK,
-                     q_CN=(0.0, 0.0, 0.0, 1.0), q_valid=False)
+                     q_CN=(0.0, 0.0, 0.0, 1.0), q_valid=False,
+                     stars=tuple(LockedStar(i, 1.0, 1.0, 1.0) for i in range(n_stars)))
 
 
 def _pong(i: int) -> Pong:
@@ -118,17 +120,53 @@ def test_stale_partial_is_dropped_at_its_deadline_not_at_the_next_read_poll() ->
 
 def test_decoder_reports_when_the_waiting_partial_goes_stale() -> None:
     """Validation Test Description: the deadline a reader sizes its read time-out by is the
-    marker's arrival + the inter-byte time-out + the claimed length × the byte time (a
-    telemetry packet of 67 bytes after its marker, cut one byte short so its star/NSO counts
-    are in, at 1e-4 s per byte); it is None before any partial waits and after the partial
-    is dropped."""
+    arrival of the candidate's last byte + the inter-byte time-out + the time of the bytes
+    still missing (PROTOCOL.md "Inter-byte time-out"; a telemetry packet of 67 bytes after
+    its marker, cut one byte short so its star/NSO counts are in, at 1e-4 s per byte: one
+    byte missing); it is None before any partial waits and after the partial is dropped."""
     dec = StreamDecoder(inter_byte_timeout_s=TIMEOUT_S, byte_time_s=1e-4)
     assert dec.expires_at_s is None
     pkt = encode_packet(_tm(1), seq_count=0)
     dec.feed(frame(pkt)[:-1], now_s=10.0)
-    assert dec.expires_at_s == pytest.approx(10.0 + TIMEOUT_S + len(pkt) * 1e-4, abs=1e-12)
+    assert dec.expires_at_s == pytest.approx(10.0 + TIMEOUT_S + 1 * 1e-4, abs=1e-12)
     dec.feed(b"", now_s=11.0)
     assert dec.expires_at_s is None and dec.stats.stale_partials == 1
+
+
+def test_buffered_good_packet_behind_a_stale_partial_comes_out_at_the_deadline() -> None:
+    """Validation Test Description: the benchmark's case with an injected clock: a telemetry
+    packet of 50 stars (867 bytes after its marker) cut after 80, and a good Pong, arrive in
+    one read at t = 5 s (1e-4 s per byte). The deadline is the last byte's arrival + the
+    time-out + the bytes still missing × the byte time (PROTOCOL.md; nothing comes out a
+    nanosecond before it); a feed of no bytes *at* the deadline drops the partial and
+    delivers the buffered Pong in that same call: no extra poll, no later read needed to
+    re-scan the buffer. Before this fix the deadline counted the claimed length from the
+    read (0.011 s later here) and the drop needed a feed strictly after it."""
+    bt = 1e-4
+    dec = StreamDecoder(inter_byte_timeout_s=TIMEOUT_S, byte_time_s=bt)
+    cut = frame(encode_packet(_tm(1, n_stars=50), seq_count=0))
+    data = cut[:80] + frame(encode_packet(_pong(9), seq_count=1))
+    assert dec.feed(data, now_s=5.0) == []
+    deadline = 5.0 + TIMEOUT_S + (len(cut) - len(data)) * bt  # bytes still missing
+    assert dec.expires_at_s == pytest.approx(deadline, abs=1e-12)
+    assert dec.feed(b"", now_s=deadline - 1e-9) == []
+    assert [p.message for p in dec.feed(b"", now_s=dec.expires_at_s)] == [_pong(9)]
+    assert dec.stats.stale_partials == 1 and dec.expires_at_s is None
+
+
+def test_later_bytes_do_not_push_a_stale_partials_deadline_back() -> None:
+    """Validation Test Description: a cut header claiming 867 bytes, then one Pong fragment
+    every 0.1 s (half the time-out; each completes nothing): the deadline set at the first
+    read must not move, else slow traffic behind a stale header would wait for all 868 bytes
+    (~4 s here: the stall of #16). The Pongs complete at their deadline-time feed."""
+    dec = StreamDecoder(inter_byte_timeout_s=TIMEOUT_S, byte_time_s=1e-4)
+    assert dec.feed(frame(encode_packet(_tm(1, n_stars=50), seq_count=0))[:80], now_s=0.0) == []
+    deadline = dec.expires_at_s
+    pong = frame(encode_packet(_pong(3), seq_count=1))
+    assert dec.feed(pong[:20], now_s=0.1) == []
+    assert dec.expires_at_s == deadline
+    out = dec.feed(pong[20:], now_s=deadline)
+    assert [p.message for p in out] == [_pong(3)] and dec.stats.stale_partials == 1
 
 
 def test_header_claiming_more_than_the_largest_packet_is_refused_from_six_bytes() -> None:

@@ -3,13 +3,15 @@
 Each packet goes out framed by its codec (``ASM + packet`` for ``ccsds`` and ``pus``); incoming
 bytes go through the codec's stream decoder (``StreamDecoder`` for those two),
 which resynchronises after garbage, bad CRCs and bad lengths and counts what it dropped. A
-partial packet is dropped after ``inter_byte_timeout_s`` (plus its own transmission time at
-``baudrate``), so a truncated packet never holds back the ones after it.
+partial packet is dropped once no byte has come for ``inter_byte_timeout_s`` after the time its
+missing bytes take at ``baudrate`` (``StreamDecoder``), so a truncated packet never holds back
+the ones after it.
 
 Assumptions and limitations: ``port`` is anything ``serial.serial_for_url`` opens (a device
 path, ``loop://``, ``socket://``); the read poll period (default 20 ms) bounds how late a
-``recv`` timeout can fire, but is cut short to a waiting partial packet's stale deadline, so
-that one is dropped on time; baud rate is the adapter's business (a pty ignores it).
+``recv`` timeout can fire, but is cut short to end at a waiting partial packet's stale
+deadline, so that one is dropped on time (the OS wakes the read ~0.1–0.3 ms after it);
+baud rate is the adapter's business (a pty ignores it).
 """
 
 from __future__ import annotations
@@ -34,7 +36,6 @@ __all__ = ["DEFAULT_INTER_BYTE_TIMEOUT_S", "SerialLink"]
 # (a pty forwarder thread), short against the 5 s watchdog.
 DEFAULT_INTER_BYTE_TIMEOUT_S = 0.2
 _BITS_PER_BYTE = 10  # 8N1: start + 8 data + stop
-_EXPIRY_MARGIN_S = 1e-3  # wake just after a deadline, so the check that follows sees it passed
 
 
 class SerialLink(DpuLink):
@@ -113,13 +114,15 @@ class SerialLink(DpuLink):
         return self._pending.popleft()
 
     def _size_read_timeout(self) -> None:
-        """One poll period, cut short to just past the moment a waiting partial packet goes
+        """One poll period, cut short to end at the moment a waiting partial packet goes
         stale: without this the stale packet was dropped up to a poll period late (20 ms),
         holding back the good packet behind it as long."""
         wait = self._poll_s
         expires = self._decoder.expires_at_s
         if expires is not None:
-            wait = min(wait, max(expires - time.monotonic(), 0.0) + _EXPIRY_MARGIN_S)
+            # To the deadline itself: the decoder drops at ``now >= expires``; a read that
+            # returns early only loops once more with the few microseconds left.
+            wait = min(wait, max(expires - time.monotonic(), 0.0))
         if wait != self._ser.timeout:  # pyserial reconfigures the port on every set
             self._ser.timeout = wait
 

@@ -6,14 +6,18 @@ against its type (``expected_packet_length``), then its CRC and its fields (``de
 On any failure it resumes the search one byte after the failed marker, never after the length
 the bad packet claimed, so a corrupted packet cannot swallow the good one that follows it.
 
-A partial packet never stalls the stream: with ``inter_byte_timeout_s`` set, a candidate whose
-claimed length has not arrived within that time (plus the claimed length's own transmission
-time at ``byte_time_s`` per byte) since its marker, and that the bytes fed since still do not
-complete (a reader that was itself away loses nothing), is dropped as stale, and the search resumes
-one byte after its marker — so a truncated packet costs at most one time-out, not the ~2 kB of
-later traffic that its header claimed. A header that claims more than ``MAX_PACKET_LEN`` is
-refused from its six bytes. Packets of another APID (and idle packets, APID 0x7FF) are counted
-apart and skipped, never handed on.
+A partial packet never stalls the stream: with ``inter_byte_timeout_s`` set, a candidate goes
+stale when no byte has come for that time after the moment its missing bytes would have come:
+its deadline is the arrival of the read that first held it + the time-out + the bytes still
+missing × ``byte_time_s`` (the bytes already read are taken to have come at the line rate
+before that read). At the deadline (``now >= expires_at_s``), unless the bytes fed since
+complete it (a reader that was itself away loses nothing), it is dropped and the search
+resumes one byte after its marker in the same ``feed``, so a good packet already buffered
+behind it comes out at once — a truncated packet costs at most one time-out plus one packet
+time, not the ~2 kB of later traffic that its header claimed. Later bytes do not move the
+deadline: slow traffic behind a stale header would else wait for the whole claimed length.
+A header that claims more than ``MAX_PACKET_LEN`` is refused from its six bytes. Packets of
+another APID (and idle packets, APID 0x7FF) are counted apart and skipped, never handed on.
 
 The decoder is not tied to one packet layout: a codec whose packets are CCSDS space packets
 behind the same marker, with a CRC-16-CCITT trailer (``ccsds``, ``pus``), hands it its own
@@ -117,13 +121,14 @@ class StreamDecoder:
 
     def _stale(self, now_s: float) -> bool:
         expires = self.expires_at_s
-        return expires is not None and now_s > expires
+        return expires is not None and now_s >= expires  # at the deadline: no extra poll
 
     @property
     def expires_at_s(self) -> float | None:
-        """When (monotonic s) the partial packet now waiting goes stale, or None if none
-        waits or there is no time-out. A reader sizes its next read's time-out by it, so the
-        stale packet is dropped on time rather than at the reader's next poll."""
+        """When (monotonic s) the partial packet now waiting goes stale (a feed at or after
+        it drops it), or None if none waits or there is no time-out. A reader sizes its next
+        read's time-out to it, so the stale packet is dropped, and the packets buffered
+        behind it delivered, on time rather than at the reader's next poll."""
         if self._wait_since is None or self.inter_byte_timeout_s is None:
             return None
         return self._wait_since + self.inter_byte_timeout_s + self._wait_need * self.byte_time_s
@@ -169,8 +174,14 @@ class StreamDecoder:
                     waiting = None
                     pos = i + 1
                     continue
-                # The same candidate keeps its start time; a new one starts waiting now.
-                self._wait_since = waiting if same else now
+                # The same candidate keeps its start time. A new one's marker is dated back
+                # from now by the bytes already behind it (they took that long on the line),
+                # so its deadline is: no byte for the time-out after the rest would have come.
+                # Never moved by later bytes: slow traffic behind a stale header would else
+                # keep it waiting for its whole claimed length (the stall of #16).
+                self._wait_since = (
+                    waiting if same else now - (len(buf) - start) * self.byte_time_s
+                )
                 self._wait_need = max(need, 0)
                 del buf[:i]
                 return out
