@@ -18,10 +18,12 @@ Figures (benchmarks/results/link_faults.json):
   a truncated packet (a telemetry packet with 50 stars, 868 bytes claimed, cut after 80)
   followed at once by a good Ping, the time from the Ping's write to its Pong, less the median
   round trip of a healthy Ping, beside the bound: inter-byte time-out + one packet's
-  transmission time at 921 600 Bd. The decoder drops the partial packet just after that
-  bound, by design, so the stall is the bound plus the wake-up latency of two processes on
-  a loaded machine: the median says what the design costs, the max says how loaded the
-  machine was (the load averages at start and end are written beside them);
+  transmission time at 921 600 Bd. The decoder's deadline is the read's arrival + the
+  time-out + the bytes still missing × the byte time, i.e. the bound less the time of the
+  bytes already read (1.15 ms here), and the buffered Ping comes out at that deadline; what
+  the stall adds to it is the OS waking the sim-DPU's read (~0.1–0.3 ms on a quiet machine)
+  and scheduling on a loaded one: the median says what the design costs, the max says how
+  loaded the machine was (the load averages at start and end are written beside them);
 - ``dpu_lost_events_healthy_dpu``: watchdog firings of the SupervisedLink (expected 0).
 Wall-clock figures on this shared 2-core machine are noisy; the load is written with them.
 """
