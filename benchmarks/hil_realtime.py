@@ -17,10 +17,14 @@ The display is 8-bit in every case (an Xvfb screen has 8 bits per channel; the s
 
 Figures per case, from the run's ``timing.csv`` and ``marker.csv``:
 
-- ``miss_fraction``: in steady state, ticks that ended after their wall-clock slot / ticks,
-  from the first tick that met its slot on (the first ticks run late — the DPU's first
-  frames, caches — and the pacer catches up by running ticks back to back: that start-up
-  transient is ``startup_late_ticks``; a case that never meets a slot has 1.0);
+- ``miss_fraction``: in steady state, missed ticks / ticks, from the first tick that met
+  its slot on (the first ticks may run late — the DPU's first frames, caches: that start-up
+  transient is ``startup_late_ticks``; a case that never meets a slot has 1.0). A tick is
+  missed when it ended after its wall-clock slot or when its frame was dropped: a tick that
+  could only begin after its slot had passed shows nothing, as a bench's display keeps the
+  previous frame, and the loop realigns to the schedule (harness.orchestrator.schedule.Pacer;
+  one overrun costs two ticks, the late one and the dropped one). ``dropped_fraction``: the
+  dropped ones, in steady state; ``frames_dropped``: all of them in the run;
   ``miss_fraction_all_ticks`` counts every tick (the loop's own ``deadline_misses``);
 - latency percentiles (p50, p99) [ms] of ``render_to_shown`` (render start to the sink's
   ``show`` returning), ``shown_to_telemetry`` (the sink's ``show`` to the DPU's telemetry in
@@ -40,9 +44,9 @@ Key names in benchmarks/results/hil_realtime.json (``<what>`` one of the three l
 
 ``--frames`` sets the frames per case (default 50: 5 s at 10 Hz, 0.8 s at 60 Hz, a miss
 fraction resolved to 1/50 at every rate); ``--duration`` the simulated seconds instead. A
-real-time run that cannot hold its rate takes its frames × its tick time on the wall clock:
-the 36 cases took 271 s at 40 frames per case at load average 3–5 on this 2-core machine,
-so about 5.5 minutes at the default 50.
+real-time run takes its simulated time on the wall clock (the ticks it cannot hold are
+dropped, not run late), plus start-up: the 36 cases' 50 frames each are 12 × (5 + 1.7 + 0.8)
+s ≈ 1.5 minutes of ticks, and each case's start-up (the sim-DPU, the GL context).
 Wall-clock figures on a shared machine: state the load average beside them.
 """
 
@@ -127,11 +131,14 @@ def run_case(
     marker = table_arrays(read_rows(out / "marker.csv"))
     missed = np.asarray(timing["deadline_missed"], dtype=bool)
     met = np.flatnonzero(~missed)
-    # the start-up transient: the first ticks (caches, the DPU's first frames) run late and
-    # the pacer catches up by running ticks back to back; steady state is from the first
-    # tick that met its slot on (a case that never does: every tick missed)
+    dropped = np.asarray(timing["dropped_frames"], dtype=float) > 0
+    # the start-up transient: the first ticks (caches, the DPU's first frames) may run late
+    # (their followers dropped); steady state is from the first tick that met its slot on
+    # (a case that never does: every tick missed)
     row["startup_late_ticks"] = int(met[0]) if met.size else int(missed.size)
     row["miss_fraction"] = float(np.mean(missed[met[0] :])) if met.size else 1.0
+    row["dropped_fraction"] = float(np.mean(dropped[met[0] :])) if met.size else 1.0
+    row["frames_dropped"] = summary.dropped_frames
     row["miss_fraction_all_ticks"] = float(np.mean(missed))
     row["marker_read_fraction"] = float(np.mean(marker["marker_frame_id"] == marker["frame_id"]))
     for what in LATENCIES:
@@ -270,7 +277,8 @@ def _print_row(case: str, row: dict[str, Any]) -> None:
         for w in LATENCIES
     )
     print(
-        f"{case:28s} miss {row['miss_fraction']:5.2f}  marker {row['marker_read_fraction']:4.2f}"
+        f"{case:28s} miss {row['miss_fraction']:5.2f} drop {row['dropped_fraction']:5.2f}"
+        f"  marker {row['marker_read_fraction']:4.2f}"
         f"  p50/p99 ms: {lat}"
     )
 

@@ -39,13 +39,16 @@ def test_display_to_exposure_latency_in_a_real_time_serial_run(tmp_path: Path) -
     display-to-exposure latency must be ≥ 0 (the exposure follows the show) and no longer
     than the frame's show-to-telemetry time (the telemetry follows the exposure), which is
     the ordering the schedule imposes (show → trigger → expose → report); the telemetry ids
-    match the frames. Reference: the schedule itself; no timing threshold is asserted."""
+    match the frames. A frame whose tick began after its slot is dropped (the pacer's policy,
+    tests/test_frame_drop.py): the frames shown and the frames dropped make the 10 ticks.
+    Reference: the schedule itself; no timing threshold is asserted."""
     rt = {"mode": "hil-realtime", "time.t_start_s": -20.0, "time.t_end_s": -18.0}
     rt |= {"time.camera_rate_hz": 5.0, "render.size_px": 64, "dpu.link": "serial"}
     summary = _run(tmp_path, "rt", {**rt, "display.frame_marker": True})
     assert summary.complete, summary.error
     m = _marker(tmp_path / "rt")
-    assert m["frame_id"].size == 10
+    assert m["frame_id"].size >= 1
+    assert m["frame_id"].size + summary.dropped_frames == 10
     np.testing.assert_array_equal(m["marker_frame_id"], m["frame_id"])
     lat, tm = m["display_to_exposure_ms"], m["shown_to_telemetry_ms"]
     assert np.all(np.isfinite(lat)) and np.all(lat >= 0)

@@ -24,7 +24,12 @@ folder. Modes:
   matched to the truth by frame id, counting dropped and repeated frames;
 - ``hil-realtime``: wall-clock paced to the display refresh, triggered exposures; render,
   display and DPU latencies are logged per frame and a frame that misses its deadline is
-  counted, not hidden.
+  counted, not hidden. A tick that could only begin after its slot had passed (the tick
+  before overran) is dropped, as a bench's display keeps the previous frame: the truth and
+  the GNC step over it, nothing is rendered, shown or exposed, and the loop realigns to
+  the schedule (harness.orchestrator.schedule.Pacer); the dropped frames are counted
+  (``timing.csv`` ``dropped_frames``, a ``frame_dropped`` event each, ``status.json``) and
+  their ticks count as missed.
 
 The effect planner (harness.effects) decides each frame which renderer- and harness-side
 effects it calls for within the scenario's error budget; its decisions go to
@@ -123,6 +128,7 @@ class RunSummary:
     events: tuple[dict[str, Any], ...] = ()
     warnings: tuple[str, ...] = ()  # e.g. the target never in a navigation camera's field
     late_frames: int = 0  # frames the DPU answered after the response time-out
+    dropped_frames: int = 0  # hil-realtime: frames dropped as their tick began too late
 
 
 class Orchestrator:
@@ -261,8 +267,11 @@ class Orchestrator:
         self.event_log.start()
         self._t_wall0 = time.perf_counter()
         realtime = self.sc.mode in ("hil-realtime", "sil-free")
-        self.pacer = Pacer(realtime, self.schedule.dt_s, self._t_wall0)
+        self.pacer = Pacer(
+            realtime, self.schedule.dt_s, self._t_wall0, drop_late=self.sc.mode == "hil-realtime"
+        )
         self.misses = 0
+        self.dropped = 0  # camera frames dropped (their tick began after its slot)
         self._gl: Any = None
         if self.multi:
             (out / "cameras").mkdir(exist_ok=True)
@@ -328,14 +337,27 @@ class Orchestrator:
         self.gnc.reset(t0, r0, v0, self.state.q_BN, self.rng_nav)
 
     # ------------------------------------------------------------------ the tick
-    def tick(self, k: int) -> TickRecord:
-        """Tick ``k``: truth → per-camera exposure → GNC → truth step → record."""
+    def tick(self, k: int, drop: bool = False) -> TickRecord:
+        """Tick ``k``: truth → per-camera exposure → GNC → truth step → record.
+
+        ``drop``: the tick began after its slot (hil-realtime, the :class:`Pacer`): the
+        frames due are dropped (an event each, no frame id spent), the rest of the tick runs."""
         tick_wall0 = time.perf_counter()
         dt_ns = self.schedule.dt_ns
         now = self.truth.at(self.schedule.t_ns(k), self.state)
         n_events = len(self.event_log)
         shots: dict[str, Shot] = {}
-        for i in self.schedule.due(k):
+        due = self.schedule.due(k)
+        dropped = len(due) if drop else 0
+        if dropped:
+            late_ms = 1e3 * (self.pacer.now() - self.pacer.t_wall0 - k * self.pacer.dt_s)
+            for i in due:
+                self.event_log.add(
+                    now.t_ns, "frame_dropped", self.units[i].name, tick=k, late_ms=late_ms
+                )
+            self.dropped += dropped
+            due = ()
+        for i in due:
             u = self.units[i]
             exposure_s = u.exposure_s  # the frame's (the report sets the next one's)
             shots[u.name] = self.expose.expose(u, k, now)
@@ -354,7 +376,7 @@ class Orchestrator:
             run_files.late_frames(self.units),
         )
         self.state = step.state
-        missed = self.pacer.missed(k)
+        missed = self.pacer.missed(k) or dropped > 0
         self.misses += int(missed)
         timing = TimingRecord(
             tick=k,
@@ -365,6 +387,7 @@ class Orchestrator:
             tick_ms=1e3 * (time.perf_counter() - tick_wall0),
             deadline_missed=missed,
             camera_frames=len(shots),
+            dropped_frames=dropped,
         )
         self.record.tick(rec, timing, s0)
         return rec
@@ -391,10 +414,10 @@ class Orchestrator:
     def _run_ticks(self) -> int:
         """Every tick; the number of ticks run."""
         bar = _progress(self.n_ticks) if self.progress else None
-        self.pacer.t_wall0 = time.perf_counter()  # tick 0's slot: start-up is not charged to it
+        self.pacer.t_wall0 = self.pacer.now()  # tick 0's slot: start-up is not charged to it
         for k in range(self.n_ticks):
-            self.pacer.wait(k)
-            self.tick(k)
+            on_time = self.pacer.begin(k)
+            self.tick(k, drop=not on_time)
             if bar is not None:
                 bar.update(1)
         if bar is not None:
@@ -424,13 +447,14 @@ class Orchestrator:
             "stale_responses": stale,
             "late_frames": late,
             "deadline_misses": self.misses,
+            "dropped_frames": self.dropped,
             "wall_s": wall,
         }
         state = "complete" if complete else "incomplete"
         run_files.write_status(self.out_dir, state, frames, error=error, extra=extra)
         return RunSummary(
             self.out_dir, frames, complete, error, wall, packets_lost, stale, self.misses,
-            tuple(self.events), tuple(warnings), late_frames=late,
+            tuple(self.events), tuple(warnings), late_frames=late, dropped_frames=self.dropped,
         )
 
     def _shut_down(self) -> tuple[int, int]:

@@ -231,8 +231,9 @@ class TimingRecord:
     dpu_ms: float
     gnc_ms: float
     tick_ms: float
-    deadline_missed: bool
+    deadline_missed: bool  # ended after its wall-clock slot, or its frames dropped
     camera_frames: int
+    dropped_frames: int = 0  # hil-realtime: frames due but dropped (the tick began late)
 
     def row(self) -> dict[str, Any]:
         return _flat(self)
