@@ -24,7 +24,8 @@ Figures per case, from the run's ``timing.csv`` and ``marker.csv``:
   could only begin after its slot had passed shows nothing, as a bench's display keeps the
   previous frame, and the loop realigns to the schedule (harness.orchestrator.schedule.Pacer;
   one overrun costs two ticks, the late one and the dropped one). ``dropped_fraction``: the
-  dropped ones, in steady state; ``frames_dropped``: all of them in the run;
+  dropped ones, in steady state (over every tick if none met its slot); ``frames_dropped``:
+  all of them in the run;
   ``miss_fraction_all_ticks`` counts every tick (the loop's own ``deadline_misses``);
 - latency percentiles (p50, p99) [ms] of ``render_to_shown`` (render start to the sink's
   ``show`` returning), ``shown_to_telemetry`` (the sink's ``show`` to the DPU's telemetry in
@@ -137,7 +138,7 @@ def run_case(
     # (a case that never does: every tick missed)
     row["startup_late_ticks"] = int(met[0]) if met.size else int(missed.size)
     row["miss_fraction"] = float(np.mean(missed[met[0] :])) if met.size else 1.0
-    row["dropped_fraction"] = float(np.mean(dropped[met[0] :])) if met.size else 1.0
+    row["dropped_fraction"] = float(np.mean(dropped[met[0] :] if met.size else dropped))
     row["frames_dropped"] = summary.dropped_frames
     row["miss_fraction_all_ticks"] = float(np.mean(missed))
     row["marker_read_fraction"] = float(np.mean(marker["marker_frame_id"] == marker["frame_id"]))
