@@ -70,6 +70,36 @@ def test_one_overrun_drops_one_tick_and_the_loop_realigns() -> None:
     assert all(ran) and missed == [False, False] + [True] * 8
 
 
+def test_a_late_tick_expected_to_fit_its_slot_runs() -> None:
+    """Validation Test Description: ticks costing half a slot, tick 2 injected slow (1.3
+    slots). Tick 3 begins 0.3 slot late; its kind's median cost (0.5) says it ends at 0.8 of
+    its slot, so it runs and meets it: one overrun costs one missed tick, not two, and tick 4
+    begins on its slot. With ticks of 0.75 slot the same overrun leaves too little (0.3 +
+    0.75 > 1): tick 3 is dropped. A tick late by less than LATE_START_FRACTION always runs;
+    one late by more with no history of its kind is dropped. Reference: the schedule's
+    arithmetic."""
+    costs = [0.5] * 8
+    costs[2] = 1.3
+    ran, missed, begin = _pace(True, costs)
+    assert all(ran)
+    assert missed == [False, False, True] + [False] * 5
+    np.testing.assert_allclose(begin[3:], [3.3, 4, 5, 6, 7])
+    costs = [0.75] * 8
+    costs[2] = 1.3
+    ran, missed, _ = _pace(True, costs)
+    assert ran == [True] * 3 + [False] + [True] * 4
+    assert missed == [False, False, True, True] + [False] * 4
+    clock = FakeClock()
+    p = Pacer(True, DT, clock.now(), drop_late=True, clock=clock.now, sleep=clock.sleep)
+    clock.t += 0.05 * DT
+    assert p.begin(0, kind="a")  # within the wake-up tolerance
+    clock.t += 0.5 * DT
+    p.missed(0)
+    clock.t = p.t_wall0 + 1.3 * DT
+    assert not p.begin(1, kind="b")  # 0.3 late, nothing known of kind b
+    assert p.begin(1, kind="a")  # 0.3 late, kind a costs 0.5: ends at 0.8
+
+
 def test_lock_step_never_waits_drops_or_misses() -> None:
     """Validation Test Description: a lock-step pacer (realtime False) with a slow clock
     runs every tick and never counts one missed. Reference: the lock-step definition."""
@@ -86,13 +116,14 @@ def test_dropped_frame_counted_logged_and_schedule_realigned(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """Validation Test Description: 0.8 s of HIL real-time at 10 Hz, 64², DPU in process, on
-    a simulated wall clock where each exposure costs 0.3 slot and the exposure of tick 3 1.5
-    slots (an injected slow stage). Tick 3 misses; tick 4 begins half a slot late and its
-    frame is dropped: no exposure, a ``frame_dropped`` event for tick 4, timing.csv's
-    ``dropped_frames`` 1 there, status.json's ``dropped_frames`` 1 and ``deadline_misses``
-    2 (ticks 3 and 4); tick 5 exposes at the start of its own slot, with the next frame id
-    (none spent on the dropped frame), and every tick runs its truth and GNC (8 telemetry
-    rows). Reference: the schedule's arithmetic."""
+    a simulated wall clock where each exposure costs 0.6 slot and the exposure of tick 3 1.5
+    slots (an injected slow stage). Tick 3 misses; tick 4 begins half a slot late, with too
+    little of its slot left for its expected 0.6, and its frame is dropped: no exposure, a
+    ``frame_dropped`` event for tick 4, timing.csv's ``dropped_frames`` 1 there,
+    status.json's ``dropped_frames`` 1 and ``deadline_misses`` 2 (ticks 3 and 4); tick 5
+    exposes at the start of its own slot, with the next frame id (none spent on the dropped
+    frame), and every tick runs its truth and GNC (8 telemetry rows). Reference: the
+    schedule's arithmetic."""
     clock = FakeClock()
     monkeypatch.setattr(
         schedule, "time", types.SimpleNamespace(perf_counter=clock.now, sleep=clock.sleep)
@@ -102,7 +133,7 @@ def test_dropped_frame_counted_logged_and_schedule_realigned(
 
     def slow_expose(self, u, k, now):  # noqa: ANN001, ANN202 - the stage's own signature
         begun[k] = clock.now()
-        clock.t += (1.5 if k == 3 else 0.3) * DT
+        clock.t += (1.5 if k == 3 else 0.6) * DT
         return expose(self, u, k, now)
 
     monkeypatch.setattr(ExposeStage, "expose", slow_expose)

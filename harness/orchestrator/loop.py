@@ -24,8 +24,8 @@ folder. Modes:
   matched to the truth by frame id, counting dropped and repeated frames;
 - ``hil-realtime``: wall-clock paced to the display refresh, triggered exposures; render,
   display and DPU latencies are logged per frame and a frame that misses its deadline is
-  counted, not hidden. A tick that could only begin after its slot had passed (the tick
-  before overran) is dropped, as a bench's display keeps the previous frame: the truth and
+  counted, not hidden. A tick that began too late to end inside its slot (the tick before
+  overran) is dropped, as a bench's display keeps the previous frame: the truth and
   the GNC step over it, nothing is rendered, shown or exposed, and the loop realigns to
   the schedule (harness.orchestrator.schedule.Pacer); the dropped frames are counted
   (``timing.csv`` ``dropped_frames``, a ``frame_dropped`` event each, ``status.json``) and
@@ -416,7 +416,7 @@ class Orchestrator:
         bar = _progress(self.n_ticks) if self.progress else None
         self.pacer.t_wall0 = self.pacer.now()  # tick 0's slot: start-up is not charged to it
         for k in range(self.n_ticks):
-            on_time = self.pacer.begin(k)
+            on_time = self.pacer.begin(k, kind=self.schedule.due(k))
             self.tick(k, drop=not on_time)
             if bar is not None:
                 bar.update(1)

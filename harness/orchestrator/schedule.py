@@ -3,8 +3,8 @@
 The loop ticks at the greatest common divisor of the camera periods (integer nanoseconds from
 the scenario epoch, DESIGN.md §3, so the arithmetic is exact); a camera exposes on the ticks
 that fall on its own period. In the real-time modes the :class:`Pacer` holds each tick to its
-wall-clock slot, says when a tick overran it and, in ``hil-realtime``, drops a tick that could
-only begin after its slot had passed (the loop realigns to the schedule).
+wall-clock slot, says when a tick overran it and, in ``hil-realtime``, drops a tick that began
+too late to end inside its slot (the loop realigns to the schedule).
 
 >>> s = CameraSchedule.between(0, 1_000_000_000, (100_000_000, 250_000_000))
 >>> s.dt_ns, s.n_ticks, s.due(0), s.due(2), s.due(5)
@@ -17,13 +17,23 @@ the start (a remainder shorter than a tick is not run).
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections import deque
+from collections.abc import Callable, Hashable
+from dataclasses import dataclass, field
+
+import numpy as np
 
 from gnc.timebase import NS_PER_S
 from harness.orchestrator.cameras import base_tick_ns
 
-__all__ = ["LATE_START_FRACTION", "CameraSchedule", "ConfigurationError", "Pacer", "late_start"]
+__all__ = [
+    "COST_HISTORY",
+    "LATE_START_FRACTION",
+    "CameraSchedule",
+    "ConfigurationError",
+    "Pacer",
+    "late_start",
+]
 
 
 class ConfigurationError(ValueError):
@@ -67,7 +77,8 @@ class CameraSchedule:
         return tuple(i for i, p in enumerate(self.periods_ns) if since % p == 0)
 
 
-LATE_START_FRACTION = 0.1  # [slot] a tick may begin this late (the OS's wake-up jitter)
+LATE_START_FRACTION = 0.1  # [slot] a tick may always begin this late (the OS's wake-up jitter)
+COST_HISTORY = 16  # ticks of each kind whose median cost predicts the next one's
 
 
 @dataclass(slots=True)
@@ -76,14 +87,18 @@ class Pacer:
     runs as fast as it can (``realtime`` False: never waits, never misses, never drops).
 
     Late ticks (``drop_late``, ``hil-realtime``): as on a bench, where the display keeps the
-    previous frame when the next one is not ready at its refresh, a tick that would begin
-    more than ``LATE_START_FRACTION`` of a slot after its slot's start is *dropped* — the
-    loop steps the truth and the GNC over it (the simulated time stays on the wall clock)
-    but renders, shows and exposes nothing — and the next tick waits for its own slot: the
-    loop realigns to the schedule after one overrun instead of running late ticks back to
-    back, where a tick cost close to the slot never catches up and every later tick is
-    counted late. A dropped tick counts as missed. Without ``drop_late`` (``sil-free``) a
-    late tick runs at once (the catch-up of before).
+    previous frame when the next one is not ready at its refresh, a tick that begins after
+    its slot's start and cannot be expected to end inside its slot is *dropped* — the loop
+    steps the truth and the GNC over it (the simulated time stays on the wall clock) but
+    renders, shows and exposes nothing — and the next tick waits for its own slot: the loop
+    realigns to the schedule after one overrun instead of running late ticks back to back,
+    where a tick cost close to the slot never catches up and every later tick is counted
+    late. A dropped tick counts as missed. The expectation (:func:`late_start`) is the
+    lateness plus the median cost of the last ``COST_HISTORY`` ticks of the same kind (the
+    cameras due on it, given to :meth:`begin`): after one overrun by less than the slot's
+    slack the next tick still runs and meets its slot, so an overrun costs one tick, not two;
+    a tick late by no more than ``LATE_START_FRACTION`` of a slot always runs. Without
+    ``drop_late`` (``sil-free``) a late tick runs at once (the catch-up of before).
 
     ``clock``/``sleep``: the wall clock (None: ``time.perf_counter``/``time.sleep``; a test
     gives its own)."""
@@ -94,31 +109,55 @@ class Pacer:
     drop_late: bool = False
     clock: Callable[[], float] | None = None
     sleep: Callable[[float], None] | None = None
+    _costs: dict[Hashable, deque[float]] = field(default_factory=dict)
+    _running: tuple[int, float, Hashable] | None = None  # (tick, its begin, its kind)
 
     def now(self) -> float:
         """[s] the wall clock."""
         return (self.clock or time.perf_counter)()
 
-    def begin(self, k: int) -> bool:
-        """Sleep until tick ``k``'s wall-clock slot begins; False: the tick is late by more
-        than the tolerance and dropped (``drop_late``), True: it runs."""
+    def begin(self, k: int, kind: Hashable = None) -> bool:
+        """Sleep until tick ``k``'s wall-clock slot begins; False: the tick is late and
+        dropped (``drop_late``: it cannot be expected to end in its slot), True: it runs.
+        ``kind``: what the tick does (the cameras due): its cost is predicted from the
+        last ticks of that kind."""
+        self._running = None
         if not self.realtime:
             return True
         wait = self.t_wall0 + k * self.dt_s - self.now()
         if wait > 0:
             (self.sleep or time.sleep)(wait)
-            return True
-        return not (self.drop_late and late_start(-wait, self.dt_s))
+        elif self.drop_late:
+            past = self._costs.get(kind)
+            expected = float(np.median(past)) if past else None
+            if late_start(-wait, self.dt_s, expected):
+                return False
+        self._running = (k, self.now(), kind)
+        return True
 
     def missed(self, k: int) -> bool:
-        """Tick ``k`` ended after its slot."""
-        return self.realtime and (self.now() - self.t_wall0) > (k + 1) * self.dt_s
+        """Tick ``k`` ended after its slot (called once, at the tick's end: a tick that ran
+        adds its cost to its kind's history)."""
+        if not self.realtime:
+            return False
+        t = self.now()
+        if self._running is not None and self._running[0] == k:
+            _, t_begin, kind = self._running
+            self._costs.setdefault(kind, deque(maxlen=COST_HISTORY)).append(t - t_begin)
+            self._running = None
+        return (t - self.t_wall0) > (k + 1) * self.dt_s
 
 
-def late_start(late_s: float, dt_s: float) -> bool:
-    """A tick that begins ``late_s`` after its slot's start is dropped (:class:`Pacer`).
+def late_start(late_s: float, dt_s: float, expected_cost_s: float | None = None) -> bool:
+    """A tick that begins ``late_s`` after its slot's start is dropped (:class:`Pacer`):
+    late by more than ``LATE_START_FRACTION`` of the slot ``dt_s`` and, with a predicted
+    cost ``expected_cost_s`` (None: none yet), not expected to end inside its slot.
 
     >>> late_start(0.005, 0.1), late_start(0.011, 0.1)
     (False, True)
+    >>> late_start(0.04, 0.1, 0.055), late_start(0.05, 0.1, 0.055)
+    (False, True)
     """
-    return late_s > LATE_START_FRACTION * dt_s
+    if late_s <= LATE_START_FRACTION * dt_s:
+        return False
+    return expected_cost_s is None or late_s + expected_cost_s > dt_s
