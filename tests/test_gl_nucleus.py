@@ -19,7 +19,9 @@ from scipy import ndimage
 from renderer.gl.frame import GLRenderer, disc_irradiance_W_m2_nm
 from renderer.gl.nucleus_mesh import nucleus_mesh
 from renderer.gl.nucleus_pass import (
+    NucleusPass,
     SupersamplePlan,
+    closed_outward,
     faces_by_tile,
     plan_supersample,
     subsample_budget,
@@ -233,3 +235,86 @@ def test_faces_by_tile_lists_every_face_that_reaches_a_tile() -> None:
                 reach.add(tuple(f))
         assert reach <= run | every, (tx, ty)
         assert run <= reach, (tx, ty)
+
+
+# The 67P-like mesh seen from 60 km at 1024² (benchmarks/render_gl.py's key mesh scene, no
+# coma), and an ellipsoid at 40 km: rugged facets and cast shadows; a smooth terminator.
+MASK_CASES = [
+    (Nucleus(shape="mesh", mesh="67p-like"), (60.0, 10.0, 5.0), 1024),
+    (Nucleus(shape="ellipsoid", semi_axes_km=(3.0, 2.0, 1.5), radius_km=1.4),
+     (40.0, -12.0, 6.0), 256),
+]
+
+
+@pytest.mark.parametrize(("nuc", "pos", "size"), MASK_CASES, ids=["67p-60km", "ellipsoid"])
+def test_gpu_edge_mask_against_edge_pixels(
+    gl_renderer: GLRenderer,  # noqa: F811 (fixture from gl_fixtures)
+    monkeypatch: pytest.MonkeyPatch, nuc: Nucleus, pos: tuple[float, float, float], size: int,
+) -> None:
+    """Validation Test Description: the edge mask the GL pass computes on the GPU
+    (renderer.gl.edge_passes) is exactly — every pixel — renderer.nucleus.edge_pixels (the
+    reference's rule, scipy) applied to the same pixel-centre samples read back from the
+    pass's box, for a self-shadowed 67P-like mesh (thousands of silhouette, facet and
+    shadow-edge pixels) and an ellipsoid's limb and terminator."""
+    seen: list[tuple[np.ndarray, np.ndarray]] = []
+    original = NucleusPass._edge_mask
+
+    def spy(self: NucleusPass, scene: Scene, target) -> np.ndarray:  # type: ignore[no-untyped-def]
+        got = original(self, scene, target)
+        x0, y0, x1, y1 = self._box
+        crop = np.frombuffer(target.read(viewport=(x0, y0, x1 - x0, y1 - y0), components=4,
+                                         dtype="f4"), np.float32).reshape(y1 - y0, x1 - x0, 4)
+        seen.append((got, edge_pixels(crop[..., 2] > 0.5, crop[..., 3].astype(np.float64))))
+        return got
+
+    monkeypatch.setattr(NucleusPass, "_edge_mask", spy)
+    scene = nucleus_only(nuc, CameraPose.looking_at(pos), NAVCAM.with_size(size, size))
+    gl_renderer.render(scene)
+    assert len(seen) == 1
+    got, want = seen[0]
+    assert want.sum() > 500
+    np.testing.assert_array_equal(got, want)
+
+
+@pytest.mark.parametrize("nuc", [Nucleus(shape="mesh", mesh="67p-like"), Nucleus(radius_km=2.0)],
+                         ids=["67p", "sphere"])
+def test_back_face_culling_leaves_the_frame_unchanged(
+    gl_renderer: GLRenderer, nuc: Nucleus,  # noqa: F811 (fixture from gl_fixtures)
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Validation Test Description: on a closed, consistently wound mesh the first facet a
+    camera (or Sun) ray meets faces it, so drawing with the facets turned away culled (in
+    the frame, the Sun's depth map and the supersampling atlas) gives the same frame as
+    drawing every facet, for the self-shadowed 67P-like mesh at 60 km and a sphere: the
+    same bits in all but ≤ 0.01 % of the lit pixels at the pixel centres and ≤ 0.1 % of the
+    edge pixels with the silhouette supersampled. The exceptions are ties: a sample (or a
+    depth-map texel) exactly on a silhouette edge belongs to the culled facet under the
+    rasteriser's tie rule (a miss culled; a limb hit, or a texel that shadows, not).
+    Culling the wrong side would change most of the frame. A mesh with one facet flipped
+    is not culled."""
+    scene = nucleus_only(nuc, CameraPose.looking_at((60.0, 10.0, 5.0)), NAVCAM.with_size(256, 256))
+    for supersample in (False, True):
+        monkeypatch.setattr(NucleusPass, "supersample_silhouette", supersample)
+        culled = gl_renderer.render(scene).radiance.copy()
+        passes = list(gl_renderer._nucleus.values())
+        assert passes and all(p.cull_back for p in passes)
+        try:
+            for p in passes:
+                p.cull_back = False
+            drawn_all = gl_renderer.render(scene).radiance
+        finally:
+            for p in passes:
+                p.cull_back = True
+        differ = int((culled != drawn_all).sum())
+        lit = int((culled > 0).sum())
+        assert lit > 10_000
+        if not supersample:
+            assert differ <= 1e-4 * lit
+            continue
+        plan = passes[0].last_plan
+        assert plan is not None and plan.edge_pixels > 500
+        assert differ <= 1e-3 * plan.edge_pixels
+    faces = nucleus_mesh(nuc).faces.copy()
+    assert closed_outward(faces)
+    faces[7] = faces[7, ::-1]
+    assert not closed_outward(faces)

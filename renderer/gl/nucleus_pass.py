@@ -60,13 +60,13 @@ import moderngl
 import numpy as np
 
 from renderer.gl.coma_pass import set_frame_uniforms
+from renderer.gl.edge_passes import FULLSCREEN_VS, EdgePasses
 from renderer.gl.glsl import COMMON, RAY
 from renderer.gl.nucleus_mesh import NucleusMesh
 from renderer.gl.shadow_map import SHADOW_GLSL, SunShadowMap, shadow_map_size, sun_basis
 from renderer.gl.view import FrameGeometry
 from renderer.nucleus import (
     bounding_diameter_px,
-    edge_pixels,
     edge_supersample,
     near_bounding_disc,
     small_disc,
@@ -230,7 +230,37 @@ void main() {
 }
 """
 
-NUCLEUS_FS = (
+# The supersampling atlas: every tile in one draw (multi-draw indirect, the tile's data an
+# instanced attribute picked by the command's base instance), each tile's sub-pixel grid
+# placed in its slot and clipped to it (clip distances: win·z is linear in clip space).
+ATLAS_VS = """
+#version 430
+in vec3 in_proj;       // (x_px, y_px, z_C [km]) projected in float64 on the CPU
+in vec3 in_rel;        // vertex relative to the nucleus centre, C [km]
+in vec2 in_tile_px;    // per tile: its first camera pixel
+in vec2 in_slot;       // per tile: its slot's first sub-pixel in the atlas
+uniform vec2 u_view;   // [sub-px] the atlas viewport's size
+uniform float u_ss;
+uniform float u_pitch; // [sub-px] a slot's side
+uniform vec2 u_depth_range;
+out vec3 v_rel;
+void main() {
+    float z = in_proj.z;
+    // pixel j's area [j - 1/2, j + 1/2] covers sub-pixels [ss (j - tile), ss (j - tile + 1))
+    vec2 win = in_slot + (in_proj.xy - in_tile_px + 0.5) * u_ss;
+    vec2 ndc = win / u_view * 2.0 - 1.0;
+    float zn = (z - u_depth_range.x) / (u_depth_range.y - u_depth_range.x) * 2.0 - 1.0;
+    gl_Position = vec4(ndc * z, zn * z, z);
+    gl_ClipDistance[0] = (win.x - in_slot.x) * z;
+    gl_ClipDistance[1] = (in_slot.x + u_pitch - win.x) * z;
+    gl_ClipDistance[2] = (win.y - in_slot.y) * z;
+    gl_ClipDistance[3] = (in_slot.y + u_pitch - win.y) * z;
+    v_rel = in_rel;
+}
+"""
+
+# The shading of one sample, shared by the frame's pass and the supersampling's means.
+SHADE_GLSL = (
     "#version 430\n"
     + COMMON
     + RAY
@@ -246,28 +276,12 @@ uniform float u_L;
 uniform float u_e_over_pi;
 uniform int u_analytic;      // 1: sphere/ellipsoid, surface point and normal from u_M
 uniform mat3 u_M;            // ellipsoid p^T M p = 1 in C, M = dcm_CP diag(a^-2) dcm_CP^T
-uniform vec2 u_sub_origin;   // supersampling: the chunk's first camera pixel
-uniform float u_ss;          // supersampling: sub-pixels per pixel (0: the frame itself)
-uniform sampler2D u_edge;    // supersampling: 1 on the pixels to supersample, from u_edge_origin
-uniform ivec2 u_edge_origin;
-in vec3 v_rel;
-out vec4 out_geom;   // (x_hit, s_hit, hit, radiance): one fetch for the coma pass;
-                     // supersampling: (radiance, 0, 0, 0)
-void main() {
-    // a sub-pixel k of pixel j samples j + (k + 0.5)/ss - 0.5, the reference's grid
-    vec2 px = u_ss > 0.0 ? u_sub_origin + gl_FragCoord.xy / u_ss - 0.5 : pixel_coords();
-    if (u_ss > 0.0) {
-        ivec2 parent = ivec2(floor(px + 0.5)) - u_edge_origin;
-        // a tile may reach past the box: nothing to supersample there
-        if (any(lessThan(parent, ivec2(0))) || any(greaterThanEqual(parent, textureSize(u_edge, 0)))
-            || texelFetch(u_edge, parent, 0).r < 0.5) {
-            discard;  // not an edge pixel: its centre sample stands
-        }
-    }
+// The sample at pixel coordinates px whose ray meets the rasterised facet at rel (relative
+// to the nucleus centre, C [km]), a mesh's facet normal nrm (either orientation; unused
+// for the analytic shapes): (x_hit, s_hit, 1, radiance).
+vec4 nucleus_sample(vec2 px, vec3 rel, vec3 nrm) {
     vec3 w = ray_uv1(px);
     vec3 d = w / sqrt(dot(w, w));
-    vec3 rel = v_rel;
-    vec3 nrm;
     if (u_analytic == 1) {
         // The facet point lies just inside the surface (an inscribed mesh); step along
         // the ray to the surface: f(t) = A t^2 + 2 B t + C = 0 with C = f(rel) <= 0, the
@@ -281,10 +295,8 @@ void main() {
         rel += t * d;
         nrm = normalize(u_M * rel);
     } else {
-        // A mesh's flat facet normal, as the reference's: v_rel is linear on the facet,
-        // so its screen derivatives span the facet's plane; oriented to the camera (the
-        // first facet a ray hits on a closed, outward mesh faces it).
-        nrm = normalize(cross(dFdx(v_rel), dFdy(v_rel)));
+        // oriented to the camera (the first facet a ray hits on a closed, outward mesh
+        // faces it)
         if (dot(nrm, d) > 0.0) nrm = -nrm;
     }
     float mu0 = dot(nrm, u_s);
@@ -300,11 +312,94 @@ void main() {
         if (u_cast_shadows == 1) i_f *= sun_visibility(rel, mu0);
     }
     vec3 p_cam = u_n + rel;
-    out_geom = u_ss > 0.0 ? vec4(i_f * u_e_over_pi, 0.0, 0.0, 0.0)
-                          : vec4(dot(rel, d), sqrt(dot(p_cam, p_cam)), 1.0, i_f * u_e_over_pi);
+    return vec4(dot(rel, d), sqrt(dot(p_cam, p_cam)), 1.0, i_f * u_e_over_pi);
 }
 """
 )
+
+# A mesh's flat facet normal, as the reference's: v_rel is linear on the facet, so its
+# screen derivatives span the facet's plane.
+FACET_NORMAL_GLSL = """
+vec3 facet_normal(vec3 rel) {
+    return u_analytic == 1 ? vec3(0.0) : normalize(cross(dFdx(rel), dFdy(rel)));
+}
+"""
+
+NUCLEUS_FS = SHADE_GLSL + FACET_NORMAL_GLSL + """
+in vec3 v_rel;
+out vec4 out_geom;   // (x_hit, s_hit, hit, radiance): one fetch for the coma pass
+void main() {
+    out_geom = nucleus_sample(pixel_coords(), v_rel, facet_normal(v_rel));
+}
+"""
+
+# The atlas keeps each sub-sample's facet point and normal; the means shade them (only the
+# edge pixels' sub-samples, densely: llvmpipe shades small triangles in mostly idle lanes).
+ATLAS_FS = """
+#version 430
+uniform int u_analytic;
+in vec3 v_rel;
+layout(location = 0) out vec4 out_rel;  // (rel, 1): a hit
+layout(location = 1) out vec4 out_nrm;
+""" + FACET_NORMAL_GLSL + """
+void main() {
+    out_rel = vec4(v_rel, 1.0);
+    out_nrm = vec4(facet_normal(v_rel), 0.0);
+}
+"""
+
+MEAN_FS = SHADE_GLSL + """
+uniform sampler2D u_edge;       // 1 on the edge pixels, from the box's corner
+uniform isampler2D u_slot;      // atlas slot of each tile of the box's grid (-1: not here)
+uniform sampler2D u_atlas_rel;  // (rel, hit) of each sub-sample
+uniform sampler2D u_atlas_nrm;  // its facet normal
+uniform ivec2 u_origin;         // the box's first pixel
+uniform int u_side;             // [px] a tile's side
+uniform int u_ssi;
+uniform float u_ss;
+uniform int u_per_row;          // slots per atlas row
+out vec4 out_geom;              // only .w (radiance) is written: colour mask
+void main() {
+    ivec2 q = ivec2(gl_FragCoord.xy) - u_origin;
+    if (texelFetch(u_edge, q, 0).r < 0.5) discard;  // its centre sample stands
+    ivec2 t = q / u_side;
+    int slot = texelFetch(u_slot, t, 0).r;
+    if (slot < 0) discard;
+    ivec2 sxy = ivec2(slot % u_per_row, slot / u_per_row);
+    ivec2 s0 = sxy * (u_side * u_ssi) + (q - t * u_side) * u_ssi;
+    // atlas sub-pixel s samples px = (the tile's first pixel - its slot / ss) + (s + 1/2)/ss
+    // - 1/2: sub-pixel k of pixel j at j + (k + 1/2)/ss - 1/2, the reference's grid
+    vec2 origin = vec2(u_origin + (t - sxy) * u_side);
+    double sum = 0.0lf;  // float64, as numpy's mean of the float32 samples
+    for (int b = 0; b < u_ssi; ++b) {
+        for (int a = 0; a < u_ssi; ++a) {
+            ivec2 s = s0 + ivec2(a, b);
+            vec4 r = texelFetch(u_atlas_rel, s, 0);
+            if (r.w > 0.5) {
+                vec2 px = origin + (vec2(s) + 0.5) / u_ss - 0.5;
+                vec3 nrm = texelFetch(u_atlas_nrm, s, 0).xyz;
+                sum += double(nucleus_sample(px, r.xyz, nrm).w);
+            }
+        }
+    }
+    out_geom = vec4(0.0, 0.0, 0.0, float(sum / double(u_ssi * u_ssi)));
+}
+"""
+
+
+_CULL_SLACK_PX2 = 1e-6  # [px²] twice the projected area below which a face is never culled
+_GL_CLIP_DISTANCE0 = 0x3000  # glEnable(GL_CLIP_DISTANCEi): moderngl has no flag for it
+
+
+def closed_outward(faces: np.ndarray) -> bool:
+    """True when every directed edge (a, b) of ``faces`` appears once and its opposite (b, a)
+    once too: a closed mesh with one consistent winding (the loaders check it outward), so
+    the first facet any camera or Sun ray meets faces that ray and the others may be culled."""
+    e = np.asarray(faces, dtype=np.int64)[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    n = int(e.max()) + 1
+    fwd = np.sort(e[:, 0] * n + e[:, 1])
+    back = np.sort(e[:, 1] * n + e[:, 0])
+    return bool(np.all(fwd[1:] != fwd[:-1]) and np.array_equal(fwd, back))
 
 
 class NucleusPass:
@@ -321,25 +416,36 @@ class NucleusPass:
         self.ctx = ctx
         self.mesh = mesh
         self.prog = ctx.program(vertex_shader=NUCLEUS_VS, fragment_shader=NUCLEUS_FS)
+        self.atlas_prog = ctx.program(vertex_shader=ATLAS_VS, fragment_shader=ATLAS_FS)
+        self.mean_prog = ctx.program(vertex_shader=FULLSCREEN_VS, fragment_shader=MEAN_FS)
+        self._mean_vao = ctx.vertex_array(self.mean_prog, [])
         n = mesh.vertices_P_km.shape[0]
         self.vbo = ctx.buffer(reserve=n * 6 * 4)
         self.ibo = ctx.buffer(mesh.faces.astype("i4").tobytes())
         self.vao = ctx.vertex_array(
             self.prog, [(self.vbo, "3f 3f", "in_proj", "in_rel")], self.ibo
         )
+        # A closed, consistently wound mesh: the facets turned away from the camera (from
+        # the Sun, in its depth map) are never the nearest, and culling them halves the work
+        self.cull_back = closed_outward(mesh.faces)
         self.shadows = shadows
         self.shadow_vao = shadows.vertex_array(self.vbo, self.ibo) if shadows else None
         self._shadow_tex: moderngl.Texture | None = None
         self._shadow_uniforms: tuple[np.ndarray, float, int] | None = None
         self._box: PixelBox = (0, 0, 0, 0)
         self._proj = np.zeros((0, 3))
+        self._uniforms: dict[str, object] = {}
+        self._edges: EdgePasses | None = None
         self._tile_fbo: moderngl.Framebuffer | None = None
-        self._edge_tex: moderngl.Texture | None = None
         self._tile_ibo: moderngl.Buffer | None = None
+        self._tile_inst: moderngl.Buffer | None = None
+        self._tile_cmds: moderngl.Buffer | None = None
         self._tile_vao: moderngl.VertexArray | None = None
-        # the last frame's supersampling (None: not drawn lit) and its draw calls
+        # the last frame's supersampling (None: not drawn lit), its draws (indirect
+        # commands, up to two a tile) and API draw calls (one an atlas)
         self.last_plan: SupersamplePlan | None = None
         self.last_draws = 0
+        self.last_draw_calls = 0
 
     def vertex_data(self, scene: Scene, g: FrameGeometry) -> np.ndarray:
         """Per-vertex (x_px, y_px, z_C, rel_C), float64 → float32."""
@@ -375,8 +481,19 @@ class NucleusPass:
         radius_px = rb / float(np.linalg.norm(g.n_C_km)) * max(g.f_px)
         size = shadow_map_size(radius_px)
         basis = sun_basis(g.s_C)
-        self._shadow_tex = self.shadows.render(self.shadow_vao, basis, rb, size)
+        self._shadow_tex = self.shadows.render(self.shadow_vao, basis, rb, size,
+                                               cull_back=self.cull_back)
         self._shadow_uniforms = (basis, rb, size)
+
+    def _set_uniforms(self, p: moderngl.Program) -> None:
+        """This frame's shading uniforms (render's) on program ``p``."""
+        for name, value in self._uniforms.items():
+            if name not in p:
+                continue
+            if isinstance(value, bytes):
+                p[name].write(value)
+            else:
+                p[name].value = value
 
     def render(self, scene: Scene, g: FrameGeometry, light: bool = True) -> None:
         """Draw the uploaded vertices into the bound framebuffer (geometry target, depth).
@@ -391,175 +508,247 @@ class NucleusPass:
         rb = self.mesh.bounding_radius_km * 1.01
         near = max(g.n_C_km[2] - rb, 1e-3 * rb, 1e-6)
         far = max(g.n_C_km[2] + rb, near * 2.0, dist + rb)
-        p["u_box"].value = (0.0, 0.0, g.width_px, g.height_px)
-        p["u_sub_origin"].value = (0.0, 0.0)
-        p["u_ss"].value = 0.0
-        p["u_depth_range"].value = (near, far)
-        p["u_albedo"].value = nuc.albedo
-        p["u_beta_ln"].value = 0.4 * math.log(10.0) * nuc.phase_coeff_mag_deg
-        p["u_lunar_lambert"].value = int(nuc.shading == "lunar-lambert")
-        p["u_L"].value = nuc.lunar_lambert_L
-        p["u_analytic"].value = int(nuc.shape != "mesh")
-        p["u_cast_shadows"].value = int(self._shadow_tex is not None)
+        u: dict[str, object] = {
+            "u_depth_range": (near, far),
+            "u_albedo": nuc.albedo,
+            "u_beta_ln": 0.4 * math.log(10.0) * nuc.phase_coeff_mag_deg,
+            "u_lunar_lambert": int(nuc.shading == "lunar-lambert"),
+            "u_L": nuc.lunar_lambert_L,
+            "u_analytic": int(nuc.shape != "mesh"),
+            "u_cast_shadows": int(self._shadow_tex is not None),
+            "u_e_over_pi": (solar_irradiance_W_m2_nm(scene.sun.r_h_au) / math.pi
+                            if light else 0.0),
+        }
         if self._shadow_tex is not None and self._shadow_uniforms is not None:
             basis, rb, size = self._shadow_uniforms
             self._shadow_tex.use(3)
-            p["u_shadow_map"].value = 3
-            p["u_sun_basis"].write(basis.T.astype("f4").tobytes())  # column-major
-            p["u_rb"].value = rb
-            p["u_texel_km"].value = 2.0 * rb / size
+            u["u_shadow_map"] = 3
+            u["u_sun_basis"] = basis.T.astype("f4").tobytes()  # column-major
+            u["u_rb"] = rb
+            u["u_texel_km"] = 2.0 * rb / size
         if nuc.shape != "mesh":
             axes = (np.full(3, float(nuc.radius_km)) if nuc.shape == "sphere"
                     else np.asarray(nuc.semi_axes_km, dtype=np.float64))
             dcm_CP = scene.pose.dcm_CN @ nuc.dcm_PN.T
             m_C = dcm_CP @ np.diag(axes**-2.0) @ dcm_CP.T
-            p["u_M"].write(m_C.T.astype("f4").tobytes())  # GLSL matrices are column-major
-        p["u_e_over_pi"].value = (
-            solar_irradiance_W_m2_nm(scene.sun.r_h_au) / math.pi if light else 0.0
-        )
+            u["u_M"] = m_C.T.astype("f4").tobytes()  # GLSL matrices are column-major
+        self._uniforms = u
+        self._frame_geometry = g
+        self._frame_size = (g.width_px, g.height_px)
+        self._set_uniforms(p)
+        p["u_box"].value = (0.0, 0.0, g.width_px, g.height_px)
         self.ctx.enable(moderngl.DEPTH_TEST)
-        self.ctx.disable(moderngl.CULL_FACE)
+        self._cull(True)
         self.vao.render(moderngl.TRIANGLES)
         self.last_plan = None
         if light and self.supersample_silhouette:
             self._supersample_edges(scene, g)
+        self._cull(False)
         self.ctx.disable(moderngl.DEPTH_TEST)
 
-    def _edge_mask(self, scene: Scene, crop: np.ndarray, x0: int, y0: int) -> np.ndarray:
-        """The reference's supersampled pixels in the box from (x0, y0), from the pixel-centre
-        samples ``crop`` (h, w, 4) (module docstring)."""
-        bh, bw = crop.shape[:2]
+    def _cull(self, on: bool) -> None:
+        if on and self.cull_back:
+            self.ctx.enable(moderngl.CULL_FACE)
+            # pixel y runs down the image (camera frame C: x right, y down, z forward) and
+            # up NDC: a mirror, so the facets that face the camera wind clockwise on screen
+            self.ctx.cull_face = "front"
+        else:
+            self.ctx.disable(moderngl.CULL_FACE)
+
+    def _edge_mask(self, scene: Scene, target: moderngl.Framebuffer) -> np.ndarray:
+        """The reference's supersampled pixels in the box (module docstring), from the
+        pixel-centre samples in ``target`` (on the GPU, :mod:`renderer.gl.edge_passes`),
+        left in the edge-mask texture too."""
+        assert self._edges is not None
+        x0, y0, x1, y1 = self._box
         if small_disc(bounding_diameter_px(scene)):
             # the box's pixel rays, by the reference's formula (renderer.scene.grid_rays_C,
             # elementwise: the same bits), without the whole frame's
             cam = scene.camera
             cx, cy = cam.principal_point_px
-            u, v = np.meshgrid((np.arange(x0, x0 + bw, dtype=np.float64) - cx) / cam.fx_px,
-                               (np.arange(y0, y0 + bh, dtype=np.float64) - cy) / cam.fy_px)
+            u, v = np.meshgrid((np.arange(x0, x1, dtype=np.float64) - cx) / cam.fx_px,
+                               (np.arange(y0, y1, dtype=np.float64) - cy) / cam.fy_px)
             d_C = np.stack([u, v, np.ones_like(u)], axis=-1)
             d_C /= np.linalg.norm(d_C, axis=-1, keepdims=True)
-            return near_bounding_disc(scene, d_C)
-        return edge_pixels(crop[..., 2] > 0.5, crop[..., 3].astype(np.float64))
+            edge = near_bounding_disc(scene, d_C)
+            self._edges.upload_mask(target.size, edge)
+            return edge
+        return self._edges.edge_mask(target.color_attachments[0], self._box)
 
     def _supersample_edges(self, scene: Scene, g: FrameGeometry) -> None:
-        """The edge pixels' radiance channel rewritten with their ss × ss means: the tiles
-        of :func:`plan_supersample`, each with only the faces that reach it
-        (:func:`faces_by_tile`), drawn at ss × the resolution into an atlas of our own,
-        read back once per ``_ATLAS_SUBPX``² and block-averaged; the bound target's hit
-        geometry is left as drawn."""
+        """The edge pixels' radiance channel rewritten with their ss × ss means, all on the
+        GPU: the edge mask (read back, one byte a pixel, to plan the tiles), the tiles of
+        :func:`plan_supersample`, each with only the faces that reach it
+        (:func:`faces_by_tile`), drawn at ss × the resolution into an atlas of our own in
+        one multi-draw per ``_ATLAS_SUBPX``², and the means written into the bound target's
+        radiance channel; its hit geometry is left as drawn."""
         x0, y0, x1, y1 = self._box
         if x1 <= x0 or y1 <= y0:
             return
         ctx = self.ctx
         target, viewport = ctx.fbo, ctx.viewport
-        bw, bh = x1 - x0, y1 - y0
-        crop = np.frombuffer(
-            target.read(viewport=(x0, y0, bw, bh), components=4, dtype="f4"), np.float32
-        ).reshape(bh, bw, 4).copy()
-        edge = self._edge_mask(scene, crop, x0, y0)
+        if self._edges is None:
+            self._edges = EdgePasses(ctx)
+        self._frame_size = target.size
+        self.last_draws = self.last_draw_calls = 0
+        edge = self._edge_mask(scene, target)
         plan = plan_supersample(edge, edge_supersample(bounding_diameter_px(scene)),
                                 g.width_px * g.height_px)
         self.last_plan = plan
-        self.last_draws = 0
-        if not plan.tiles:
-            return
-        self._upload_edges(edge, x0, y0)
-        side, ss = plan.side_px, plan.ss
-        tiles = np.asarray(plan.tiles, dtype=np.int64)
-        tri, starts, n_every = faces_by_tile(self._proj, self.mesh.faces, (x0, y0), side, tiles)
-        self._upload_tile_faces(tri)
-        per_row = _ATLAS_SUBPX // (side * ss)
-        per_atlas = per_row * per_row
-        radiance = crop[..., 3]
-        offs = np.arange(side)
-        for b in range(0, len(tiles), per_atlas):
-            batch = tiles[b : b + per_atlas]
-            runs = np.stack([starts[b : b + len(batch)], starts[b + 1 : b + len(batch) + 1]], 1)
-            mean = self._draw_atlas(x0, y0, batch, runs, side, ss, per_row, n_every)
-            # tile n's pixels (i, j) → their means; outside the box, or not edge: skipped
-            ys = batch[:, 1, None, None] + offs[None, :, None]
-            xs = batch[:, 0, None, None] + offs[None, None, :]
-            ys, xs = np.broadcast_arrays(ys, xs)
-            ok = (ys < bh) & (xs < bw)
-            ok[ok] = edge[ys[ok], xs[ok]]
-            radiance[ys[ok], xs[ok]] = mean[ok]
+        if plan.tiles:
+            side, ss = plan.side_px, plan.ss
+            tiles = np.asarray(plan.tiles, dtype=np.int64)
+            tri, starts, n_every = faces_by_tile(self._proj, self._drawn_faces(), (x0, y0),
+                                                 side, tiles)
+            per_row = _ATLAS_SUBPX // (side * ss)
+            self._upload_tiles(tri, tiles, x0, y0, side, ss, per_row)
+            grid = (-(-(y1 - y0) // side), -(-(x1 - x0) // side))
+            for b in range(0, len(tiles), per_row * per_row):
+                n = min(per_row * per_row, len(tiles) - b)
+                self._draw_atlas(b, n, starts, n_every, side, ss, per_row)
+                slots = np.full(grid, -1, dtype=np.int32)
+                batch = tiles[b : b + n] // side
+                slots[batch[:, 1], batch[:, 0]] = np.arange(n)
+                self._write_means(target, slots, side, ss, per_row)
         target.use()
         ctx.viewport = viewport
-        target.color_attachments[0].write(crop.tobytes(), viewport=(x0, y0, bw, bh))
 
-    def _upload_tile_faces(self, tri: np.ndarray) -> None:
-        data = tri.tobytes()
-        if self._tile_ibo is None or self._tile_ibo.size < max(len(data), 12):
-            for obj in (self._tile_vao, self._tile_ibo):
+    def _drawn_faces(self) -> np.ndarray:
+        """The faces the atlas may need: all, or on a closed mesh (culled) only those not
+        clearly turned away from the camera — the GPU culls those anyway, but after
+        clipping them to their tiles' slots, which costs llvmpipe more than drawing does.
+        A face with a vertex at or behind the camera plane, or of a projected area within
+        ``_CULL_SLACK_PX2`` of zero (where float32 could decide either way), stays."""
+        faces = self.mesh.faces
+        if not self.cull_back:
+            return faces
+        v = self._proj[faces]
+        a = v[:, 1, :2] - v[:, 0, :2]
+        b = v[:, 2, :2] - v[:, 0, :2]
+        area2 = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+        behind = np.min(v[:, :, 2], axis=1) <= 0
+        # in pixel coordinates (y down) the faces turned to the camera wind clockwise: area2 < 0
+        return faces[behind | (area2 < _CULL_SLACK_PX2)]
+
+    def _upload_tiles(
+        self, tri: np.ndarray, tiles: np.ndarray, x0: int, y0: int, side: int, ss: int,
+        per_row: int,
+    ) -> None:
+        """The tiles' face lists, and each tile's (first pixel, slot, sub-pixel origin) as
+        an instanced attribute (tile n in slot n mod per_row² of its atlas)."""
+        slot = np.arange(len(tiles)) % (per_row * per_row)
+        sy, sx = np.divmod(slot, per_row)
+        px = tiles + (x0, y0)
+        inst = np.column_stack([px, sx * side * ss, sy * side * ss]).astype("f4")
+        ctx = self.ctx
+        data = {"ibo": tri.tobytes(), "inst": inst.tobytes()}
+        grow = (self._tile_ibo is None or self._tile_inst is None
+                or self._tile_ibo.size < len(data["ibo"])
+                or self._tile_inst.size < len(data["inst"]))
+        if grow:
+            for obj in (self._tile_vao, self._tile_ibo, self._tile_inst):
                 if obj is not None:
                     obj.release()
-            self._tile_ibo = self.ctx.buffer(reserve=max(len(data), 12) * 2)
-            self._tile_vao = self.ctx.vertex_array(
-                self.prog, [(self.vbo, "3f 3f", "in_proj", "in_rel")], self._tile_ibo
+            self._tile_ibo = ctx.buffer(reserve=max(len(data["ibo"]), 12) * 2)
+            self._tile_inst = ctx.buffer(reserve=max(len(data["inst"]), 24) * 2)
+            self._tile_vao = ctx.vertex_array(
+                self.atlas_prog,
+                [(self.vbo, "3f 3f", "in_proj", "in_rel"),
+                 (self._tile_inst, "2f 2f/i", "in_tile_px", "in_slot")],
+                self._tile_ibo,
             )
-        self._tile_ibo.write(data)
-
-    def _upload_edges(self, edge: np.ndarray, x0: int, y0: int) -> None:
-        """The edge mask of the box from (x0, y0), on texture unit 5: the other pixels'
-        sub-pixels return at once."""
-        h, w = edge.shape
-        if self._edge_tex is None or self._edge_tex.size != (w, h):
-            if self._edge_tex is not None:
-                self._edge_tex.release()
-            self._edge_tex = self.ctx.texture((w, h), 1, dtype="f1")
-            self._edge_tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
-        self._edge_tex.write((edge.astype(np.uint8) * 255).tobytes())
-        self._edge_tex.use(5)
-        self.prog["u_edge"].value = 5
-        self.prog["u_edge_origin"].value = (x0, y0)
+        assert self._tile_ibo is not None and self._tile_inst is not None
+        self._tile_ibo.write(data["ibo"])
+        self._tile_inst.write(data["inst"])
 
     def _draw_atlas(
-        self, x0: int, y0: int, tiles: np.ndarray, runs: np.ndarray, side: int, ss: int,
-        per_row: int, n_every: int,
-    ) -> np.ndarray:
-        """Draw each tile (x, y from the box corner (x0, y0); faces ``runs`` = [first, end)
-        of the tile index buffer, after the ``n_every`` drawn in every tile) of ``side`` px
-        at ss × ss sub-pixels into its slot of the atlas (slot n at row n // ``per_row``,
-        column n % ``per_row``); one read back: [W m⁻² sr⁻¹ nm⁻¹] (n, side, side) each
-        tile's pixel means, float64 of the float32 samples."""
+        self, first_tile: int, n: int, starts: np.ndarray, n_every: int, side: int, ss: int,
+        per_row: int,
+    ) -> None:
+        """Draw tiles first_tile … first_tile + n − 1 (faces: the ``n_every`` drawn in every
+        tile, then tile t's run starts[t] … starts[t + 1] of the index buffer) at ss × ss
+        sub-pixels into their slots of the atlas, in one multi-draw-indirect call: up to two
+        commands a tile (count, instances 1, first index, base vertex 0, base instance =
+        the tile, which picks its instanced attribute)."""
         ctx = self.ctx
         if self._tile_fbo is None:
-            n = _ATLAS_SUBPX
+            m = _ATLAS_SUBPX
             self._tile_fbo = ctx.framebuffer(
-                [ctx.texture((n, n), 1, dtype="f4")], ctx.depth_renderbuffer((n, n))
+                [ctx.texture((m, m), 4, dtype="f4"), ctx.texture((m, m), 4, dtype="f4")],
+                ctx.depth_renderbuffer((m, m)),
             )
-        fbo = self._tile_fbo
+        t = np.arange(first_tile, first_tile + n)
+        lo, hi = starts[t], starts[t + 1]
+        cmds = np.zeros((n, 2, 5), dtype=np.uint32)
+        cmds[:, 0, 0] = 3 * n_every
+        cmds[:, 1, 0] = 3 * (hi - lo)
+        cmds[:, 1, 2] = 3 * lo
+        cmds[:, :, 1] = 1
+        cmds[:, :, 4] = t[:, None]
+        cmds = cmds.reshape(-1, 5)
+        cmds = cmds[cmds[:, 0] > 0]
+        if self._tile_cmds is None or self._tile_cmds.size < cmds.nbytes:
+            if self._tile_cmds is not None:
+                self._tile_cmds.release()
+            self._tile_cmds = ctx.buffer(reserve=max(cmds.nbytes, 20) * 2)
+        self._tile_cmds.write(cmds.tobytes())
         pitch = side * ss
-        rows = (len(tiles) - 1) // per_row + 1
+        rows = (n - 1) // per_row + 1
         used = (0, 0, per_row * pitch, rows * pitch)
+        fbo = self._tile_fbo
         fbo.use()
+        ctx.viewport = used
+        ctx.enable(moderngl.DEPTH_TEST)
+        self._cull(True)
         fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0, viewport=used)
-        assert self._tile_vao is not None
-        p = self.prog
+        p = self.atlas_prog
+        self._set_uniforms(p)
         p["u_ss"].value = float(ss)
-        for n, ((tx, ty), (first, end)) in enumerate(zip(tiles.tolist(), runs.tolist(),
-                                                          strict=True)):
-            sy, sx = divmod(n, per_row)
-            px0, py0 = x0 + tx, y0 + ty
-            ctx.viewport = (sx * pitch, sy * pitch, pitch, pitch)
-            p["u_box"].value = (float(px0), float(py0), float(side), float(side))
-            # gl_FragCoord counts from the atlas corner: the slot's offset is side px
-            p["u_sub_origin"].value = (float(px0 - sx * side), float(py0 - sy * side))
-            if n_every:
-                self._tile_vao.render(moderngl.TRIANGLES, vertices=3 * n_every, first=0)
-                self.last_draws += 1
-            if end > first:
-                self._tile_vao.render(moderngl.TRIANGLES, vertices=3 * (end - first),
-                                      first=3 * first)
-                self.last_draws += 1
-        p["u_ss"].value = 0.0
-        data = np.frombuffer(fbo.read(viewport=used, components=1, dtype="f4"), np.float32)
-        blocks = data.reshape(rows, side, ss, per_row, side, ss).astype(np.float64)
-        mean = blocks.mean(axis=(2, 5)).transpose(0, 2, 1, 3).reshape(-1, side, side)
-        return mean[: len(tiles)]
+        p["u_pitch"].value = float(pitch)
+        p["u_view"].value = (float(used[2]), float(used[3]))
+        assert self._tile_vao is not None
+        for i in range(4):
+            ctx.enable_direct(_GL_CLIP_DISTANCE0 + i)
+        if len(cmds):
+            self._tile_vao.render_indirect(self._tile_cmds, moderngl.TRIANGLES, count=len(cmds))
+            self.last_draw_calls += 1
+        for i in range(4):
+            ctx.disable_direct(_GL_CLIP_DISTANCE0 + i)
+        self.last_draws += len(cmds)
+
+    def _write_means(
+        self, target: moderngl.Framebuffer, slots: np.ndarray, side: int, ss: int, per_row: int,
+    ) -> None:
+        """The edge pixels of the box whose tile has a slot in the atlas (``slots``: the
+        box's tile grid (rows, cols), −1 where not in this atlas) get the mean of their
+        ss × ss sub-samples, each shaded here as the frame's pass shades a pixel, summed in
+        float64 and divided by ss² (numpy's float64 ``mean`` of float32 samples), in
+        ``target``'s radiance channel only; its other channels and pixels stay as drawn."""
+        assert self._edges is not None and self._tile_fbo is not None
+        x0, y0, x1, y1 = self._box
+        self._edges.slot_texture(target.size, slots).use(6)
+        self._edges.mask_texture(target.size).use(5)
+        rel, nrm = self._tile_fbo.color_attachments
+        rel.use(7)
+        nrm.use(8)
+        p = self.mean_prog
+        set_frame_uniforms(p, self._frame_geometry)
+        self._set_uniforms(p)
+        for name, value in (("u_edge", 5), ("u_slot", 6), ("u_atlas_rel", 7),
+                            ("u_atlas_nrm", 8), ("u_origin", (x0, y0)), ("u_side", side),
+                            ("u_ssi", ss), ("u_ss", float(ss)), ("u_per_row", per_row)):
+            p[name].value = value
+        self._edges.plain_state()
+        target.color_mask = (False, False, False, True)
+        target.use()
+        self.ctx.viewport = (x0, y0, x1 - x0, y1 - y0)
+        self._mean_vao.render(moderngl.TRIANGLES, vertices=3)
+        target.color_mask = (True, True, True, True)
+        target.use()
 
     def release(self) -> None:
-        for obj in (self._edge_tex, self._tile_vao, self._tile_ibo):
+        for obj in (self._tile_vao, self._tile_ibo, self._tile_inst, self._tile_cmds,
+                    self._edges):
             if obj is not None:
                 obj.release()
         if self._tile_fbo is not None:
@@ -570,5 +759,6 @@ class NucleusPass:
             self._tile_fbo.release()
         if self.shadow_vao is not None:
             self.shadow_vao.release()
-        for obj in (self.vao, self.vbo, self.ibo, self.prog):
+        for obj in (self.vao, self.vbo, self.ibo, self._mean_vao, self.prog, self.atlas_prog,
+                    self.mean_prog):
             obj.release()

@@ -91,9 +91,13 @@ class SunShadowMap:
         return self.ctx.vertex_array(self.prog, [(vbo, "12x 3f", "in_rel")], ibo)
 
     def render(
-        self, vao: moderngl.VertexArray, basis: NDArray[np.float64], rb_km: float, size: int
+        self, vao: moderngl.VertexArray, basis: NDArray[np.float64], rb_km: float, size: int,
+        cull_back: bool = False,
     ) -> moderngl.Texture:
-        """Draw the map (restoring the bound framebuffer and viewport); returns its texture."""
+        """Draw the map (restoring the bound framebuffer and viewport); returns its texture.
+
+        ``cull_back``: the mesh is closed and consistently wound, so the surface nearest the
+        Sun along any ray is a facet facing it and the others are culled (half the work)."""
         if size not in self._targets:
             tex = self.ctx.depth_texture((size, size))
             tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
@@ -108,8 +112,11 @@ class SunShadowMap:
         self.prog["u_sun_basis"].write(basis.T.astype("f4").tobytes())  # column-major
         self.prog["u_rb"].value = rb_km
         self.ctx.enable(moderngl.DEPTH_TEST)
+        if cull_back:
+            self.ctx.enable(moderngl.CULL_FACE)
+            self.ctx.cull_face = "back"
         vao.render(moderngl.TRIANGLES)
-        self.ctx.disable(moderngl.DEPTH_TEST)
+        self.ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
         prev.use()
         self.ctx.viewport = viewport
         return tex
