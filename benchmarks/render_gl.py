@@ -16,6 +16,9 @@ frame) are also measured with that tree's code, in subprocesses alternating with
 tree's, ``--rounds`` times each, and the medians and ratios go under ``old_vs_new``. On this
 shared machine the wall-clock rates follow the load; the CPU time per frame (llvmpipe's
 threads included) is the steadier figure, and 2000 / it the rate two free cores would give.
+The 67P row also records its per-stage medians (``pass_ms_1024_67p_shadowed``).
+``--key-only`` measures only those rows (with ``--old-tree``, only old_vs_new) and writes
+them to ``--out`` (default: print only), not to benchmarks/results/render_gl.json.
 
 Scene: camera 1000 km from a 3 × 2 × 1.5 km ellipsoid nucleus (rasterised mesh, rays
 ended at its surface), default five-bin coma, 300 stars.
@@ -125,6 +128,9 @@ def key_rows(n_cpu: int = 5) -> dict[str, float]:
         for _ in range(n_cpu):
             renderer.render(sc, stars=stars, read_geometry=False)
         out[key.replace("fps", "cpu_ms")] = 1e3 * (cpu_s() - c0) / n_cpu
+        if key == "fps_1024_67p_shadowed":
+            med, _ = breakdown(renderer, sc, stars, n=n_cpu)
+            out.update({f"pass_ms_1024_67p_shadowed.{k}": v for k, v in med.items()})
     renderer.release()
     return out
 
@@ -147,9 +153,24 @@ def old_vs_new(old_tree: Path, rounds: int) -> dict[str, object]:
     med = {name: {k: statistics.median(r[k] for r in rs) for k in rs[0]}
            for name, rs in runs.items()}
     ratios = {k: med["new"][k] / med["old"][k] for k in med["new"] if k.startswith("fps")}
-    ratios.update({k: med["old"][k] / med["new"][k] for k in med["new"] if k.startswith("cpu")})
+    ratios.update({k: med["old"][k] / med["new"][k] for k in med["new"]
+                   if k.startswith(("cpu", "pass_ms")) and med["new"][k] > 0})
     return {"old_tree": str(old_tree), "rounds": rounds, "old": med["old"], "new": med["new"],
             "speedup_new_over_old": ratios, "load_average_1min": loads}
+
+
+def _print_compare(rows: dict) -> None:
+    if "old" not in rows:
+        for k, v in rows["new"].items():
+            print(f"  {k:44s} {v:8.2f}")
+        print(f"load average {rows['load_average_1min']:.2f}")
+        return
+    print(f"old ({rows['old_tree']}) vs new, medians of {rows['rounds']} alternating "
+          f"subprocess rounds (load average {rows['load_average_1min']}):")
+    for k in rows["new"]:
+        up = rows["speedup_new_over_old"].get(k)
+        print(f"  {k:44s} old {rows['old'][k]:8.2f}  new {rows['new'][k]:8.2f}"
+              + (f"  speed-up {up:5.2f}×" if up is not None else ""))
 
 
 def main() -> None:
@@ -158,6 +179,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--old-tree", type=Path, help="a checkout of the old code (old_vs_new)")
     ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--key-only", action="store_true",
+                    help="only the key rows (old_vs_new with --old-tree), to --out")
+    ap.add_argument("--out", type=Path, help="--key-only: where to write the JSON")
     ap.add_argument("--code-root", type=Path, help=argparse.SUPPRESS)
     ap.add_argument("--key-rows-json", type=Path, help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -165,6 +189,13 @@ def main() -> None:
         args.key_rows_json.write_text(json.dumps(key_rows()))
         return
     compare = old_vs_new(args.old_tree, args.rounds) if args.old_tree else None
+    if args.key_only:
+        rows = compare if compare is not None else {"new": key_rows(),
+                                                    "load_average_1min": os.getloadavg()[0]}
+        _print_compare(rows)
+        if args.out is not None:
+            args.out.write_text(json.dumps(rows, indent=2) + "\n")
+        return
     rng = np.random.default_rng(3)
     renderer = GLRenderer()
     result: dict[str, float] = {}
@@ -222,11 +253,7 @@ def main() -> None:
     print(f"max relative error over {len(CASES)} hard cases: {worst:.2e}")
     if compare is not None:
         result["old_vs_new"] = compare
-        print(f"old ({compare['old_tree']}) vs new, medians of {compare['rounds']} alternating "
-              f"subprocess rounds (load average {compare['load_average_1min']}):")
-        for k in compare["new"]:
-            print(f"  {k:28s} old {compare['old'][k]:8.2f}  new {compare['new'][k]:8.2f}  "
-                  f"speed-up {compare['speedup_new_over_old'][k]:5.2f}×")
+        _print_compare(compare)
     out = ROOT / "benchmarks" / "results" / "render_gl.json"
     out.write_text(json.dumps(result, indent=2) + "\n")
 

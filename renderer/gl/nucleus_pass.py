@@ -31,19 +31,35 @@ them the mean of ss × ss samples at j + (k + ½)/ss − ½, the reference's gri
 ends the coma's rays as the reference's centre depth does, so a silhouette pixel is the
 centre ray's coma plus the mean nucleus radiance, exactly the reference's definition.
 
-They are drawn again on that grid in tiles of 32² sub-pixels (at least a pixel) holding
+The mask is computed on the GPU (:mod:`renderer.gl.edge_passes`, the same bits as
+``edge_pixels``) and only it, a byte a pixel, is read back to plan the tiles. The edge
+pixels are drawn again on that grid in tiles of 32² sub-pixels (at least a pixel) holding
 edge pixels, each with only the faces whose projected box reaches it, packed in one fixed
-2048² R32F atlas read back once per 2048² and block-averaged; the other pixels' sub-pixels
-are discarded at once.
+2048 × 1024 atlas in one multi-draw-indirect call per atlas (a command per tile and face run;
+the tile, its slot and grid origin an instanced attribute picked by the command's base
+instance; clip distances keep each tile in its slot). The atlas keeps each sub-sample's
+facet point and normal; a full-screen pass over the box then shades the edge pixels'
+sub-samples with the frame's own shading code, sums them in float64 and writes the mean
+into the target's radiance channel (colour mask): nothing else crosses to the CPU. (The
+tiles used to be drawn one or two draw calls each and the atlas read back and averaged on
+the CPU: ~1650 draw calls and two read-backs a frame on the rugged 67P-like mesh.)
+
+Culling: on a closed, consistently wound mesh (:func:`closed_outward`; the loaders check
+it outward) the first facet a ray meets faces the ray, so the frame, the Sun's depth map
+and the atlas cull the facets turned away (and the tile lists leave them out on the CPU:
+llvmpipe sets up and clips every listed triangle in one thread). The frames are the same
+bits but for ties: a sample exactly on a silhouette edge (or a depth-map texel on the
+Sun's) that the rasteriser gives to the culled facet.
 
 Bounded cost (:func:`plan_supersample`): at most ``_MAX_TILES`` tiles (coarser tiles
 beyond), at most :func:`subsample_budget` sub-pixels — 4 × the frame's pixels plus 2²⁰ —
 (ss lowered beyond: the only approximation, reached by no shipped geometry), face lists of
 at most faces × ``_MAX_FACE_TILES`` entries (a larger face, or one behind the camera, is
-listed once and drawn in every tile), one fixed atlas. :class:`SupersamplePlan` and
-``last_draws`` record what a frame drew. (The atlas before this had no such bound: a
-resolved nucleus behind a 512² star tracker counted every pixel as "near a small disc",
-262 144 tiles each drawing the whole mesh — minutes per frame.)
+listed once and drawn in every tile), one fixed atlas (two RGBA32F targets and a depth
+buffer, 72 MiB). :class:`SupersamplePlan`, ``last_draws`` (indirect draw commands, up to
+two a tile) and ``last_draw_calls`` record what a frame drew. (The first atlas had no
+such bound: a resolved nucleus behind a 512² star tracker counted every pixel as "near a
+small disc", 262 144 tiles each drawing the whole mesh — minutes per frame.)
 
 Assumptions and limitations: the nucleus mask (and the stars' occlusion) is the pixel
 centre's, where the reference's counts any sub-sample hit; shadow details under a
@@ -86,7 +102,7 @@ __all__ = [
 
 PixelBox = tuple[int, int, int, int]  # x0, y0, x1, y1: pixels x0 ≤ x < x1, y0 ≤ y < y1
 _TILE_SUBPX = 32  # [sub-px] a tile's side (at least one pixel): the unit drawn at ss × ss
-_ATLAS_SUBPX = 2048  # [sub-px] side of the one R32F + depth target tiles are packed in
+_ATLAS_SUBPX = (2048, 1024)  # [sub-px] the one atlas (2 × RGBA32F + depth) tiles pack in
 _MAX_TILES = 1024  # tiles drawn per frame, at most (each one or two draws): coarser beyond
 _SUBSAMPLES_PER_PIXEL = 4  # sub-pixels drawn per frame pixel at most, plus a floor of:
 _SUBSAMPLES_FLOOR = 1 << 20  # [sub-px] (a small frame's small disc at ss up to 64)
@@ -580,7 +596,7 @@ class NucleusPass:
         GPU: the edge mask (read back, one byte a pixel, to plan the tiles), the tiles of
         :func:`plan_supersample`, each with only the faces that reach it
         (:func:`faces_by_tile`), drawn at ss × the resolution into an atlas of our own in
-        one multi-draw per ``_ATLAS_SUBPX``², and the means written into the bound target's
+        one multi-draw per atlas full, and the means written into the bound target's
         radiance channel; its hit geometry is left as drawn."""
         x0, y0, x1, y1 = self._box
         if x1 <= x0 or y1 <= y0:
@@ -600,11 +616,12 @@ class NucleusPass:
             tiles = np.asarray(plan.tiles, dtype=np.int64)
             tri, starts, n_every = faces_by_tile(self._proj, self._drawn_faces(), (x0, y0),
                                                  side, tiles)
-            per_row = _ATLAS_SUBPX // (side * ss)
-            self._upload_tiles(tri, tiles, x0, y0, side, ss, per_row)
+            per_row = _ATLAS_SUBPX[0] // (side * ss)
+            per_atlas = per_row * (_ATLAS_SUBPX[1] // (side * ss))
+            self._upload_tiles(tri, tiles, x0, y0, side, ss, per_row, per_atlas)
             grid = (-(-(y1 - y0) // side), -(-(x1 - x0) // side))
-            for b in range(0, len(tiles), per_row * per_row):
-                n = min(per_row * per_row, len(tiles) - b)
+            for b in range(0, len(tiles), per_atlas):
+                n = min(per_atlas, len(tiles) - b)
                 self._draw_atlas(b, n, starts, n_every, side, ss, per_row)
                 slots = np.full(grid, -1, dtype=np.int32)
                 batch = tiles[b : b + n] // side
@@ -632,11 +649,11 @@ class NucleusPass:
 
     def _upload_tiles(
         self, tri: np.ndarray, tiles: np.ndarray, x0: int, y0: int, side: int, ss: int,
-        per_row: int,
+        per_row: int, per_atlas: int,
     ) -> None:
         """The tiles' face lists, and each tile's (first pixel, slot, sub-pixel origin) as
-        an instanced attribute (tile n in slot n mod per_row² of its atlas)."""
-        slot = np.arange(len(tiles)) % (per_row * per_row)
+        an instanced attribute (tile n in slot n mod ``per_atlas`` of its atlas)."""
+        slot = np.arange(len(tiles)) % per_atlas
         sy, sx = np.divmod(slot, per_row)
         px = tiles + (x0, y0)
         inst = np.column_stack([px, sx * side * ss, sy * side * ss]).astype("f4")
@@ -674,8 +691,8 @@ class NucleusPass:
         if self._tile_fbo is None:
             m = _ATLAS_SUBPX
             self._tile_fbo = ctx.framebuffer(
-                [ctx.texture((m, m), 4, dtype="f4"), ctx.texture((m, m), 4, dtype="f4")],
-                ctx.depth_renderbuffer((m, m)),
+                [ctx.texture(m, 4, dtype="f4"), ctx.texture(m, 4, dtype="f4")],
+                ctx.depth_renderbuffer(m),
             )
         t = np.arange(first_tile, first_tile + n)
         lo, hi = starts[t], starts[t + 1]
