@@ -72,10 +72,11 @@ class EdgePasses:
         self.edge_prog = ctx.program(vertex_shader=FULLSCREEN_VS, fragment_shader=EDGE_FS)
         self._edge_vao = ctx.vertex_array(self.edge_prog, [])
         self._masks: dict[tuple[int, int], tuple[moderngl.Texture, moderngl.Framebuffer]] = {}
-        self._slots: dict[tuple[int, int], moderngl.Texture] = {}
 
-    def mask_texture(self, frame: tuple[int, int]) -> moderngl.Texture:
-        return self._mask(frame)[0]
+    def scratch(self, frame: tuple[int, int]) -> moderngl.Framebuffer:
+        """A frame-sized framebuffer to draw passes that write only images into (the mask's;
+        mask its colour writes)."""
+        return self._mask(frame)[1]
 
     def _mask(self, frame: tuple[int, int]) -> tuple[moderngl.Texture, moderngl.Framebuffer]:
         if frame not in self._masks:
@@ -104,22 +105,6 @@ class EdgePasses:
         data = fbo.read(viewport=(0, 0, bw, bh), components=1, dtype="f1")
         return np.frombuffer(data, np.uint8).reshape(bh, bw) > 127
 
-    def upload_mask(self, frame: tuple[int, int], edge: np.ndarray) -> None:
-        """A mask computed on the CPU (the small disc's) into the mask texture's corner."""
-        h, w = edge.shape
-        self._mask(frame)[0].write((edge.astype(np.uint8) * 255).tobytes(),
-                                   viewport=(0, 0, w, h))
-
-    def slot_texture(self, frame: tuple[int, int], slots: np.ndarray) -> moderngl.Texture:
-        """``slots`` (int, (rows, cols)) written into the corner of the frame-sized R32I
-        slot texture (kept), which is returned."""
-        if frame not in self._slots:
-            self._slots[frame] = self.ctx.texture(frame, 1, dtype="i4")
-        tex = self._slots[frame]
-        gh, gw = slots.shape
-        tex.write(slots.astype(np.int32).tobytes(), viewport=(0, 0, gw, gh))
-        return tex
-
     def plain_state(self) -> None:
         # full-screen passes: every fragment of the viewport, no depth test, no culling
         self.ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE | moderngl.BLEND)
@@ -127,8 +112,6 @@ class EdgePasses:
     def release(self) -> None:
         for tex, fbo in self._masks.values():
             fbo.release()
-            tex.release()
-        for tex in self._slots.values():
             tex.release()
         for obj in (self._edge_vao, self.edge_prog):
             obj.release()

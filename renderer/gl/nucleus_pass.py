@@ -38,9 +38,10 @@ edge pixels, each with only the faces whose projected box reaches it, packed in 
 2048 × 1024 atlas in one multi-draw-indirect call per atlas (a command per tile and face run;
 the tile, its slot and grid origin an instanced attribute picked by the command's base
 instance; clip distances keep each tile in its slot). The atlas keeps each sub-sample's
-facet point and normal; a full-screen pass over the box then shades the edge pixels'
-sub-samples with the frame's own shading code, sums them in float64 and writes the mean
-into the target's radiance channel (colour mask): nothing else crosses to the CPU. (The
+facet point and normal; a pass with one fragment per edge pixel (a compact list of them,
+so that llvmpipe's SIMD lanes are full: edge pixels are sparse) then shades its sub-samples
+with the frame's own shading code, sums them in float64 and writes the mean into the
+target's radiance channel in place (image load/store): nothing else crosses to the CPU. (The
 tiles used to be drawn one or two draw calls each and the atlas read back and averaged on
 the CPU: ~1650 draw calls and two read-backs a frame on the rugged 67P-like mesh.)
 
@@ -364,32 +365,28 @@ void main() {
 }
 """
 
+# One fragment per edge pixel (a compact list, so that llvmpipe's lanes are full: edge
+# pixels are sparse in the frame), its mean written in place into the frame's target.
 MEAN_FS = SHADE_GLSL + """
-uniform sampler2D u_edge;       // 1 on the edge pixels, from the box's corner
-uniform isampler2D u_slot;      // atlas slot of each tile of the box's grid (-1: not here)
+uniform isampler2D u_list;      // (pixel x, y, its first atlas sub-pixel x, y), row-major
+uniform int u_count;            // edge pixels in the list
 uniform sampler2D u_atlas_rel;  // (rel, hit) of each sub-sample
 uniform sampler2D u_atlas_nrm;  // its facet normal
-uniform ivec2 u_origin;         // the box's first pixel
-uniform int u_side;             // [px] a tile's side
+layout(rgba32f) uniform image2D u_geom;  // the frame's (x_hit, s_hit, hit, radiance)
 uniform int u_ssi;
 uniform float u_ss;
-uniform int u_per_row;          // slots per atlas row
-out vec4 out_geom;              // only .w (radiance) is written: colour mask
 void main() {
-    ivec2 q = ivec2(gl_FragCoord.xy) - u_origin;
-    if (texelFetch(u_edge, q, 0).r < 0.5) discard;  // its centre sample stands
-    ivec2 t = q / u_side;
-    int slot = texelFetch(u_slot, t, 0).r;
-    if (slot < 0) discard;
-    ivec2 sxy = ivec2(slot % u_per_row, slot / u_per_row);
-    ivec2 s0 = sxy * (u_side * u_ssi) + (q - t * u_side) * u_ssi;
-    // atlas sub-pixel s samples px = (the tile's first pixel - its slot / ss) + (s + 1/2)/ss
-    // - 1/2: sub-pixel k of pixel j at j + (k + 1/2)/ss - 1/2, the reference's grid
-    vec2 origin = vec2(u_origin + (t - sxy) * u_side);
+    ivec2 f = ivec2(gl_FragCoord.xy);
+    if (f.y * textureSize(u_list, 0).x + f.x >= u_count) discard;
+    ivec4 e = texelFetch(u_list, f, 0);
+    // atlas sub-pixel s samples px = (pixel - s0 / ss) + (s + 1/2)/ss - 1/2, s0 = the pixel's
+    // first: sub-pixel k of pixel j at j + (k + 1/2)/ss - 1/2, the reference's grid (the
+    // tile draw's: its first pixel less its slot / ss, an integer)
+    vec2 origin = vec2(e.xy - e.zw / u_ssi);
     double sum = 0.0lf;  // float64, as numpy's mean of the float32 samples
     for (int b = 0; b < u_ssi; ++b) {
         for (int a = 0; a < u_ssi; ++a) {
-            ivec2 s = s0 + ivec2(a, b);
+            ivec2 s = e.zw + ivec2(a, b);
             vec4 r = texelFetch(u_atlas_rel, s, 0);
             if (r.w > 0.5) {
                 vec2 px = origin + (vec2(s) + 0.5) / u_ss - 0.5;
@@ -398,7 +395,8 @@ void main() {
             }
         }
     }
-    out_geom = vec4(0.0, 0.0, 0.0, float(sum / double(u_ssi * u_ssi)));
+    vec4 g = imageLoad(u_geom, e.xy);  // each pixel once: no other invocation writes it
+    imageStore(u_geom, e.xy, vec4(g.xyz, float(sum / double(u_ssi * u_ssi))));
 }
 """
 
@@ -457,6 +455,7 @@ class NucleusPass:
         self._tile_inst: moderngl.Buffer | None = None
         self._tile_cmds: moderngl.Buffer | None = None
         self._tile_vao: moderngl.VertexArray | None = None
+        self._list_tex: moderngl.Texture | None = None
         # the last frame's supersampling (None: not drawn lit), its draws (indirect
         # commands, up to two a tile) and API draw calls (one an atlas)
         self.last_plan: SupersamplePlan | None = None
@@ -573,8 +572,7 @@ class NucleusPass:
 
     def _edge_mask(self, scene: Scene, target: moderngl.Framebuffer) -> np.ndarray:
         """The reference's supersampled pixels in the box (module docstring), from the
-        pixel-centre samples in ``target`` (on the GPU, :mod:`renderer.gl.edge_passes`),
-        left in the edge-mask texture too."""
+        pixel-centre samples in ``target`` (on the GPU, :mod:`renderer.gl.edge_passes`)."""
         assert self._edges is not None
         x0, y0, x1, y1 = self._box
         if small_disc(bounding_diameter_px(scene)):
@@ -586,9 +584,7 @@ class NucleusPass:
                                (np.arange(y0, y1, dtype=np.float64) - cy) / cam.fy_px)
             d_C = np.stack([u, v, np.ones_like(u)], axis=-1)
             d_C /= np.linalg.norm(d_C, axis=-1, keepdims=True)
-            edge = near_bounding_disc(scene, d_C)
-            self._edges.upload_mask(target.size, edge)
-            return edge
+            return near_bounding_disc(scene, d_C)
         return self._edges.edge_mask(target.color_attachments[0], self._box)
 
     def _supersample_edges(self, scene: Scene, g: FrameGeometry) -> None:
@@ -619,14 +615,23 @@ class NucleusPass:
             per_row = _ATLAS_SUBPX[0] // (side * ss)
             per_atlas = per_row * (_ATLAS_SUBPX[1] // (side * ss))
             self._upload_tiles(tri, tiles, x0, y0, side, ss, per_row, per_atlas)
-            grid = (-(-(y1 - y0) // side), -(-(x1 - x0) // side))
+            # each edge pixel's tile (index into tiles), through the box's tile grid
+            grid = np.full((-(-(y1 - y0) // side), -(-(x1 - x0) // side)), -1, np.int64)
+            grid[tiles[:, 1] // side, tiles[:, 0] // side] = np.arange(len(tiles))
+            rows, cols = np.nonzero(edge)
+            owner = grid[rows // side, cols // side]
             for b in range(0, len(tiles), per_atlas):
                 n = min(per_atlas, len(tiles) - b)
                 self._draw_atlas(b, n, starts, n_every, side, ss, per_row)
-                slots = np.full(grid, -1, dtype=np.int32)
-                batch = tiles[b : b + n] // side
-                slots[batch[:, 1], batch[:, 0]] = np.arange(n)
-                self._write_means(target, slots, side, ss, per_row)
+                mine = (owner >= b) & (owner < b + n)
+                slot = owner[mine] - b
+                sy, sx = np.divmod(slot, per_row)
+                ty, tx = tiles[owner[mine], 1], tiles[owner[mine], 0]
+                r, c = rows[mine], cols[mine]
+                # (pixel, its first sub-pixel in the atlas: slot corner + ss × offset in tile)
+                entries = np.column_stack([x0 + c, y0 + r, sx * side * ss + (c - tx) * ss,
+                                           sy * side * ss + (r - ty) * ss])
+                self._write_means(target, entries, ss)
         target.use()
         ctx.viewport = viewport
 
@@ -733,39 +738,53 @@ class NucleusPass:
             ctx.disable_direct(_GL_CLIP_DISTANCE0 + i)
         self.last_draws += len(cmds)
 
-    def _write_means(
-        self, target: moderngl.Framebuffer, slots: np.ndarray, side: int, ss: int, per_row: int,
-    ) -> None:
-        """The edge pixels of the box whose tile has a slot in the atlas (``slots``: the
-        box's tile grid (rows, cols), −1 where not in this atlas) get the mean of their
-        ss × ss sub-samples, each shaded here as the frame's pass shades a pixel, summed in
-        float64 and divided by ss² (numpy's float64 ``mean`` of float32 samples), in
-        ``target``'s radiance channel only; its other channels and pixels stay as drawn."""
+    def _write_means(self, target: moderngl.Framebuffer, entries: np.ndarray, ss: int) -> None:
+        """Each edge pixel of ``entries`` ((n, 4): pixel x, y and its first sub-pixel x, y in
+        the atlas) gets the mean of its ss × ss sub-samples, each shaded here as the frame's
+        pass shades a pixel, summed in float64 and divided by ss² (numpy's float64 ``mean``
+        of float32 samples), in ``target``'s radiance channel only (image load/store, each
+        pixel by one fragment); its other channels and pixels stay as drawn."""
         assert self._edges is not None and self._tile_fbo is not None
-        x0, y0, x1, y1 = self._box
-        self._edges.slot_texture(target.size, slots).use(6)
-        self._edges.mask_texture(target.size).use(5)
+        n = len(entries)
+        if n == 0:
+            return
+        w, h = target.size
+        rows = -(-n // w)
+        data = np.zeros((rows * w, 4), np.int32)
+        data[:n] = entries
+        tex = self._list_tex
+        if tex is None or tex.width != w or tex.height < rows:  # grown as needed (a texture)
+            if tex is not None:
+                tex.release()
+            tex = self._list_tex = self.ctx.texture((w, rows), 4, dtype="i4")
+        tex.write(data.tobytes(), viewport=(0, 0, w, rows))
+        tex.use(6)
         rel, nrm = self._tile_fbo.color_attachments
         rel.use(7)
         nrm.use(8)
+        geom = target.color_attachments[0]
+        geom.bind_to_image(1, read=True, write=True)
         p = self.mean_prog
         set_frame_uniforms(p, self._frame_geometry)
         self._set_uniforms(p)
-        for name, value in (("u_edge", 5), ("u_slot", 6), ("u_atlas_rel", 7),
-                            ("u_atlas_nrm", 8), ("u_origin", (x0, y0)), ("u_side", side),
-                            ("u_ssi", ss), ("u_ss", float(ss)), ("u_per_row", per_row)):
+        for name, value in (("u_list", 6), ("u_count", n), ("u_atlas_rel", 7),
+                            ("u_atlas_nrm", 8), ("u_geom", 1), ("u_ssi", ss),
+                            ("u_ss", float(ss))):
             p[name].value = value
         self._edges.plain_state()
-        target.color_mask = (False, False, False, True)
-        target.use()
-        self.ctx.viewport = (x0, y0, x1 - x0, y1 - y0)
+        # any target at least the list's size serves: the fragments write only the image
+        fbo = self._edges.scratch(target.size)
+        fbo.color_mask = (False, False, False, False)
+        fbo.use()
+        self.ctx.viewport = (0, 0, w, rows)
         self._mean_vao.render(moderngl.TRIANGLES, vertices=3)
-        target.color_mask = (True, True, True, True)
+        fbo.color_mask = (True, True, True, True)
+        self.ctx.memory_barrier()  # the coma pass samples the target next
         target.use()
 
     def release(self) -> None:
         for obj in (self._tile_vao, self._tile_ibo, self._tile_inst, self._tile_cmds,
-                    self._edges):
+                    self._list_tex, self._edges):
             if obj is not None:
                 obj.release()
         if self._tile_fbo is not None:
