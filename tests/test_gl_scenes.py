@@ -16,8 +16,8 @@ on adds the nucleus's radiance (before the supersampling: mid −4.2e-3 in total
 
 The closed-loop geometry that stalled an unbounded version (a 512² NAVCAM and a 512² star
 tracker 30 s before a 1000 km, 70 km/s fly-by's closest approach, tests/test_multicam_fusion.py):
-what the supersampling draws is asserted against its bounds (tiles, draw calls, sub-pixels),
-not timed.
+what the supersampling draws is asserted against its bounds (tiles, draw commands,
+sub-pixels), not timed.
 """
 
 from __future__ import annotations
@@ -109,7 +109,7 @@ def _render_recording(
     scene: Scene,
     monkeypatch: pytest.MonkeyPatch,
 ) -> tuple[np.ndarray, list[tuple[SupersamplePlan | None, int]]]:
-    """The GL frame, and each nucleus pass's supersampling plan and draw calls."""
+    """The GL frame, and each nucleus pass's supersampling plan and draw commands."""
     seen: list[tuple[SupersamplePlan | None, int]] = []
     original = NucleusPass._supersample_edges
 
@@ -133,9 +133,10 @@ def test_closed_loop_geometry_supersampling_is_bounded(
     when every pixel of a resolved nucleus behind the star tracker counted as "near a small
     disc": the NAVCAM at 512² looking at the 67P-like nucleus from 2 326 km (~13 px: its
     silhouette is supersampled at ss ≥ 4 in a few tiles, ≤ 1/4 of the frame's pixels in
-    sub-pixels, two draws a tile at most) and the star tracker 120° off it (behind: nothing
-    drawn at all). Bounds, not times: the cost of a frame is its pixels plus the plan's
-    sub-pixels and draws, and the plan is within the pass's budget whatever the geometry."""
+    sub-pixels, two draw commands a tile at most, in one multi-draw call) and the star
+    tracker 120° off it (behind: nothing drawn at all). Bounds, not times: the cost of a
+    frame is its pixels plus the plan's sub-pixels and draws, and the plan is within the
+    pass's budget whatever the geometry."""
     scene = _flyby_scene(camera, off_deg)
     _, seen = _render_recording(gl_renderer, scene, monkeypatch)
     assert len(seen) == 1
@@ -145,6 +146,7 @@ def test_closed_loop_geometry_supersampling_is_bounded(
     if off_deg == 0.0:
         assert plan.ss >= 4 and 0 < len(plan.tiles) <= 64 and draws <= 2 * len(plan.tiles)
         assert plan.sub_samples <= frame_px // 4
+        assert [p.last_draw_calls for p in gl_renderer._nucleus.values() if p.last_plan] == [1]
     else:
         assert plan.edge_pixels == 0 and not plan.tiles and draws == 0
     assert plan.sub_samples <= subsample_budget(frame_px)
