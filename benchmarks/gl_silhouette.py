@@ -10,8 +10,8 @@ fly-by at 70 km/s) 30 s before closest approach (2 326 km) and at closest approa
 the shipped scenes). With each: the plan (ss, edge pixels, tiles, sub-pixels, draws: the
 indirect draw commands, up to two a tile, in one multi-draw call per atlas) and the peak of
 Python-side allocations during the frame (tracemalloc: the edge mask's read-back, the face
-lists; the GL side is the one fixed 2048 × 1024 atlas, two RGBA32F targets + depth,
-72 MiB, and the edge mask and list textures).
+lists; the GL side is the one fixed 2048 × 512 atlas, two RGBA32F targets + depth,
+36 MiB, and the edge mask and list textures).
 
 Accuracy (``--accuracy``): the four shipped scenes at 1024² with the nucleus's light on,
 stars off, per-pixel coma: the 99.9th percentile and the maximum of |GL − ref|/ref over

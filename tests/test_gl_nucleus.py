@@ -318,3 +318,36 @@ def test_back_face_culling_leaves_the_frame_unchanged(
     assert closed_outward(faces)
     faces[7] = faces[7, ::-1]
     assert not closed_outward(faces)
+
+
+def test_atlas_drawn_in_turns_against_one_atlas(
+    gl_renderer: GLRenderer,  # noqa: F811 (fixture from gl_fixtures)
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Validation Test Description: with an atlas of 128 slots (2048 × 64 sub-pixels) the
+    161 tiles of the self-shadowed 67P-like mesh at 60 km (256², ss 4) are drawn and
+    averaged in two turns; the frame equals the one-atlas frame to 1e-5 in total flux
+    (measured 2e-7) and in all but 2 % of the edge pixels to 1e-3 (measured 0.8 %: a
+    tile's slot moves its sub-pixel grid by float32 roundings, which moves the coverage
+    of sub-samples within ~1/256 sub-pixel of a facet edge and the facet normals from
+    screen derivatives by ~1e-4)."""
+    import renderer.gl.nucleus_pass as nucleus_pass
+
+    scene = nucleus_only(Nucleus(shape="mesh", mesh="67p-like"),
+                         CameraPose.looking_at((60.0, 10.0, 5.0)), NAVCAM.with_size(256, 256))
+    one = gl_renderer.render(scene).radiance.astype(np.float64)
+    npass = next(p for p in gl_renderer._nucleus.values() if p.last_plan is not None)
+    atlas = npass._tile_fbo
+    monkeypatch.setattr(nucleus_pass, "_ATLAS_SUBPX", (2048, 64))
+    # a smaller atlas for this frame (the one-atlas pass's is kept: on Mesa a framebuffer
+    # is not released mid-session, and the small one stays unreleased too)
+    npass._tile_fbo = None
+    try:
+        turns = gl_renderer.render(scene).radiance.astype(np.float64)
+        plan = npass.last_plan
+        assert plan is not None and len(plan.tiles) > 128 and npass.last_draw_calls == 2
+    finally:
+        npass._tile_fbo = atlas
+    assert abs(turns.sum() / one.sum() - 1.0) <= 1e-5
+    far = np.abs(turns - one) > 1e-3 * np.maximum(one, 1e-30)
+    assert far.sum() <= 0.02 * plan.edge_pixels

@@ -35,7 +35,7 @@ The mask is computed on the GPU (:mod:`renderer.gl.edge_passes`, the same bits a
 ``edge_pixels``) and only it, a byte a pixel, is read back to plan the tiles. The edge
 pixels are drawn again on that grid in tiles of 32² sub-pixels (at least a pixel) holding
 edge pixels, each with only the faces whose projected box reaches it, packed in one fixed
-2048 × 1024 atlas in one multi-draw-indirect call per atlas (a command per tile and face run;
+2048 × 512 atlas in one multi-draw-indirect call per atlas (a command per tile and face run;
 the tile, its slot and grid origin an instanced attribute picked by the command's base
 instance; clip distances keep each tile in its slot). The atlas keeps each sub-sample's
 facet point and normal; a pass with one fragment per edge pixel (a compact list of them,
@@ -57,10 +57,11 @@ beyond), at most :func:`subsample_budget` sub-pixels — 4 × the frame's pixels
 (ss lowered beyond: the only approximation, reached by no shipped geometry), face lists of
 at most faces × ``_MAX_FACE_TILES`` entries (a larger face, or one behind the camera, is
 listed once and drawn in every tile), one fixed atlas (two RGBA32F targets and a depth
-buffer, 72 MiB). :class:`SupersamplePlan`, ``last_draws`` (indirect draw commands, up to
-two a tile) and ``last_draw_calls`` record what a frame drew. (The first atlas had no
-such bound: a resolved nucleus behind a 512² star tracker counted every pixel as "near a
-small disc", 262 144 tiles each drawing the whole mesh — minutes per frame.)
+buffer, 36 MiB; tiles beyond its slots are drawn in turns). :class:`SupersamplePlan`,
+``last_draws`` (indirect draw commands, up to two a tile) and ``last_draw_calls`` record
+what a frame drew. (The first atlas had no such bound: a resolved nucleus behind a 512²
+star tracker counted every pixel as "near a small disc", 262 144 tiles each drawing the
+whole mesh — minutes per frame.)
 
 Assumptions and limitations: the nucleus mask (and the stars' occlusion) is the pixel
 centre's, where the reference's counts any sub-sample hit; shadow details under a
@@ -103,7 +104,7 @@ __all__ = [
 
 PixelBox = tuple[int, int, int, int]  # x0, y0, x1, y1: pixels x0 ≤ x < x1, y0 ≤ y < y1
 _TILE_SUBPX = 32  # [sub-px] a tile's side (at least one pixel): the unit drawn at ss × ss
-_ATLAS_SUBPX = (2048, 1024)  # [sub-px] the one atlas (2 × RGBA32F + depth) tiles pack in
+_ATLAS_SUBPX = (2048, 512)  # [sub-px] the one atlas (2 × RGBA32F + depth): 1024 tiles at 32²
 _MAX_TILES = 1024  # tiles drawn per frame, at most (each one or two draws): coarser beyond
 _SUBSAMPLES_PER_PIXEL = 4  # sub-pixels drawn per frame pixel at most, plus a floor of:
 _SUBSAMPLES_FLOOR = 1 << 20  # [sub-px] (a small frame's small disc at ss up to 64)
