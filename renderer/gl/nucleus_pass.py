@@ -550,7 +550,6 @@ class NucleusPass:
             u["u_M"] = m_C.T.astype("f4").tobytes()  # GLSL matrices are column-major
         self._uniforms = u
         self._frame_geometry = g
-        self._frame_size = (g.width_px, g.height_px)
         self._set_uniforms(p)
         p["u_box"].value = (0.0, 0.0, g.width_px, g.height_px)
         self.ctx.enable(moderngl.DEPTH_TEST)
@@ -602,7 +601,6 @@ class NucleusPass:
         target, viewport = ctx.fbo, ctx.viewport
         if self._edges is None:
             self._edges = EdgePasses(ctx)
-        self._frame_size = target.size
         self.last_draws = self.last_draw_calls = 0
         edge = self._edge_mask(scene, target)
         plan = plan_supersample(edge, edge_supersample(bounding_diameter_px(scene)),
