@@ -655,7 +655,7 @@ class NucleusPass:
         self, tri: np.ndarray, tiles: np.ndarray, x0: int, y0: int, side: int, ss: int,
         per_row: int, per_atlas: int,
     ) -> None:
-        """The tiles' face lists, and each tile's (first pixel, slot, sub-pixel origin) as
+        """The tiles' face lists, and each tile's (first pixel, first atlas sub-pixel) as
         an instanced attribute (tile n in slot n mod ``per_atlas`` of its atlas)."""
         slot = np.arange(len(tiles)) % per_atlas
         sy, sx = np.divmod(slot, per_row)
