@@ -1,10 +1,8 @@
-"""The nucleus pass's edge mask on the GPU, and the textures its supersampling shares.
+"""The nucleus pass's edge mask on the GPU.
 
 A full-screen pass before the supersampling atlas of :mod:`renderer.gl.nucleus_pass`, so
 that nothing but the one-byte-per-pixel edge mask crosses to the CPU (which plans the
-tiles from it):
-
-- the edge mask: :func:`renderer.nucleus.edge_pixels`'s rule evaluated on the pixel-centre
+tiles from it): :func:`renderer.nucleus.edge_pixels`'s rule evaluated on the pixel-centre
   target over the nucleus's box — within one pixel (3 × 3) of a hit/miss boundary, with
   the box's outside counted as a miss (scipy's binary morphology, border 0), or a 3 × 3
   radiance span over ``_CONTRAST_EDGE`` of its maximum, the window clamped to the box
@@ -64,8 +62,9 @@ void main() {{
 """
 
 class EdgePasses:
-    """The edge-mask and mean passes, with their frame-sized mask and slot textures (kept
-    per frame size: on Mesa a framebuffer is never released mid-session)."""
+    """The edge-mask pass, with its frame-sized mask target (kept per frame size: on Mesa
+    a framebuffer is never released mid-session), which the means pass also draws into
+    (colour writes masked: it writes only an image)."""
 
     def __init__(self, ctx: moderngl.Context) -> None:
         self.ctx = ctx
