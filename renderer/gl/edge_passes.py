@@ -3,12 +3,12 @@
 A full-screen pass before the supersampling atlas of :mod:`renderer.gl.nucleus_pass`, so
 that nothing but the one-byte-per-pixel edge mask crosses to the CPU (which plans the
 tiles from it): :func:`renderer.nucleus.edge_pixels`'s rule evaluated on the pixel-centre
-  target over the nucleus's box — within one pixel (3 × 3) of a hit/miss boundary, with
-  the box's outside counted as a miss (scipy's binary morphology, border 0), or a 3 × 3
-  radiance span over ``_CONTRAST_EDGE`` of its maximum, the window clamped to the box
-  (scipy's size-3 ``reflect``). The span test is done in float64 (GLSL ``double``) on the
-  float32 samples, as numpy does, so the two masks are the same bits
-  (tests/test_gl_nucleus.py checks them equal).
+target over the nucleus's box — within one pixel (3 × 3) of a hit/miss boundary, with the
+box's outside counted as a miss (scipy's binary morphology, border 0), or a 3 × 3
+radiance span over ``_CONTRAST_EDGE`` of its maximum, the window clamped to the box
+(scipy's size-3 ``reflect``). The span test is done in float64 (GLSL ``double``) on the
+float32 samples, as numpy does, so the two masks are the same bits
+(tests/test_gl_nucleus.py checks them equal).
 
 Assumptions and limitations: the radiance of the box's pixels is finite (the pass writes
 finite values); the box is the only place the mask is valid.
