@@ -42,6 +42,8 @@ from renderer.gl.coma_reduced import (
     zone_uniforms,
 )
 from renderer.gl.glsl import COLUMN, COMMON, NUCLEUS_RAY, PHASE, RAY
+from renderer.gl.jet_footprint import cone_footprint_px
+from renderer.gl.jet_outline import OUTLINE_GLSL, outline_uniforms
 from renderer.gl.tail_layer import TAIL_GLSL, TailLayer
 from renderer.gl.view import FrameGeometry
 from renderer.phase import halley_marcus_table
@@ -57,6 +59,16 @@ FULLSCREEN_VS = """
 void main() {
     vec2 p = vec2(float((gl_VertexID << 1) & 2), float(gl_VertexID & 2));
     gl_Position = vec4(p * 2.0 - 1.0, 0.0, 1.0);
+}
+"""
+
+# The jet pass's footprint polygons, given in pixel coordinates (centres at integers).
+JET_VS = """
+#version 430
+in vec2 in_px;
+uniform vec2 u_image_size;
+void main() {
+    gl_Position = vec4((in_px + 0.5) / u_image_size * 2.0 - 1.0, 0.0, 1.0);
 }
 """
 
@@ -82,16 +94,15 @@ _CONE_TEMPLATE = r"""
 // Port of renderer.jets.cone_intervals: (lo1, hi1, lo2, hi2), empty as hi <= lo.
 // kappa = (n x d).a: the discriminant (B^2 - AC)/c^2 = al^2 + b^2 A is, with the axis
 // in the ray's frame (d, q^, n x d / b), b^2 (s^2 - tau^2), tau = kappa/b: a product of
-// differences, not a cancelling sum. One body, instantiated in float and in double.
-V4 cone_intervals(T b, T al, T be, T kappa, V2 cs) {
+// differences, not a cancelling sum. One body, instantiated in float and in double;
+// cone_intervals_e takes e formed elsewhere (renderer.gl.jet_outline).
+V4 cone_intervals_e(T b, T al, T be, T e, V2 cs) {
     T INF = T(f_inf());
-    V4 iv = V4(INF, -INF, INF, -INF);
     T c = cs.x;
+    V4 iv = V4(INF, -INF, INF, -INF);
     T A = (be - c) * (be + c);
     T B = al * be;
     T C = (al - c * b) * (al + c * b);
-    T sb = cs.y * b;
-    T e = (sb - kappa) * (sb + kappa);
     T sq = c * sqrt(max(e, T(0)));
     T qq = -(B + (B >= T(0) ? sq : -sq));
     if (qq == T(0)) {
@@ -99,6 +110,13 @@ V4 cone_intervals(T b, T al, T be, T kappa, V2 cs) {
     } else {
         T r1 = A != T(0) ? qq / A : (qq < T(0) ? -INF : INF);
         T r2 = C / qq;
+#ifdef STABLE_E
+        // Near the edge C / qq would bring back B^2 - AC (C = (B^2 - c^2 e)/A), the
+        // cancellation the stable e avoids: there the other root comes from e itself.
+        T sb = cs.y * b;
+        if (e <= T(TANGENT_FRACTION) * sb * sb && A != T(0))
+            r2 = (B >= T(0) ? sq - B : -B - sq) / A;
+#endif
         T lo = min(r1, r2), hi = max(r1, r2);
         bool real = e > T(0);
         if (A >= T(0)) iv = real ? V4(-INF, lo, hi, INF) : V4(-INF, INF, INF, -INF);
@@ -112,6 +130,10 @@ V4 cone_intervals(T b, T al, T be, T kappa, V2 cs) {
     iv.x = max(iv.x, h_lo); iv.y = min(iv.y, h_hi);
     iv.z = max(iv.z, h_lo); iv.w = min(iv.w, h_hi);
     return iv;
+}
+V4 cone_intervals(T b, T al, T be, T kappa, V2 cs) {
+    T sb = cs.y * b;
+    return cone_intervals_e(b, al, be, (sb - kappa) * (sb + kappa), cs);
 }
 """
 
@@ -128,6 +150,9 @@ uniform float u_R_in;
 uniform float u_R_max;
 uniform vec3 u_w;           // W0..W2 * E_sun/pi
 uniform sampler2D u_geom;   // (x_hit [km], s_hit [km], hit, nucleus radiance)
+#ifdef JET_PASS
+uniform ivec4 u_box;        // where u_geom holds this frame
+#endif
 out vec4 frag;
 
 #ifdef LATTICE
@@ -203,10 +228,28 @@ void ray_geometry_d(vec2 px, out dvec3 d, out dvec3 q, out dvec3 c, out double b
     q = cross(c, d);
 }
 
+// The band near a cone's apparent edge: e < TANGENT_FRACTION (s b)^2 (see below).
+const float TANGENT_FRACTION = 0.1;
 CONE_GLSL
+#ifdef STABLE_E
+OUTLINE_GLSL
+// The jet pass with the nucleus projected: e stable at the cone's edge in float32
+// (renderer.gl.jet_outline), so no ray needs the float64 redo.
+void jet_setup(vec2 px, float b, vec3 d, vec3 q, vec3 c) {
+    vec3 ax = u_jet_axis_f[0];
+    vec2 cs = u_jet_cs_f[0];
+    vec3 w = ray_uv1(px);
+    float e = outline_e(px, 1.0 / dot(w, w));
+    float be = dot(d, ax);
+    if (e < 0.0 && (be - cs.x) * (be + cs.x) < 0.0) {
+        g_cone[0] = vec4(f_inf(), -f_inf(), f_inf(), -f_inf());  // misses the cone
+    } else {
+        g_cone[0] = cone_intervals_e(b, dot(q, ax), be, e, cs);
+    }
+}
+#else
 // Near a cone's apparent edge (e < TANGENT_FRACTION (s b)^2) the interval ends go as
 // sqrt(e) and float32 would cost up to 1e-4; there the cone is redone in float64.
-const float TANGENT_FRACTION = 0.1;
 void jet_setup(vec2 px, float b, vec3 d, vec3 q, vec3 c) {
     bool redo = false;
     bool need[N_JETS];
@@ -237,6 +280,7 @@ void jet_setup(vec2 px, float b, vec3 d, vec3 q, vec3 c) {
         }
     }
 }
+#endif
 void add_i0(float b, float inv_b, float a, float z) {
     if (z > a) {
         if (isinf(z)) g_jet_i0 += i0_inf(b, inv_b, a);
@@ -245,9 +289,12 @@ void add_i0(float b, float inv_b, float a, float z) {
 }
 #endif
 
-// One segment [a, z]: the ambient column, and with jets the parts inside each cone.
+// One segment [a, z]: the ambient column, and with jets the parts inside each cone (the
+// jet pass: those parts only).
 void add_piece(inout vec3 I, float b, float inv_b, float a, float z, float g, float dl) {
+#ifndef JET_PASS
     add_segment(I, b, inv_b, a, z, g, dl);
+#endif
 #ifdef JETS
     if (z > a) {
         for (int k = 0; k < N_JETS; ++k) {
@@ -319,6 +366,11 @@ void coma_exact(vec4 geom) {
     }
     add_lit(I, b, inv_b, xa, xz, g, dl, has_sh, c1, c2);
 #endif
+#ifdef JET_PASS
+    // Added to the jet-free coma already in the target (additive blending).
+    frag = vec4(phase_along(d, u_s) * (u_jet_w * g_jet_i0), 0.0, 0.0, 0.0);
+    return;
+#endif
     float column = dot(u_w, I);
 #ifdef JETS
     column += u_jet_w * g_jet_i0;
@@ -335,7 +387,16 @@ void coma_exact(vec4 geom) {
 }
 
 void main() {
-#ifdef NO_GEOM
+#ifdef JET_PASS
+    // The nucleus pass's target holds this frame only inside u_box (x0, y0, x1, y1); the
+    // jet pass needs it for the surface stop alone, and adds no nucleus light.
+    vec4 geom = vec4(0.0);
+#ifdef USE_STOP
+    ivec2 ij = ivec2(gl_FragCoord.xy);
+    if (all(greaterThanEqual(ij, u_box.xy)) && all(lessThan(ij, u_box.zw)))
+        geom = texelFetch(u_geom, ij, 0);
+#endif
+#elif defined(NO_GEOM)
     vec4 geom = vec4(0.0);   // outside the nucleus's box: no surface, no nucleus light
 #else
     vec4 geom = texelFetch(u_geom, ivec2(gl_FragCoord.xy), 0);
@@ -354,6 +415,7 @@ def coma_fragment_shader(
     geom: bool = True,
     tail: bool = False,
     rate: str = "pixel",
+    stable_e: bool = False,
 ) -> str:
     """The coma pass's fragment shader specialised to one frame's case.
 
@@ -363,19 +425,25 @@ def coma_fragment_shader(
     tail the shader is the tail-free one, token for token. ``rate``: "pixel" (every pixel
     exact), "lattice" (the exact samples of :mod:`renderer.gl.coma_reduced`, at a pixel
     spacing ``u_step``) or "reduced" (as "pixel", drawn only over the cells that failed
-    their test: the vertex shader is coma_reduced's instanced cell quads).
+    their test: the vertex shader is coma_reduced's instanced cell quads), or "jets": one
+    cone's part alone (``n_jets`` 1), drawn additively over its footprint
+    (:mod:`renderer.gl.jet_footprint`; the vertex shader is ``JET_VS``).
     """
-    if rate not in ("pixel", "lattice", "reduced"):
-        raise ValueError(f"rate must be 'pixel', 'lattice' or 'reduced', got {rate!r}")
+    if rate not in ("pixel", "lattice", "reduced", "jets"):
+        raise ValueError(f"rate must be 'pixel', 'lattice', 'reduced' or 'jets', got {rate!r}")
+    if rate == "jets" and (n_jets != 1 or tail or not coma_on):
+        raise ValueError("the jet pass draws one cone of the coma, without the tail")
+    if stable_e and rate != "jets":
+        raise ValueError("the stable discriminant is the jet pass's (one cone)")
     if not 0 <= n_jets <= MAX_JETS:
         raise ValueError(f"the GL coma pass renders 0 to {MAX_JETS} jets, got {n_jets}")
-    flags = {"BOUNDED": bounded, "USE_STOP": use_stop, "SHADOW": shadow, "COMA_OFF": not coma_on,
-             "JETS": n_jets > 0, "NO_GEOM": not geom, "TAIL": tail,
-             "LATTICE": rate == "lattice"}
+    flags = {"STABLE_E": stable_e, "BOUNDED": bounded, "USE_STOP": use_stop, "SHADOW": shadow,
+             "COMA_OFF": not coma_on, "JETS": n_jets > 0, "NO_GEOM": not geom, "TAIL": tail,
+             "LATTICE": rate == "lattice", "JET_PASS": rate == "jets"}
     defines = "".join(f"#define {k}\n" for k, on in flags.items() if on)
     if n_jets:
         defines += f"#define N_JETS {n_jets}\n"
-    main = COMA_MAIN.replace("CONE_GLSL\n", CONE_GLSL)
+    main = COMA_MAIN.replace("CONE_GLSL\n", CONE_GLSL).replace("OUTLINE_GLSL\n", OUTLINE_GLSL)
     tail_src = TAIL_GLSL if tail else ""
     return ("#version 430\n" + defines + COMMON + COLUMN + PHASE + RAY + NUCLEUS_RAY + RAY_GEOMETRY
             + tail_src
@@ -433,14 +501,21 @@ class ComaPass:
         self._interp_prog: moderngl.Program | None = None
         self._cells_size = (1, 1)
         self._reduced: dict[tuple[int, int], ReducedTargets] = {}
+        # The footprints' fan triangles, rewritten each frame (a polygon has ≤ 40 vertices).
+        self._jet_vbo = ctx.buffer(reserve=MAX_JETS * 3 * 64 * 8, dynamic=True)
 
     def program(self, key: tuple) -> moderngl.Program:
         """The variant for (bounded, use_stop, shadow, coma_on, n_jets, geom[, tail[,
         rate]]), built once."""
         if key not in self._programs:
-            vs = CELLS_VS if len(key) > 7 and key[7] == "reduced" else FULLSCREEN_VS
+            rate = key[7] if len(key) > 7 else "pixel"
+            vs = {"reduced": CELLS_VS, "jets": JET_VS}.get(rate, FULLSCREEN_VS)
             prog = self.ctx.program(vertex_shader=vs, fragment_shader=coma_fragment_shader(*key))
-            self._programs[key] = (prog, self.ctx.vertex_array(prog, []))
+            if rate == "jets":
+                vao = self.ctx.vertex_array(prog, [(self._jet_vbo, "2f4", "in_px")])
+            else:
+                vao = self.ctx.vertex_array(prog, [])
+            self._programs[key] = (prog, vao)
         return self._programs[key][0]
 
     def render(
@@ -463,31 +538,71 @@ class ComaPass:
         prepared :class:`~renderer.gl.tail_layer.TailLayer` to add (the ``TAIL`` variant).
         ``tolerance`` [W m⁻² sr⁻¹ nm⁻¹]: the coma at a reduced rate within it
         (:mod:`renderer.gl.coma_reduced`; ``r_bound_km`` the nucleus's bounding radius),
-        except with jets or the tail, which take every pixel, and where the nucleus's
-        exact zone covers most of the image (``coma_reduced.worth_it``); None: every pixel.
+        except with the tail, which takes every pixel, and where the nucleus's exact zone
+        covers most of the image (``coma_reduced.worth_it``); None: every pixel. Jets are
+        exact per pixel either way: without the tail, added after the jet-free coma by one
+        additive pass per cone over its footprint (most rays miss every cone and pay
+        nothing for them); with the tail, inside the coma pass (the clamp at ≥ 0 takes the
+        sum).
         """
         coma_on = coma_on and any(w != 0.0 for w in g.weights)
         n_jets = g.jet_axes_C.shape[0] if coma_on else 0
-        case = (g.R_max_km is not None, use_stop, shadow, coma_on, n_jets)
+        if n_jets > MAX_JETS:
+            raise ValueError(f"the GL coma pass renders 0 to {MAX_JETS} jets, got {n_jets}")
+        on = tail is not None
+        separate = n_jets > 0 and not on
+        case = (g.R_max_km is not None, use_stop, shadow, coma_on, 0 if separate else n_jets)
         w, h = g.width_px, g.height_px
         x0, y0, x1, y1 = box if box is not None else (0, 0, w, h)
-        on = tail is not None
         rate = "pixel"
-        if (tolerance is not None and coma_on and n_jets == 0 and not on
+        if (tolerance is not None and coma_on and case[4] == 0 and not on
                 and worth_it(g, r_bound_km)):
             self._reduced_samples(case, g, phase, geom_tex, tolerance, r_bound_km)
             rate = "reduced"
         if (x0, y0, x1, y1) == (0, 0, w, h):
             self._draw((*case, True, on, rate), g, phase, geom_tex, tail)
-            return
-        # Outside the box there is no surface: a variant without the geometry fetch (an
-        # RGBA32F fetch is a third of the pass on llvmpipe) covers the frame, then the
-        # fetching one redraws the box.
-        self._draw((*case, False, on, rate), g, phase, geom_tex, tail)
-        if x1 > x0 and y1 > y0:
-            self.ctx.scissor = (x0, y0, x1 - x0, y1 - y0)
-            self._draw((*case, True, on, rate), g, phase, geom_tex, tail)
-            self.ctx.scissor = None
+        else:
+            # Outside the box there is no surface: a variant without the geometry fetch (an
+            # RGBA32F fetch is a third of the pass on llvmpipe) covers the frame, then the
+            # fetching one redraws the box.
+            self._draw((*case, False, on, rate), g, phase, geom_tex, tail)
+            if x1 > x0 and y1 > y0:
+                self.ctx.scissor = (x0, y0, x1 - x0, y1 - y0)
+                self._draw((*case, True, on, rate), g, phase, geom_tex, tail)
+                self.ctx.scissor = None
+        if separate:
+            self._draw_jets(case[:4], g, phase, geom_tex, (x0, y0, x1, y1))
+
+    def _draw_jets(
+        self,
+        case: tuple,
+        g: FrameGeometry,
+        phase: PhaseFunctionSpec,
+        geom_tex: moderngl.Texture,
+        box: tuple[int, int, int, int],
+    ) -> None:
+        """Each cone's part of the column, added over its footprint (one draw per cone)."""
+        fans = [_fan_triangles(cone_footprint_px(g, k)) for k in range(g.jet_axes_C.shape[0])]
+        self._jet_vbo.write(np.concatenate(fans).astype("f4").tobytes())
+        key = (*case, 1, False, False, "jets", g.projected)
+        p = self.program(key)
+        self._set_common(p, g, phase, geom_tex)
+        p["u_image_size"].value = (float(g.width_px), float(g.height_px))
+        if "u_box" in p:
+            p["u_box"].value = box
+        ctx = self.ctx
+        ctx.enable(moderngl.BLEND)
+        ctx.blend_func = moderngl.ONE, moderngl.ONE
+        ctx.blend_equation = moderngl.FUNC_ADD
+        first = 0
+        for k, fan in enumerate(fans):
+            self._set_jets(p, g, slice(k, k + 1))
+            if g.projected:
+                for name, value in outline_uniforms(g, k).items():
+                    p[name].value = value
+            self._programs[key][1].render(moderngl.TRIANGLES, vertices=len(fan), first=first)
+            first += len(fan)
+        ctx.disable(moderngl.BLEND)
 
     def _reduced_samples(
         self,
@@ -545,20 +660,46 @@ class ComaPass:
         p = self.program(key)
         n_jets, coma_on = key[4], key[3]
         if n_jets:
-            cs = np.stack([g.jet_cos, np.sqrt((1.0 - g.jet_cos) * (1.0 + g.jet_cos))], axis=1)
-            arrays = {"u_jet_axis": g.jet_axes_C, "u_jet_cs": cs}
-            for name, value in arrays.items():
-                for suffix, dtype in (("", "f8"), ("_f", "f4")):
-                    if name + suffix in p:
-                        p[name + suffix].write(value.astype(dtype).tobytes())
+            self._set_jets(p, g, slice(0, n_jets))
+        self._set_common(p, g, phase if coma_on or tail is not None else None, geom_tex)
+        extra = {"u_step": float(HALF_STEP), "u_cells": _CELLS_UNIT,
+                 "u_cells_size": self._cells_size,
+                 "u_image_size": (float(g.width_px), float(g.height_px))}
+        for name, value in extra.items():
+            if name in p:  # the lattice / reduced variants only
+                p[name].value = value
+        if tail is not None:
+            tail.bind(p)
+        if len(key) > 7 and key[7] == "reduced":
+            n = self._cells_size[0] * self._cells_size[1]
+            self._programs[key][1].render(moderngl.TRIANGLE_STRIP, vertices=4, instances=n)
+        else:
+            self._programs[key][1].render(moderngl.TRIANGLES, vertices=3)
+
+    @staticmethod
+    def _set_jets(p: moderngl.Program, g: FrameGeometry, which: slice) -> None:
+        """The cones ``which`` (float64 and float32 copies) and the frame's float64 rays."""
+        cos = g.jet_cos[which]
+        cs = np.stack([cos, np.sqrt((1.0 - cos) * (1.0 + cos))], axis=1)
+        arrays = {"u_jet_axis": g.jet_axes_C[which], "u_jet_cs": cs}
+        for name, value in arrays.items():
+            for suffix, dtype in (("", "f8"), ("_f", "f4")):
+                if name + suffix in p:
+                    p[name + suffix].write(value.astype(dtype).tobytes())
+        if "u_jet_w" in p:
             p["u_jet_w"].value = g.jet_weight
-            doubles = {
-                "u_n_d": g.n_C_km, "u_c_d": g.c_px, "u_inv_f_d": 1.0 / np.asarray(g.f_px),
-                "u_uv_n_d": g.uv_n, "u_px_n_d": np.add(g.px_n_int, g.px_n_frac),
-            }
-            for name, value in doubles.items():
-                if name in p:  # compiled out where no ray of the frame needs them
-                    p[name].write(np.asarray(value, dtype="f8").tobytes())
+        doubles = {
+            "u_n_d": g.n_C_km, "u_c_d": g.c_px, "u_inv_f_d": 1.0 / np.asarray(g.f_px),
+            "u_uv_n_d": g.uv_n, "u_px_n_d": np.add(g.px_n_int, g.px_n_frac),
+        }
+        for name, value in doubles.items():
+            if name in p:  # compiled out where no ray of the frame needs them
+                p[name].write(np.asarray(value, dtype="f8").tobytes())
+
+    @staticmethod
+    def _set_common(p: moderngl.Program, g: FrameGeometry, phase: PhaseFunctionSpec | None,
+                    geom_tex: moderngl.Texture) -> None:
+        """The frame geometry, radii, weights, geometry texture and (given) phase."""
         set_frame_uniforms(p, g)
         values = {
             "u_R_in": g.R_inner_km,
@@ -570,27 +711,15 @@ class ComaPass:
             if name in p:
                 p[name].value = value
         geom_tex.use(1)
-        extra = {"u_step": float(HALF_STEP), "u_cells": _CELLS_UNIT,
-                 "u_cells_size": self._cells_size,
-                 "u_image_size": (float(g.width_px), float(g.height_px))}
-        for name, value in extra.items():
-            if name in p:  # the lattice / reduced variants only
-                p[name].value = value
-        if tail is not None:
-            tail.bind(p)
-        if coma_on or tail is not None:
+        if phase is not None:
             set_phase_uniforms(p, phase)
-        if len(key) > 7 and key[7] == "reduced":
-            n = self._cells_size[0] * self._cells_size[1]
-            self._programs[key][1].render(moderngl.TRIANGLE_STRIP, vertices=4, instances=n)
-        else:
-            self._programs[key][1].render(moderngl.TRIANGLES, vertices=3)
 
     def release(self) -> None:
         for prog, vao in self._programs.values():
             vao.release()
             prog.release()
         self._programs.clear()
+        self._jet_vbo.release()
         for rt in self._reduced.values():
             rt.release()
         self._reduced.clear()
@@ -598,3 +727,9 @@ class ComaPass:
             if prog is not None:
                 prog.release()
         self._cells_prog = self._interp_prog = None
+
+
+def _fan_triangles(poly: np.ndarray) -> np.ndarray:
+    """A convex polygon (n, 2) as n − 2 triangles (3(n − 2), 2) fanned from its first vertex."""
+    i = np.arange(1, len(poly) - 1)
+    return poly[np.stack([np.zeros_like(i), i, i + 1], axis=1).ravel()]
