@@ -233,18 +233,21 @@ const float TANGENT_FRACTION = 0.1;
 CONE_GLSL
 #ifdef STABLE_E
 OUTLINE_GLSL
-// The jet pass with the nucleus projected: e stable at the cone's edge in float32
+// With the nucleus projected: e stable at the cone's edge in float32
 // (renderer.gl.jet_outline), so no ray needs the float64 redo.
 void jet_setup(vec2 px, float b, vec3 d, vec3 q, vec3 c) {
-    vec3 ax = u_jet_axis_f[0];
-    vec2 cs = u_jet_cs_f[0];
     vec3 w = ray_uv1(px);
-    float e = outline_e(px, 1.0 / dot(w, w));
-    float be = dot(d, ax);
-    if (e < 0.0 && (be - cs.x) * (be + cs.x) < 0.0) {
-        g_cone[0] = vec4(f_inf(), -f_inf(), f_inf(), -f_inf());  // misses the cone
-    } else {
-        g_cone[0] = cone_intervals_e(b, dot(q, ax), be, e, cs);
+    float inv_norm2 = 1.0 / dot(w, w);
+    for (int k = 0; k < N_JETS; ++k) {
+        vec3 ax = u_jet_axis_f[k];
+        vec2 cs = u_jet_cs_f[k];
+        float e = outline_e(px, inv_norm2, k);
+        float be = dot(d, ax);
+        if (e < 0.0 && (be - cs.x) * (be + cs.x) < 0.0) {
+            g_cone[k] = vec4(f_inf(), -f_inf(), f_inf(), -f_inf());  // misses the cone
+        } else {
+            g_cone[k] = cone_intervals_e(b, dot(q, ax), be, e, cs);
+        }
     }
 }
 #else
@@ -287,6 +290,33 @@ void add_i0(float b, float inv_b, float a, float z) {
         else g_jet_i0 += i0_fin(b, inv_b, a, z);
     }
 }
+#ifdef STABLE_E
+// atan2(y, x) for y >= 0 with Cephes's reduction (as atan_ratio) by selects, not branches:
+// a cone's rays scatter over every case within one SIMD group, and llvmpipe would run
+// every branch any lane takes.
+float atan2_sel(float y, float x) {
+    float ax = abs(x);
+    bool big = y > 2.414213562373095 * ax;
+    bool mid = y > 0.4142135623730950 * ax;
+    float num = big ? -ax : (mid ? y - ax : y);
+    float den = big ? y : (mid ? y + ax : ax);
+    float t = num / den;
+    float r = (big ? HALF_PI : (mid ? QUARTER_PI : 0.0)) + t * atan_poly_over_x(t);
+    return x < 0.0 ? PI - r : r;
+}
+// I0 of [a, z] (z may be +inf), z > a: atan2(b D, b^2 + a z) / b, the form of i0_fin's
+// wide branch (its small-angle branch is the same angle: atan_ratio is relative-accurate
+// as the angle goes to 0), and atan2(b, a) / b for z = inf; b = 0 in closed form.
+void add_jet_i0(float b, float inv_b, float a, float z) {
+    if (z > a) {
+        bool open = isinf(z);
+        float D = z - a;
+        float x = open ? a : b * b + a * z;
+        float ang = atan2_sel(open ? b : b * D, x);
+        g_jet_i0 += b > 0.0 ? ang * inv_b : (open ? 1.0 / a : D / x);
+    }
+}
+#endif
 #endif
 
 // One segment [a, z]: the ambient column, and with jets the parts inside each cone (the
@@ -295,7 +325,16 @@ void add_piece(inout vec3 I, float b, float inv_b, float a, float z, float g, fl
 #ifndef JET_PASS
     add_segment(I, b, inv_b, a, z, g, dl);
 #endif
-#ifdef JETS
+#ifdef STABLE_E
+    // The one-sided cone is convex: a ray meets it in one interval, so at most one of the
+    // two is non-empty; the second is kept for float32's sake where it is not empty.
+    for (int k = 0; k < N_JETS; ++k) {
+        vec4 iv = g_cone[k];
+        if (!(iv.y > iv.x)) iv = iv.zwxy;
+        add_jet_i0(b, inv_b, max(a, iv.x), min(z, iv.y));
+        if (iv.w > iv.z) add_jet_i0(b, inv_b, max(a, iv.z), min(z, iv.w));
+    }
+#elif defined(JETS)
     if (z > a) {
         for (int k = 0; k < N_JETS; ++k) {
             vec4 iv = g_cone[k];
@@ -598,8 +637,7 @@ class ComaPass:
         for k, fan in enumerate(fans):
             self._set_jets(p, g, slice(k, k + 1))
             if g.projected:
-                for name, value in outline_uniforms(g, k).items():
-                    p[name].value = value
+                self._set_outline(p, g, [k])
             self._programs[key][1].render(moderngl.TRIANGLES, vertices=len(fan), first=first)
             first += len(fan)
         ctx.disable(moderngl.BLEND)
@@ -695,6 +733,16 @@ class ComaPass:
         for name, value in doubles.items():
             if name in p:  # compiled out where no ray of the frame needs them
                 p[name].write(np.asarray(value, dtype="f8").tobytes())
+
+    @staticmethod
+    def _set_outline(p: moderngl.Program, g: FrameGeometry, cones: list[int]) -> None:
+        for name, value in outline_uniforms(g, cones).items():
+            if name not in p:
+                continue
+            if isinstance(value, np.ndarray):
+                p[name].write(value.tobytes())
+            else:
+                p[name].value = value
 
     @staticmethod
     def _set_common(p: moderngl.Program, g: FrameGeometry, phase: PhaseFunctionSpec | None,

@@ -43,14 +43,14 @@ F64 = NDArray[np.float64]
 
 OUTLINE_GLSL = """
 // renderer.gl.jet_outline: e = u_e_scale * |w|^-2 * Q, Q from two exact-sum distances.
-uniform vec4 u_L_hi;     // (L1, L2) float32, split below into 12-bit halves
-uniform vec4 u_L_hh;
-uniform vec4 u_L_hl;
-uniform vec4 u_L_lo;     // the float32 remainders L - L_hi
-uniform vec4 u_phi;      // (phi1, phi2) high parts, then
-uniform vec4 u_phi_lo;   // low parts (xy; zw unused)
-uniform float u_e_mode;  // 0: Q = t1 t2; +-1: Q = mode (t1^2 + t2^2)
-uniform float u_e_scale; // n_z^2 [km^2]
+// Per cone k (N_JETS of them):
+uniform vec4 u_L_hi[N_JETS];  // (L1, L2) float32, split below into 12-bit halves
+uniform vec4 u_L_hh[N_JETS];
+uniform vec4 u_L_hl[N_JETS];
+uniform vec4 u_L_lo[N_JETS];  // the float32 remainders L - L_hi
+uniform vec4 u_phi[N_JETS];   // (phi1 high, phi2 high, phi1 low, phi2 low)
+uniform float u_e_mode[N_JETS];  // 0: Q = t1 t2; +-1: Q = mode (t1^2 + t2^2)
+uniform float u_e_scale;      // n_z^2 [km^2]
 void two_sum(float x, float y, out float s, out float err) {
     precise float ss = x + y;
     precise float bb = ss - x;
@@ -72,17 +72,17 @@ float line_distance(vec2 hi, vec2 hh, vec2 hl, vec2 lo, float phi, float phi_lo,
     precise float t = s2 + tail;
     return t;
 }
-// The discriminant e of this fragment's ray for the frame's one cone (jet pass).
-float outline_e(vec2 px, float inv_norm2) {
+// The discriminant e of this fragment's ray for cone k.
+float outline_e(vec2 px, float inv_norm2, int k) {
     vec2 J = px - u_px_int;               // exact: integers
     precise vec2 jt = 4097.0 * J;         // Veltkamp: jh the leading 12 bits of J
     precise vec2 jh = jt - (jt - J);
     precise vec2 jl = J - jh;
-    float t1 = line_distance(u_L_hi.xy, u_L_hh.xy, u_L_hl.xy, u_L_lo.xy, u_phi.x, u_phi_lo.x,
-                             J, jh, jl);
-    float t2 = line_distance(u_L_hi.zw, u_L_hh.zw, u_L_hl.zw, u_L_lo.zw, u_phi.y, u_phi_lo.y,
-                             J, jh, jl);
-    float Q = u_e_mode == 0.0 ? t1 * t2 : u_e_mode * (t1 * t1 + t2 * t2);
+    vec4 hi = u_L_hi[k], hh = u_L_hh[k], hl = u_L_hl[k], lo = u_L_lo[k], phi = u_phi[k];
+    float t1 = line_distance(hi.xy, hh.xy, hl.xy, lo.xy, phi.x, phi.z, J, jh, jl);
+    float t2 = line_distance(hi.zw, hh.zw, hl.zw, lo.zw, phi.y, phi.w, J, jh, jl);
+    float mode = u_e_mode[k];
+    float Q = mode == 0.0 ? t1 * t2 : mode * (t1 * t1 + t2 * t2);
     return u_e_scale * inv_norm2 * Q;
 }
 """
@@ -116,22 +116,28 @@ def _split12(x: NDArray[np.float32]) -> tuple[NDArray[np.float32], NDArray[np.fl
     return hi, x - hi
 
 
-def outline_uniforms(g: FrameGeometry, k: int) -> dict[str, object]:
-    """The ``OUTLINE_GLSL`` uniforms of jet ``k`` for frame ``g`` (projected)."""
-    L1, L2, mode = outline_form(g, k)
-    L = np.concatenate([L1, L2])
-    hi = L.astype(np.float32)
-    lo = (L - hi.astype(np.float64)).astype(np.float32)
-    hh, hl = _split12(hi)
+def outline_uniforms(g: FrameGeometry, cones: list[int]) -> dict[str, np.ndarray | float]:
+    """The ``OUTLINE_GLSL`` uniforms of the jets ``cones`` for frame ``g`` (projected):
+    float32 arrays in the shader's layout, and the scalar ``u_e_scale``."""
+    rows: dict[str, list[np.ndarray]] = {n: [] for n in ("u_L_hi", "u_L_hh", "u_L_hl",
+                                                         "u_L_lo", "u_phi", "u_e_mode")}
     frac = np.asarray(g.px_n_frac, dtype=np.float64)
-    phi = -np.array([L1 @ frac, L2 @ frac])
-    phi_hi = phi.astype(np.float32)
-    phi_lo = (phi - phi_hi.astype(np.float64)).astype(np.float32)
+    for k in cones:
+        L1, L2, mode = outline_form(g, k)
+        L = np.concatenate([L1, L2])
+        hi = L.astype(np.float32)
+        hh, hl = _split12(hi)
+        phi = -np.array([L1 @ frac, L2 @ frac])
+        phi_hi = phi.astype(np.float32)
+        phi_lo = (phi - phi_hi.astype(np.float64)).astype(np.float32)
+        rows["u_L_hi"].append(hi)
+        rows["u_L_hh"].append(hh)
+        rows["u_L_hl"].append(hl)
+        rows["u_L_lo"].append((L - hi.astype(np.float64)).astype(np.float32))
+        rows["u_phi"].append(np.concatenate([phi_hi, phi_lo]))
+        rows["u_e_mode"].append(np.array([mode], dtype=np.float32))
+    out: dict[str, np.ndarray | float] = {
+        n: np.concatenate(v).astype(np.float32) for n, v in rows.items()}
     nz = float(g.n_C_km[2])
-    return {
-        "u_L_hi": tuple(map(float, hi)), "u_L_hh": tuple(map(float, hh)),
-        "u_L_hl": tuple(map(float, hl)), "u_L_lo": tuple(map(float, lo)),
-        "u_phi": (float(phi_hi[0]), float(phi_hi[1]), 0.0, 0.0),
-        "u_phi_lo": (float(phi_lo[0]), float(phi_lo[1]), 0.0, 0.0),
-        "u_e_mode": mode, "u_e_scale": nz * nz,
-    }
+    out["u_e_scale"] = nz * nz
+    return out

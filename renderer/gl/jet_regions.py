@@ -1,0 +1,148 @@
+"""The image cut into the regions covered by each set of jet footprints, as triangles.
+
+llvmpipe runs every instruction of a fragment shader on every pixel it draws (an ``if``
+only masks lanes), so a pixel pays for each jet its shader carries. The coma pass
+therefore draws, per set S of cones, a variant carrying exactly S over the pixels whose
+footprints (:mod:`renderer.gl.jet_footprint`) are S — most of the image with none.
+
+The regions come from a sweep: the footprints, clipped to the image, are convex; between
+consecutive event heights (every vertex and every crossing of two polygons' edges) each
+polygon's left and right sides are single straight segments in a fixed left-to-right
+order, so each band splits into trapezoids, each inside a fixed set of polygons.
+Neighbouring trapezoids share their sides exactly (the same float64 end points) and
+bands meet on exactly horizontal lines, so the triangles tile the image with no gap and
+no overlap under GL's rasterisation rules (shared edges, top-left rule): every pixel is
+shaded exactly once.
+
+Assumptions and limitations: convex polygons in pixel coordinates (centres at integers;
+the image is [−½, w − ½] × [−½, h − ½]).
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["clip_to_image", "regions"]
+
+F64 = NDArray[np.float64]
+
+
+def clip_to_image(poly: F64, width: int, height: int) -> F64:
+    """Sutherland–Hodgman clip of a convex polygon (n, 2) to the image rectangle."""
+    out = np.asarray(poly, dtype=np.float64)
+    lo = (-0.5, -0.5)
+    hi = (width - 0.5, height - 0.5)
+    for axis, bound, keep_below in ((0, lo[0], False), (0, hi[0], True),
+                                    (1, lo[1], False), (1, hi[1], True)):
+        if len(out) == 0:
+            break
+        res = []
+        for i in range(len(out)):
+            p, q = out[i], out[(i + 1) % len(out)]
+            p_in = p[axis] <= bound if keep_below else p[axis] >= bound
+            q_in = q[axis] <= bound if keep_below else q[axis] >= bound
+            if p_in:
+                res.append(p)
+            if p_in != q_in:
+                t = (bound - p[axis]) / (q[axis] - p[axis])
+                x = p + t * (q - p)
+                x[axis] = bound
+                res.append(x)
+        out = np.array(res).reshape(-1, 2)
+    return out
+
+
+def _sides(poly: F64) -> tuple[list[tuple[F64, F64]], list[tuple[F64, F64]]]:
+    """A convex polygon's left and right sides as edges (a, b) with a_y < b_y."""
+    n = len(poly)
+    x, y = poly[:, 0], poly[:, 1]
+    ccw = float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)) > 0.0
+    left, right = [], []
+    for i in range(n):
+        p, q = poly[i], poly[(i + 1) % n]
+        if p[1] == q[1]:
+            continue  # horizontal: no side within a band
+        up = q[1] > p[1]
+        # Counter-clockwise (x right, y up), the interior is left of p → q: an edge going
+        # up bounds the polygon on its right.
+        (right if up == ccw else left).append((p, q) if up else (q, p))
+    return left, right
+
+
+def _x_on(a: F64, b: F64, y: float) -> float:
+    """x of edge a → b at height y, its end points exactly at theirs."""
+    if y == a[1]:
+        return float(a[0])
+    if y == b[1]:
+        return float(b[0])
+    return float(a[0] + (y - a[1]) / (b[1] - a[1]) * (b[0] - a[0]))
+
+
+def _side_at(edges: list[tuple[F64, F64]], ya: float, yb: float) -> tuple[float, float, float]:
+    """x of the side spanning the band [ya, yb] at its top, bottom and middle."""
+    ym = 0.5 * (ya + yb)
+    for a, b in edges:
+        if a[1] <= ym <= b[1]:
+            return _x_on(a, b, ya), _x_on(a, b, yb), _x_on(a, b, ym)
+    raise ValueError("band outside the polygon's span")
+
+
+def _crossings(polys: list[F64]) -> list[float]:
+    """Heights where edges of two different polygons cross."""
+    ys = []
+    for pa, pb in itertools.combinations(polys, 2):
+        for i in range(len(pa)):
+            p, r = pa[i], pa[(i + 1) % len(pa)] - pa[i]
+            for j in range(len(pb)):
+                q, s = pb[j], pb[(j + 1) % len(pb)] - pb[j]
+                den = r[0] * s[1] - r[1] * s[0]
+                if den == 0.0:
+                    continue
+                t = ((q[0] - p[0]) * s[1] - (q[1] - p[1]) * s[0]) / den
+                u = ((q[0] - p[0]) * r[1] - (q[1] - p[1]) * r[0]) / den
+                if 0.0 <= t <= 1.0 and 0.0 <= u <= 1.0:
+                    ys.append(float(p[1] + t * r[1]))
+    return ys
+
+
+def regions(polys: list[F64], width: int, height: int) -> dict[tuple[int, ...], F64]:
+    """Triangles (3n, 2) [px] per set of polygon indices (sorted tuple; () for none) that
+    tile the image: a pixel's centre lies in the triangles of the set of polygons that
+    hold it (up to the polygons' edges themselves, which the footprints' margin covers)."""
+    y0, y1 = -0.5, height - 0.5
+    x0, x1 = -0.5, width - 0.5
+    clipped = [(k, clip_to_image(p, width, height)) for k, p in enumerate(polys)]
+    clipped = [(k, p) for k, p in clipped if len(p) >= 3]
+    ys = {y0, y1}
+    for _, p in clipped:
+        ys.update(float(v) for v in p[:, 1])
+    ys.update(y for y in _crossings([p for _, p in clipped]) if y0 < y < y1)
+    levels = sorted(ys)
+    sides = [(k, p[:, 1].min(), p[:, 1].max(), *_sides(p)) for k, p in clipped]
+    tris: dict[tuple[int, ...], list[F64]] = {}
+    for ya, yb in zip(levels[:-1], levels[1:], strict=True):
+        if yb <= ya:
+            continue
+        # Every boundary line of the band: (x at top, x at bottom, x at the middle, polygon,
+        # +1 entering / -1 leaving left to right).
+        lines = [(x0, x0, x0, -1, 0), (x1, x1, x1, -1, 0)]
+        for k, pmin, pmax, left, right in sides:
+            if not (pmin <= ya and yb <= pmax):
+                continue
+            for chain, sign in ((left, 1), (right, -1)):
+                lines.append((*_side_at(chain, ya, yb), k, sign))
+        lines.sort(key=lambda ln: (ln[2], -ln[4]))
+        inside: set[int] = set()
+        for left_ln, right_ln in zip(lines[:-1], lines[1:], strict=True):
+            if left_ln[3] >= 0:
+                (inside.add if left_ln[4] > 0 else inside.discard)(left_ln[3])
+            key = tuple(sorted(inside))
+            a = (left_ln[0], ya)
+            b = (right_ln[0], ya)
+            c = (right_ln[1], yb)
+            d = (left_ln[1], yb)
+            tris.setdefault(key, []).append(np.array([a, b, c, a, c, d], dtype=np.float64))
+    return {k: np.concatenate(v) for k, v in tris.items()}
