@@ -44,6 +44,7 @@ from renderer.gl.coma_reduced import (
 from renderer.gl.glsl import COLUMN, COMMON, NUCLEUS_RAY, PHASE, RAY
 from renderer.gl.jet_footprint import cone_footprint_px
 from renderer.gl.jet_outline import OUTLINE_GLSL, outline_uniforms
+from renderer.gl.jet_regions import regions
 from renderer.gl.tail_layer import TAIL_GLSL, TailLayer
 from renderer.gl.view import FrameGeometry
 from renderer.phase import halley_marcus_table
@@ -53,6 +54,7 @@ __all__ = ["ComaPass", "FULLSCREEN_VS", "MAX_JETS", "coma_fragment_shader"]
 
 MAX_JETS = 8
 _LATTICE_UNIT, _CELLS_UNIT = 5, 6  # texture units of the reduced-rate samples
+_POLY_VBO_BYTES = 1 << 20  # the jets' footprint / region triangles: 131 072 vertices
 
 FULLSCREEN_VS = """
 #version 430
@@ -464,16 +466,21 @@ def coma_fragment_shader(
     tail the shader is the tail-free one, token for token. ``rate``: "pixel" (every pixel
     exact), "lattice" (the exact samples of :mod:`renderer.gl.coma_reduced`, at a pixel
     spacing ``u_step``) or "reduced" (as "pixel", drawn only over the cells that failed
-    their test: the vertex shader is coma_reduced's instanced cell quads), or "jets": one
+    their test: the vertex shader is coma_reduced's instanced cell quads), "jets": one
     cone's part alone (``n_jets`` 1), drawn additively over its footprint
-    (:mod:`renderer.gl.jet_footprint`; the vertex shader is ``JET_VS``).
+    (:mod:`renderer.gl.jet_footprint`), or "regions": as "pixel", drawn over the
+    triangles where exactly these ``n_jets`` cones' footprints overlap
+    (:mod:`renderer.gl.jet_regions`; both with the vertex shader ``JET_VS``).
+    ``stable_e``: the cones' discriminant from :mod:`renderer.gl.jet_outline` (the
+    nucleus projected), no float64.
     """
-    if rate not in ("pixel", "lattice", "reduced", "jets"):
-        raise ValueError(f"rate must be 'pixel', 'lattice', 'reduced' or 'jets', got {rate!r}")
+    if rate not in ("pixel", "lattice", "reduced", "jets", "regions"):
+        raise ValueError("rate must be 'pixel', 'lattice', 'reduced', 'jets' or 'regions', "
+                         f"got {rate!r}")
     if rate == "jets" and (n_jets != 1 or tail or not coma_on):
         raise ValueError("the jet pass draws one cone of the coma, without the tail")
-    if stable_e and rate != "jets":
-        raise ValueError("the stable discriminant is the jet pass's (one cone)")
+    if stable_e and (rate not in ("jets", "regions") or not n_jets):
+        raise ValueError("the stable discriminant is for the jet and region passes' cones")
     if not 0 <= n_jets <= MAX_JETS:
         raise ValueError(f"the GL coma pass renders 0 to {MAX_JETS} jets, got {n_jets}")
     flags = {"STABLE_E": stable_e, "BOUNDED": bounded, "USE_STOP": use_stop, "SHADOW": shadow,
@@ -540,18 +547,18 @@ class ComaPass:
         self._interp_prog: moderngl.Program | None = None
         self._cells_size = (1, 1)
         self._reduced: dict[tuple[int, int], ReducedTargets] = {}
-        # The footprints' fan triangles, rewritten each frame (a polygon has ≤ 40 vertices).
-        self._jet_vbo = ctx.buffer(reserve=MAX_JETS * 3 * 64 * 8, dynamic=True)
+        # The footprints' or regions' triangles [px], rewritten each frame.
+        self._poly_vbo = ctx.buffer(reserve=_POLY_VBO_BYTES, dynamic=True)
 
     def program(self, key: tuple) -> moderngl.Program:
         """The variant for (bounded, use_stop, shadow, coma_on, n_jets, geom[, tail[,
         rate]]), built once."""
         if key not in self._programs:
             rate = key[7] if len(key) > 7 else "pixel"
-            vs = {"reduced": CELLS_VS, "jets": JET_VS}.get(rate, FULLSCREEN_VS)
+            vs = {"reduced": CELLS_VS, "jets": JET_VS, "regions": JET_VS}.get(rate, FULLSCREEN_VS)
             prog = self.ctx.program(vertex_shader=vs, fragment_shader=coma_fragment_shader(*key))
-            if rate == "jets":
-                vao = self.ctx.vertex_array(prog, [(self._jet_vbo, "2f4", "in_px")])
+            if rate in ("jets", "regions"):
+                vao = self.ctx.vertex_array(prog, [(self._poly_vbo, "2f4", "in_px")])
             else:
                 vao = self.ctx.vertex_array(prog, [])
             self._programs[key] = (prog, vao)
@@ -598,6 +605,11 @@ class ComaPass:
                 and worth_it(g, r_bound_km)):
             self._reduced_samples(case, g, phase, geom_tex, tolerance, r_bound_km)
             rate = "reduced"
+        elif separate and g.projected:
+            tiles = self._region_triangles(g)
+            if tiles is not None:
+                self._draw_regions(case[:4], g, phase, geom_tex, (x0, y0, x1, y1), tiles)
+                return
         if (x0, y0, x1, y1) == (0, 0, w, h):
             self._draw((*case, True, on, rate), g, phase, geom_tex, tail)
         else:
@@ -612,6 +624,48 @@ class ComaPass:
         if separate:
             self._draw_jets(case[:4], g, phase, geom_tex, (x0, y0, x1, y1))
 
+    def _region_triangles(self, g: FrameGeometry) -> dict[tuple[int, ...], np.ndarray] | None:
+        """The image tiled by the sets of cone footprints (None: too many triangles)."""
+        polys = [cone_footprint_px(g, k) for k in range(g.jet_axes_C.shape[0])]
+        tiles = regions(polys, g.width_px, g.height_px)
+        n = sum(len(t) for t in tiles.values())
+        return tiles if n * 8 <= _POLY_VBO_BYTES else None
+
+    def _draw_regions(
+        self,
+        case: tuple,
+        g: FrameGeometry,
+        phase: PhaseFunctionSpec,
+        geom_tex: moderngl.Texture,
+        box: tuple[int, int, int, int],
+        tiles: dict[tuple[int, ...], np.ndarray],
+    ) -> None:
+        """Coma and jets per pixel, each region with the variant carrying its cones only
+        (every pixel is in exactly one region: :mod:`renderer.gl.jet_regions`)."""
+        order = sorted(tiles)
+        self._poly_vbo.write(np.concatenate([tiles[k] for k in order]).astype("f4").tobytes())
+        x0, y0, x1, y1 = box
+        full = (x0, y0, x1, y1) == (0, 0, g.width_px, g.height_px)
+        # As the per-pixel pass: without the geometry fetch outside the nucleus's box.
+        for geom, scissor in (((True, None),) if full else
+                              ((False, None), (True, (x0, y0, x1 - x0, y1 - y0)))):
+            if scissor is not None and not (x1 > x0 and y1 > y0):
+                continue
+            self.ctx.scissor = scissor
+            first = 0
+            for cones in order:
+                n = len(tiles[cones])
+                key = (*case, len(cones), geom, False, "regions", bool(cones))
+                p = self.program(key)
+                if cones:
+                    self._set_jets(p, g, list(cones))
+                    self._set_outline(p, g, list(cones))
+                self._set_common(p, g, phase, geom_tex)
+                p["u_image_size"].value = (float(g.width_px), float(g.height_px))
+                self._programs[key][1].render(moderngl.TRIANGLES, vertices=n, first=first)
+                first += n
+        self.ctx.scissor = None
+
     def _draw_jets(
         self,
         case: tuple,
@@ -622,7 +676,7 @@ class ComaPass:
     ) -> None:
         """Each cone's part of the column, added over its footprint (one draw per cone)."""
         fans = [_fan_triangles(cone_footprint_px(g, k)) for k in range(g.jet_axes_C.shape[0])]
-        self._jet_vbo.write(np.concatenate(fans).astype("f4").tobytes())
+        self._poly_vbo.write(np.concatenate(fans).astype("f4").tobytes())
         key = (*case, 1, False, False, "jets", g.projected)
         p = self.program(key)
         self._set_common(p, g, phase, geom_tex)
@@ -715,7 +769,7 @@ class ComaPass:
             self._programs[key][1].render(moderngl.TRIANGLES, vertices=3)
 
     @staticmethod
-    def _set_jets(p: moderngl.Program, g: FrameGeometry, which: slice) -> None:
+    def _set_jets(p: moderngl.Program, g: FrameGeometry, which: slice | list[int]) -> None:
         """The cones ``which`` (float64 and float32 copies) and the frame's float64 rays."""
         cos = g.jet_cos[which]
         cs = np.stack([cos, np.sqrt((1.0 - cos) * (1.0 + cos))], axis=1)
@@ -767,7 +821,7 @@ class ComaPass:
             vao.release()
             prog.release()
         self._programs.clear()
-        self._jet_vbo.release()
+        self._poly_vbo.release()
         for rt in self._reduced.values():
             rt.release()
         self._reduced.clear()
