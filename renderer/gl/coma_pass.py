@@ -655,6 +655,9 @@ class ComaPass:
             first = 0
             for cones in order:
                 n = len(tiles[cones])
+                if scissor is not None and not _meets_box(tiles[cones], box):
+                    first += n
+                    continue
                 key = (*case, len(cones), geom, False, "regions", bool(cones))
                 p = self.program(key)
                 if cones:
@@ -835,3 +838,10 @@ def _fan_triangles(poly: np.ndarray) -> np.ndarray:
     """A convex polygon (n, 2) as n − 2 triangles (3(n − 2), 2) fanned from its first vertex."""
     i = np.arange(1, len(poly) - 1)
     return poly[np.stack([np.zeros_like(i), i, i + 1], axis=1).ravel()]
+
+
+def _meets_box(tris: np.ndarray, box: tuple[int, int, int, int]) -> bool:
+    """Whether the triangles' bounding box meets the window box (x0, y0, x1, y1) [px
+    edges; triangles in pixel-centre coordinates]."""
+    lo, hi = tris.min(axis=0) + 0.5, tris.max(axis=0) + 0.5
+    return bool(lo[0] < box[2] and hi[0] > box[0] and lo[1] < box[3] and hi[1] > box[1])

@@ -54,10 +54,12 @@ def full_image_px(width: int, height: int) -> F64:
 
 
 def _perp_basis(a: F64) -> tuple[F64, F64]:
-    t = np.array([1.0, 0.0, 0.0]) if abs(a[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    e1 = np.cross(a, t)
-    e1 /= np.linalg.norm(e1)
-    return e1, np.cross(a, e1)
+    # a × x̂ or a × ŷ, written out (np.cross costs more than the rest of the footprint)
+    e1 = np.array([0.0, a[2], -a[1]]) if abs(a[0]) < 0.9 else np.array([-a[2], 0.0, a[0]])
+    e1 /= math.sqrt(float(e1 @ e1))
+    e2 = np.array([a[1] * e1[2] - a[2] * e1[1], a[2] * e1[0] - a[0] * e1[2],
+                   a[0] * e1[1] - a[1] * e1[0]])
+    return e1, e2
 
 
 def _cross2(u: F64, v: F64) -> float:

@@ -32,27 +32,24 @@ F64 = NDArray[np.float64]
 
 def clip_to_image(poly: F64, width: int, height: int) -> F64:
     """Sutherland–Hodgman clip of a convex polygon (n, 2) to the image rectangle."""
-    out = np.asarray(poly, dtype=np.float64)
-    lo = (-0.5, -0.5)
-    hi = (width - 0.5, height - 0.5)
-    for axis, bound, keep_below in ((0, lo[0], False), (0, hi[0], True),
-                                    (1, lo[1], False), (1, hi[1], True)):
-        if len(out) == 0:
-            break
-        res = []
-        for i in range(len(out)):
-            p, q = out[i], out[(i + 1) % len(out)]
+    pts = [(float(x), float(y)) for x, y in np.asarray(poly, dtype=np.float64)]
+    for axis, bound, keep_below in ((0, -0.5, False), (0, width - 0.5, True),
+                                    (1, -0.5, False), (1, height - 0.5, True)):
+        res: list[tuple[float, float]] = []
+        for i, p in enumerate(pts):
+            q = pts[(i + 1) % len(pts)]
             p_in = p[axis] <= bound if keep_below else p[axis] >= bound
             q_in = q[axis] <= bound if keep_below else q[axis] >= bound
             if p_in:
                 res.append(p)
             if p_in != q_in:
                 t = (bound - p[axis]) / (q[axis] - p[axis])
-                x = p + t * (q - p)
-                x[axis] = bound
-                res.append(x)
-        out = np.array(res).reshape(-1, 2)
-    return out
+                other = p[1 - axis] + t * (q[1 - axis] - p[1 - axis])
+                res.append((bound, other) if axis == 0 else (other, bound))
+        pts = res
+        if not pts:
+            break
+    return np.array(pts, dtype=np.float64).reshape(-1, 2)
 
 
 def _sides(poly: F64) -> tuple[list[tuple[F64, F64]], list[tuple[F64, F64]]]:
@@ -90,22 +87,21 @@ def _side_at(edges: list[tuple[F64, F64]], ya: float, yb: float) -> tuple[float,
     raise ValueError("band outside the polygon's span")
 
 
-def _crossings(polys: list[F64]) -> list[float]:
-    """Heights where edges of two different polygons cross."""
-    ys = []
+def _crossings(polys: list[F64]) -> F64:
+    """Heights where edges of two different polygons cross (vectorised per pair)."""
+    ys = [np.empty(0)]
     for pa, pb in itertools.combinations(polys, 2):
-        for i in range(len(pa)):
-            p, r = pa[i], pa[(i + 1) % len(pa)] - pa[i]
-            for j in range(len(pb)):
-                q, s = pb[j], pb[(j + 1) % len(pb)] - pb[j]
-                den = r[0] * s[1] - r[1] * s[0]
-                if den == 0.0:
-                    continue
-                t = ((q[0] - p[0]) * s[1] - (q[1] - p[1]) * s[0]) / den
-                u = ((q[0] - p[0]) * r[1] - (q[1] - p[1]) * r[0]) / den
-                if 0.0 <= t <= 1.0 and 0.0 <= u <= 1.0:
-                    ys.append(float(p[1] + t * r[1]))
-    return ys
+        p, r = pa[:, None, :], (np.roll(pa, -1, axis=0) - pa)[:, None, :]
+        q, s = pb[None, :, :], (np.roll(pb, -1, axis=0) - pb)[None, :, :]
+        den = r[..., 0] * s[..., 1] - r[..., 1] * s[..., 0]
+        qp = q - p
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (qp[..., 0] * s[..., 1] - qp[..., 1] * s[..., 0]) / den
+            u = (qp[..., 0] * r[..., 1] - qp[..., 1] * r[..., 0]) / den
+        hit = (den != 0.0) & (t >= 0.0) & (t <= 1.0) & (u >= 0.0) & (u <= 1.0)
+        t = np.where(hit, t, 0.0)
+        ys.append((p[..., 1] + t * r[..., 1])[hit])
+    return np.concatenate(ys)
 
 
 def regions(polys: list[F64], width: int, height: int) -> dict[tuple[int, ...], F64]:
@@ -119,7 +115,7 @@ def regions(polys: list[F64], width: int, height: int) -> dict[tuple[int, ...], 
     ys = {y0, y1}
     for _, p in clipped:
         ys.update(float(v) for v in p[:, 1])
-    ys.update(y for y in _crossings([p for _, p in clipped]) if y0 < y < y1)
+    ys.update(float(y) for y in _crossings([p for _, p in clipped]) if y0 < y < y1)
     levels = sorted(ys)
     sides = [(k, p[:, 1].min(), p[:, 1].max(), *_sides(p)) for k, p in clipped]
     tris: dict[tuple[int, ...], list[F64]] = {}
