@@ -643,6 +643,7 @@ class ComaPass:
         """Coma and jets per pixel, each region with the variant carrying its cones only
         (every pixel is in exactly one region: :mod:`renderer.gl.jet_regions`)."""
         order = sorted(tiles)
+        every = outline_uniforms(g, list(range(g.jet_axes_C.shape[0])))
         self._poly_vbo.write(np.concatenate([tiles[k] for k in order]).astype("f4").tobytes())
         x0, y0, x1, y1 = box
         full = (x0, y0, x1, y1) == (0, 0, g.width_px, g.height_px)
@@ -662,7 +663,7 @@ class ComaPass:
                 p = self.program(key)
                 if cones:
                     self._set_jets(p, g, list(cones))
-                    self._set_outline(p, g, list(cones))
+                    self._set_outline(p, g, list(cones), every)
                 self._set_common(p, g, phase, geom_tex)
                 p["u_image_size"].value = (float(g.width_px), float(g.height_px))
                 self._programs[key][1].render(moderngl.TRIANGLES, vertices=n, first=first)
@@ -792,8 +793,12 @@ class ComaPass:
                 p[name].write(np.asarray(value, dtype="f8").tobytes())
 
     @staticmethod
-    def _set_outline(p: moderngl.Program, g: FrameGeometry, cones: list[int]) -> None:
-        for name, value in outline_uniforms(g, cones).items():
+    def _set_outline(p: moderngl.Program, g: FrameGeometry, cones: list[int],
+                     every: dict | None = None) -> None:
+        """The outline uniforms of ``cones``, cut from ``every`` (outline_uniforms of all
+        the frame's cones, formed once a frame) where given."""
+        values = outline_uniforms(g, cones) if every is None else _pick(every, cones)
+        for name, value in values.items():
             if name not in p:
                 continue
             if isinstance(value, np.ndarray):
@@ -845,3 +850,16 @@ def _meets_box(tris: np.ndarray, box: tuple[int, int, int, int]) -> bool:
     edges; triangles in pixel-centre coordinates]."""
     lo, hi = tris.min(axis=0) + 0.5, tris.max(axis=0) + 0.5
     return bool(lo[0] < box[2] and hi[0] > box[0] and lo[1] < box[3] and hi[1] > box[1])
+
+
+def _pick(every: dict, cones: list[int]) -> dict:
+    """The per-cone rows of ``cones`` from outline_uniforms of all cones (arrays hold
+    ``len // m`` floats per cone; scalars are shared)."""
+    m = len(every["u_e_mode"])
+    out = {}
+    for name, value in every.items():
+        if isinstance(value, np.ndarray):
+            out[name] = value.reshape(m, -1)[cones].ravel()
+        else:
+            out[name] = value
+    return out

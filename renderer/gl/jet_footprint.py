@@ -34,7 +34,6 @@ import math
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import ConvexHull
 
 from renderer.gl.view import FrameGeometry
 
@@ -53,33 +52,36 @@ def full_image_px(width: int, height: int) -> F64:
                      [width - 0.5 + m, height - 0.5 + m], [-m - 0.5, height - 0.5 + m]])
 
 
-def _perp_basis(a: F64) -> tuple[F64, F64]:
-    # a × x̂ or a × ŷ, written out (np.cross costs more than the rest of the footprint)
-    e1 = np.array([0.0, a[2], -a[1]]) if abs(a[0]) < 0.9 else np.array([-a[2], 0.0, a[0]])
-    e1 /= math.sqrt(float(e1 @ e1))
-    e2 = np.array([a[1] * e1[2] - a[2] * e1[1], a[2] * e1[0] - a[0] * e1[2],
-                   a[0] * e1[1] - a[1] * e1[0]])
+def _perp_basis(a: tuple[float, float, float]) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """Two unit vectors completing the unit ``a`` to an orthonormal frame."""
+    ax, ay, az = a
+    # a × x̂ or a × ŷ, whichever is far from zero
+    e = (0.0, az, -ay) if abs(ax) < 0.9 else (-az, 0.0, ax)
+    n = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+    e1 = (e[0] / n, e[1] / n, e[2] / n)
+    e2 = (ay * e1[2] - az * e1[1], az * e1[0] - ax * e1[2], ax * e1[1] - ay * e1[0])
     return e1, e2
 
 
-def _cross2(u: F64, v: F64) -> float:
-    return float(u[0] * v[1] - u[1] * v[0])
+def _cross2(u: tuple[float, float], v: tuple[float, float]) -> float:
+    return u[0] * v[1] - u[1] * v[0]
 
 
-def _sector(m: F64, A: F64, B: F64) -> tuple[float, float] | None:
+def _sector(m: tuple[float, float], A: tuple[float, float],
+            B: tuple[float, float]) -> tuple[float, float] | None:
     """(start angle, sweep) [rad] of the cone over the filled ellipse m + A cos + B sin,
     or None where that cone is (or may be) the whole plane."""
     P, Q, R = _cross2(A, m), _cross2(m, B), _cross2(A, B)
     rho = math.hypot(P, Q)
-    scale = (np.linalg.norm(m) + np.linalg.norm(A) + np.linalg.norm(B)) ** 2
+    scale = (math.hypot(*m) + math.hypot(*A) + math.hypot(*B)) ** 2
     if not rho > abs(R) + _DEGENERATE * scale:
         return None  # the origin on or inside the ellipse (or a degenerate ellipse)
     phi0 = math.atan2(P, Q)
     dphi = math.acos(max(-1.0, min(1.0, -R / rho)))
     ends = []
     for phi in (phi0 - dphi, phi0 + dphi):
-        w = m + A * math.cos(phi) + B * math.sin(phi)
-        ends.append(math.atan2(w[1], w[0]))
+        cp, sp = math.cos(phi), math.sin(phi)
+        ends.append(math.atan2(m[1] + A[1] * cp + B[1] * sp, m[0] + A[0] * cp + B[0] * sp))
     mid = math.atan2(m[1], m[0])
     # The sector is the arc between the two tangent directions that holds the centre m.
     lo, hi = ends
@@ -94,36 +96,57 @@ def _sector(m: F64, A: F64, B: F64) -> tuple[float, float] | None:
 def cone_footprint_px(g: FrameGeometry, k: int) -> F64:
     """Jet ``k``'s footprint: a convex polygon (n, 2) in pixel coordinates (centres at
     integers, as the coma pass's rays) holding every pixel whose ray meets the cone in
-    front of the camera; the whole image where no smaller one is proven."""
+    front of the camera; the whole image where no smaller one is proven.
+
+    Plain floats rather than numpy: a frame forms one per jet, and numpy's per-call cost
+    on 2- and 3-vectors is most of the time."""
     w, h = g.width_px, g.height_px
-    n = np.asarray(g.n_C_km, dtype=np.float64)
-    if not (g.projected and g.in_front and n[2] > 0.0):
+    nx, ny, nz = (float(v) for v in g.n_C_km)
+    if not (g.projected and g.in_front and nz > 0.0):
         return full_image_px(w, h)
-    a = np.asarray(g.jet_axes_C[k], dtype=np.float64)
-    a = a / np.linalg.norm(a)
+    ax, ay, az = (float(v) for v in g.jet_axes_C[k])
+    na = math.sqrt(ax * ax + ay * ay + az * az)
+    a = (ax / na, ay / na, az / na)
     c = float(g.jet_cos[k])
     s = math.sqrt((1.0 - c) * (1.0 + c))
-    p0 = n[:2] / n[2]
-    M = np.array([[1.0, 0.0, -p0[0]], [0.0, 1.0, -p0[1]]])
-    f = np.asarray(g.f_px, dtype=np.float64)
+    u0, v0 = nx / nz, ny / nz
+    fx, fy = (float(v) for v in g.f_px)
     e1, e2 = _perp_basis(a)
-    # In pixel units (diag(f) keeps the sector a sector): the ellipse's centre and axes.
-    m, A, B = (f * (M @ v) for v in (c * a, s * e1, s * e2))
-    sec = _sector(m, A, B)
+
+    def image(v: tuple[float, ...], scale: float) -> tuple[float, float]:
+        # diag(f) M v, M = [[1, 0, -u0], [0, 1, -v0]]: in pixels (diag(f) keeps a sector one)
+        return fx * scale * (v[0] - u0 * v[2]), fy * scale * (v[1] - v0 * v[2])
+
+    sec = _sector(image(a, c), image(e1, s), image(e2, s))
     if sec is None:
         return full_image_px(w, h)
     lo, sweep = sec
-    apex = np.asarray(g.c_px, dtype=np.float64) + f * p0
-    corners = full_image_px(w, h)
-    reach = float(np.max(np.linalg.norm(corners - apex, axis=1)))
+    cx, cy = (float(v) for v in g.c_px)
+    apex = (cx + fx * u0, cy + fy * v0)
+    reach = max(math.hypot(x - apex[0], y - apex[1]) for x, y in full_image_px(w, h))
     reach /= math.cos(0.5 * sweep / _FAN_STEPS)  # each chord clears the image
-    angles = lo + sweep * np.linspace(0.0, 1.0, _FAN_STEPS + 1)
-    fan = np.vstack([apex, apex + reach * np.stack([np.cos(angles), np.sin(angles)], axis=1)])
-    offsets = MARGIN_PX * np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
-    pts = (fan[:, None, :] + offsets[None, :, :]).reshape(-1, 2)
-    return _convex_hull(pts)
+    fan = [apex] + [(apex[0] + reach * math.cos(lo + sweep * i / _FAN_STEPS),
+                     apex[1] + reach * math.sin(lo + sweep * i / _FAN_STEPS))
+                    for i in range(_FAN_STEPS + 1)]
+    r = MARGIN_PX
+    pts = [(x + dx, y + dy) for x, y in fan for dx, dy in ((-r, -r), (r, -r), (r, r), (-r, r))]
+    return np.array(_convex_hull(pts), dtype=np.float64)
 
 
-def _convex_hull(pts: F64) -> F64:
-    """The hull's vertices, counter-clockwise (scipy's 2-D order)."""
-    return pts[ConvexHull(pts).vertices]
+def _convex_hull(pts: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """Andrew's monotone chain, counter-clockwise (x right, y up), collinear points
+    dropped. Hand-written for the same reason as above: scipy's Qhull call costs more than
+    the 40 points it is given."""
+    p = sorted(set(pts))
+
+    def half(seq: list[tuple[float, float]]) -> list[tuple[float, float]]:
+        out: list[tuple[float, float]] = []
+        for q in seq:
+            while len(out) >= 2 and ((out[-1][0] - out[-2][0]) * (q[1] - out[-2][1])
+                                     - (out[-1][1] - out[-2][1]) * (q[0] - out[-2][0])) <= 0.0:
+                out.pop()
+            out.append(q)
+        return out
+
+    lower, upper = half(p), half(p[::-1])
+    return lower[:-1] + upper[:-1]

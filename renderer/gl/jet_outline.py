@@ -94,8 +94,14 @@ def outline_form(g: FrameGeometry, k: int) -> tuple[F64, F64, float]:
     kv = J.T @ a
     F = np.diag(1.0 / np.asarray(g.f_px, dtype=np.float64))
     H = F @ (s2 * (J.T @ J) - np.outer(kv, kv)) @ F
-    lam, vec = np.linalg.eigh(H)  # ascending: lam[0] <= lam[1]
-    u, v = vec[:, 1], vec[:, 0]
+    # The symmetric 2 × 2 eigenproblem in closed form (np.linalg.eigh's overhead is most
+    # of a frame's jet set-up): λ = m ± r, the larger one's vector at angle ψ.
+    h11, h12, h22 = float(H[0, 0]), float(H[0, 1]), float(H[1, 1])
+    mid, r = 0.5 * (h11 + h22), math.hypot(0.5 * (h11 - h22), h12)
+    lam = (mid - r, mid + r)
+    psi = 0.5 * math.atan2(2.0 * h12, h11 - h22)
+    u = np.array([math.cos(psi), math.sin(psi)])
+    v = np.array([-u[1], u[0]])
     if lam[1] > 0.0 > lam[0]:
         r1, r2 = math.sqrt(lam[1]), math.sqrt(-lam[0])
         return r1 * u + r2 * v, r1 * u - r2 * v, 0.0

@@ -52,11 +52,11 @@ def clip_to_image(poly: F64, width: int, height: int) -> F64:
     return np.array(pts, dtype=np.float64).reshape(-1, 2)
 
 
-def _sides(poly: F64) -> tuple[list[tuple[F64, F64]], list[tuple[F64, F64]]]:
+def _sides(poly: list[tuple[float, float]]) -> tuple[list, list]:
     """A convex polygon's left and right sides as edges (a, b) with a_y < b_y."""
     n = len(poly)
-    x, y = poly[:, 0], poly[:, 1]
-    ccw = float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)) > 0.0
+    ccw = sum(poly[i][0] * poly[(i + 1) % n][1] - poly[(i + 1) % n][0] * poly[i][1]
+              for i in range(n)) > 0.0
     left, right = [], []
     for i in range(n):
         p, q = poly[i], poly[(i + 1) % n]
@@ -69,7 +69,7 @@ def _sides(poly: F64) -> tuple[list[tuple[F64, F64]], list[tuple[F64, F64]]]:
     return left, right
 
 
-def _x_on(a: F64, b: F64, y: float) -> float:
+def _x_on(a: tuple[float, float], b: tuple[float, float], y: float) -> float:
     """x of edge a → b at height y, its end points exactly at theirs."""
     if y == a[1]:
         return float(a[0])
@@ -78,7 +78,7 @@ def _x_on(a: F64, b: F64, y: float) -> float:
     return float(a[0] + (y - a[1]) / (b[1] - a[1]) * (b[0] - a[0]))
 
 
-def _side_at(edges: list[tuple[F64, F64]], ya: float, yb: float) -> tuple[float, float, float]:
+def _side_at(edges: list, ya: float, yb: float) -> tuple[float, float, float]:
     """x of the side spanning the band [ya, yb] at its top, bottom and middle."""
     ym = 0.5 * (ya + yb)
     for a, b in edges:
@@ -117,8 +117,10 @@ def regions(polys: list[F64], width: int, height: int) -> dict[tuple[int, ...], 
         ys.update(float(v) for v in p[:, 1])
     ys.update(float(y) for y in _crossings([p for _, p in clipped]) if y0 < y < y1)
     levels = sorted(ys)
-    sides = [(k, p[:, 1].min(), p[:, 1].max(), *_sides(p)) for k, p in clipped]
-    tris: dict[tuple[int, ...], list[F64]] = {}
+    # Plain floats from here: a frame sweeps a few dozen bands, numpy per item costs more.
+    sides = [(k, float(p[:, 1].min()), float(p[:, 1].max()),
+              *_sides([(float(x), float(y)) for x, y in p])) for k, p in clipped]
+    tris: dict[tuple[int, ...], list[float]] = {}
     for ya, yb in zip(levels[:-1], levels[1:], strict=True):
         if yb <= ya:
             continue
@@ -136,9 +138,10 @@ def regions(polys: list[F64], width: int, height: int) -> dict[tuple[int, ...], 
             if left_ln[3] >= 0:
                 (inside.add if left_ln[4] > 0 else inside.discard)(left_ln[3])
             key = tuple(sorted(inside))
-            a = (left_ln[0], ya)
-            b = (right_ln[0], ya)
-            c = (right_ln[1], yb)
-            d = (left_ln[1], yb)
-            tris.setdefault(key, []).append(np.array([a, b, c, a, c, d], dtype=np.float64))
-    return {k: np.concatenate(v) for k, v in tris.items()}
+            xa, xb, xc, xd = left_ln[0], right_ln[0], right_ln[1], left_ln[1]
+            if xa == xb and xc == xd:
+                continue  # no width: nothing to draw
+            # (a, b, c) and (a, c, d) of the trapezoid a b (top) c d (bottom)
+            tris.setdefault(key, []).extend(
+                (xa, ya, xb, ya, xc, yb, xa, ya, xc, yb, xd, yb))
+    return {k: np.array(v, dtype=np.float64).reshape(-1, 2) for k, v in tris.items()}
