@@ -88,6 +88,16 @@ def cases() -> list[tuple[str, Scene]]:
     out.append(("jets with the shadow",
                 jet_scene(CameraPose.looking_at((800.0, -300.0, 200.0)), MULTI, q_PN=Q_ROT,
                           effects=dataclasses.replace(FX, shadow=True))))
+    # The nucleus 90 deg off the boresight: not projected (renderer.gl.view), so the cones
+    # take the float64 redo near their edges instead of the outline form.
+    out.append(("nucleus beside the camera (not projected)",
+                jet_scene(CameraPose.looking_at(tuple(300.0 * A), tuple(300.0 * A + 100.0 * SIDE)),
+                          [SRC])))
+    # Five cones whose footprints overlap: regions carrying two and more cones.
+    five = MULTI + (JetSource(lat_deg=10.0, lon_deg=20.0, half_angle_deg=30.0),
+                    JetSource(lat_deg=-5.0, lon_deg=340.0, half_angle_deg=12.0))
+    out.append(("five overlapping jets",
+                jet_scene(CameraPose.looking_at((900.0, 100.0, -150.0)), five)))
     return out
 
 
@@ -145,6 +155,25 @@ def test_jets_end_at_the_ellipsoid_surface(gl_renderer: GLRenderer) -> None:  # 
     t0 = d_N @ pose.r_C
     s_stop = np.where(frame.nucleus_mask.ravel(), frame.x_hit_km.ravel() - t0, np.inf)
     assert max_rel_err(frame.radiance, reference(scene, s_stop)) <= REL_TOL
+
+
+def test_reduced_rate_coma_with_jets(gl_renderer: GLRenderer) -> None:  # noqa: F811 (fixture from gl_fixtures)
+    """Validation Test Description: with ``coma_per_pixel`` off and a tolerance of 1e-4 of
+    the peak, a frame with three jets (the benchmark's scene at 1000 km, 256²) — the coma
+    at a reduced rate, the jets added exactly over their footprints — differs from the
+    per-pixel frame by at most the tolerance everywhere, and still shows the jets (more
+    than 1 % over the jet-free reduced frame somewhere)."""
+    nuc = Nucleus(shape="ellipsoid", semi_axes_km=(3.0, 2.0, 1.5), radius_km=1.4)
+    scene = jet_scene(CameraPose.looking_at((1000.0, 50.0, 20.0)), MULTI, nucleus=nuc,
+                      camera=NAVCAM.with_size(256, 256))
+    full = gl_renderer.render(scene, read_geometry=False).radiance.astype(np.float64)
+    tol = 1e-4 * float(full.max())
+    reduced = dataclasses.replace(scene, effects=dataclasses.replace(FX, coma_per_pixel=False))
+    got = gl_renderer.render(reduced, read_geometry=False, coma_tolerance=tol).radiance
+    assert float(np.max(np.abs(got - full))) <= tol
+    plain = dataclasses.replace(reduced, effects=dataclasses.replace(reduced.effects, jets=False))
+    base = gl_renderer.render(plain, read_geometry=False, coma_tolerance=tol).radiance
+    assert np.max(got / np.maximum(base, 1e-30)) > 1.01
 
 
 def test_too_many_jets_is_refused(gl_renderer: GLRenderer) -> None:  # noqa: F811 (fixture from gl_fixtures)
