@@ -496,6 +496,26 @@ def coma_fragment_shader(
             + main)
 
 
+def _frame_values(g: FrameGeometry) -> dict[str, object]:
+    """The frame geometry's and the coma's scalar uniforms (set_frame_uniforms's and the
+    coma pass's radii, weights and geometry texture unit)."""
+    return {
+        "u_c": g.c_px,
+        "u_f": g.f_px,
+        "u_inv_f": (1.0 / g.f_px[0], 1.0 / g.f_px[1]),
+        "u_n": tuple(float(v) for v in g.n_C_km),
+        "u_s": tuple(float(v) for v in g.s_C),
+        "u_projected": int(g.projected),
+        "u_uv_n": g.uv_n,
+        "u_px_int": g.px_n_int,
+        "u_px_frac": g.px_n_frac,
+        "u_R_in": g.R_inner_km,
+        "u_R_max": g.R_max_km if g.R_max_km is not None else -1.0,
+        "u_w": g.weights,
+        "u_geom": 1,
+    }
+
+
 def set_frame_uniforms(prog: moderngl.Program, g: FrameGeometry) -> None:
     """Upload the frame geometry (float64 → float32) to any program that uses it."""
     values = {
@@ -547,6 +567,7 @@ class ComaPass:
         self._interp_prog: moderngl.Program | None = None
         self._cells_size = (1, 1)
         self._reduced: dict[tuple[int, int], ReducedTargets] = {}
+        self._phase_of: dict[int, PhaseFunctionSpec] = {}  # program id → phase uploaded
         # The footprints' or regions' triangles [px], rewritten each frame.
         self._poly_vbo = ctx.buffer(reserve=_POLY_VBO_BYTES, dynamic=True)
 
@@ -643,7 +664,18 @@ class ComaPass:
         """Coma and jets per pixel, each region with the variant carrying its cones only
         (every pixel is in exactly one region: :mod:`renderer.gl.jet_regions`)."""
         order = sorted(tiles)
-        every = outline_uniforms(g, list(range(g.jet_axes_C.shape[0])))
+        m = g.jet_axes_C.shape[0]
+        # Formed once a frame and cut per region: a dozen draws' uniforms would otherwise
+        # cost more CPU than the jets' shading saves.
+        per_cone = {**outline_uniforms(g, list(range(m))),
+                    "u_jet_axis_f": g.jet_axes_C.astype("f4").ravel(),
+                    "u_jet_cs_f": np.stack([g.jet_cos, np.sqrt((1.0 - g.jet_cos)
+                                                               * (1.0 + g.jet_cos))],
+                                           axis=1).astype("f4").ravel()}
+        common = _frame_values(g)
+        common["u_jet_w"] = g.jet_weight
+        common["u_image_size"] = (float(g.width_px), float(g.height_px))
+        geom_tex.use(1)
         self._poly_vbo.write(np.concatenate([tiles[k] for k in order]).astype("f4").tobytes())
         x0, y0, x1, y1 = box
         full = (x0, y0, x1, y1) == (0, 0, g.width_px, g.height_px)
@@ -661,11 +693,19 @@ class ComaPass:
                     continue
                 key = (*case, len(cones), geom, False, "regions", bool(cones))
                 p = self.program(key)
+                for name, value in common.items():
+                    if name in p:
+                        p[name].value = value
                 if cones:
-                    self._set_jets(p, g, list(cones))
-                    self._set_outline(p, g, list(cones), every)
-                self._set_common(p, g, phase, geom_tex)
-                p["u_image_size"].value = (float(g.width_px), float(g.height_px))
+                    for name, value in _pick(per_cone, list(cones), m).items():
+                        if name in p:
+                            if isinstance(value, np.ndarray):
+                                p[name].write(value.tobytes())
+                            else:
+                                p[name].value = value
+                if self._phase_of.get(id(p)) != phase:  # the table is the same every frame
+                    set_phase_uniforms(p, phase)
+                    self._phase_of[id(p)] = phase
                 self._programs[key][1].render(moderngl.TRIANGLES, vertices=n, first=first)
                 first += n
         self.ctx.scissor = None
@@ -797,7 +837,8 @@ class ComaPass:
                      every: dict | None = None) -> None:
         """The outline uniforms of ``cones``, cut from ``every`` (outline_uniforms of all
         the frame's cones, formed once a frame) where given."""
-        values = outline_uniforms(g, cones) if every is None else _pick(every, cones)
+        values = (outline_uniforms(g, cones) if every is None
+                  else _pick(every, cones, g.jet_axes_C.shape[0]))
         for name, value in values.items():
             if name not in p:
                 continue
@@ -829,6 +870,7 @@ class ComaPass:
             vao.release()
             prog.release()
         self._programs.clear()
+        self._phase_of.clear()
         self._poly_vbo.release()
         for rt in self._reduced.values():
             rt.release()
@@ -852,10 +894,9 @@ def _meets_box(tris: np.ndarray, box: tuple[int, int, int, int]) -> bool:
     return bool(lo[0] < box[2] and hi[0] > box[0] and lo[1] < box[3] and hi[1] > box[1])
 
 
-def _pick(every: dict, cones: list[int]) -> dict:
-    """The per-cone rows of ``cones`` from outline_uniforms of all cones (arrays hold
-    ``len // m`` floats per cone; scalars are shared)."""
-    m = len(every["u_e_mode"])
+def _pick(every: dict, cones: list[int], m: int) -> dict:
+    """The per-cone rows of ``cones`` from per-cone uniforms of all ``m`` cones (arrays
+    hold ``len // m`` floats per cone; scalars are shared)."""
     out = {}
     for name, value in every.items():
         if isinstance(value, np.ndarray):
