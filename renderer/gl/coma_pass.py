@@ -676,21 +676,29 @@ class ComaPass:
         common["u_jet_w"] = g.jet_weight
         common["u_image_size"] = (float(g.width_px), float(g.height_px))
         geom_tex.use(1)
-        self._poly_vbo.write(np.concatenate([tiles[k] for k in order]).astype("f4").tobytes())
         x0, y0, x1, y1 = box
         full = (x0, y0, x1, y1) == (0, 0, g.width_px, g.height_px)
-        # As the per-pixel pass: without the geometry fetch outside the nucleus's box.
-        for geom, scissor in (((True, None),) if full else
-                              ((False, None), (True, (x0, y0, x1 - x0, y1 - y0)))):
+        # As the per-pixel pass: without the geometry fetch outside the nucleus's box, then
+        # the box redrawn with it — there in one draw carrying every cone whose region
+        # meets the box (a cone whose footprint misses a pixel adds exactly nothing to it,
+        # and the box is a few pixels; a draw per region would cost more than they do).
+        in_box = sorted({k for c in order if _meets_box(tiles[c], box) for k in c})
+        w, h = float(g.width_px), float(g.height_px)
+        rect = np.array([[-0.5, -0.5], [w - 0.5, -0.5], [w - 0.5, h - 0.5],
+                         [-0.5, -0.5], [w - 0.5, h - 0.5], [-0.5, h - 0.5]])
+        tiles = {**tiles, "box": rect}
+        order = [*order, "box"]
+        passes = [(True, None, order[:-1])] if full else [
+            (False, None, order[:-1]), (True, (x0, y0, x1 - x0, y1 - y0), ["box"])]
+        self._poly_vbo.write(np.concatenate([tiles[k] for k in order]).astype("f4").tobytes())
+        offsets = dict(zip(order, np.cumsum([0] + [len(tiles[k]) for k in order]), strict=False))
+        for geom, scissor, draws in passes:
             if scissor is not None and not (x1 > x0 and y1 > y0):
                 continue
             self.ctx.scissor = scissor
-            first = 0
-            for cones in order:
-                n = len(tiles[cones])
-                if scissor is not None and not _meets_box(tiles[cones], box):
-                    first += n
-                    continue
+            for region in draws:
+                n, first = len(tiles[region]), int(offsets[region])
+                cones = tuple(in_box) if region == "box" else region
                 key = (*case, len(cones), geom, False, "regions", bool(cones))
                 p = self.program(key)
                 for name, value in common.items():
@@ -707,7 +715,6 @@ class ComaPass:
                     set_phase_uniforms(p, phase)
                     self._phase_of[id(p)] = phase
                 self._programs[key][1].render(moderngl.TRIANGLES, vertices=n, first=first)
-                first += n
         self.ctx.scissor = None
 
     def _draw_jets(
