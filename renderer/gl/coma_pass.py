@@ -329,12 +329,13 @@ void add_piece(inout vec3 I, float b, float inv_b, float a, float z, float g, fl
 #endif
 #ifdef STABLE_E
     // The one-sided cone is convex: a ray meets it in one interval, so at most one of the
-    // two is non-empty; the second is kept for float32's sake where it is not empty.
+    // two is non-empty (llvmpipe runs an if's body for every lane: one I0, not two).
     for (int k = 0; k < N_JETS; ++k) {
         vec4 iv = g_cone[k];
-        if (!(iv.y > iv.x)) iv = iv.zwxy;
+        // The longer of the two: where float32 leaves both non-empty, the other is a
+        // sliver of ~1e-7 of its distance (I0 ~1e-7 / b, below 1e-8 of the column).
+        if (!(iv.y - iv.x >= iv.w - iv.z)) iv = iv.zwxy;
         add_jet_i0(b, inv_b, max(a, iv.x), min(z, iv.y));
-        if (iv.w > iv.z) add_jet_i0(b, inv_b, max(a, iv.z), min(z, iv.w));
     }
 #elif defined(JETS)
     if (z > a) {
@@ -393,13 +394,12 @@ void coma_exact(vec4 geom) {
     vec3 I = vec3(0.0);
 #ifdef USE_STOP
     if (geom.z > 0.5) xz = min(xz, geom.x);
-    if (b < u_R_in) {
-        float h_in = sqrt((u_R_in - b) * (u_R_in + b));
-        add_lit(I, b, inv_b, xa, min(xz, -h_in), g, dl, has_sh, c1, c2);
-        add_lit(I, b, inv_b, max(xa, h_in), xz, g, dl, has_sh, c1, c2);
-    } else {
-        add_lit(I, b, inv_b, xa, xz, g, dl, has_sh, c1, c2);
-    }
+    // Through the inner sphere: the parts before and after it; else one part (the second
+    // empty). Selects, not an if/else: llvmpipe would run both sides' segments.
+    bool through = b < u_R_in;
+    float h_in = through ? sqrt((u_R_in - b) * (u_R_in + b)) : 0.0;
+    add_lit(I, b, inv_b, xa, through ? min(xz, -h_in) : xz, g, dl, has_sh, c1, c2);
+    add_lit(I, b, inv_b, through ? max(xa, h_in) : f_inf(), xz, g, dl, has_sh, c1, c2);
 #else
     if (b < u_R_in) {
         float h_in = sqrt((u_R_in - b) * (u_R_in + b));
