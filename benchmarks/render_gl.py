@@ -10,6 +10,9 @@ the cores free, bounds the frame rate), and the frame rate with three jets and w
 rate within 1e-4 of the frame's peak (renderer.gl.coma_reduced) — the plain and 67P frame
 rates again. Writes benchmarks/results/render_gl.json.
 
+``--only-key-rows`` measures just those rows (old vs new with ``--old-tree``), ``--out``
+sends the JSON elsewhere than benchmarks/results/render_gl.json.
+
 ``--old-tree PATH`` (e.g. ``git archive main | tar -x -C PATH``): the three key rows
 (``fps_1024``, ``fps_1024_jets3``, ``fps_1024_67p_shadowed``, with the process CPU time per
 frame) are also measured with that tree's code, in subprocesses alternating with this
@@ -158,6 +161,10 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--old-tree", type=Path, help="a checkout of the old code (old_vs_new)")
     ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--only-key-rows", action="store_true",
+                    help="only the key rows (with --old-tree: old vs new), nothing else")
+    ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "render_gl.json",
+                    help="where the JSON goes")
     ap.add_argument("--code-root", type=Path, help=argparse.SUPPRESS)
     ap.add_argument("--key-rows-json", type=Path, help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -165,6 +172,12 @@ def main() -> None:
         args.key_rows_json.write_text(json.dumps(key_rows()))
         return
     compare = old_vs_new(args.old_tree, args.rounds) if args.old_tree else None
+    if args.only_key_rows:
+        result = compare if compare is not None else {**key_rows(),
+                                                      "load_average_1min": os.getloadavg()[0]}
+        print(json.dumps(result, indent=2))
+        args.out.write_text(json.dumps(result, indent=2) + "\n")
+        return
     rng = np.random.default_rng(3)
     renderer = GLRenderer()
     result: dict[str, float] = {}
@@ -227,8 +240,7 @@ def main() -> None:
         for k in compare["new"]:
             print(f"  {k:28s} old {compare['old'][k]:8.2f}  new {compare['new'][k]:8.2f}  "
                   f"speed-up {compare['speedup_new_over_old'][k]:5.2f}×")
-    out = ROOT / "benchmarks" / "results" / "render_gl.json"
-    out.write_text(json.dumps(result, indent=2) + "\n")
+    args.out.write_text(json.dumps(result, indent=2) + "\n")
 
 
 if __name__ == "__main__":

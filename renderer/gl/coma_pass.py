@@ -9,22 +9,29 @@ collapses exactly onto three weights W0..W2 (:func:`renderer.coma_model.bin_weig
 because I0, I1, I2 do not depend on the bin, so any number of bins costs one evaluation.
 
 Jets (:mod:`renderer.jets`) add strength · W0 · I0 over each segment's parts inside each
-cone; the cone geometry is float64 in the shader (see the shader's comment), the rest
-float32.
+cone. A pixel pays only for the cones whose image can reach it: each cone's footprint is
+proven on the CPU (:mod:`renderer.gl.jet_footprint`), the image is cut into the regions
+of each set of footprints (:mod:`renderer.gl.jet_regions`) and every region is drawn
+with the variant carrying exactly its cones (most of a frame carries none). With the
+nucleus projected the cone's discriminant is formed in float32 stably at the cone's
+apparent edge (:mod:`renderer.gl.jet_outline`); otherwise the cones are redone in float64
+near their edges. At a reduced coma rate the jets are added exactly, one additive pass
+per cone over its footprint; with the tail they stay inside the one coma pass (the clamp
+at ≥ 0 takes the sum).
 
 The dust tail (``effects.tail``, :mod:`renderer.gl.tail_layer`) is added to the coma's
 column in the ``TAIL`` variant, the sum clamped at ≥ 0 as in the float64 reference.
 
 One program per frame case (outer radius or not, surface stop or not, shadow, jet count,
-tail), compiled on first use: llvmpipe executes both sides of any branch its SIMD lanes disagree
-on, and skips a block no lane takes, so each case's shader carries only its own code and
-keeps its branches coherent across the frame.
+tail), compiled on first use: llvmpipe (Mesa 22.3, measured) runs the body of every
+``if`` for every SIMD lane, taken or not (it only masks), so each case's shader carries
+only its own code, and within a shader selects beat branches.
 
-Assumptions and limitations: float32 except the cone geometry (measured ≤ 1e-5 relative
-against the float64 reference over the hard-case suite, tests/test_gl_coma.py and
-tests/test_gl_jets.py); the shadow is that of the inner sphere, as in the reference; at
-most ``MAX_JETS`` jets; fp64 in GLSL is core since 4.0 but slow on consumer GPUs (only the
-jets use it).
+Assumptions and limitations: float32 except the cone geometry of frames whose nucleus is
+not projected (measured ≤ 1e-5 relative against the float64 reference over the hard-case
+suite, tests/test_gl_coma.py and tests/test_gl_jets.py); the shadow is that of the inner
+sphere, as in the reference; at most ``MAX_JETS`` jets; fp64 in GLSL is core since 4.0 but
+slow on consumer GPUs (only those jets use it).
 """
 
 from __future__ import annotations
@@ -607,10 +614,10 @@ class ComaPass:
         (:mod:`renderer.gl.coma_reduced`; ``r_bound_km`` the nucleus's bounding radius),
         except with the tail, which takes every pixel, and where the nucleus's exact zone
         covers most of the image (``coma_reduced.worth_it``); None: every pixel. Jets are
-        exact per pixel either way: without the tail, added after the jet-free coma by one
-        additive pass per cone over its footprint (most rays miss every cone and pay
-        nothing for them); with the tail, inside the coma pass (the clamp at ≥ 0 takes the
-        sum).
+        exact per pixel either way: per pixel with the nucleus projected, drawn region by
+        region of overlapping footprints, each pixel carrying only its cones' code; at the
+        reduced rate, added after the jet-free coma by one additive pass per cone over its
+        footprint; with the tail or the nucleus not projected, inside the one coma pass.
         """
         coma_on = coma_on and any(w != 0.0 for w in g.weights)
         n_jets = g.jet_axes_C.shape[0] if coma_on else 0
