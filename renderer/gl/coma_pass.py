@@ -118,13 +118,15 @@ V4 cone_intervals_e(T b, T al, T be, T e, V2 cs) {
         if (C > T(0) || (C == T(0) && A >= T(0))) iv = V4(-INF, INF, INF, -INF);
     } else {
         T r1 = A != T(0) ? qq / A : (qq < T(0) ? -INF : INF);
-        T r2 = C / qq;
 #ifdef STABLE_E
         // Near the edge C / qq would bring back B^2 - AC (C = (B^2 - c^2 e)/A), the
         // cancellation the stable e avoids: there the other root comes from e itself.
+        // (One division either way: llvmpipe evaluates both sides of a branch.)
         T sb = cs.y * b;
-        if (e <= T(TANGENT_FRACTION) * sb * sb && A != T(0))
-            r2 = (B >= T(0) ? sq - B : -B - sq) / A;
+        bool edge = e <= T(TANGENT_FRACTION) * sb * sb && A != T(0);
+        T r2 = (edge ? (B >= T(0) ? sq - B : -B - sq) : C) / (edge ? A : qq);
+#else
+        T r2 = C / qq;
 #endif
         T lo = min(r1, r2), hi = max(r1, r2);
         bool real = e > T(0);
@@ -133,8 +135,9 @@ V4 cone_intervals_e(T b, T al, T be, T e, V2 cs) {
     }
     // The forward nappe: al + be x >= 0.
     T h_lo = -INF, h_hi = INF;
-    if (be > T(0)) h_lo = -al / be;
-    else if (be < T(0)) h_hi = -al / be;
+    T x_h = -al / (be != T(0) ? be : T(1));   // one division for both sides
+    if (be > T(0)) h_lo = x_h;
+    else if (be < T(0)) h_hi = x_h;
     else if (!(al > T(0))) h_lo = INF;
     iv.x = max(iv.x, h_lo); iv.y = min(iv.y, h_hi);
     iv.z = max(iv.z, h_lo); iv.w = min(iv.w, h_hi);
@@ -322,7 +325,8 @@ void add_jet_i0(float b, float inv_b, float a, float z) {
         float D = z - a;
         float x = open ? a : b * b + a * z;
         float ang = atan2_sel(open ? b : b * D, x);
-        g_jet_i0 += b > 0.0 ? ang * inv_b : (open ? 1.0 / a : D / x);
+        // b = 0: 1/a open, D/(a z) finite (x = a z); one division for both.
+        g_jet_i0 += b > 0.0 ? ang * inv_b : (open ? 1.0 : D) / x;
     }
 }
 #endif
