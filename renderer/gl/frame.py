@@ -247,8 +247,8 @@ class GLRenderer:
 
         ``coma_tolerance`` [W m⁻² sr⁻¹ nm⁻¹] with ``effects.coma_per_pixel`` off: the coma
         at a reduced rate, interpolated where the measured error is within it
-        (:mod:`renderer.gl.coma_reduced`; per pixel with jets or the tail); without a
-        tolerance every pixel is integrated.
+        (:mod:`renderer.gl.coma_reduced`; per pixel with the tail; jets are added exactly
+        over their footprints); without a tolerance every pixel is integrated.
 
         ``tail_map`` (from :func:`renderer.tail.tail_map` or a
         :class:`~renderer.tail.TailCache`): drawn when ``effects.tail`` is on, uploaded only
