@@ -176,6 +176,25 @@ def test_reduced_rate_coma_with_jets(gl_renderer: GLRenderer) -> None:  # noqa: 
     assert np.max(got / np.maximum(base, 1e-30)) > 1.01
 
 
+def test_boxed_passes_equal_the_full_frame_ones(gl_renderer: GLRenderer) -> None:  # noqa: F811 (fixture from gl_fixtures)
+    """Validation Test Description: without the geometry read back the coma pass draws the
+    regions without the geometry fetch and, outside the inner sphere's proven pixel
+    rectangle, without the inner-sphere split, then redraws that rectangle and the
+    nucleus's box; the radiance equals, bit for bit, the frame drawn with the geometry
+    everywhere (read_geometry on), for three jets round an ellipsoid at 1000 km and 40 km
+    (the inner sphere and the cones' apexes inside the box, the rectangle wider)."""
+    nuc = Nucleus(shape="ellipsoid", semi_axes_km=(3.0, 2.0, 1.5), radius_km=1.4)
+    for dist in (1000.0, 40.0):
+        pose = CameraPose.looking_at((dist, 0.05 * dist, 0.02 * dist))
+        for sources in (MULTI, ()):
+            scene = jet_scene(pose, MULTI, nucleus=nuc, camera=NAVCAM.with_size(200, 200))
+            if not sources:
+                scene = dataclasses.replace(scene, effects=dataclasses.replace(FX, jets=False))
+            boxed = gl_renderer.render(scene, read_geometry=False).radiance
+            full = gl_renderer.render(scene, read_geometry=True).radiance
+            np.testing.assert_array_equal(boxed, full)
+
+
 def test_too_many_jets_is_refused(gl_renderer: GLRenderer) -> None:  # noqa: F811 (fixture from gl_fixtures)
     """Validation Test Description: more than MAX_JETS (8) sources is refused with an
     error naming the count, not silently truncated."""

@@ -36,6 +36,8 @@ slow on consumer GPUs (only those jets use it).
 
 from __future__ import annotations
 
+import math
+
 import moderngl
 import numpy as np
 
@@ -405,12 +407,17 @@ void coma_exact(vec4 geom) {
     vec3 I = vec3(0.0);
 #ifdef USE_STOP
     if (geom.z > 0.5) xz = min(xz, geom.x);
+#ifdef NO_INNER
+    // No ray drawn here comes within R_in of the centre (ComaPass proves it per frame).
+    add_lit(I, b, inv_b, xa, xz, g, dl, has_sh, c1, c2);
+#else
     // Through the inner sphere: the parts before and after it; else one part (the second
     // empty). Selects, not an if/else: llvmpipe would run both sides' segments.
     bool through = b < u_R_in;
     float h_in = through ? sqrt((u_R_in - b) * (u_R_in + b)) : 0.0;
     add_lit(I, b, inv_b, xa, through ? min(xz, -h_in) : xz, g, dl, has_sh, c1, c2);
     add_lit(I, b, inv_b, through ? max(xa, h_in) : f_inf(), xz, g, dl, has_sh, c1, c2);
+#endif
 #else
     if (b < u_R_in) {
         float h_in = sqrt((u_R_in - b) * (u_R_in + b));
@@ -468,6 +475,7 @@ def coma_fragment_shader(
     tail: bool = False,
     rate: str = "pixel",
     stable_e: bool = False,
+    no_inner: bool = False,
 ) -> str:
     """The coma pass's fragment shader specialised to one frame's case.
 
@@ -483,7 +491,9 @@ def coma_fragment_shader(
     triangles where exactly these ``n_jets`` cones' footprints overlap
     (:mod:`renderer.gl.jet_regions`; both with the vertex shader ``JET_VS``).
     ``stable_e``: the cones' discriminant from :mod:`renderer.gl.jet_outline` (the
-    nucleus projected), no float64.
+    nucleus projected), no float64. ``no_inner``: with the surface stop, no ray of the
+    draw passes within the inner sphere (``inner_sphere_outside``), so a ray is one
+    segment, not two.
     """
     if rate not in ("pixel", "lattice", "reduced", "jets", "regions"):
         raise ValueError("rate must be 'pixel', 'lattice', 'reduced', 'jets' or 'regions', "
@@ -496,7 +506,7 @@ def coma_fragment_shader(
         raise ValueError(f"the GL coma pass renders 0 to {MAX_JETS} jets, got {n_jets}")
     flags = {"STABLE_E": stable_e, "BOUNDED": bounded, "USE_STOP": use_stop, "SHADOW": shadow,
              "COMA_OFF": not coma_on, "JETS": n_jets > 0, "NO_GEOM": not geom, "TAIL": tail,
-             "LATTICE": rate == "lattice", "JET_PASS": rate == "jets"}
+             "LATTICE": rate == "lattice", "JET_PASS": rate == "jets", "NO_INNER": no_inner}
     defines = "".join(f"#define {k}\n" for k, on in flags.items() if on)
     if n_jets:
         defines += f"#define N_JETS {n_jets}\n"
@@ -648,7 +658,15 @@ class ComaPass:
             # Outside the box there is no surface: a variant without the geometry fetch (an
             # RGBA32F fetch is a third of the pass on llvmpipe) covers the frame, then the
             # fetching one redraws the box.
-            self._draw((*case, False, on, rate), g, phase, geom_tex, tail)
+            # With the surface stop, outside the inner sphere's image a ray is one segment:
+            # that variant first, the sphere's pixel rectangle redrawn with the split.
+            inner = inner_rect(g) if rate == "pixel" and use_stop else None
+            self._draw((*case, False, on, rate, False, inner is not None), g, phase, geom_tex,
+                       tail)
+            if inner is not None:
+                self.ctx.scissor = _scissor(inner)
+                self._draw((*case, False, on, rate), g, phase, geom_tex, tail)
+                self.ctx.scissor = None
             if x1 > x0 and y1 > y0:
                 self.ctx.scissor = (x0, y0, x1 - x0, y1 - y0)
                 self._draw((*case, True, on, rate), g, phase, geom_tex, tail)
@@ -697,20 +715,31 @@ class ComaPass:
         w, h = float(g.width_px), float(g.height_px)
         rect = np.array([[-0.5, -0.5], [w - 0.5, -0.5], [w - 0.5, h - 0.5],
                          [-0.5, -0.5], [w - 0.5, h - 0.5], [-0.5, h - 0.5]])
-        tiles = {**tiles, "box": rect}
-        order = [*order, "box"]
-        passes = [(True, None, order[:-1])] if full else [
-            (False, None, order[:-1]), (True, (x0, y0, x1 - x0, y1 - y0), ["box"])]
+        tiles = {**tiles, "box": rect, "inner": rect}
+        order = [*order, "box", "inner"]
+        # With the surface stop, outside the inner sphere's image a ray is one segment: the
+        # regions drawn so, then the sphere's rectangle redrawn with the split (one draw,
+        # as the box), then the box with the geometry.
+        inner = inner_rect(g) if not full and case[1] else None
+        in_inner = [] if inner is None else sorted(
+            {k for c in order if isinstance(c, tuple) and _meets_box(tiles[c], inner)
+             for k in c})
+        passes = [(True, None, order[:-2])] if full else [
+            (False, None, order[:-2]), (True, (x0, y0, x1 - x0, y1 - y0), ["box"])]
+        if inner is not None:
+            passes.insert(1, (False, _scissor(inner), ["inner"]))
+        no_inner = inner is not None
         self._poly_vbo.write(np.concatenate([tiles[k] for k in order]).astype("f4").tobytes())
         offsets = dict(zip(order, np.cumsum([0] + [len(tiles[k]) for k in order]), strict=False))
         for geom, scissor, draws in passes:
-            if scissor is not None and not (x1 > x0 and y1 > y0):
+            if draws == ["box"] and not (x1 > x0 and y1 > y0):
                 continue
             self.ctx.scissor = scissor
             for region in draws:
                 n, first = len(tiles[region]), int(offsets[region])
-                cones = tuple(in_box) if region == "box" else region
-                key = (*case, len(cones), geom, False, "regions", bool(cones))
+                cones = {"box": tuple(in_box), "inner": tuple(in_inner)}.get(region, region)
+                key = (*case, len(cones), geom, False, "regions", bool(cones),
+                       no_inner and not geom and region != "inner")
                 p = self.program(key)
                 for name, value in common.items():
                     if name in p:
@@ -922,3 +951,61 @@ def _pick(every: dict, cones: list[int], m: int) -> dict:
         else:
             out[name] = value
     return out
+
+
+def _scissor(rect: tuple[int, int, int, int]) -> tuple[int, int, int, int]:
+    x0, y0, x1, y1 = rect
+    return (x0, y0, x1 - x0, y1 - y0)
+
+
+def inner_rect(g: FrameGeometry) -> tuple[int, int, int, int] | None:
+    """A pixel rectangle (x0, y0, x1, y1) outside which no ray passes within the inner
+    sphere in front of the camera (proven by ``inner_sphere_outside``), clipped to the
+    image; None where none is found (then every ray takes the split)."""
+    n = np.asarray(g.n_C_km, dtype=np.float64)
+    r = float(np.linalg.norm(n))
+    if not (g.projected and n[2] > 0.0) or g.R_inner_km >= r:
+        return None
+    half = 1.5 * max(g.f_px) * math.tan(math.asin(g.R_inner_km / r)) / (n[2] / r) ** 2 + 3.0
+    px, py = g.px_n_int[0] + g.px_n_frac[0], g.px_n_int[1] + g.px_n_frac[1]
+    w, h = g.width_px, g.height_px
+    rect = (max(0, math.floor(px - half)), max(0, math.floor(py - half)),
+            min(w, math.ceil(px + half) + 1), min(h, math.ceil(py + half) + 1))
+    return rect if inner_sphere_outside(g, rect) else None
+
+
+def inner_sphere_outside(g: FrameGeometry, box: tuple[int, int, int, int]) -> bool:
+    """Whether every pixel outside ``box`` (x0, y0, x1, y1: pixels x0 ≤ i < x1, y0 ≤ j < y1)
+    has its ray at least R_in from the nucleus's centre, in front of the camera.
+
+    The rays within R_in form the cone of half-angle α = asin(R_in/|n|) about n̂ (rays
+    pointing away from the nucleus meet the sphere behind the camera: one segment
+    either way). That cone misses every pixel centre outside the box when it lies
+    strictly between the planes through the camera and the nearest outside centres'
+    rows and columns: m̂·n̂ > sin α for each plane's inward normal m, and in front of the
+    camera, n̂_z > sin α (a side at the image's edge has no pixel beyond). α is widened
+    by 1e-6 relative and absolute, so float32 rays (~1e-7) cannot cross it."""
+    x0, y0, x1, y1 = box
+    if not (x1 > x0 and y1 > y0):
+        return False
+    n = np.asarray(g.n_C_km, dtype=np.float64)
+    r = float(np.linalg.norm(n))
+    ratio = g.R_inner_km * (1.0 + 1e-6) / r
+    if ratio >= 1.0:
+        return False
+    sin_a = math.sin(math.asin(ratio) + 1e-6)
+    nh = n / r
+    if not nh[2] > sin_a:
+        return False
+    (cx, cy), (fx, fy) = g.c_px, g.f_px
+    u_lo, u_hi = (x0 - 1 - cx) / fx, (x1 - cx) / fx  # the outside centres' columns
+    v_lo, v_hi = (y0 - 1 - cy) / fy, (y1 - cy) / fy  # and rows
+    sides = ((x0 > 0, (1.0, 0.0, -u_lo)), (x1 < g.width_px, (-1.0, 0.0, u_hi)),
+             (y0 > 0, (0.0, 1.0, -v_lo)), (y1 < g.height_px, (0.0, -1.0, v_hi)))
+    for outside, m in sides:
+        if not outside:
+            continue  # the box reaches the image's edge: no pixel beyond it
+        mv = np.asarray(m)
+        if not float(mv @ nh) / float(np.linalg.norm(mv)) > sin_a:
+            return False
+    return True
