@@ -63,6 +63,7 @@ __all__ = ["ComaPass", "FULLSCREEN_VS", "MAX_JETS", "coma_fragment_shader"]
 
 MAX_JETS = 8
 _LATTICE_UNIT, _CELLS_UNIT = 5, 6  # texture units of the reduced-rate samples
+INNER_RECT_MAX_FRACTION = 0.1  # of the image: larger, the one-segment variant is not used
 _POLY_VBO_BYTES = 1 << 20  # the jets' footprint / region triangles: 131 072 vertices
 
 FULLSCREEN_VS = """
@@ -971,6 +972,10 @@ def inner_rect(g: FrameGeometry) -> tuple[int, int, int, int] | None:
     w, h = g.width_px, g.height_px
     rect = (max(0, math.floor(px - half)), max(0, math.floor(py - half)),
             min(w, math.ceil(px + half) + 1), min(h, math.ceil(py + half) + 1))
+    # Redrawn with the split, the rectangle must stay small to pay (a close nucleus's
+    # sphere covers most of the frame: then every ray takes the split, as before).
+    if (rect[2] - rect[0]) * (rect[3] - rect[1]) > INNER_RECT_MAX_FRACTION * w * h:
+        return None
     return rect if inner_sphere_outside(g, rect) else None
 
 
