@@ -19,8 +19,9 @@ from scipy.spatial.transform import Rotation
 
 from renderer.coma import coma_radiance
 from renderer.coma_model import default_coma
+from renderer.gl.coma_pass import inner_rect
 from renderer.gl.frame import GLRenderer
-from renderer.gl.view import inner_radius_km
+from renderer.gl.view import frame_geometry, inner_radius_km
 from renderer.scene import NAVCAM, CameraPose, Comet, Effects, Jets, JetSource, Nucleus, Scene, Sun
 
 pytestmark = pytest.mark.gl
@@ -187,7 +188,9 @@ def test_boxed_passes_equal_the_full_frame_ones(gl_renderer: GLRenderer) -> None
     for dist in (1000.0, 40.0):
         pose = CameraPose.looking_at((dist, 0.05 * dist, 0.02 * dist))
         for sources in (MULTI, ()):
-            scene = jet_scene(pose, MULTI, nucleus=nuc, camera=NAVCAM.with_size(200, 200))
+            scene = jet_scene(pose, MULTI, nucleus=nuc, camera=NAVCAM.with_size(320, 320))
+            # at 1000 km the one-segment variant is in use (a rectangle, 7 % of the image)
+            assert (inner_rect(frame_geometry(scene)) is not None) == (dist > 100.0)
             if not sources:
                 scene = dataclasses.replace(scene, effects=dataclasses.replace(FX, jets=False))
             boxed = gl_renderer.render(scene, read_geometry=False).radiance
