@@ -10,6 +10,9 @@ the cores free, bounds the frame rate), and the frame rate with three jets and w
 rate within 1e-4 of the frame's peak (renderer.gl.coma_reduced) — the plain and 67P frame
 rates again. Writes benchmarks/results/render_gl.json.
 
+``--only-key-rows`` measures just those rows (old vs new with ``--old-tree``), ``--out``
+sends the JSON elsewhere than benchmarks/results/render_gl.json.
+
 ``--old-tree PATH`` (e.g. ``git archive main | tar -x -C PATH``): the three key rows
 (``fps_1024``, ``fps_1024_jets3``, ``fps_1024_67p_shadowed``, with the process CPU time per
 frame) are also measured with that tree's code, in subprocesses alternating with this
@@ -179,9 +182,10 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--old-tree", type=Path, help="a checkout of the old code (old_vs_new)")
     ap.add_argument("--rounds", type=int, default=2)
-    ap.add_argument("--key-only", action="store_true",
+    ap.add_argument("--key-only", "--only-key-rows", action="store_true",
                     help="only the key rows (old_vs_new with --old-tree), to --out")
-    ap.add_argument("--out", type=Path, help="--key-only: where to write the JSON")
+    ap.add_argument("--out", type=Path, help="where to write the JSON (default: "
+                    "benchmarks/results/render_gl.json; --key-only: nowhere)")
     ap.add_argument("--code-root", type=Path, help=argparse.SUPPRESS)
     ap.add_argument("--key-rows-json", type=Path, help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -254,7 +258,7 @@ def main() -> None:
     if compare is not None:
         result["old_vs_new"] = compare
         _print_compare(compare)
-    out = ROOT / "benchmarks" / "results" / "render_gl.json"
+    out = args.out or ROOT / "benchmarks" / "results" / "render_gl.json"
     out.write_text(json.dumps(result, indent=2) + "\n")
 
 

@@ -19,8 +19,9 @@ from scipy.spatial.transform import Rotation
 
 from renderer.coma import coma_radiance
 from renderer.coma_model import default_coma
+from renderer.gl.coma_pass import inner_rect
 from renderer.gl.frame import GLRenderer
-from renderer.gl.view import inner_radius_km
+from renderer.gl.view import frame_geometry, inner_radius_km
 from renderer.scene import NAVCAM, CameraPose, Comet, Effects, Jets, JetSource, Nucleus, Scene, Sun
 
 pytestmark = pytest.mark.gl
@@ -88,6 +89,16 @@ def cases() -> list[tuple[str, Scene]]:
     out.append(("jets with the shadow",
                 jet_scene(CameraPose.looking_at((800.0, -300.0, 200.0)), MULTI, q_PN=Q_ROT,
                           effects=dataclasses.replace(FX, shadow=True))))
+    # The nucleus 90 deg off the boresight: not projected (renderer.gl.view), so the cones
+    # take the float64 redo near their edges instead of the outline form.
+    out.append(("nucleus beside the camera (not projected)",
+                jet_scene(CameraPose.looking_at(tuple(300.0 * A), tuple(300.0 * A + 100.0 * SIDE)),
+                          [SRC])))
+    # Five cones whose footprints overlap: regions carrying two and more cones.
+    five = MULTI + (JetSource(lat_deg=10.0, lon_deg=20.0, half_angle_deg=30.0),
+                    JetSource(lat_deg=-5.0, lon_deg=340.0, half_angle_deg=12.0))
+    out.append(("five overlapping jets",
+                jet_scene(CameraPose.looking_at((900.0, 100.0, -150.0)), five)))
     return out
 
 
@@ -145,6 +156,46 @@ def test_jets_end_at_the_ellipsoid_surface(gl_renderer: GLRenderer) -> None:  # 
     t0 = d_N @ pose.r_C
     s_stop = np.where(frame.nucleus_mask.ravel(), frame.x_hit_km.ravel() - t0, np.inf)
     assert max_rel_err(frame.radiance, reference(scene, s_stop)) <= REL_TOL
+
+
+def test_reduced_rate_coma_with_jets(gl_renderer: GLRenderer) -> None:  # noqa: F811 (fixture from gl_fixtures)
+    """Validation Test Description: with ``coma_per_pixel`` off and a tolerance of 1e-4 of
+    the peak, a frame with three jets (the benchmark's scene at 1000 km, 256²) — the coma
+    at a reduced rate, the jets added exactly over their footprints — differs from the
+    per-pixel frame by at most the tolerance everywhere, and still shows the jets (more
+    than 1 % over the jet-free reduced frame somewhere)."""
+    nuc = Nucleus(shape="ellipsoid", semi_axes_km=(3.0, 2.0, 1.5), radius_km=1.4)
+    scene = jet_scene(CameraPose.looking_at((1000.0, 50.0, 20.0)), MULTI, nucleus=nuc,
+                      camera=NAVCAM.with_size(256, 256))
+    full = gl_renderer.render(scene, read_geometry=False).radiance.astype(np.float64)
+    tol = 1e-4 * float(full.max())
+    reduced = dataclasses.replace(scene, effects=dataclasses.replace(FX, coma_per_pixel=False))
+    got = gl_renderer.render(reduced, read_geometry=False, coma_tolerance=tol).radiance
+    assert float(np.max(np.abs(got - full))) <= tol
+    plain = dataclasses.replace(reduced, effects=dataclasses.replace(reduced.effects, jets=False))
+    base = gl_renderer.render(plain, read_geometry=False, coma_tolerance=tol).radiance
+    assert np.max(got / np.maximum(base, 1e-30)) > 1.01
+
+
+def test_boxed_passes_equal_the_full_frame_ones(gl_renderer: GLRenderer) -> None:  # noqa: F811 (fixture from gl_fixtures)
+    """Validation Test Description: without the geometry read back the coma pass draws the
+    regions without the geometry fetch and, outside the inner sphere's proven pixel
+    rectangle, without the inner-sphere split, then redraws that rectangle and the
+    nucleus's box; the radiance equals, bit for bit, the frame drawn with the geometry
+    everywhere (read_geometry on), for three jets round an ellipsoid at 1000 km and 40 km
+    (the inner sphere and the cones' apexes inside the box, the rectangle wider)."""
+    nuc = Nucleus(shape="ellipsoid", semi_axes_km=(3.0, 2.0, 1.5), radius_km=1.4)
+    for dist in (1000.0, 40.0):
+        pose = CameraPose.looking_at((dist, 0.05 * dist, 0.02 * dist))
+        for sources in (MULTI, ()):
+            scene = jet_scene(pose, MULTI, nucleus=nuc, camera=NAVCAM.with_size(320, 320))
+            # at 1000 km the one-segment variant is in use (a rectangle, 7 % of the image)
+            assert (inner_rect(frame_geometry(scene)) is not None) == (dist > 100.0)
+            if not sources:
+                scene = dataclasses.replace(scene, effects=dataclasses.replace(FX, jets=False))
+            boxed = gl_renderer.render(scene, read_geometry=False).radiance
+            full = gl_renderer.render(scene, read_geometry=True).radiance
+            np.testing.assert_array_equal(boxed, full)
 
 
 def test_too_many_jets_is_refused(gl_renderer: GLRenderer) -> None:  # noqa: F811 (fixture from gl_fixtures)
