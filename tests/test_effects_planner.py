@@ -15,22 +15,30 @@ import numpy as np
 import pytest
 
 from dpu_interfaces.sim.camera import CameraModel
+from gnc.dust import DustImpactParams, grain_bins
 from harness.effects import EffectPlanner, ErrorBudget, plan_effects
-from harness.effects.budget import read_noise_radiance
+from harness.effects.budget import EffectContext, read_noise_radiance
+from harness.effects.context import BoundSource, FrameContext
 from harness.effects.frame_pipeline import display_for_exposure, saturation_radiance
+from harness.effects.plan import EffectPlan, decide_frame
 from harness.effects.scene_bounds import (
+    StarBound,
     StarTable,
     brightest_star,
     brightest_star_in_cone,
     coma_peak_radiance,
     expected_grains_upper_bound,
     field_geometry,
+    footprint_reach_bound_km,
     nucleus_peak_radiance,
+    shadow_radiance_at,
     shadow_radiance_bound,
 )
 from renderer.grains import expected_grains_in_frame
+from renderer.nucleus import equivalent_radius_km
 from renderer.scene import CameraPose, Effects, Scene
 from renderer.scene_yaml import load_scene
+from renderer.tail import _footprint_half_width_km, _plane_basis
 
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
 PLANNED = Effects(**{f.name: None for f in dataclasses.fields(Effects)} | {"coma": True,
@@ -191,3 +199,143 @@ def test_kept_star_cone_against_the_whole_table() -> None:
         whole = brightest_star_in_cone(scene, table).peak_radiance * dpr
         assert plan.decision("stars").bound_dn == whole
         assert whole >= brightest_star(scene)[1] * dpr
+
+
+def test_witness_pixels_against_the_shadow_map() -> None:
+    """Validation Test Description: the shadow bound evaluated ray by ray at chosen pixels
+    (shadow_radiance_at, the EffectPlanner's witnesses) equals the full per-pixel map
+    (shadow_radiance_bound) at those pixels to ≤ 1e-10 relative (the planner's slack on it
+    is 1e-9), and is exactly 0 where the map is, on 160 random cameras from 10 km to
+    10⁵ km (many looking along the shadow axis) at two grid sizes."""
+    worst, crossing = 0.0, 0
+    for size, seed in ((96, 1), (128, 5)):
+        template = _template(size)
+        rng = np.random.default_rng(seed)
+        for pose in _random_poses(80, seed=seed):
+            scene = dataclasses.replace(template, pose=pose)
+            full = shadow_radiance_bound(scene).ravel()
+            pixels = np.concatenate([np.flatnonzero(full > 0),
+                                     rng.integers(0, full.size, 40)])
+            got = shadow_radiance_at(scene, pixels)
+            ref = full[pixels]
+            np.testing.assert_array_equal(got[ref == 0], 0.0)
+            lit = ref > 0
+            if np.any(lit):
+                crossing += 1
+                worst = max(worst, float(np.max(np.abs(got[lit] / ref[lit] - 1.0))))
+    assert crossing >= 80
+    assert worst <= 1e-10, worst
+
+
+def test_footprint_reach_bound_against_the_tail_corners() -> None:
+    """Validation Test Description: the closed-form reach D·tan(φ_corner + φ_off) that lets
+    the planner skip the tail's corner test is ≥ renderer.tail's exact corner reach on
+    its sky plane (so it only says "inside the join radius" where the exact test does), on
+    80 random cameras, and within 1 % of it for a camera pointed at the nucleus."""
+    template = _template(128)
+    for pose in _random_poses(80, seed=4):
+        scene = dataclasses.replace(template, pose=pose)
+        n, _, _ = _plane_basis(scene)
+        exact = _footprint_half_width_km(scene, n, float(np.linalg.norm(scene.pose.r_C)))
+        assert footprint_reach_bound_km(scene) >= exact * (1 - 1e-12)
+    scene, _, _ = _flyby_frame(_template(512), -142.5)
+    n, _, _ = _plane_basis(scene)
+    exact = _footprint_half_width_km(scene, n, float(np.linalg.norm(scene.pose.r_C)))
+    assert footprint_reach_bound_km(scene) <= 1.01 * exact
+
+
+class _FromScratch(BoundSource):
+    """The EffectPlanner's bounds with no memory: the star cone over the whole table (the
+    kept cone equals it, test above) and the full shadow map, every frame."""
+
+    def __init__(self, table: StarTable) -> None:
+        self.table = table
+
+    def stars(self, frame: FrameContext) -> StarBound:
+        return brightest_star_in_cone(frame.scene, self.table)
+
+
+def _loop_context(scene: Scene, r: np.ndarray, v: np.ndarray, t_exp: float) -> dict:
+    """What the closed loop passes the planner (PlanStage.frame): rate, display, frame
+    interval, the sampled dust of the scene's coma."""
+    model = CameraModel(intrinsics=scene.camera)
+    coma = scene.comet.coma
+    dust = DustImpactParams(grain_bins(coma), R_nucleus_km=equivalent_radius_km(
+        scene.comet.nucleus), R_max_km=coma.R_max_km)
+    omega_N = np.cross(r, v) / float(r @ r)
+    return {"omega_CN_C_rad_s": tuple(scene.pose.dcm_CN @ omega_N),
+            "display": display_for_exposure(model, t_exp), "frame_interval_s": 0.1,
+            "dust": dust}
+
+
+def _assert_same_plan(kept: EffectPlan, fresh: EffectPlan, k: int) -> None:
+    """Every decision equal; every bound equal, but a running shadow's, which may be its
+    witnesses' (≤ the map's largest, > the budget)."""
+    for a in kept.decisions:
+        b = fresh.decision(a.name)
+        assert a.on == b.on, (k, a.name, a.reason, b.reason)
+        if a.name == "shadow" and a.on and not a.forced:
+            assert a.bound_dn is not None and b.bound_dn is not None
+            assert kept.budget.dn < a.bound_dn <= b.bound_dn * (1 + 1e-9), (k, a, b)
+        else:
+            assert a.bound_dn == b.bound_dn and a.bound_px == b.bound_px, (k, a, b)
+
+
+def _fresh_plan(template: Scene, source: BoundSource, scene: Scene, t_exp: float,
+                ctx: dict) -> EffectPlan:
+    model = CameraModel(intrinsics=scene.camera)
+    inputs = EffectContext(scene, model, t_exp, ErrorBudget(), **ctx)
+    return decide_frame(FrameContext(inputs, source), None, (0.0, 0.0))
+
+
+def test_kept_decisions_equal_from_scratch_where_the_shadow_crosses() -> None:
+    """Validation Test Description: over 150 ticks of 0.1 s of the demo fly-by on a 128²
+    grid (t = −72 … −57 s: the nucleus grows from sub-pixel, its shadow comes onto pixel
+    centres and goes over the 0.1 DN budget), with the loop's dust, display and rate, the
+    EffectPlanner's decision for every effect equals the from-scratch plan of the same
+    bounds on every tick, and so does every bound but a running shadow's (its witness
+    pixels' largest: ≤ the map's, > the budget). The shadow is skipped on some ticks and
+    runs on others, and the witness pixels answer for most running ticks."""
+    template = _template(128)
+    source = _FromScratch(StarTable.of(template.stars))
+    planner = EffectPlanner(ErrorBudget())
+    states: dict[str, set[bool]] = {"shadow": set()}
+    ticks, skipped = 150, 0
+    for k in range(ticks):
+        scene, r, v = _flyby_frame(template, -72.0 + 0.1 * k)
+        model = CameraModel(intrinsics=scene.camera)
+        t_exp = _exposure(scene, model)
+        ctx = _loop_context(scene, r, v, t_exp)
+        kept = planner.plan(scene, model, t_exp, **ctx)
+        _assert_same_plan(kept, _fresh_plan(template, source, scene, t_exp, ctx), k)
+        for name in states:
+            states[name].add(kept.is_on(name))
+        skipped += not kept.is_on("shadow")
+    assert states == {"shadow": {False, True}}
+    n = planner.recomputed
+    running = ticks - skipped
+    assert n["shadow_witnessed"] >= 0.8 * running, (n, skipped)
+
+
+def test_kept_shadow_re_evaluated_as_its_bound_falls_through_the_budget() -> None:
+    """Validation Test Description: at 10⁴ km on the demo's 512² grid, with the exposure
+    falling 10 % a tick (so the shadow's bound, ∝ exposure, falls through the 0.1 DN
+    budget), the EffectPlanner runs the shadow on exactly the ticks the from-scratch plan
+    does; it switches it off on the first tick its witness pixels no longer prove it over
+    the budget (a full map that tick), never later."""
+    template = _template(512)
+    source = _FromScratch(StarTable.of(template.stars))
+    planner = EffectPlanner(ErrorBudget())
+    scene, r, v = _flyby_frame(template, -142.5)
+    model = CameraModel(intrinsics=scene.camera)
+    t0 = _exposure(scene, model)
+    on = []
+    for k in range(90):
+        t_exp = t0 * 0.9**k
+        ctx = _loop_context(scene, r, v, t_exp)
+        kept = planner.plan(scene, model, t_exp, **ctx)
+        _assert_same_plan(kept, _fresh_plan(template, source, scene, t_exp, ctx), k)
+        on.append(kept.is_on("shadow"))
+    assert on[0] and not on[-1]
+    first_off = on.index(False)
+    assert not any(on[first_off:])

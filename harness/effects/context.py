@@ -17,8 +17,9 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
 from functools import cached_property
-from typing import Generic, TypeVar, cast
+from typing import TypeVar, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -35,12 +36,18 @@ from harness.effects.scene_bounds import (
     coma_peak_radiance,
     expected_grains_upper_bound,
     field_geometry,
+    footprint_reach_bound_km,
     nucleus_peak_radiance,
     shadow_radiance_bound,
 )
 from renderer.grains import expected_grains_in_frame, grain_peak_radiance
 from renderer.scene import Scene
-from renderer.tail import TailConfig, field_within_join_radius, tail_peak_radiance
+from renderer.tail import (
+    TailConfig,
+    field_within_join_radius,
+    join_radius_km,
+    tail_peak_radiance,
+)
 
 __all__ = ["BoundSource", "FrameContext", "half_step_radiance"]
 
@@ -85,38 +92,38 @@ class BoundSource:
         return expected_grains_in_frame(frame.scene, frame.exposure_s, sigma)
 
 
-class _Input(Generic[_T]):
-    """A :class:`FrameContext` attribute that reads the frame's :class:`EffectContext`
-    field of the same name (read-only, like the frozen inputs themselves)."""
-
-    def __set_name__(self, owner: type, name: str) -> None:
-        self.name = name
-
-    def __get__(self, ctx: FrameContext, owner: type | None = None) -> _T:
-        return cast(_T, getattr(ctx.inputs, self.name))
-
-
 class FrameContext:
     """One frame as the models see it (module docstring)."""
 
     def __init__(self, inputs: EffectContext, source: BoundSource | None = None) -> None:
         self.inputs = inputs
+        # The inputs, copied once (the models read them ~100 times a frame; treat them as
+        # read-only, like the frozen EffectContext they come from).
+        self.scene: Scene = inputs.scene
+        self.camera_model: CameraModel = inputs.camera_model
+        self.exposure_s: float = inputs.exposure_s
+        self.budget: ErrorBudget = inputs.budget
+        self.omega: NDArray[np.float64] = inputs.omega
+        self.display: DisplayModel | None = inputs.display
+        self.frame_interval_s: float = inputs.frame_interval_s
+        self.dust: DustImpactParams | None = inputs.dust
+        self.spacecraft: SpacecraftParams = inputs.spacecraft
         self.source = source if source is not None else BoundSource()
         self.decided: dict[str, bool] = {}
         self._tail: dict[TailConfig, float] = {}
         self._within: dict[TailConfig, bool] = {}
         self._grains: dict[float, float] = {}
+        self._memo: dict[str, object] = {}
+        # False when the shadow bound is a lower bound of the frame's largest pixel that
+        # already proves it over the budget (EffectPlanner's witness pixels)
+        self.shadow_exact = True
 
-    # ---------------------------------------------------------------- the inputs
-    scene = _Input[Scene]()
-    camera_model = _Input[CameraModel]()
-    exposure_s = _Input[float]()
-    budget = _Input[ErrorBudget]()
-    omega = _Input[NDArray[np.float64]]()
-    display = _Input[DisplayModel | None]()
-    frame_interval_s = _Input[float]()
-    dust = _Input[DustImpactParams | None]()
-    spacecraft = _Input[SpacecraftParams]()
+    def memo(self, key: str, compute: Callable[[], _T]) -> _T:
+        """``compute()`` once per frame under ``key`` (several models' bounds and bases
+        read the same quantity)."""
+        if key not in self._memo:
+            self._memo[key] = compute()
+        return cast(_T, self._memo[key])
 
     @cached_property
     def dn_per_radiance(self) -> float:
@@ -162,8 +169,14 @@ class FrameContext:
         return self.source.shadow_peak_radiance(self) * self.dn_per_radiance
 
     def field_within_join_radius(self, config: TailConfig) -> bool:
+        """renderer.tail.field_within_join_radius, answered by the closed-form reach of
+        :func:`footprint_reach_bound_km` where that is already inside (it bounds the
+        exact corners' reach, so it can only say yes where they do)."""
         if config not in self._within:
-            self._within[config] = field_within_join_radius(self.scene, config)
+            rho_j = join_radius_km(self.scene.sun.r_h_au, config)
+            # the exact test's own 1e-6 margin, and 1e-9 for its corner arithmetic's rounding
+            inside = footprint_reach_bound_km(self.scene) * (1.0 + 1e-6) * (1.0 + 1e-9) < rho_j
+            self._within[config] = inside or field_within_join_radius(self.scene, config)
         return self._within[config]
 
     def tail_peak_dn(self, config: TailConfig) -> float:

@@ -64,9 +64,12 @@ from typing import ClassVar
 
 import numpy as np
 
-from gnc.dust import coma_density_km3
+from gnc.dust import DustImpactParams
+from gnc.dynamics import SpacecraftParams
 from harness.effects.context import FrameContext, half_step_radiance
+from renderer.dust_density import BinLaw, edcm_density_km3
 from renderer.radiometry import C_LIGHT_KM_S
+from renderer.tail import _NEAR_RANGE_JOINS as TAIL_NEAR_JOINS  # noqa: PLC2701
 from renderer.tail import TailConfig, join_radius_km
 
 __all__ = [
@@ -240,9 +243,16 @@ class ShadowModel(EffectModel, name="shadow", per_pixel=True):
 
     def _basis(self, ctx: FrameContext) -> str:
         alpha = math.degrees(ctx.geometry.alpha_nucleus_rad)
+        where = f"at {ctx.geometry.range_km:.3g} km and {alpha:.0f}° phase"
+        if not ctx.shadow_exact:
+            return (
+                f"the shadow cylinder's column may remove {_fmt(self.bound_dn(ctx))} DN "
+                f"from one of the last map's brightest pixels {where} (the frame's largest "
+                "is at least that)"
+            )
         return (
             f"the shadow cylinder's column removes at most {_fmt(self.bound_dn(ctx))} "
-            f"DN from a pixel at {ctx.geometry.range_km:.3g} km and {alpha:.0f}° phase"
+            f"DN from a pixel {where}"
         )
 
 
@@ -391,27 +401,54 @@ class DisplayQuantisationModel(EffectModel, name="display_quantisation", per_pix
         )
 
 
+_DUST_CONSTANTS: dict[tuple[int, int], tuple[object, object, tuple]] = {}
+
+
+def _dust_constants(
+    dust: DustImpactParams, spacecraft: SpacecraftParams
+) -> tuple[float, float, float, np.ndarray, BinLaw]:
+    """What the dust bound takes from the loop's dust model and spacecraft alone (the
+    shield's area [km²], its longest lever arm [m], the least principal inertia [kg m²],
+    each bin's largest mass [kg], the bins' density law): the same every tick, so kept by
+    identity."""
+    key = (id(dust), id(spacecraft))
+    hit = _DUST_CONSTANTS.get(key)
+    if hit is not None and hit[0] is dust and hit[1] is spacecraft:
+        return hit[2]
+    area_km2 = sum(p.area_m2 for p in dust.panels) * 1e-6
+    arm_m = max(float(np.linalg.norm(p.centre_B_m)) + math.hypot(
+        p.half_width_u_m, p.half_width_v_m) for p in dust.panels)
+    i_min = float(np.linalg.eigvalsh(spacecraft.inertia).min())
+    m_max = np.array([b.mass_kg * 10 ** (b.mass_spread_dex / 2) for b in dust.bins])
+    if len(_DUST_CONSTANTS) >= 8:
+        _DUST_CONSTANTS.pop(next(iter(_DUST_CONSTANTS)))
+    law = BinLaw.of(dust.bins)
+    _DUST_CONSTANTS[key] = (dust, spacecraft, (area_km2, arm_m, i_min, m_max, law))
+    return area_km2, arm_m, i_min, m_max, law
+
+
 class DustImpactsModel(EffectModel, name="dust_impacts"):
     def idle(self, ctx: FrameContext) -> str | None:
         return "no dust model is in this loop" if ctx.dust is None else None
 
     def _expected(self, ctx: FrameContext) -> tuple[float, float]:
-        """(expected impacts, expected pointing change [px]) over the frame interval."""
+        """(expected impacts, expected pointing change [px]) over the frame interval
+        (once per frame: the bounds and the basis all read it)."""
+        return ctx.memo("dust_impacts", lambda: self._expected_now(ctx))
+
+    def _expected_now(self, ctx: FrameContext) -> tuple[float, float]:
         dust = ctx.dust
         if dust is None or not dust.bins:
             return 0.0, 0.0
         scene = ctx.scene
         v = np.asarray(scene.pose.v_CN_N_km_s, dtype=np.float64)
         speed = float(np.linalg.norm(v))
-        area_km2 = sum(p.area_m2 for p in dust.panels) * 1e-6
-        rho = coma_density_km3(
-            dust.bins, scene.pose.r_C, scene.sun.s_hat, dust.R_nucleus_km, dust.R_max_km
+        area_km2, arm_m, i_min, m_max, law = _dust_constants(dust, ctx.spacecraft)
+        # gnc.dust.coma_density_km3 with its bins' law kept
+        rho = edcm_density_km3(
+            law, scene.pose.r_C, scene.sun.s_hat, dust.R_nucleus_km, dust.R_max_km
         )
         n_i = rho * area_km2 * speed * ctx.frame_interval_s
-        arm_m = max(float(np.linalg.norm(p.centre_B_m)) + math.hypot(
-            p.half_width_u_m, p.half_width_v_m) for p in dust.panels)
-        i_min = float(np.linalg.eigvalsh(ctx.spacecraft.inertia).min())
-        m_max = np.array([b.mass_kg * 10 ** (b.mass_spread_dex / 2) for b in dust.bins])
         d_omega = arm_m * dust.beta * m_max * speed * 1e3 / i_min  # [rad/s] per impact
         shift_px = d_omega * ctx.frame_interval_s * scene.camera.fx_px
         return float(np.sum(n_i)), float(np.sum(n_i * shift_px))
@@ -438,7 +475,12 @@ class TailModel(EffectModel, name="tail"):
     config: TailConfig = TailConfig()
 
     def _dn(self, ctx: FrameContext) -> float:
-        if not ctx.scene.effects.is_on("coma") or ctx.field_within_join_radius(self.config):
+        if not ctx.scene.effects.is_on("coma"):
+            return 0.0
+        rho_j = join_radius_km(ctx.scene.sun.r_h_au, self.config)
+        if ctx.geometry.range_km < TAIL_NEAR_JOINS * rho_j:
+            return 0.0  # exact: renderer.tail draws no layer this near (its peak's first case)
+        if ctx.field_within_join_radius(self.config):
             return 0.0  # exact: the layer is zero wherever the field meets the plane
         return ctx.tail_peak_dn(self.config)
 
@@ -447,7 +489,7 @@ class TailModel(EffectModel, name="tail"):
         if peak != 0.0:
             return f"the radiation-pressure tail reaches {_fmt(peak)} DN in this field"
         rho_j = join_radius_km(ctx.scene.sun.r_h_au, self.config)
-        if ctx.geometry.range_km < 3.0 * rho_j:
+        if ctx.geometry.range_km < TAIL_NEAR_JOINS * rho_j:
             return (
                 f"at {ctx.geometry.range_km:.3g} km the camera is within 3 join radii of "
                 "the nucleus, where the tail layer is zero (the coma is the solution there)"

@@ -12,18 +12,23 @@ bounds come from (each a :class:`~harness.effects.context.BoundSource` method):
   (``scene_bounds.brightest_star_in_cone``): an upper bound of the field's brightest, so
   a skip it allows is proven. The pass runs over a cone of the table 5° wider than the
   field's, kept while the field's cone stays inside it (so it counts the same stars).
-- **shadow** (the shadow cylinder's column per pixel, 3–5 ms near the nucleus): a value
-  from an earlier tick is reused only to keep the shadow running — while it still exceeds
-  the budget at this frame's exposure, for ``recheck_ticks`` ticks and within
-  ``recheck_range`` of the range it was computed at. It can never skip the shadow: a frame
-  whose reused value would be within the budget is recomputed exactly.
+- **shadow** (the shadow cylinder's column per pixel, 2–30 ms over the fly-by): the last
+  full computation's ``witnesses`` brightest pixels are kept, and each tick the exact
+  per-ray bound is evaluated at those pixels only (``scene_bounds.shadow_radiance_at``,
+  the same arithmetic as the full map). Their largest is a lower bound of this frame's
+  largest pixel, so while it exceeds the budget at this frame's exposure the shadow runs
+  exactly where the from-scratch plan runs it (that plan's largest is ≥ it, > the
+  budget); the moment it does not, the full map is computed for this frame (and the
+  witnesses renewed), so a skip always rests on this frame's own bound. The margin that
+  decides re-evaluation is thus this frame's, not a guess of how fast the geometry moves.
 - **grains** need no memory: a closed-form upper bound of their expected count
   (``scene_bounds.expected_grains_upper_bound``) answers wherever it is already below
   ``p_exceed`` (the whole demo fly-by: ≤ 2e-3 against 1e-2), the view-pyramid integral
   elsewhere.
 
-A running effect's ``bound_dn`` in the record may therefore be an earlier tick's (it only
-ever kept the effect on); a skipped effect's bound is always one that holds for this frame.
+A running shadow's ``bound_dn`` in the record may therefore be its witnesses' largest (a
+lower bound of the frame's largest that already proves it over the budget); a skipped
+effect's bound is always the one a from-scratch plan computes for this frame.
 
 Assumptions and limitations: one planner per loop (the caches are keyed by camera, so
 several cameras may share one); not thread-safe.
@@ -50,19 +55,23 @@ from harness.effects.scene_bounds import (
     StarTable,
     brightest_star_in_cone,
     field_cone_rad,
+    shadow_radiance_at,
+    shadow_radiance_bound,
 )
 from renderer.scene import Scene, StarField
 
 __all__ = ["EffectPlanner"]
 
 _STAR_PAD_RAD = math.radians(5.0)  # the kept star cone's margin about the field's
+# Relative slack on a witness pixel's value: its ray-at-a-time arithmetic agrees with the
+# full map's to ≲ (range / R) · 2⁻⁵² (≤ 4e-11 measured on 160 random cameras out to 10⁵ km,
+# tests/test_effects_planner.py), so a witness over budget·(1 + this) is over it there too.
+_WITNESS_SLACK = 1e-9
 
 
 @dataclass
 class _ShadowEntry:
-    range_km: float
-    tick: int
-    radiance: float  # [W m⁻² sr⁻¹ nm⁻¹]
+    pixels: NDArray[np.intp]  # flat indices of the last full map's brightest pixels
 
 
 class _CachingSource(BoundSource):
@@ -71,7 +80,8 @@ class _CachingSource(BoundSource):
     def __init__(self, planner: EffectPlanner) -> None:
         self.planner = planner
         self.stars_computed = 0
-        self.shadows_computed = 0
+        self.shadows_computed = 0  # full per-pixel maps
+        self.shadows_witnessed = 0  # ticks whose witness pixels proved the shadow on
         self._tables: dict[StarField, StarTable] = {}
         self._local: dict[StarField, tuple[NDArray[np.float64], float, StarTable]] = {}
         self._shadow: dict[object, _ShadowEntry] = {}
@@ -98,20 +108,21 @@ class _CachingSource(BoundSource):
 
     def shadow_peak_radiance(self, frame: FrameContext) -> float:
         scene = frame.scene
-        p = self.planner
-        range_km = float(np.linalg.norm(scene.pose.r_C))
         entry = self._shadow.get(scene.camera)
-        if (
-            entry is not None
-            and p.ticks - entry.tick <= p.recheck_ticks
-            and abs(range_km - entry.range_km) <= p.recheck_range * entry.range_km
-            and entry.radiance * frame.dn_per_radiance > frame.budget.dn
-        ):
-            return entry.radiance  # keeps the shadow on, never skips it
+        if entry is not None and entry.pixels.size:
+            # A lower bound of this frame's largest pixel: over the budget, it proves the
+            # shadow on exactly as the full map would (module docstring).
+            lower = float(np.max(shadow_radiance_at(scene, entry.pixels)))
+            if lower * (1.0 - _WITNESS_SLACK) * frame.dn_per_radiance > frame.budget.dn:
+                self.shadows_witnessed += 1
+                frame.shadow_exact = False
+                return lower
         self.shadows_computed += 1
-        value = super().shadow_peak_radiance(frame)
-        self._shadow[scene.camera] = _ShadowEntry(range_km, p.ticks, value)
-        return value
+        full = shadow_radiance_bound(scene).ravel()
+        k = min(self.planner.witnesses, full.size)
+        top = np.argpartition(full, full.size - k)[full.size - k:] if k else full[:0]
+        self._shadow[scene.camera] = _ShadowEntry(np.sort(top[full[top] > 0.0]))
+        return float(np.max(full))
 
 
 class EffectPlanner:
@@ -126,25 +137,23 @@ class EffectPlanner:
         self,
         budget: ErrorBudget | None = None,
         models: Iterable[EffectModel] | None = None,
-        recheck_ticks: int = 20,
-        recheck_range: float = 0.05,
+        witnesses: int = 4,
     ) -> None:
-        if not (recheck_ticks >= 0 and recheck_range >= 0):
-            raise ValueError(
-                "an effect planner needs recheck_ticks ≥ 0 and recheck_range ≥ 0; got "
-                f"{recheck_ticks} and {recheck_range}"
-            )
+        if witnesses < 1:
+            raise ValueError(f"an effect planner needs ≥ 1 shadow witness pixel; got {witnesses}")
         self.budget = budget or ErrorBudget()
         self.models = None if models is None else tuple(models)
-        self.recheck_ticks = recheck_ticks
-        self.recheck_range = recheck_range
+        self.witnesses = witnesses
         self.ticks = 0
         self._source = _CachingSource(self)
 
     @property
     def recomputed(self) -> dict[str, int]:
-        """How often each kept quantity was computed afresh (star tables, shadow bounds)."""
-        return {"stars": self._source.stars_computed, "shadow": self._source.shadows_computed}
+        """How often each kept quantity was computed afresh (star tables, full shadow maps)
+        and how often the shadow's witness pixels answered instead (``shadow_witnessed``)."""
+        src = self._source
+        return {"stars": src.stars_computed, "shadow": src.shadows_computed,
+                "shadow_witnessed": src.shadows_witnessed}
 
     def plan(
         self, scene: Scene, camera_model: CameraModel, exposure_s: float, **context: Any

@@ -61,7 +61,9 @@ __all__ = [
     "field_cone_rad",
     "coma_peak_radiance",
     "field_geometry",
+    "footprint_reach_bound_km",
     "nucleus_peak_radiance",
+    "shadow_radiance_at",
     "shadow_radiance_bound",
     "expected_grains_upper_bound",
     "star_peak_radiance",
@@ -128,7 +130,8 @@ def _angle_to_field(scene: Scene, u_C: F64, border: F64 | None = None) -> float:
         return 0.0
     border = _border_rays_C(scene) if border is None else border
     # One pixel of margin: a field ray is at most a pixel's diagonal from a border sample.
-    angle = float(np.min(np.arccos(np.clip(border @ u_C, -1, 1))))
+    # (arccos decreases: the least angle is that of the largest cosine, one arccos)
+    angle = float(np.arccos(np.clip(np.max(border @ u_C), -1, 1)))
     return max(angle - 1.5 * scene.camera.ifov_rad, 0.0)
 
 
@@ -167,13 +170,54 @@ def field_geometry(scene: Scene) -> FieldGeometry:
     )
 
 
+@functools.lru_cache(maxsize=8)
+def _corner_half_angle_rad(cam: CameraIntrinsics) -> float:
+    """The largest angle from the boresight to a corner pixel centre's ray (static)."""
+    cx, cy = cam.principal_point_px
+    return max(
+        math.atan(math.hypot((u - cx) / cam.fx_px, (v - cy) / cam.fy_px))
+        for u in (0.0, cam.width_px - 1.0) for v in (0.0, cam.height_px - 1.0)
+    )
+
+
+def footprint_reach_bound_km(scene: Scene) -> float:
+    """An upper bound of renderer.tail's corner reach on its sky plane [km] (inf if none).
+
+    The plane is normal to the line of sight through the nucleus, at range D, so a ray at
+    angle φ from the direction to the nucleus meets it at D tan φ from the nucleus; a
+    corner ray's φ is ≤ its angle to the boresight plus the boresight's to the nucleus
+    (triangle inequality on the sphere; 1e-7 rad covers acos's rounding near 1).
+    """
+    r = scene.pose.r_C
+    d_km = float(np.linalg.norm(r))
+    to_nucleus = -r / d_km
+    cos_off = float(np.clip(scene.pose.dcm_CN[2] @ to_nucleus, -1.0, 1.0))
+    phi = _corner_half_angle_rad(scene.camera) + math.acos(cos_off) + 1e-7
+    return d_km * math.tan(phi) if phi < 1.5 else math.inf
+
+
 def _max_angular_factor(K1: float, K2: float) -> float:
     """max over cosθ ∈ [−1, 1] of 1 + K1 c + K2 c² (a quadratic: ends or vertex)."""
     return -min_angular_factor(-K1, -K2) + 2.0
 
 
+_WEIGHT_BOUNDS: dict[int, tuple[Coma, float]] = {}
+
+
 def coma_weight_bound(coma: Coma) -> float:
-    """Σ_i p_i σ_i C_i a_i · activity [km⁻¹] (module docstring)."""
+    """Σ_i p_i σ_i C_i a_i · activity [km⁻¹] (module docstring); kept per coma object (a
+    loop asks for the same one several times a tick)."""
+    hit = _WEIGHT_BOUNDS.get(id(coma))
+    if hit is not None and hit[0] is coma:
+        return hit[1]
+    w0 = _coma_weight_bound(coma)
+    if len(_WEIGHT_BOUNDS) >= 16:
+        _WEIGHT_BOUNDS.pop(next(iter(_WEIGHT_BOUNDS)))
+    _WEIGHT_BOUNDS[id(coma)] = (coma, w0)
+    return w0
+
+
+def _coma_weight_bound(coma: Coma) -> float:
     w0 = bin_weights(Coma(bins=(), activity=coma.activity))[0]
     for b in coma.bins:
         w0 += (
@@ -399,16 +443,25 @@ def shadow_radiance_bound(scene: Scene, preselect: bool = True) -> F64:
     s_C = dcm_CN @ s_hat
     r_pad = R * (1.0 + 1e-6) + 1e-12 * float(np.linalg.norm(o))
     eps = 1e-24 * float(o @ o)
-    d_all = cam.ray_directions_C().reshape(-1, 3)
     if preselect:
         near_axis = _near_axis_pixels(scene, w_C, s_C, r_pad, eps)
     else:
+        d_all = cam.ray_directions_C().reshape(-1, 3)
         dw, ds_C = d_all @ w_C, d_all @ s_C
         near_axis = np.flatnonzero(dw**2 <= r_pad**2 * np.clip(1.0 - ds_C**2, 0.0, None) + eps)
-    d_C = d_all
     if near_axis.size == 0:
         return out.reshape(shape)
-    d = d_C[near_axis] @ dcm_CN
+    out[near_axis] = _shadow_radiance_rays(scene, near_axis)
+    return out.reshape(shape)
+
+
+def _shadow_radiance_rays(scene: Scene, pixels: NDArray[np.intp]) -> F64:
+    """:func:`shadow_radiance_bound` at the flat indices ``pixels`` (array arithmetic)."""
+    coma = scene.comet.coma
+    o = scene.pose.r_C
+    s_hat = scene.sun.s_hat
+    R = equivalent_radius_km(scene.comet.nucleus)
+    d = scene.camera.ray_directions_C().reshape(-1, 3)[pixels] @ scene.pose.dcm_CN
     # Chord through the infinite cylinder |p − (p·ŝ)ŝ| < R: a s² + 2 b s + c < 0.
     o_perp = o - (o @ s_hat) * s_hat
     d_perp = d - (d @ s_hat)[:, None] * s_hat
@@ -419,7 +472,9 @@ def shadow_radiance_bound(scene: Scene, preselect: bool = True) -> F64:
     os_ = float(o @ s_hat)
     t0 = d @ o
     with np.errstate(invalid="ignore", divide="ignore"):
-        disc = bq * bq - a * c
+        # bq² − a c as a R² − |o⊥ × d⊥|² (equal; without the cancellation of two terms
+        # ~ a |o|² when the camera is far from the axis, so a ray at a time agrees with it)
+        disc = a * (R * R) - np.einsum("ij,ij->i", *(np.cross(o_perp, d_perp),) * 2)
         sq = np.sqrt(np.clip(disc, 0.0, None))
         along = a <= 1e-15  # ray parallel to the shadow axis: inside everywhere or nowhere
         s_lo = np.where(along, np.where(c < 0, -np.inf, np.nan), (-bq - sq) / a)
@@ -443,8 +498,92 @@ def shadow_radiance_bound(scene: Scene, preselect: bool = True) -> F64:
         i0[k] = _clipped_column(lo[k] + t0[k], hi[k] + t0[k], b[k], R)
     alpha = np.arccos(np.clip(-(d @ s_hat), -1.0, 1.0))
     i_f = phase_function(coma.phase, alpha) * coma_weight_bound(coma) * i0
-    out[near_axis] = radiance_from_i_over_f(i_f, scene.sun.r_h_au)
-    return out.reshape(shape)
+    return np.asarray(radiance_from_i_over_f(i_f, scene.sun.r_h_au), dtype=np.float64)
+
+
+def shadow_radiance_at(scene: Scene, pixels: NDArray[np.intp]) -> F64:
+    """:func:`shadow_radiance_bound` at the flat pixel indices ``pixels`` only, ray by ray
+    in scalar arithmetic (a handful of rays costs microseconds, where the array code's
+    fixed cost is ~0.3 ms): the same formulas, so the same values to rounding (≤ 1e-12
+    relative, tested). The largest of them is a lower bound of the frame's largest, which
+    is what proves the shadow over a budget (EffectPlanner)."""
+    coma = scene.comet.coma
+    out = np.zeros(len(pixels))
+    if not coma.bins or coma.activity == 0 or not len(pixels):
+        return out
+    o_v = scene.pose.r_C
+    s_v = scene.sun.s_hat
+    R = equivalent_radius_km(scene.comet.nucleus)
+    d_all = scene.camera.ray_directions_C().reshape(-1, 3)[pixels] @ scene.pose.dcm_CN
+    os_ = float(o_v @ s_v)
+    o_perp = o_v - os_ * s_v
+    c = float(o_perp @ o_perp) - R * R
+    oo = float(o_v @ o_v)
+    o, s_hat, op = o_v.tolist(), s_v.tolist(), o_perp.tolist()
+    r_max = coma.R_max_km
+    i0 = [_ray_shadow_column(d, o, s_hat, op, c, os_, oo, R, r_max) for d in d_all.tolist()]
+    alpha = np.arccos(np.clip(-(d_all @ s_v), -1.0, 1.0))
+    i_f = phase_function(coma.phase, alpha) * coma_weight_bound(coma) * np.asarray(i0)
+    out[:] = radiance_from_i_over_f(i_f, scene.sun.r_h_au)
+    return out
+
+
+def _ray_shadow_column(
+    d: list[float], o: list[float], s_hat: list[float], o_perp: list[float], c: float,
+    os_: float, oo: float,
+    R: float, r_max: float | None,
+) -> float:
+    """One ray's I0 of :func:`shadow_radiance_bound` (its chord through the shadow
+    cylinder's anti-sunward half, within R_max, of the capped column), 0 if none."""
+    dx, dy, dz = d
+    ds = dx * s_hat[0] + dy * s_hat[1] + dz * s_hat[2]
+    p = (dx - ds * s_hat[0], dy - ds * s_hat[1], dz - ds * s_hat[2])
+    a = p[0] * p[0] + p[1] * p[1] + p[2] * p[2]
+    bq = p[0] * o_perp[0] + p[1] * o_perp[1] + p[2] * o_perp[2]
+    t0 = dx * o[0] + dy * o[1] + dz * o[2]
+    if a <= 1e-15:  # parallel to the shadow axis: inside everywhere or nowhere
+        if c >= 0:
+            return 0.0
+        s_lo, s_hi = -math.inf, math.inf
+    else:
+        qx = o_perp[1] * p[2] - o_perp[2] * p[1]
+        qy = o_perp[2] * p[0] - o_perp[0] * p[2]
+        qz = o_perp[0] * p[1] - o_perp[1] * p[0]
+        disc = a * (R * R) - (qx * qx + qy * qy + qz * qz)  # as the array code
+        if not disc > 0:
+            return 0.0
+        sq = math.sqrt(disc)
+        s_lo, s_hi = (-bq - sq) / a, (-bq + sq) / a
+    if ds < 0:
+        lo_h, hi_h = -os_ / ds, math.inf
+    elif ds > 0:
+        lo_h, hi_h = -math.inf, -os_ / ds
+    else:
+        lo_h, hi_h = -math.inf, (math.inf if os_ < 0 else -math.inf)
+    lo = max(s_lo, lo_h, 0.0)
+    hi = min(s_hi, hi_h)
+    if r_max is not None:
+        b2 = max(oo - t0 * t0, 0.0)
+        hi = min(hi, -t0 + math.sqrt(max(r_max * r_max - b2, 0.0)))
+    if not hi > lo:
+        return 0.0
+    cx = o[1] * dz - o[2] * dy
+    cy = o[2] * dx - o[0] * dz
+    cz = o[0] * dy - o[1] * dx
+    b = math.sqrt(cx * cx + cy * cy + cz * cz)
+    h = math.sqrt(max(R * R - b * b, 0.0))
+    b_safe = max(b, 1e-12 * R)
+
+    def f(x: float) -> float:
+        ax = abs(x)
+        u = max(ax, h)
+        if math.isfinite(u):
+            tail = math.atan2(b_safe * (u - h), b_safe * b_safe + u * h)
+        else:
+            tail = math.pi / 2 - math.atan2(h, b_safe)
+        return ((x > 0) - (x < 0)) * (min(ax, h) / (R * R) + tail / b_safe)
+
+    return f(hi + t0) - f(lo + t0)
 
 
 def expected_grains_upper_bound(
