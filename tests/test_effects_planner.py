@@ -339,3 +339,23 @@ def test_kept_shadow_re_evaluated_as_its_bound_falls_through_the_budget() -> Non
     assert on[0] and not on[-1]
     first_off = on.index(False)
     assert not any(on[first_off:])
+
+
+def test_mesh_skipped_only_where_both_renderers_draw_the_disc() -> None:
+    """Validation Test Description: the planner calls the mesh idle (bound 0) only below
+    the bounding diameter under which both renderers draw the flux-equivalent disc whatever
+    the switch (renderer.nucleus: 1.5 px; renderer.gl.frame: a projected radius of
+    UNRESOLVED_RADIUS_PX); a nucleus of 1.2 px, which GL draws as a mesh, keeps its mesh."""
+    from harness.effects import models
+    from renderer.gl.frame import UNRESOLVED_RADIUS_PX
+
+    assert models._UNRESOLVED_BELOW_PX <= min(1.5, 2.0 * UNRESOLVED_RADIUS_PX)
+    template = _template(128)
+    probe, _, _ = _flyby_frame(template, -100.0)
+    d = field_geometry(probe).bounding_diameter_px
+    t = -100.0 * d / 1.2  # the range that makes it 1.2 px (d ∝ 1 / range far out)
+    scene, _, _ = _flyby_frame(template, t)
+    assert 1.1 < field_geometry(scene).bounding_diameter_px < 1.3
+    model = CameraModel(intrinsics=scene.camera)
+    plan = plan_effects(scene, model, _exposure(scene, model), ErrorBudget())
+    assert plan.is_on("nucleus_mesh"), plan.decision("nucleus_mesh").reason

@@ -14,9 +14,9 @@ The bounds (each an upper bound, module :mod:`harness.effects.scene_bounds` for 
 - stars: the brightest star's centred pixel peak;
 - aberration: the stars move by |v|/c (≤ the exact relativistic shift); a Gaussian of σ
   moved by δ changes a pixel by ≤ peak·δ/(σ√e) < peak·δ/σ;
-- nucleus_mesh: below 1.5 px of bounding diameter the renderer draws the flux-equivalent
-  disc either way (bound 0); above, the nucleus's peak pixel (mesh and disc share the flux
-  and photocentre, not the pixels);
+- nucleus_mesh: below 1 px of bounding diameter both renderers draw the flux-equivalent
+  disc either way (bound 0; the reference below 1.5 px, GL below 1 px); above, the
+  nucleus's peak pixel (mesh and disc share the flux and photocentre, not the pixels);
 - shadow: the shadow cylinder's exact column per pixel ray (scene_bounds);
 - jets: strength 0 changes nothing; otherwise (1 + strength)× the ambient coma's peak;
 - psf: a normalised blur changes a pixel by at most the image's peak;
@@ -106,7 +106,11 @@ _MS_PER_64K = {
     "tail": 340.0,
     "grains": 5.0,
 }
-_UNRESOLVED_BELOW_PX = 1.5  # renderer.nucleus.render_nucleus's default
+# Below this bounding diameter both renderers draw the flux-equivalent disc whatever the
+# switch: renderer.nucleus.render_nucleus below 1.5 px, renderer.gl.frame below a projected
+# radius of UNRESOLVED_RADIUS_PX = 0.5 px (1 px across; asin(r/D) ≥ r/D, so a nucleus under
+# 1 px here is under GL's too). Between 1 and 1.5 px GL draws the mesh when it is on.
+_UNRESOLVED_BELOW_PX = 1.0
 # Share of the DN budget the adaptive coma grid may use: the rest stays for the other
 # skipped effects (each is judged against the whole budget alone, but those skipped in the
 # demo's frames are ≤ 1e-3 DN).

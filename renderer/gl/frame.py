@@ -78,24 +78,23 @@ class GLFrame:
 def disc_irradiance_W_m2_nm(scene: Scene, mesh: NucleusMesh) -> float:
     """Disc-integrated irradiance of the nucleus at the camera [W m⁻² nm⁻¹].
 
-    Σ over facets of L(facet) · A μ / Δ² with the pass's own photometry, float64.
+    Σ over facets of L(facet) · A μ / Δ² with the pass's own photometry, float64. The
+    facets stay in the body frame P (their centres, outward normals and areas are kept per
+    mesh): the camera and the Sun are turned into P instead, which gives the same dot
+    products for two vectors' rotation instead of every vertex's (the flux-equivalent disc
+    is what a skipped mesh costs: ~18 ms a frame at 20 480 facets otherwise).
     """
     nuc = scene.comet.nucleus
-    dcm_NP = nuc.dcm_PN.T
-    tri = mesh.vertices_P_km[mesh.faces] @ dcm_NP.T
-    centre = tri.mean(axis=1)
-    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    area2 = np.linalg.norm(cross, axis=1)
-    nrm = cross / area2[:, None]
-    nrm *= np.sign(np.sum(nrm * centre, axis=1))[:, None]  # outward for star-shaped bodies
-    to_cam = scene.pose.r_C - centre
-    dist = np.linalg.norm(to_cam, axis=1)
-    e = to_cam / dist[:, None]
-    s = scene.sun.s_hat
+    centre, nrm, area2 = _facets_P(mesh)
+    dcm_PN = nuc.dcm_PN
+    to_cam = dcm_PN @ scene.pose.r_C - centre
+    dist = np.sqrt(np.einsum("ij,ij->i", to_cam, to_cam))
+    s = dcm_PN @ scene.sun.s_hat
     mu0 = nrm @ s
-    mu = np.sum(nrm * e, axis=1)
+    mu = np.einsum("ij,ij->i", nrm, to_cam) / dist
     lit = (mu0 > 0) & (mu > 0)
-    alpha_deg = np.degrees(np.arccos(np.clip(e @ s, -1.0, 1.0)))
+    cos_alpha = (to_cam @ s) / dist
+    alpha_deg = np.degrees(np.arccos(np.clip(cos_alpha, -1.0, 1.0)))
     f = 10.0 ** (-0.4 * nuc.phase_coeff_mag_deg * alpha_deg)
     ls = 2.0 * np.where(lit, mu0 / np.where(lit, mu0 + mu, 1.0), 0.0)
     if nuc.shading == "lunar-lambert":
@@ -105,6 +104,27 @@ def disc_irradiance_W_m2_nm(scene: Scene, mesh: NucleusMesh) -> float:
     rad = np.where(lit, i_f, 0.0) * solar_irradiance_W_m2_nm(scene.sun.r_h_au) / math.pi
     solid = 0.5 * area2 * np.where(lit, mu, 0.0) / (dist * dist)
     return float(np.sum(rad * solid))
+
+
+_FACETS: dict[int, tuple[NucleusMesh, tuple[NDArray[np.float64], ...]]] = {}
+
+
+def _facets_P(mesh: NucleusMesh) -> tuple[NDArray[np.float64], ...]:
+    """The mesh's facet centres, outward unit normals (star-shaped bodies) and doubled
+    areas in its body frame, computed once per mesh object."""
+    hit = _FACETS.get(id(mesh))
+    if hit is not None and hit[0] is mesh:
+        return hit[1]
+    tri = np.asarray(mesh.vertices_P_km, dtype=np.float64)[mesh.faces]
+    centre = tri.mean(axis=1)
+    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    area2 = np.linalg.norm(cross, axis=1)
+    nrm = cross / area2[:, None]
+    nrm *= np.sign(np.sum(nrm * centre, axis=1))[:, None]  # outward for star-shaped bodies
+    if len(_FACETS) >= 8:
+        _FACETS.pop(next(iter(_FACETS)))
+    _FACETS[id(mesh)] = (mesh, (centre, nrm, area2))
+    return centre, nrm, area2
 
 
 @functools.lru_cache(maxsize=4)
