@@ -129,6 +129,16 @@ class FrameContext:
     def dn_per_radiance(self) -> float:
         return self.inputs.dn_per_radiance
 
+    @cached_property
+    def speed_km_s(self) -> float:
+        """|v| of the observer [km/s] (aberration, dust)."""
+        return float(np.linalg.norm(self.scene.pose.v_CN_N_km_s))
+
+    @cached_property
+    def rate_rad_s(self) -> float:
+        """|ω| during the exposure [rad/s] (smear)."""
+        return float(np.linalg.norm(self.omega))
+
     @property
     def pixel_scale(self) -> float:
         """Pixels in units of 256² (the cost tables' unit)."""

@@ -201,14 +201,14 @@ class AberrationModel(EffectModel, name="aberration"):
         return "the stars are off, and aberration moves only stars"
 
     def _px(self, ctx: FrameContext) -> float:
-        v = float(np.linalg.norm(ctx.scene.pose.v_CN_N_km_s))
+        v = ctx.speed_km_s
         return v / C_LIGHT_KM_S / ctx.scene.camera.ifov_rad
 
     def _dn(self, ctx: FrameContext) -> float:
         return ctx.star_peak_dn * min(1.0, self._px(ctx) / ctx.scene.stars.psf_sigma_px)
 
     def _basis(self, ctx: FrameContext) -> str:
-        v = float(np.linalg.norm(ctx.scene.pose.v_CN_N_km_s))
+        v = ctx.speed_km_s
         return (
             f"v/c at {v:.3g} km/s moves the stars by up to {_fmt(self._px(ctx))} px "
             f"({math.degrees(ctx.scene.camera.ifov_rad) * 3600.0:.3g}″ pixels)"
@@ -323,7 +323,7 @@ class PsfModel(EffectModel, name="psf", per_pixel=True):
 
 class SmearModel(EffectModel, name="smear"):
     def _smear_px(self, ctx: FrameContext) -> float:
-        return float(np.linalg.norm(ctx.omega)) * ctx.exposure_s * ctx.scene.camera.fx_px
+        return ctx.rate_rad_s * ctx.exposure_s * ctx.scene.camera.fx_px
 
     def cost_ms(self, ctx: FrameContext) -> float:
         steps = min(max(math.ceil(self._smear_px(ctx) / 0.25), 1), 64)
@@ -339,7 +339,7 @@ class SmearModel(EffectModel, name="smear"):
         return 0.0 if s < 1e-3 else s / 2
 
     def _basis(self, ctx: FrameContext) -> str:
-        rate = float(np.linalg.norm(ctx.omega))
+        rate = ctx.rate_rad_s
         return (
             f"{math.degrees(rate):.3g}°/s over {ctx.exposure_s:.3g} s smears "
             f"{_fmt(self._smear_px(ctx))} px"
@@ -445,8 +445,7 @@ class DustImpactsModel(EffectModel, name="dust_impacts"):
         if dust is None or not dust.bins:
             return 0.0, 0.0
         scene = ctx.scene
-        v = np.asarray(scene.pose.v_CN_N_km_s, dtype=np.float64)
-        speed = float(np.linalg.norm(v))
+        speed = ctx.speed_km_s
         area_km2, arm_m, i_min, m_max, law = _dust_constants(dust, ctx.spacecraft)
         # gnc.dust.coma_density_km3 with its bins' law kept
         rho = edcm_density_km3(
