@@ -359,3 +359,32 @@ def test_mesh_skipped_only_where_both_renderers_draw_the_disc() -> None:
     model = CameraModel(intrinsics=scene.camera)
     plan = plan_effects(scene, model, _exposure(scene, model), ErrorBudget())
     assert plan.is_on("nucleus_mesh"), plan.decision("nucleus_mesh").reason
+
+
+def test_field_phase_maximum_at_the_extreme_phase_angles() -> None:
+    """Validation Test Description: field_geometry takes Φ's largest over the field's
+    samples at their least and largest phase angle, which holds because Φ has one
+    minimum: the shipped Halley–Marcus table falls strictly to 53° and rises strictly
+    after, and Henyey–Greenstein is monotonic in α; on 200 random cameras (both phase
+    functions) the result equals the maximum over every sample exactly."""
+    from harness.effects.scene_bounds import _border_rays_C, _inside, _project
+    from renderer.phase import halley_marcus_table, phase_function
+    from renderer.scene import PhaseFunctionSpec
+
+    deg, phi = halley_marcus_table()
+    i = int(np.argmin(phi))
+    assert deg[i] == 53.0 and np.all(np.diff(phi[:i + 1]) < 0) and np.all(np.diff(phi[i:]) > 0)
+    template = _template(128)
+    for spec in (template.comet.coma.phase, PhaseFunctionSpec(kind="henyey-greenstein", g=0.6)):
+        coma = dataclasses.replace(template.comet.coma, phase=spec)
+        base = dataclasses.replace(template, comet=dataclasses.replace(template.comet, coma=coma))
+        for pose in _random_poses(100, seed=11):
+            scene = dataclasses.replace(base, pose=pose)
+            dcm = scene.pose.dcm_CN
+            s_C = dcm @ scene.sun.s_hat
+            samples = [_border_rays_C(scene)] + [
+                e[None, :] for e in (s_C, -s_C) if _inside(scene, _project(scene, e))]
+            d_N = np.concatenate(samples) @ dcm
+            alpha = np.arccos(np.clip(-(d_N @ scene.sun.s_hat), -1.0, 1.0))
+            every = float(np.max(phase_function(spec, alpha)))
+            assert field_geometry(scene).phase_max == every

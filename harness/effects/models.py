@@ -148,18 +148,22 @@ class EffectModel:
         """Why the effect changes nothing in this frame, or None when it may."""
         return None
 
+    def _idle(self, ctx: FrameContext) -> str | None:
+        """:meth:`idle`, asked once per frame (the bounds and the basis all read it)."""
+        return ctx.memo("idle:" + self.name, lambda: self.idle(ctx))
+
     def bound_dn(self, ctx: FrameContext) -> float:
         """Largest change [DN] the effect makes to any pixel of the expected image."""
-        return 0.0 if self.idle(ctx) else self._dn(ctx)
+        return 0.0 if self._idle(ctx) else self._dn(ctx)
 
     def bound_px(self, ctx: FrameContext) -> float | None:
         """Largest centroid shift [px]; None for an additive layer (measured, not claimed)."""
         px = self._px(ctx)
-        return 0.0 if px is not None and self.idle(ctx) else px
+        return 0.0 if px is not None and self._idle(ctx) else px
 
     def basis(self, ctx: FrameContext) -> str:
         """The physics behind the bound, in a sentence."""
-        return self.idle(ctx) or self._basis(ctx)
+        return self._idle(ctx) or self._basis(ctx)
 
     def _dn(self, ctx: FrameContext) -> float:
         raise NotImplementedError(f"{type(self).__name__} has no bound_dn")

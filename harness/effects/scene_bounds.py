@@ -155,8 +155,12 @@ def field_geometry(scene: Scene) -> FieldGeometry:
         if _inside(scene, _project(scene, extra)):
             samples.append(extra[None, :])
     d_N = np.concatenate(samples) @ dcm_CN
-    alpha = np.arccos(np.clip(-(d_N @ scene.sun.s_hat), -1.0, 1.0))
-    phase_max = float(np.max(phase_function(scene.comet.coma.phase, alpha)))
+    # Φ has one minimum (Halley–Marcus's table falls to 53° and rises after; HG is
+    # monotonic), so its largest over the samples is at their least or largest α: two
+    # arccos and two Φ instead of ~260 (α falls as the cosine rises)
+    cos_alpha = -(d_N @ scene.sun.s_hat)
+    ends = np.clip(np.array([np.max(cos_alpha), np.min(cos_alpha)]), -1.0, 1.0)
+    phase_max = float(np.max(phase_function(scene.comet.coma.phase, np.arccos(ends))))
     alpha_nuc = math.acos(float(np.clip(-(r / range_km) @ -scene.sun.s_hat, -1, 1)))
     return FieldGeometry(
         range_km=range_km,
