@@ -124,3 +124,54 @@ def test_a_skipped_mesh_draws_only_the_disc(gl_renderer: GLRenderer, spies) -> N
     assert calls["NucleusPass.upload"] == 0 and calls["NucleusPass.render"] == 0
     assert calls["SunShadowMap.render"] == 0
     assert calls["StarPass.render"] == 1  # the stars and the disc, one pass
+
+
+def _disc_irradiance_world(scene: Scene, mesh) -> float:
+    """The facet sum in the inertial frame N, every vertex rotated (the formula before the
+    body-frame facets were kept): the float64 reference of the disc's flux."""
+    import math
+
+    from renderer.radiometry import solar_irradiance_W_m2_nm
+
+    nuc = scene.comet.nucleus
+    tri = mesh.vertices_P_km[mesh.faces] @ nuc.dcm_PN
+    centre = tri.mean(axis=1)
+    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    area2 = np.linalg.norm(cross, axis=1)
+    nrm = cross / area2[:, None]
+    nrm *= np.sign(np.sum(nrm * centre, axis=1))[:, None]
+    to_cam = scene.pose.r_C - centre
+    dist = np.linalg.norm(to_cam, axis=1)
+    e = to_cam / dist[:, None]
+    s = scene.sun.s_hat
+    mu0, mu = nrm @ s, np.sum(nrm * e, axis=1)
+    lit = (mu0 > 0) & (mu > 0)
+    f = 10.0 ** (-0.4 * nuc.phase_coeff_mag_deg * np.degrees(np.arccos(np.clip(e @ s, -1, 1))))
+    ls = 2.0 * np.where(lit, mu0 / np.where(lit, mu0 + mu, 1.0), 0.0)
+    i_f = nuc.albedo * f * ls
+    rad = np.where(lit, i_f, 0.0) * solar_irradiance_W_m2_nm(scene.sun.r_h_au) / math.pi
+    return float(np.sum(rad * 0.5 * area2 * np.where(lit, mu, 0.0) / (dist * dist)))
+
+
+def test_disc_flux_from_body_frame_facets() -> None:
+    """Validation Test Description: the flux-equivalent disc that a skipped mesh costs
+    (renderer.gl.frame.disc_irradiance_W_m2_nm, facets kept in the body frame, the camera
+    and Sun turned into it) equals the facet sum in the inertial frame to 1e-13 relative,
+    for the 67P-like mesh seen from 40 directions at 30–10⁵ km, the nucleus turned."""
+    from scipy.spatial.transform import Rotation
+
+    from renderer.gl.frame import _finest_mesh, disc_irradiance_W_m2_nm
+
+    scene = _scene()
+    rng = np.random.default_rng(3)
+    for k in range(40):
+        q = Rotation.random(random_state=k).as_quat()
+        nuc = dataclasses.replace(scene.comet.nucleus, q_PN=tuple(float(c) for c in q))
+        r = rng.normal(size=3)
+        r *= 10 ** rng.uniform(1.5, 5) / np.linalg.norm(r)
+        s = dataclasses.replace(scene, pose=CameraPose.looking_at(tuple(r)),
+                                comet=dataclasses.replace(scene.comet, nucleus=nuc))
+        mesh = _finest_mesh(nuc, 5)
+        ref = _disc_irradiance_world(s, mesh)
+        assert ref > 0
+        assert abs(disc_irradiance_W_m2_nm(s, mesh) / ref - 1) < 1e-13, k
