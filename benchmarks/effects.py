@@ -245,6 +245,8 @@ def closed_loop(size: int, repeats: int, window_s: float = 1.0,
     res["backend"] = backend
     res["planning_ms"] = float(np.median(planning)) if planning else None
     res["planning_cpu_ms"] = float(np.median(planning_cpu)) if planning_cpu else None
+    res["planning_cpu_ms_p95"] = (float(np.percentile(planning_cpu, 95)) if planning_cpu
+                                  else None)
     if quiet:
         return res
     print(f"closed loop at 10⁴ km ({size}², {backend}): all-on {res['all_on']:.0f} ms/tick, "
@@ -273,7 +275,9 @@ def closed_loop_flyby(size: int, repeats: int, window_s: float = 1.0,
         rows.append({"t_start_s": t0, "range_km": _flyby_range_km(t0 + window_s / 2),
                      "all_on_ms": res["all_on"], "planned_ms": res["planned"],
                      "planning_ms": res["planning_ms"],
-                     "planning_cpu_ms": res["planning_cpu_ms"], "stages_ms": res["stages_ms"]})
+                     "planning_cpu_ms": res["planning_cpu_ms"],
+                     "planning_cpu_ms_p95": res["planning_cpu_ms_p95"],
+                     "stages_ms": res["stages_ms"]})
         print(f"closed loop ({backend}, {size}²) t={t0:7.1f} s {rows[-1]['range_km']:7.0f} km:"
               f" all-on {res['all_on']:5.1f} ms/tick, planned {res['planned']:5.1f} ms/tick "
               f"(planner {res['planning_ms']:.2f} ms, its CPU {res['planning_cpu_ms']:.2f} ms)",
@@ -286,10 +290,12 @@ def closed_loop_flyby(size: int, repeats: int, window_s: float = 1.0,
     out = {"speedup": speedup(rows), "speedup_far": speedup(far),
            "planning_ms_median": float(np.median([r["planning_ms"] for r in rows])),
            "planning_cpu_ms_median": float(np.median([r["planning_cpu_ms"] for r in rows])),
+           "planning_cpu_ms_p95_max": max(r["planning_cpu_ms_p95"] for r in rows),
            "window_s": window_s, "backend": backend, "windows": rows}
     print(f"closed loop over the fly-by ({backend}): speed-up {out['speedup']:.2f}, beyond "
           f"{FAR_KM:.0f} km {out['speedup_far']:.2f}, planner {out['planning_ms_median']:.2f}"
-          f" ms/tick (median; its CPU {out['planning_cpu_ms_median']:.2f} ms)")
+          f" ms/tick (median; its CPU {out['planning_cpu_ms_median']:.2f} ms, the windows' "
+          f"largest p95 {out['planning_cpu_ms_p95_max']:.2f} ms)")
     return out
 
 
@@ -436,11 +442,16 @@ def planner_cost(size: int, ticks: int = 20, old_tree: Path | None = None) -> di
     exec(_PLANNER_FRAMES, ns)  # noqa: S102 - the same frame code runs in the old tree too
     frames = ns["planner_frames"](str(ROOT), size, FLYBY_WINDOWS_S, ticks)
     fresh = ns["time_plans"](lambda *a, **k: plan_effects(*a, ErrorBudget(), **k), frames)
-    kept = ns["time_plans"](EffectPlanner(ErrorBudget()).plan, frames)
+    planner = EffectPlanner(ErrorBudget())
+    kept = ns["time_plans"](planner.plan, frames)
     out = {"fresh_ms_median": float(np.median(fresh[1:])),
            "fresh_ms_mean": float(np.mean(fresh[1:])),
            "kept_ms_median": float(np.median(kept[1:])),
-           "kept_ms_mean": float(np.mean(kept[1:])), "ticks": len(frames)}
+           "kept_ms_mean": float(np.mean(kept[1:])),
+           "kept_ms_p95": float(np.percentile(kept[1:], 95)),
+           "kept_ms_max": float(np.max(kept[1:])),
+           # full shadow maps vs ticks its witness pixels answered (EffectPlanner)
+           "kept_recomputed": planner.recomputed, "ticks": len(frames)}
     if old_tree is not None:
         code = (_PLANNER_FRAMES + "\nimport json, sys\n"
                 "from harness.effects import ErrorBudget, plan_effects\n"
@@ -457,7 +468,9 @@ def planner_cost(size: int, ticks: int = 20, old_tree: Path | None = None) -> di
         out["old_ms_mean"] = float(np.mean(old[1:]))
     print("planner per tick [ms] (median / mean): " + ", ".join(
         f"{k} {out[k + '_ms_median']:.2f} / {out[k + '_ms_mean']:.2f}"
-        for k in ("old", "fresh", "kept") if k + "_ms_median" in out), flush=True)
+        for k in ("old", "fresh", "kept") if k + "_ms_median" in out)
+        + f" (kept p95 {out['kept_ms_p95']:.2f}, max {out['kept_ms_max']:.2f}; "
+        f"{out['kept_recomputed']})", flush=True)
     return out
 
 
