@@ -392,6 +392,8 @@ import dataclasses, time, numpy as np
 from dpu_interfaces.sim.camera import CameraModel
 from harness.effects.frame_pipeline import display_for_exposure, saturation_radiance
 from harness.effects.scene_bounds import coma_peak_radiance, field_geometry, nucleus_peak_radiance
+from gnc.dust import DustImpactParams, grain_bins
+from renderer.nucleus import equivalent_radius_km
 from renderer.scene import CameraPose, Effects
 from renderer.scene_yaml import load_scene
 
@@ -399,6 +401,11 @@ def planner_frames(root, size, starts, ticks):
     template = load_scene(root + "/campaigns/scenes/close.yaml")
     fx = Effects(**{f.name: None for f in dataclasses.fields(Effects)} | {"coma": True,
                                                                         "nucleus": True})
+    # the loop's context (PlanStage.frame): its sampled dust (one for the run) and frame
+    # interval too
+    dust = DustImpactParams(grain_bins(template.comet.coma),
+                            R_nucleus_km=equivalent_radius_km(template.comet.nucleus),
+                            R_max_km=template.comet.coma.R_max_km)
     out = []
     for t0 in starts:
         for k in range(ticks):
@@ -413,7 +420,8 @@ def planner_frames(root, size, starts, ticks):
             exp = float(np.clip(0.7 * saturation_radiance(model, 1.0) / peak, 1e-4, 0.5))
             omega = tuple(scene.pose.dcm_CN @ (np.cross(r, v) / float(r @ r)))
             out.append((scene, model, exp, {"omega_CN_C_rad_s": omega,
-                                            "display": display_for_exposure(model, exp)}))
+                                            "display": display_for_exposure(model, exp),
+                                            "frame_interval_s": 0.1, "dust": dust}))
     return out
 
 def time_plans(plan, frames):
@@ -431,9 +439,9 @@ def planner_cost(size: int, ticks: int = 20, old_tree: Path | None = None) -> di
     """The planner's CPU time per tick [ms] over ``ticks`` ticks of 0.1 s in each fly-by
     window:
     from scratch (``plan_effects``) and with the bounds kept (``EffectPlanner.plan``), and
-    — with ``old_tree`` — the from-scratch planner of that checkout, in a subprocess on the
-    same frames in the same run (the first tick of each arm, which loads the catalogue,
-    is dropped)."""
+    — with ``old_tree`` — the from-scratch planner of that checkout (and its EffectPlanner,
+    if it has one), in a subprocess on the same frames in the same run (the first tick of
+    each arm, which loads the catalogue, is dropped)."""
     import subprocess
 
     from harness.effects import EffectPlanner
@@ -458,17 +466,25 @@ def planner_cost(size: int, ticks: int = 20, old_tree: Path | None = None) -> di
                 f"frames = planner_frames({str(old_tree)!r}, {size}, {FLYBY_WINDOWS_S!r}, "
                 f"{ticks})\n"
                 "ms = time_plans(lambda *a, **k: plan_effects(*a, ErrorBudget(), **k), frames)\n"
-                "print(json.dumps(ms))\n")
+                "try:\n"
+                "    from harness.effects import EffectPlanner\n"
+                "    kept = time_plans(EffectPlanner(ErrorBudget()).plan, frames)\n"
+                "except ImportError:  # a tree before the EffectPlanner\n"
+                "    kept = None\n"
+                "print(json.dumps([ms, kept]))\n")
         env = dict(os.environ, PYTHONPATH=str(old_tree))
         res = subprocess.run([sys.executable, "-c", code], env=env, cwd=old_tree,
                              capture_output=True, text=True, check=True)
-        old = json.loads(res.stdout.strip().splitlines()[-1])
+        old, old_kept = json.loads(res.stdout.strip().splitlines()[-1])
         out["old_tree"] = str(old_tree)
         out["old_ms_median"] = float(np.median(old[1:]))
         out["old_ms_mean"] = float(np.mean(old[1:]))
+        if old_kept is not None:  # that tree's EffectPlanner, on the same frames
+            out["old_kept_ms_median"] = float(np.median(old_kept[1:]))
+            out["old_kept_ms_mean"] = float(np.mean(old_kept[1:]))
     print("planner per tick [ms] (median / mean): " + ", ".join(
         f"{k} {out[k + '_ms_median']:.2f} / {out[k + '_ms_mean']:.2f}"
-        for k in ("old", "fresh", "kept") if k + "_ms_median" in out)
+        for k in ("old", "old_kept", "fresh", "kept") if k + "_ms_median" in out)
         + f" (kept p95 {out['kept_ms_p95']:.2f}, max {out['kept_ms_max']:.2f}; "
         f"{out['kept_recomputed']})", flush=True)
     return out
