@@ -153,13 +153,18 @@ class EffectModel:
         return ctx.memo("idle:" + self.name, lambda: self.idle(ctx))
 
     def bound_dn(self, ctx: FrameContext) -> float:
-        """Largest change [DN] the effect makes to any pixel of the expected image."""
-        return 0.0 if self._idle(ctx) else self._dn(ctx)
+        """Largest change [DN] the effect makes to any pixel of the expected image (once
+        per frame: the basis quotes it)."""
+        return ctx.memo("dn:" + self.name,
+                        lambda: 0.0 if self._idle(ctx) else self._dn(ctx))
 
     def bound_px(self, ctx: FrameContext) -> float | None:
         """Largest centroid shift [px]; None for an additive layer (measured, not claimed)."""
-        px = self._px(ctx)
-        return 0.0 if px is not None and self._idle(ctx) else px
+        def px() -> float | None:
+            value = self._px(ctx)
+            return 0.0 if value is not None and self._idle(ctx) else value
+
+        return ctx.memo("px:" + self.name, px)
 
     def basis(self, ctx: FrameContext) -> str:
         """The physics behind the bound, in a sentence."""

@@ -623,11 +623,30 @@ def expected_grains_upper_bound(
         theta = min(_angle_to_field(scene, v_C), _angle_to_field(scene, -v_C))
     s_streak = speed * math.sin(min(theta, math.pi / 2)) * exposure_s / cam.ifov_rad
     total = 0.0
-    for b in coma.bins:
-        a = e * geom.phase_max * b.albedo * b.cross_section_km2
+    for albedo, xs_km2, rho_c in _grain_bin_constants(coma):
+        a = e * geom.phase_max * albedo * xs_km2
         s_a = math.sqrt(a / (omega_px * noise_radiance))
         s_res = s_a if s_a >= s_streak else s_a * s_a / s_streak
         s_max = min(s_res, 0.5 * r)
-        rho_c = coma.activity * b.C_km_inv * _max_angular_factor(b.K1, b.K2)
         total += area * rho_c * s_max**3 / (3.0 * (r - s_max) ** 2)
     return total
+
+
+_GRAIN_BINS: dict[int, tuple[Coma, tuple[tuple[float, float, float], ...]]] = {}
+
+
+def _grain_bin_constants(coma: Coma) -> tuple[tuple[float, float, float], ...]:
+    """Per bin (albedo, cross-section [km²], activity·C·a_max [km⁻¹]) for
+    :func:`expected_grains_upper_bound`, kept per coma object (the same every tick)."""
+    hit = _GRAIN_BINS.get(id(coma))
+    if hit is not None and hit[0] is coma:
+        return hit[1]
+    consts = tuple(
+        (float(b.albedo), float(b.cross_section_km2),
+         coma.activity * b.C_km_inv * _max_angular_factor(b.K1, b.K2))
+        for b in coma.bins
+    )
+    if len(_GRAIN_BINS) >= 16:
+        _GRAIN_BINS.pop(next(iter(_GRAIN_BINS)))
+    _GRAIN_BINS[id(coma)] = (coma, consts)
+    return consts
