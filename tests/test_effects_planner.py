@@ -158,9 +158,10 @@ def test_planner_never_skips_what_a_fresh_plan_runs(t0: float) -> None:
 
 
 def test_a_kept_shadow_bound_never_skips_the_shadow() -> None:
-    """Validation Test Description: a shadow bound kept from an earlier tick is reused only
-    while it keeps the shadow on; when a shorter exposure would bring it under the budget
-    the planner recomputes it for this frame, and its decision is the fresh plan's."""
+    """Validation Test Description: the shadow's witness pixels (kept from an earlier
+    tick's full map) answer only while they prove it on; when a shorter exposure brings the
+    bound under the budget the planner computes the full map for this frame, and its
+    decision and bound are the fresh plan's."""
     scene, _, _ = _flyby_frame(_template(128), -60.0)
     model = CameraModel(intrinsics=scene.camera)
     t_exp = _exposure(scene, model)
