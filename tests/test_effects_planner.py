@@ -270,14 +270,15 @@ def _loop_context(scene: Scene, r: np.ndarray, v: np.ndarray, t_exp: float) -> d
 
 
 def _assert_same_plan(kept: EffectPlan, fresh: EffectPlan, k: int) -> None:
-    """Every decision equal; every bound equal, but a running shadow's, which may be its
-    witnesses' (≤ the map's largest, > the budget)."""
+    """Every decision equal; every bound equal, but a running shadow's or dust effect's,
+    which may be a lower bound (≤ the exact one, > the budget)."""
     for a in kept.decisions:
         b = fresh.decision(a.name)
         assert a.on == b.on, (k, a.name, a.reason, b.reason)
-        if a.name == "shadow" and a.on and not a.forced:
+        if a.name in ("shadow", "dust_impacts") and a.on and not a.forced:
             assert a.bound_dn is not None and b.bound_dn is not None
             assert kept.budget.dn < a.bound_dn <= b.bound_dn * (1 + 1e-9), (k, a, b)
+            assert (a.bound_px or 0.0) <= (b.bound_px or 0.0) * (1 + 1e-9), (k, a, b)
         else:
             assert a.bound_dn == b.bound_dn and a.bound_px == b.bound_px, (k, a, b)
 
@@ -316,30 +317,35 @@ def test_kept_decisions_equal_from_scratch_where_the_shadow_crosses() -> None:
     n = planner.recomputed
     running = ticks - skipped
     assert n["shadow_witnessed"] >= 0.8 * running, (n, skipped)
+    assert n["dust_kept"] >= 0.8 * ticks, n  # the dust effect runs throughout
 
 
-def test_kept_shadow_re_evaluated_as_its_bound_falls_through_the_budget() -> None:
+def test_kept_bounds_re_evaluated_as_they_fall_through_the_budget() -> None:
     """Validation Test Description: at 10⁴ km on the demo's 512² grid, with the exposure
-    falling 10 % a tick (so the shadow's bound, ∝ exposure, falls through the 0.1 DN
-    budget), the EffectPlanner runs the shadow on exactly the ticks the from-scratch plan
-    does; it switches it off on the first tick its witness pixels no longer prove it over
-    the budget (a full map that tick), never later."""
+    falling 10 % a tick (so the shadow's and the dust impacts' bounds, ∝ exposure, fall
+    through the 0.1 DN budget), the EffectPlanner runs each on exactly the ticks the
+    from-scratch plan does: it switches it off on the first tick its kept lower bound
+    (witness pixels, the kept dust expectation) no longer proves it over the budget and
+    the exact bound is under it, never later."""
     template = _template(512)
     source = _FromScratch(StarTable.of(template.stars))
     planner = EffectPlanner(ErrorBudget())
     scene, r, v = _flyby_frame(template, -142.5)
     model = CameraModel(intrinsics=scene.camera)
     t0 = _exposure(scene, model)
-    on = []
+    on: dict[str, list[bool]] = {"shadow": [], "dust_impacts": []}
     for k in range(90):
         t_exp = t0 * 0.9**k
         ctx = _loop_context(scene, r, v, t_exp)
         kept = planner.plan(scene, model, t_exp, **ctx)
         _assert_same_plan(kept, _fresh_plan(template, source, scene, t_exp, ctx), k)
-        on.append(kept.is_on("shadow"))
-    assert on[0] and not on[-1]
-    first_off = on.index(False)
-    assert not any(on[first_off:])
+        for name, states in on.items():
+            states.append(kept.is_on(name))
+    for states in on.values():
+        assert states[0] and not states[-1]
+        first_off = states.index(False)
+        assert not any(states[first_off:])
+    assert planner.recomputed["dust_kept"] >= 5  # kept on the ticks before it crosses
 
 
 def test_mesh_skipped_only_where_both_renderers_draw_the_disc() -> None:

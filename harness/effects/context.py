@@ -80,6 +80,13 @@ class BoundSource:
     def shadow_peak_radiance(self, frame: FrameContext) -> float:
         return float(np.max(shadow_radiance_bound(frame.scene)))
 
+    def dust_impacts(
+        self, frame: FrameContext, exact: Callable[[], tuple[float, float]]
+    ) -> tuple[float, float]:
+        """The dust model's (expected impacts, expected pointing change [px]): ``exact()``
+        here (a source with memory may answer with proven lower bounds)."""
+        return exact()
+
     def expected_grains(self, frame: FrameContext, enough: float) -> float:
         """Expected grains above one pixel's read noise in the frame: the closed-form upper
         bound when that is already ≤ ``enough`` (whoever asks then has its answer), else
@@ -117,6 +124,8 @@ class FrameContext:
         # False when the shadow bound is a lower bound of the frame's largest pixel that
         # already proves it over the budget (EffectPlanner's witness pixels)
         self.shadow_exact = True
+        # False when the dust model's expectation is a lower bound that proves it on
+        self.dust_exact = True
 
     def memo(self, key: str, compute: Callable[[], _T]) -> _T:
         """``compute()`` once per frame under ``key`` (several models' bounds and bases

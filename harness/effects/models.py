@@ -446,8 +446,11 @@ class DustImpactsModel(EffectModel, name="dust_impacts"):
 
     def _expected(self, ctx: FrameContext) -> tuple[float, float]:
         """(expected impacts, expected pointing change [px]) over the frame interval
-        (once per frame: the bounds and the basis all read it)."""
-        return ctx.memo("dust_impacts", lambda: self._expected_now(ctx))
+        (once per frame: the bounds and the basis all read it); from the frame's bound
+        source, which may answer with lower bounds that already prove the effect on
+        (EffectPlanner; ``ctx.dust_exact`` False then)."""
+        return ctx.memo("dust_impacts",
+                        lambda: ctx.source.dust_impacts(ctx, lambda: self._expected_now(ctx)))
 
     def _expected_now(self, ctx: FrameContext) -> tuple[float, float]:
         dust = ctx.dust
@@ -474,9 +477,10 @@ class DustImpactsModel(EffectModel, name="dust_impacts"):
 
     def _basis(self, ctx: FrameContext) -> str:
         n, shift = self._expected(ctx)
+        least = "" if ctx.dust_exact else "at least "
         return (
-            f"{n:.3g} impacts expected in {ctx.frame_interval_s:.3g} s, moving the pointing "
-            f"by {_fmt(shift)} px on average"
+            f"{least}{n:.3g} impacts expected in {ctx.frame_interval_s:.3g} s, moving the "
+            f"pointing by {least}{_fmt(shift)} px on average"
         )
 
 

@@ -21,14 +21,25 @@ bounds come from (each a :class:`~harness.effects.context.BoundSource` method):
   budget); the moment it does not, the full map is computed for this frame (and the
   witnesses renewed), so a skip always rests on this frame's own bound. The margin that
   decides re-evaluation is thus this frame's, not a guess of how fast the geometry moves.
+- **dust impacts** (their expected count and pointing change, from the coma's density at
+  the spacecraft): the last exact pair is kept with r̂, |r|² and |v| of its tick and each
+  bin's angular factor f_i = 1 + K1 c + K2 c² there (c = r̂·ŝ). The count is
+  ∝ v Σ_i C_i f_i / r² and the pointing change ∝ v² Σ_i C_i f_i m_i / r² (all terms ≥ 0),
+  and |Δc| ≤ |r̂ − r̂₀| moves each f_i by ≤ (|K1| + 2|K2|)·|Δc|, so with
+  κ = min_i (1 − (|K1| + 2|K2|) |r̂ − r̂₀| / f_i,0) this tick's values are
+  ≥ κ (v/v₀) (r₀/r)² and κ (v/v₀)² (r₀/r)² times the kept ones, while the spacecraft is
+  inside the coma's shell and the dust model, spacecraft, Sun, frame interval and focal
+  length are the same. Those lower bounds are used only when they already put the effect
+  over the DN budget (on exactly where the exact pair puts it); otherwise the pair is
+  computed for this frame.
 - **grains** need no memory: a closed-form upper bound of their expected count
   (``scene_bounds.expected_grains_upper_bound``) answers wherever it is already below
   ``p_exceed`` (the whole demo fly-by: ≤ 2e-3 against 1e-2), the view-pyramid integral
   elsewhere.
 
-A running shadow's ``bound_dn`` in the record may therefore be its witnesses' largest (a
-lower bound of the frame's largest that already proves it over the budget); a skipped
-effect's bound is always the one a from-scratch plan computes for this frame.
+A running shadow's or dust effect's ``bound_dn`` in the record may therefore be a lower
+bound of the frame's that already proves it over the budget (its reason says so); a
+skipped effect's bound is always the one a from-scratch plan computes for this frame.
 
 Assumptions and limitations: one planner per loop (the caches are keyed by camera, so
 several cameras may share one); not thread-safe.
@@ -38,7 +49,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
@@ -70,6 +81,39 @@ _WITNESS_SLACK = 1e-9
 
 
 @dataclass
+class _DustEntry:
+    """The dust bound of an earlier tick and what it was computed for."""
+
+    dust: object  # the loop's DustImpactParams
+    spacecraft: object
+    interval_s: float
+    fx_px: float
+    s_hat: tuple[float, float, float]  # the Sun direction it was computed with
+    r_hat: NDArray[np.float64]  # unit direction nucleus → spacecraft at that tick
+    r2_km2: float  # |r|² at that tick
+    speed_km_s: float
+    n: float  # expected impacts
+    shift_px: float  # expected pointing change
+    f0: NDArray[np.float64]  # each bin's angular factor 1 + K1 c + K2 c² at that tick
+    slope: NDArray[np.float64]  # each bin's |K1| + 2|K2| ≥ |df/dc|
+
+
+def _dust_entry(frame: FrameContext, n: float, shift: float) -> _DustEntry:
+    scene, dust = frame.scene, frame.dust
+    assert dust is not None
+    r = scene.pose.r_C
+    r2 = float(r @ r)
+    r_hat = r / math.sqrt(r2)
+    s_hat = scene.sun.s_hat
+    c = float(r_hat @ s_hat)
+    k1 = np.array([b.K1 for b in dust.bins])
+    k2 = np.array([b.K2 for b in dust.bins])
+    return _DustEntry(dust, frame.spacecraft, frame.frame_interval_s, scene.camera.fx_px,
+                      tuple(float(x) for x in s_hat), r_hat, r2, frame.speed_km_s, n, shift,
+                      1.0 + k1 * c + k2 * c * c, np.abs(k1) + 2.0 * np.abs(k2))
+
+
+@dataclass
 class _ShadowEntry:
     pixels: NDArray[np.intp]  # flat indices of the last full map's brightest pixels
 
@@ -85,6 +129,8 @@ class _CachingSource(BoundSource):
         self._tables: dict[StarField, StarTable] = {}
         self._local: dict[StarField, tuple[NDArray[np.float64], float, StarTable]] = {}
         self._shadow: dict[object, _ShadowEntry] = {}
+        self._dust: dict[object, _DustEntry] = {}
+        self.dust_kept = 0  # ticks whose kept dust lower bound proved the effect on
 
     def stars(self, frame: FrameContext) -> StarBound:
         scene = frame.scene
@@ -105,6 +151,40 @@ class _CachingSource(BoundSource):
         radius = reach + _STAR_PAD_RAD
         self._local[key] = (axis, radius, table.within(axis, radius))
         return brightest_star_in_cone(scene, self._local[key][2])
+
+    def dust_impacts(
+        self, frame: FrameContext, exact: Callable[[], tuple[float, float]]
+    ) -> tuple[float, float]:
+        scene, dust = frame.scene, frame.dust
+        entry = self._dust.get(scene.camera)
+        if (
+            entry is not None and dust is not None
+            and (entry.dust is dust or entry.dust == dust)
+            and (entry.spacecraft is frame.spacecraft or entry.spacecraft == frame.spacecraft)
+            and entry.interval_s == frame.frame_interval_s
+            and entry.fx_px == scene.camera.fx_px and entry.n > 0
+            and entry.s_hat == tuple(float(x) for x in scene.sun.s_hat)
+        ):
+            r = scene.pose.r_C
+            r2 = float(r @ r)
+            inside = r2 >= dust.R_nucleus_km**2 and (
+                dust.R_max_km is None or r2 <= dust.R_max_km**2)
+            # each bin's angular factor moved by ≤ slope·|Δc|, |Δc| ≤ |r̂ − r̂₀| (module
+            # docstring); 1e-12 for the arithmetic
+            delta = float(np.linalg.norm(r / math.sqrt(r2) - entry.r_hat))
+            keep = float(np.min(1.0 - entry.slope * delta / entry.f0)) if inside else 0.0
+            if keep > 0:
+                geo = keep * entry.r2_km2 / r2 * (1.0 - 1e-12)
+                v = frame.speed_km_s / entry.speed_km_s
+                n_lb, shift_lb = entry.n * geo * v, entry.shift_px * geo * v * v
+                if frame.image_peak_dn * min(1.0, shift_lb) > frame.budget.dn:
+                    self.dust_kept += 1
+                    frame.dust_exact = False
+                    return n_lb, shift_lb
+        n, shift = exact()
+        if dust is not None and dust.bins:
+            self._dust[scene.camera] = _dust_entry(frame, n, shift)
+        return n, shift
 
     def shadow_peak_radiance(self, frame: FrameContext) -> float:
         scene = frame.scene
@@ -153,7 +233,7 @@ class EffectPlanner:
         and how often the shadow's witness pixels answered instead (``shadow_witnessed``)."""
         src = self._source
         return {"stars": src.stars_computed, "shadow": src.shadows_computed,
-                "shadow_witnessed": src.shadows_witnessed}
+                "shadow_witnessed": src.shadows_witnessed, "dust_kept": src.dust_kept}
 
     def plan(
         self, scene: Scene, camera_model: CameraModel, exposure_s: float, **context: Any
