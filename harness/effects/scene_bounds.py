@@ -123,6 +123,11 @@ def _inside(scene: Scene, xy: tuple[float, float] | None, margin_px: float = 0.5
     )
 
 
+def _clip1(x: float) -> float:
+    """``x`` clipped to [−1, 1] (a cosine's rounding), as np.clip does, without its cost."""
+    return -1.0 if x < -1.0 else (1.0 if x > 1.0 else x)
+
+
 def _angle_to_field(scene: Scene, u_C: F64, border: F64 | None = None) -> float:
     """A lower bound of the angle [rad] from the unit direction ``u_C`` to the nearest
     field ray (0 when it projects into the image)."""
@@ -131,7 +136,7 @@ def _angle_to_field(scene: Scene, u_C: F64, border: F64 | None = None) -> float:
     border = _border_rays_C(scene) if border is None else border
     # One pixel of margin: a field ray is at most a pixel's diagonal from a border sample.
     # (arccos decreases: the least angle is that of the largest cosine, one arccos)
-    angle = float(np.arccos(np.clip(np.max(border @ u_C), -1, 1)))
+    angle = float(np.arccos(_clip1(float((border @ u_C).max()))))
     return max(angle - 1.5 * scene.camera.ifov_rad, 0.0)
 
 
@@ -140,7 +145,7 @@ def field_geometry(scene: Scene) -> FieldGeometry:
     cam = scene.camera
     dcm_CN = scene.pose.dcm_CN
     r = scene.pose.r_C
-    range_km = float(np.linalg.norm(r))
+    range_km = math.sqrt(float(r @ r))  # np.linalg.norm's own arithmetic for a vector
     centre_C = dcm_CN @ (-r / range_km)
     xy = _project(scene, centre_C)
     border = _border_rays_C(scene)
@@ -158,10 +163,11 @@ def field_geometry(scene: Scene) -> FieldGeometry:
     # Φ has one minimum (Halley–Marcus's table falls to 53° and rises after; HG is
     # monotonic), so its largest over the samples is at their least or largest α: two
     # arccos and two Φ instead of ~260 (α falls as the cosine rises)
-    cos_alpha = -(d_N @ scene.sun.s_hat)
-    ends = np.clip(np.array([np.max(cos_alpha), np.min(cos_alpha)]), -1.0, 1.0)
-    phase_max = float(np.max(phase_function(scene.comet.coma.phase, np.arccos(ends))))
-    alpha_nuc = math.acos(float(np.clip(-(r / range_km) @ -scene.sun.s_hat, -1, 1)))
+    s_hat = scene.sun.s_hat
+    cos_alpha = -(d_N @ s_hat)
+    ends = np.array([_clip1(float(cos_alpha.max())), _clip1(float(cos_alpha.min()))])
+    phase_max = float(phase_function(scene.comet.coma.phase, np.arccos(ends)).max())
+    alpha_nuc = math.acos(_clip1(float(-(r / range_km) @ -s_hat)))
     return FieldGeometry(
         range_km=range_km,
         nucleus_xy_px=xy,
@@ -193,9 +199,9 @@ def footprint_reach_bound_km(scene: Scene) -> float:
     (triangle inequality on the sphere; 1e-7 rad covers acos's rounding near 1).
     """
     r = scene.pose.r_C
-    d_km = float(np.linalg.norm(r))
+    d_km = math.sqrt(float(r @ r))
     to_nucleus = -r / d_km
-    cos_off = float(np.clip(scene.pose.dcm_CN[2] @ to_nucleus, -1.0, 1.0))
+    cos_off = _clip1(float(scene.pose.dcm_CN[2] @ to_nucleus))
     phi = _corner_half_angle_rad(scene.camera) + math.acos(cos_off) + 1e-7
     return d_km * math.tan(phi) if phi < 1.5 else math.inf
 
