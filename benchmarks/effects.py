@@ -245,6 +245,8 @@ def closed_loop(size: int, repeats: int, window_s: float = 1.0,
     res["backend"] = backend
     res["planning_ms"] = float(np.median(planning)) if planning else None
     res["planning_cpu_ms"] = float(np.median(planning_cpu)) if planning_cpu else None
+    res["planning_cpu_ms_p95"] = (float(np.percentile(planning_cpu, 95)) if planning_cpu
+                                  else None)
     if quiet:
         return res
     print(f"closed loop at 10⁴ km ({size}², {backend}): all-on {res['all_on']:.0f} ms/tick, "
@@ -273,7 +275,9 @@ def closed_loop_flyby(size: int, repeats: int, window_s: float = 1.0,
         rows.append({"t_start_s": t0, "range_km": _flyby_range_km(t0 + window_s / 2),
                      "all_on_ms": res["all_on"], "planned_ms": res["planned"],
                      "planning_ms": res["planning_ms"],
-                     "planning_cpu_ms": res["planning_cpu_ms"], "stages_ms": res["stages_ms"]})
+                     "planning_cpu_ms": res["planning_cpu_ms"],
+                     "planning_cpu_ms_p95": res["planning_cpu_ms_p95"],
+                     "stages_ms": res["stages_ms"]})
         print(f"closed loop ({backend}, {size}²) t={t0:7.1f} s {rows[-1]['range_km']:7.0f} km:"
               f" all-on {res['all_on']:5.1f} ms/tick, planned {res['planned']:5.1f} ms/tick "
               f"(planner {res['planning_ms']:.2f} ms, its CPU {res['planning_cpu_ms']:.2f} ms)",
@@ -286,10 +290,12 @@ def closed_loop_flyby(size: int, repeats: int, window_s: float = 1.0,
     out = {"speedup": speedup(rows), "speedup_far": speedup(far),
            "planning_ms_median": float(np.median([r["planning_ms"] for r in rows])),
            "planning_cpu_ms_median": float(np.median([r["planning_cpu_ms"] for r in rows])),
+           "planning_cpu_ms_p95_max": max(r["planning_cpu_ms_p95"] for r in rows),
            "window_s": window_s, "backend": backend, "windows": rows}
     print(f"closed loop over the fly-by ({backend}): speed-up {out['speedup']:.2f}, beyond "
           f"{FAR_KM:.0f} km {out['speedup_far']:.2f}, planner {out['planning_ms_median']:.2f}"
-          f" ms/tick (median; its CPU {out['planning_cpu_ms_median']:.2f} ms)")
+          f" ms/tick (median; its CPU {out['planning_cpu_ms_median']:.2f} ms, the windows' "
+          f"largest p95 {out['planning_cpu_ms_p95_max']:.2f} ms)")
     return out
 
 
@@ -386,6 +392,8 @@ import dataclasses, time, numpy as np
 from dpu_interfaces.sim.camera import CameraModel
 from harness.effects.frame_pipeline import display_for_exposure, saturation_radiance
 from harness.effects.scene_bounds import coma_peak_radiance, field_geometry, nucleus_peak_radiance
+from gnc.dust import DustImpactParams, grain_bins
+from renderer.nucleus import equivalent_radius_km
 from renderer.scene import CameraPose, Effects
 from renderer.scene_yaml import load_scene
 
@@ -393,6 +401,11 @@ def planner_frames(root, size, starts, ticks):
     template = load_scene(root + "/campaigns/scenes/close.yaml")
     fx = Effects(**{f.name: None for f in dataclasses.fields(Effects)} | {"coma": True,
                                                                         "nucleus": True})
+    # the loop's context (PlanStage.frame): its sampled dust (one for the run) and frame
+    # interval too
+    dust = DustImpactParams(grain_bins(template.comet.coma),
+                            R_nucleus_km=equivalent_radius_km(template.comet.nucleus),
+                            R_max_km=template.comet.coma.R_max_km)
     out = []
     for t0 in starts:
         for k in range(ticks):
@@ -407,7 +420,8 @@ def planner_frames(root, size, starts, ticks):
             exp = float(np.clip(0.7 * saturation_radiance(model, 1.0) / peak, 1e-4, 0.5))
             omega = tuple(scene.pose.dcm_CN @ (np.cross(r, v) / float(r @ r)))
             out.append((scene, model, exp, {"omega_CN_C_rad_s": omega,
-                                            "display": display_for_exposure(model, exp)}))
+                                            "display": display_for_exposure(model, exp),
+                                            "frame_interval_s": 0.1, "dust": dust}))
     return out
 
 def time_plans(plan, frames):
@@ -425,9 +439,9 @@ def planner_cost(size: int, ticks: int = 20, old_tree: Path | None = None) -> di
     """The planner's CPU time per tick [ms] over ``ticks`` ticks of 0.1 s in each fly-by
     window:
     from scratch (``plan_effects``) and with the bounds kept (``EffectPlanner.plan``), and
-    — with ``old_tree`` — the from-scratch planner of that checkout, in a subprocess on the
-    same frames in the same run (the first tick of each arm, which loads the catalogue,
-    is dropped)."""
+    — with ``old_tree`` — the from-scratch planner of that checkout (and its EffectPlanner,
+    if it has one), in a subprocess on the same frames in the same run (the first tick of
+    each arm, which loads the catalogue, is dropped)."""
     import subprocess
 
     from harness.effects import EffectPlanner
@@ -436,28 +450,43 @@ def planner_cost(size: int, ticks: int = 20, old_tree: Path | None = None) -> di
     exec(_PLANNER_FRAMES, ns)  # noqa: S102 - the same frame code runs in the old tree too
     frames = ns["planner_frames"](str(ROOT), size, FLYBY_WINDOWS_S, ticks)
     fresh = ns["time_plans"](lambda *a, **k: plan_effects(*a, ErrorBudget(), **k), frames)
-    kept = ns["time_plans"](EffectPlanner(ErrorBudget()).plan, frames)
+    planner = EffectPlanner(ErrorBudget())
+    kept = ns["time_plans"](planner.plan, frames)
     out = {"fresh_ms_median": float(np.median(fresh[1:])),
            "fresh_ms_mean": float(np.mean(fresh[1:])),
            "kept_ms_median": float(np.median(kept[1:])),
-           "kept_ms_mean": float(np.mean(kept[1:])), "ticks": len(frames)}
+           "kept_ms_mean": float(np.mean(kept[1:])),
+           "kept_ms_p95": float(np.percentile(kept[1:], 95)),
+           "kept_ms_max": float(np.max(kept[1:])),
+           # full shadow maps vs ticks its witness pixels answered (EffectPlanner)
+           "kept_recomputed": planner.recomputed, "ticks": len(frames)}
     if old_tree is not None:
         code = (_PLANNER_FRAMES + "\nimport json, sys\n"
                 "from harness.effects import ErrorBudget, plan_effects\n"
                 f"frames = planner_frames({str(old_tree)!r}, {size}, {FLYBY_WINDOWS_S!r}, "
                 f"{ticks})\n"
                 "ms = time_plans(lambda *a, **k: plan_effects(*a, ErrorBudget(), **k), frames)\n"
-                "print(json.dumps(ms))\n")
+                "try:\n"
+                "    from harness.effects import EffectPlanner\n"
+                "    kept = time_plans(EffectPlanner(ErrorBudget()).plan, frames)\n"
+                "except ImportError:  # a tree before the EffectPlanner\n"
+                "    kept = None\n"
+                "print(json.dumps([ms, kept]))\n")
         env = dict(os.environ, PYTHONPATH=str(old_tree))
         res = subprocess.run([sys.executable, "-c", code], env=env, cwd=old_tree,
                              capture_output=True, text=True, check=True)
-        old = json.loads(res.stdout.strip().splitlines()[-1])
+        old, old_kept = json.loads(res.stdout.strip().splitlines()[-1])
         out["old_tree"] = str(old_tree)
         out["old_ms_median"] = float(np.median(old[1:]))
         out["old_ms_mean"] = float(np.mean(old[1:]))
+        if old_kept is not None:  # that tree's EffectPlanner, on the same frames
+            out["old_kept_ms_median"] = float(np.median(old_kept[1:]))
+            out["old_kept_ms_mean"] = float(np.mean(old_kept[1:]))
     print("planner per tick [ms] (median / mean): " + ", ".join(
         f"{k} {out[k + '_ms_median']:.2f} / {out[k + '_ms_mean']:.2f}"
-        for k in ("old", "fresh", "kept") if k + "_ms_median" in out), flush=True)
+        for k in ("old", "old_kept", "fresh", "kept") if k + "_ms_median" in out)
+        + f" (kept p95 {out['kept_ms_p95']:.2f}, max {out['kept_ms_max']:.2f}; "
+        f"{out['kept_recomputed']})", flush=True)
     return out
 
 

@@ -14,9 +14,9 @@ The bounds (each an upper bound, module :mod:`harness.effects.scene_bounds` for 
 - stars: the brightest star's centred pixel peak;
 - aberration: the stars move by |v|/c (≤ the exact relativistic shift); a Gaussian of σ
   moved by δ changes a pixel by ≤ peak·δ/(σ√e) < peak·δ/σ;
-- nucleus_mesh: below 1.5 px of bounding diameter the renderer draws the flux-equivalent
-  disc either way (bound 0); above, the nucleus's peak pixel (mesh and disc share the flux
-  and photocentre, not the pixels);
+- nucleus_mesh: below 1 px of bounding diameter both renderers draw the flux-equivalent
+  disc either way (bound 0; the reference below 1.5 px, GL below 1 px); above, the
+  nucleus's peak pixel (mesh and disc share the flux and photocentre, not the pixels);
 - shadow: the shadow cylinder's exact column per pixel ray (scene_bounds);
 - jets: strength 0 changes nothing; otherwise (1 + strength)× the ambient coma's peak;
 - psf: a normalised blur changes a pixel by at most the image's peak;
@@ -64,9 +64,12 @@ from typing import ClassVar
 
 import numpy as np
 
-from gnc.dust import coma_density_km3
+from gnc.dust import DustImpactParams
+from gnc.dynamics import SpacecraftParams
 from harness.effects.context import FrameContext, half_step_radiance
+from renderer.dust_density import BinLaw, edcm_density_km3
 from renderer.radiometry import C_LIGHT_KM_S
+from renderer.tail import _NEAR_RANGE_JOINS as TAIL_NEAR_JOINS  # noqa: PLC2701
 from renderer.tail import TailConfig, join_radius_km
 
 __all__ = [
@@ -103,7 +106,11 @@ _MS_PER_64K = {
     "tail": 340.0,
     "grains": 5.0,
 }
-_UNRESOLVED_BELOW_PX = 1.5  # renderer.nucleus.render_nucleus's default
+# Below this bounding diameter both renderers draw the flux-equivalent disc whatever the
+# switch: renderer.nucleus.render_nucleus below 1.5 px, renderer.gl.frame below a projected
+# radius of UNRESOLVED_RADIUS_PX = 0.5 px (1 px across; asin(r/D) ≥ r/D, so a nucleus under
+# 1 px here is under GL's too). Between 1 and 1.5 px GL draws the mesh when it is on.
+_UNRESOLVED_BELOW_PX = 1.0
 # Share of the DN budget the adaptive coma grid may use: the rest stays for the other
 # skipped effects (each is judged against the whole budget alone, but those skipped in the
 # demo's frames are ≤ 1e-3 DN).
@@ -141,18 +148,27 @@ class EffectModel:
         """Why the effect changes nothing in this frame, or None when it may."""
         return None
 
+    def _idle(self, ctx: FrameContext) -> str | None:
+        """:meth:`idle`, asked once per frame (the bounds and the basis all read it)."""
+        return ctx.memo("idle:" + self.name, lambda: self.idle(ctx))
+
     def bound_dn(self, ctx: FrameContext) -> float:
-        """Largest change [DN] the effect makes to any pixel of the expected image."""
-        return 0.0 if self.idle(ctx) else self._dn(ctx)
+        """Largest change [DN] the effect makes to any pixel of the expected image (once
+        per frame: the basis quotes it)."""
+        return ctx.memo("dn:" + self.name,
+                        lambda: 0.0 if self._idle(ctx) else self._dn(ctx))
 
     def bound_px(self, ctx: FrameContext) -> float | None:
         """Largest centroid shift [px]; None for an additive layer (measured, not claimed)."""
-        px = self._px(ctx)
-        return 0.0 if px is not None and self.idle(ctx) else px
+        def px() -> float | None:
+            value = self._px(ctx)
+            return 0.0 if value is not None and self._idle(ctx) else value
+
+        return ctx.memo("px:" + self.name, px)
 
     def basis(self, ctx: FrameContext) -> str:
         """The physics behind the bound, in a sentence."""
-        return self.idle(ctx) or self._basis(ctx)
+        return self._idle(ctx) or self._basis(ctx)
 
     def _dn(self, ctx: FrameContext) -> float:
         raise NotImplementedError(f"{type(self).__name__} has no bound_dn")
@@ -194,14 +210,14 @@ class AberrationModel(EffectModel, name="aberration"):
         return "the stars are off, and aberration moves only stars"
 
     def _px(self, ctx: FrameContext) -> float:
-        v = float(np.linalg.norm(ctx.scene.pose.v_CN_N_km_s))
+        v = ctx.speed_km_s
         return v / C_LIGHT_KM_S / ctx.scene.camera.ifov_rad
 
     def _dn(self, ctx: FrameContext) -> float:
         return ctx.star_peak_dn * min(1.0, self._px(ctx) / ctx.scene.stars.psf_sigma_px)
 
     def _basis(self, ctx: FrameContext) -> str:
-        v = float(np.linalg.norm(ctx.scene.pose.v_CN_N_km_s))
+        v = ctx.speed_km_s
         return (
             f"v/c at {v:.3g} km/s moves the stars by up to {_fmt(self._px(ctx))} px "
             f"({math.degrees(ctx.scene.camera.ifov_rad) * 3600.0:.3g}″ pixels)"
@@ -240,9 +256,16 @@ class ShadowModel(EffectModel, name="shadow", per_pixel=True):
 
     def _basis(self, ctx: FrameContext) -> str:
         alpha = math.degrees(ctx.geometry.alpha_nucleus_rad)
+        where = f"at {ctx.geometry.range_km:.3g} km and {alpha:.0f}° phase"
+        if not ctx.shadow_exact:
+            return (
+                f"the shadow cylinder's column may remove {_fmt(self.bound_dn(ctx))} DN "
+                f"from one of the last map's brightest pixels {where} (the frame's largest "
+                "is at least that)"
+            )
         return (
             f"the shadow cylinder's column removes at most {_fmt(self.bound_dn(ctx))} "
-            f"DN from a pixel at {ctx.geometry.range_km:.3g} km and {alpha:.0f}° phase"
+            f"DN from a pixel {where}"
         )
 
 
@@ -309,7 +332,7 @@ class PsfModel(EffectModel, name="psf", per_pixel=True):
 
 class SmearModel(EffectModel, name="smear"):
     def _smear_px(self, ctx: FrameContext) -> float:
-        return float(np.linalg.norm(ctx.omega)) * ctx.exposure_s * ctx.scene.camera.fx_px
+        return ctx.rate_rad_s * ctx.exposure_s * ctx.scene.camera.fx_px
 
     def cost_ms(self, ctx: FrameContext) -> float:
         steps = min(max(math.ceil(self._smear_px(ctx) / 0.25), 1), 64)
@@ -325,7 +348,7 @@ class SmearModel(EffectModel, name="smear"):
         return 0.0 if s < 1e-3 else s / 2
 
     def _basis(self, ctx: FrameContext) -> str:
-        rate = float(np.linalg.norm(ctx.omega))
+        rate = ctx.rate_rad_s
         return (
             f"{math.degrees(rate):.3g}°/s over {ctx.exposure_s:.3g} s smears "
             f"{_fmt(self._smear_px(ctx))} px"
@@ -391,27 +414,56 @@ class DisplayQuantisationModel(EffectModel, name="display_quantisation", per_pix
         )
 
 
+_DUST_CONSTANTS: dict[tuple[int, int], tuple[object, object, tuple]] = {}
+
+
+def _dust_constants(
+    dust: DustImpactParams, spacecraft: SpacecraftParams
+) -> tuple[float, float, float, np.ndarray, BinLaw]:
+    """What the dust bound takes from the loop's dust model and spacecraft alone (the
+    shield's area [km²], its longest lever arm [m], the least principal inertia [kg m²],
+    each bin's largest mass [kg], the bins' density law): the same every tick, so kept by
+    identity."""
+    key = (id(dust), id(spacecraft))
+    hit = _DUST_CONSTANTS.get(key)
+    if hit is not None and hit[0] is dust and hit[1] is spacecraft:
+        return hit[2]
+    area_km2 = sum(p.area_m2 for p in dust.panels) * 1e-6
+    arm_m = max(float(np.linalg.norm(p.centre_B_m)) + math.hypot(
+        p.half_width_u_m, p.half_width_v_m) for p in dust.panels)
+    i_min = float(np.linalg.eigvalsh(spacecraft.inertia).min())
+    m_max = np.array([b.mass_kg * 10 ** (b.mass_spread_dex / 2) for b in dust.bins])
+    if len(_DUST_CONSTANTS) >= 8:
+        _DUST_CONSTANTS.pop(next(iter(_DUST_CONSTANTS)))
+    law = BinLaw.of(dust.bins)
+    _DUST_CONSTANTS[key] = (dust, spacecraft, (area_km2, arm_m, i_min, m_max, law))
+    return area_km2, arm_m, i_min, m_max, law
+
+
 class DustImpactsModel(EffectModel, name="dust_impacts"):
     def idle(self, ctx: FrameContext) -> str | None:
         return "no dust model is in this loop" if ctx.dust is None else None
 
     def _expected(self, ctx: FrameContext) -> tuple[float, float]:
-        """(expected impacts, expected pointing change [px]) over the frame interval."""
+        """(expected impacts, expected pointing change [px]) over the frame interval
+        (once per frame: the bounds and the basis all read it); from the frame's bound
+        source, which may answer with lower bounds that already prove the effect on
+        (EffectPlanner; ``ctx.dust_exact`` False then)."""
+        return ctx.memo("dust_impacts",
+                        lambda: ctx.source.dust_impacts(ctx, lambda: self._expected_now(ctx)))
+
+    def _expected_now(self, ctx: FrameContext) -> tuple[float, float]:
         dust = ctx.dust
         if dust is None or not dust.bins:
             return 0.0, 0.0
         scene = ctx.scene
-        v = np.asarray(scene.pose.v_CN_N_km_s, dtype=np.float64)
-        speed = float(np.linalg.norm(v))
-        area_km2 = sum(p.area_m2 for p in dust.panels) * 1e-6
-        rho = coma_density_km3(
-            dust.bins, scene.pose.r_C, scene.sun.s_hat, dust.R_nucleus_km, dust.R_max_km
+        speed = ctx.speed_km_s
+        area_km2, arm_m, i_min, m_max, law = _dust_constants(dust, ctx.spacecraft)
+        # gnc.dust.coma_density_km3 with its bins' law kept
+        rho = edcm_density_km3(
+            law, scene.pose.r_C, scene.sun.s_hat, dust.R_nucleus_km, dust.R_max_km
         )
         n_i = rho * area_km2 * speed * ctx.frame_interval_s
-        arm_m = max(float(np.linalg.norm(p.centre_B_m)) + math.hypot(
-            p.half_width_u_m, p.half_width_v_m) for p in dust.panels)
-        i_min = float(np.linalg.eigvalsh(ctx.spacecraft.inertia).min())
-        m_max = np.array([b.mass_kg * 10 ** (b.mass_spread_dex / 2) for b in dust.bins])
         d_omega = arm_m * dust.beta * m_max * speed * 1e3 / i_min  # [rad/s] per impact
         shift_px = d_omega * ctx.frame_interval_s * scene.camera.fx_px
         return float(np.sum(n_i)), float(np.sum(n_i * shift_px))
@@ -425,9 +477,10 @@ class DustImpactsModel(EffectModel, name="dust_impacts"):
 
     def _basis(self, ctx: FrameContext) -> str:
         n, shift = self._expected(ctx)
+        least = "" if ctx.dust_exact else "at least "
         return (
-            f"{n:.3g} impacts expected in {ctx.frame_interval_s:.3g} s, moving the pointing "
-            f"by {_fmt(shift)} px on average"
+            f"{least}{n:.3g} impacts expected in {ctx.frame_interval_s:.3g} s, moving the "
+            f"pointing by {least}{_fmt(shift)} px on average"
         )
 
 
@@ -438,7 +491,12 @@ class TailModel(EffectModel, name="tail"):
     config: TailConfig = TailConfig()
 
     def _dn(self, ctx: FrameContext) -> float:
-        if not ctx.scene.effects.is_on("coma") or ctx.field_within_join_radius(self.config):
+        if not ctx.scene.effects.is_on("coma"):
+            return 0.0
+        rho_j = join_radius_km(ctx.scene.sun.r_h_au, self.config)
+        if ctx.geometry.range_km < TAIL_NEAR_JOINS * rho_j:
+            return 0.0  # exact: renderer.tail draws no layer this near (its peak's first case)
+        if ctx.field_within_join_radius(self.config):
             return 0.0  # exact: the layer is zero wherever the field meets the plane
         return ctx.tail_peak_dn(self.config)
 
@@ -447,7 +505,7 @@ class TailModel(EffectModel, name="tail"):
         if peak != 0.0:
             return f"the radiation-pressure tail reaches {_fmt(peak)} DN in this field"
         rho_j = join_radius_km(ctx.scene.sun.r_h_au, self.config)
-        if ctx.geometry.range_km < 3.0 * rho_j:
+        if ctx.geometry.range_km < TAIL_NEAR_JOINS * rho_j:
             return (
                 f"at {ctx.geometry.range_km:.3g} km the camera is within 3 join radii of "
                 "the nucleus, where the tail layer is zero (the coma is the solution there)"
