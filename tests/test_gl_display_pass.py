@@ -45,7 +45,11 @@ def nominal(model: DisplayModel) -> DisplayCalibration:
 
 
 def hard_frame(
-    cal: DisplayCalibration, gain: float, rng: np.random.Generator, u: np.ndarray | None = None
+    cal: DisplayCalibration,
+    gain: float,
+    rng: np.random.Generator,
+    u: np.ndarray | None = None,
+    shape: tuple[int, int] = (H, W),
 ) -> np.ndarray:
     """float32 radiance: a log-uniform spread, the calibration's nodes and the targets of
     half-integer levels (the rint boundaries) divided by the gain, below and above range;
@@ -53,7 +57,7 @@ def hard_frame(
     integer (the ⌊·⌋ boundaries)."""
     x = np.asarray(cal.radiance)
     d = np.asarray(cal.drive_levels, dtype=np.float64)
-    n = W * H
+    n = shape[0] * shape[1]
     spread = np.exp(rng.uniform(np.log(x[0] * 0.5), np.log(x[-1] * 1.2), n // 2))
     nodes = rng.choice(x, n // 4)
     halves = np.interp(rng.uniform(d[0], d[-1], n - n // 2 - n // 4).round() + 0.5, d, x)
@@ -63,7 +67,7 @@ def hard_frame(
         at = rng.random(n) < 1 / 3
         k = rng.integers(1, int(d[-1]), n)
         frame[at] = np.interp(k[at] - u.reshape(-1)[at], d, x) / gain
-    return frame.reshape(H, W).astype(np.float32)
+    return frame.reshape(shape).astype(np.float32)
 
 
 MODELS = [
@@ -103,6 +107,28 @@ def test_drive_levels_against_cpu_driver(display_pass: DisplayPass, model: Displ
         assert got.dtype == np.uint16
         np.testing.assert_array_equal(got, want)
         assert gpu.clipped_fraction == cpu.clipped_fraction
+
+
+@pytest.mark.parametrize("width", [96, 90, 91], ids=lambda w: f"w{w}")
+@pytest.mark.parametrize("dither", ["temporal", "spatial"])
+def test_every_packing_against_cpu_driver(
+    display_pass: DisplayPass, width: int, dither: str
+) -> None:
+    """Validation Test Description: frames 96, 90 and 91 px wide are mapped 4, 2 and 1
+    pixels a fragment (the host bytes read as a 4-, 2- or 1-channel texture); each level
+    equals the CPU driver's (0 LSB) over two frames, the dither stream in step, and the
+    levels read back have the frame's shape."""
+    model = DisplayModel(width_px=width, height_px=H, bit_depth=10, dither=dither)
+    cal = nominal(model)
+    assert display_pass.pack_for(width) == (4 if width % 4 == 0 else 2 if width % 2 == 0 else 1)
+    cpu = DisplayDriver(model, cal, seed=3, scene_gain=0.7)
+    gpu = DisplayDriver(model, cal, seed=3, scene_gain=0.7)
+    rng = np.random.default_rng(width)
+    for _ in range(2):
+        frame = hard_frame(cal, 0.7, rng, shape=(H, width))
+        got = gpu.drive_levels(frame, gpu=display_pass)
+        assert got.shape == (H, width)
+        np.testing.assert_array_equal(got, cpu.drive_levels(frame.astype(np.float64)))
 
 
 def test_float32_bound_covers_the_measured_error() -> None:

@@ -47,67 +47,83 @@ __all__ = ["NEAR_BIT", "DisplayPass", "DriveTable", "float32_drive_error"]
 
 DITHER_MODES = ("none", "temporal", "spatial")
 NEAR_BIT = 1 << 15  # flags a level within the float32 bound of a rounding boundary
-MAX_NODES_4 = 2048  # vec4s of the node array (a quarter of llvmpipe's 16 384 components)
+MAX_NODES = 8192  # a table texture's width (GL 4.3 guarantees 16 384 texels a row)
+_VECTORS = {1: ("float", "uint"), 2: ("vec2", "uvec2"), 4: ("vec4", "uvec4")}
 _SAFETY = 4.0  # on the float32 error bound (rounding counted once per operation)
 
 DISPLAY_FS = """
 #version 430
-// Float32 table: x_j packed by four in a uniform array (llvmpipe gathers a uniform array
-// far faster than a storage buffer), (slope_j, d_j) in an RG32F texture; the bucket
-// texture brackets the search: bucket k of x's float bits holds (lo, hi) with
-// x_lo <= x < x_hi for every x in it, so a few steps find np.interp's j.
-uniform vec4 u_x4[N4];
-uniform sampler2D u_sd;        // (slope_j, d_j), N x 1
-uniform isampler2D u_bucket;   // (lo, hi), NB x 1
+// PACK horizontally adjacent pixels per fragment: the host frame's bytes read as a
+// (w/PACK, h) texture of PACK channels, the levels written as PACK-channel R(G)(BA)16UI
+// texels of the same byte layout (llvmpipe's cost is per texel fetch, so a vec4 of four
+// pixels costs about what one pixel did). VEC/UVEC are PACK's vector types.
+// The table: (x_j, slope_j, d_j) float32 in an RGBA32F texture; the bucket texture
+// brackets np.interp's search by the float bits of x: bucket k holds (lo, hi, bits of
+// x_mid) with x_lo <= x < x_hi for every x in it and mid = (lo + hi) / 2, so its first
+// bisection needs no fetch and STEPS - 1 more finish it.
+uniform sampler2D u_tab;       // (x_j, slope_j, d_j, 0), N x 1
+uniform isampler2D u_bucket;   // (lo, hi, floatBits(x_mid), 0), NB x 1
 uniform int u_key0;            // float bits of the first bucket's start
 #if DITHER == 1
 uniform sampler2D u_u;         // temporal dither, [0, 1)
 #elif DITHER == 2
 uniform sampler2D u_ud;        // spatial dither, [-1/2, 1/2), rounded to float32
 #endif
-uniform sampler2D u_src;       // radiance [W m-2 sr-1 nm-1], R32F
+uniform sampler2D u_src;       // radiance [W m-2 sr-1 nm-1], PACK pixels a texel
 uniform float u_gain_f;
 uniform float u_eps;           // bound on |float32 - float64| of the level before rounding
 uniform float u_max_drive;
 uniform float u_x_first, u_x_last, u_d_first, u_d_last;
-out uvec4 frag;
+out UVEC frag;
 
-float x_at(int j) { return u_x4[j >> 2][j & 3]; }
 // np.interp's index: the largest j < N - 1 with x_j <= x (x_0 <= x < x_{N-1}).
 int search_f(float x) {
     int key = clamp((floatBitsToInt(x) - u_key0) >> SHIFT, 0, NB - 1);
-    ivec2 b = texelFetch(u_bucket, ivec2(key, 0), 0).xy;
+    ivec4 b = texelFetch(u_bucket, ivec2(key, 0), 0);
     int lo = b.x, hi = b.y;
-    for (int s = 0; s < STEPS; ++s) {
-        int mid = (lo + hi) >> 1;
-        bool le = x_at(mid) <= x;
+#if STEPS > 0
+    bool le = intBitsToFloat(b.z) <= x;
+    int mid = (lo + hi) >> 1;
+    lo = le ? mid : lo; hi = le ? hi : mid;
+    for (int s = 1; s < STEPS; ++s) {
+        mid = (lo + hi) >> 1;
+        le = texelFetch(u_tab, ivec2(mid, 0), 0).x <= x;
         lo = le ? mid : lo; hi = le ? hi : mid;
     }
+#endif
     return lo;
 }
 float drive_f(float x) {
-    if (x < u_x_first) return u_d_first;
-    if (x >= u_x_last) return u_d_last;
-    int j = search_f(x);
-    vec2 sd = texelFetch(u_sd, ivec2(j, 0), 0).xy;
-    return sd.x * (x - x_at(j)) + sd.y;
+    vec3 t = texelFetch(u_tab, ivec2(search_f(x), 0), 0).xyz;
+    float v = t.y * (x - t.x) + t.z;
+    return x < u_x_first ? u_d_first : (x >= u_x_last ? u_d_last : v);
 }
 void main() {
     ivec2 ij = ivec2(gl_FragCoord.xy);
-    float v = drive_f(texelFetch(u_src, ij, 0).r * u_gain_f);
+    VEC src = VEC(texelFetch(u_src, ij, 0));
 #if DITHER == 1
-    v += texelFetch(u_u, ij, 0).r;
-    float fl = floor(v);
-    bool near = v - fl < u_eps || v - fl > 1.0 - u_eps;
-    uint level = uint(max(fl, 0.0));
+    VEC u = VEC(texelFetch(u_u, ij, 0));
+#elif DITHER == 2
+    VEC u = VEC(texelFetch(u_ud, ij, 0));
+#endif
+    UVEC out_v;
+    for (int c = 0; c < PACK; ++c) {
+        float v = drive_f(SRC(c) * u_gain_f);
+#if DITHER == 1
+        v += U(c);
+        float fl = floor(v);
+        bool near = v - fl < u_eps || v - fl > 1.0 - u_eps;
+        uint level = uint(max(fl, 0.0));
 #else
 #if DITHER == 2
-    v += texelFetch(u_ud, ij, 0).r;
+        v += U(c);
 #endif
-    bool near = abs(v - floor(v) - 0.5) < u_eps;
-    uint level = uint(clamp(roundEven(v), 0.0, u_max_drive));
+        bool near = abs(v - floor(v) - 0.5) < u_eps;
+        uint level = uint(clamp(roundEven(v), 0.0, u_max_drive));
 #endif
-    frag = uvec4(level | (near ? NEAR_BIT : 0u), 0u, 0u, 0u);
+        OUT(c) = level | (near ? NEAR_BIT : 0u);
+    }
+    frag = out_v;
 }
 """
 
@@ -187,13 +203,15 @@ class DisplayPass:
         self._table_key: tuple | None = None
         self._textures: dict[tuple, moderngl.Texture] = {}
         self._bound: dict[str, moderngl.Texture] = {}
-        self._targets: dict[tuple[int, int], tuple[moderngl.Texture, moderngl.Framebuffer]] = {}
-        self._spatial_id: int | None = None
+        self._targets: dict[
+            tuple[int, int, int], tuple[moderngl.Texture, moderngl.Framebuffer]
+        ] = {}
+        self._spatial_id: tuple[int, int] | None = None
         self._eps = 0.0
         self.last_source: moderngl.Texture | None = None  # what the last render mapped
 
     def _texture(
-        self, name: str, size: tuple[int, int], comps: int, dtype: str, data: bytes
+        self, name: str, size: tuple[int, int], comps: int, dtype: str, data: NDArray
     ) -> moderngl.Texture:
         """A NEAREST texture kept per (name, shape) and rewritten (cameras of several sizes
         may share the pass); ``self._bound[name]`` is the one last written."""
@@ -219,8 +237,8 @@ class DisplayPass:
                 "GPU mapping needs < 0.25 (use the CPU DisplayDriver)"
             )
         n = table.radiance.size
-        if n > 4 * MAX_NODES_4:
-            raise ValueError(f"the GPU mapping takes up to {4 * MAX_NODES_4} nodes, got {n}")
+        if n > MAX_NODES:
+            raise ValueError(f"the GPU mapping takes up to {MAX_NODES} nodes, got {n}")
         self._table, self._eps = table, eps
         key0, shift, brackets, steps = table.buckets()
         self._table_key = (n, shift, brackets.shape[0], steps)
@@ -231,41 +249,57 @@ class DisplayPass:
             "u_d_first": float(np.float32(table.drive[0])),
             "u_d_last": float(np.float32(table.drive[-1])),
         }
-        x4 = np.full(-(-n // 4) * 4, np.inf, dtype="f4")
-        x4[:n] = table.radiance
-        self._x4 = x4.tobytes()
-        sd = np.stack([table.slope, table.drive], axis=1).astype("f4")
-        self._texture("sd", (n, 1), 2, "f4", sd.tobytes())
-        self._texture("bucket", (brackets.shape[0], 1), 2, "i4", brackets.tobytes())
+        xf = table.radiance.astype("f4")
+        tab = np.zeros((n, 4), "f4")
+        tab[:, 0], tab[:, 1], tab[:, 2] = xf, table.slope, table.drive
+        self._texture("tab", (n, 1), 4, "f4", tab)
+        # (lo, hi, float bits of x_mid): the first bisection's node comes with the bucket
+        mid = (brackets[:, 0] + brackets[:, 1]) >> 1
+        bucket = np.zeros((brackets.shape[0], 4), np.int32)
+        bucket[:, :2], bucket[:, 2] = brackets, xf[mid].view(np.int32)
+        self._texture("bucket", (brackets.shape[0], 1), 4, "i4", bucket)
 
-    def _program(self, mode: int) -> tuple[moderngl.Program, moderngl.VertexArray]:
+    def pack_for(self, width: int) -> int:
+        """Pixels per fragment for a frame ``width`` wide: 4 (or 2) adjacent pixels in one
+        texel where the width allows, 1 with a hook set (they take one pixel a texel)."""
+        if self.prewarp is not None or self.marker is not None:
+            return 1
+        return 4 if width % 4 == 0 else 2 if width % 2 == 0 else 1
+
+    def _program(self, mode: int, pack: int) -> tuple[moderngl.Program, moderngl.VertexArray]:
         assert self._table_key is not None
         n, shift, nb, steps = self._table_key
-        key = (*self._table_key, mode)
+        key = (*self._table_key, mode, pack)
         if key not in self._programs:
+            vec, uvec = _VECTORS[pack]
+            pick = "{0}" if pack == 1 else "{0}[c]"
             defines = (
-                f"#define N {n}\n#define N4 {-(-n // 4)}\n#define SHIFT {shift}\n"
-                f"#define NB {nb}\n#define STEPS {steps}\n#define DITHER {mode}\n"
-                f"#define NEAR_BIT {NEAR_BIT}u\n"
+                f"#define N {n}\n#define SHIFT {shift}\n#define NB {nb}\n"
+                f"#define STEPS {steps}\n#define DITHER {mode}\n#define PACK {pack}\n"
+                f"#define VEC {vec}\n#define UVEC {uvec}\n#define NEAR_BIT {NEAR_BIT}u\n"
+                f"#define SRC(c) {pick.format('src')}\n#define U(c) {pick.format('u')}\n"
+                f"#define OUT(c) {pick.format('out_v')}\n"
             )
             fs = DISPLAY_FS.replace("#version 430\n", "#version 430\n" + defines, 1)
             prog = self.ctx.program(vertex_shader=FULLSCREEN_VS, fragment_shader=fs)
             self._programs[key] = (prog, self.ctx.vertex_array(prog, []))
         return self._programs[key]
 
-    def _target(self, w: int, h: int) -> tuple[moderngl.Texture, moderngl.Framebuffer]:
+    def _target(self, w: int, h: int, pack: int) -> tuple[moderngl.Texture, moderngl.Framebuffer]:
         # Kept per size: on Mesa, creating a framebuffer after releasing another raises
         # GL_INVALID_OPERATION inside moderngl's rebinding (as renderer.gl.frame's targets).
-        if (w, h) not in self._targets:
-            drive = self.ctx.texture((w, h), 1, dtype="u2")
-            self._targets[(w, h)] = (drive, self.ctx.framebuffer([drive]))
-        return self._targets[(w, h)]
+        if (w, h, pack) not in self._targets:
+            drive = self.ctx.texture((w // pack, h), pack, dtype="u2")
+            self._targets[(w, h, pack)] = (drive, self.ctx.framebuffer([drive]))
+        return self._targets[(w, h, pack)]
 
     def upload(self, radiance: NDArray[np.float32]) -> moderngl.Texture:
-        """A host radiance frame (h, w) float32 into this pass's source texture."""
+        """A host radiance frame (h, w) float32 into this pass's source texture: the same
+        bytes as a (w/pack, h) texture of ``pack`` channels (:meth:`pack_for`)."""
         arr = np.ascontiguousarray(radiance, dtype=np.float32)
         h, w = arr.shape
-        return self._texture("src", (w, h), 1, "f4", arr.tobytes())
+        pack = self.pack_for(w)
+        return self._texture("src", (w // pack, h), pack, "f4", arr)
 
     def render(
         self,
@@ -275,7 +309,8 @@ class DisplayPass:
         dither: str = "none",
         u: NDArray[np.floating] | None = None,
     ) -> moderngl.Framebuffer:
-        """Map ``src`` (R32F radiance) to drive levels; returns the drive framebuffer.
+        """Map ``src`` (radiance, float32: R32F, or what :meth:`upload` packed) to drive
+        levels; returns the drive framebuffer (read it with :meth:`read`).
 
         ``u``: the frame's dither, (h, w) float32 in [0, 1) for ``temporal``, float64 in
         [−½, ½) for ``spatial`` (uploaded once per pattern); None without dither.
@@ -285,30 +320,35 @@ class DisplayPass:
         if dither not in DITHER_MODES:
             raise ValueError(f"dither must be one of {DITHER_MODES}, got {dither!r}")
         mode = DITHER_MODES.index(dither)
-        if mode and (u is None or u.shape != (src.height, src.width)):
-            raise ValueError(
-                f"{dither} dither needs a ({src.height}, {src.width}) pattern, got "
-                f"{None if u is None else u.shape}"
-            )
         if self.prewarp is not None:
             src = self.prewarp(src)
+        pack = src.components
+        w, h = src.width * pack, src.height
+        if pack not in _VECTORS or (pack > 1 and self.marker is not None):
+            raise ValueError(
+                f"the source texture has {pack} channels: 1 (R32F), or 2/4 as upload packs "
+                "them (with no marker hook)"
+            )
+        if mode and (u is None or u.shape != (h, w)):
+            raise ValueError(
+                f"{dither} dither needs a ({h}, {w}) pattern, got {None if u is None else u.shape}"
+            )
         self.last_source = src
-        w, h = src.width, src.height
-        _, fbo = self._target(w, h)
-        prog, vao = self._program(mode)
-        units = {"u_src": src, "u_sd": self._bound["sd"], "u_bucket": self._bound["bucket"]}
+        _, fbo = self._target(w, h, pack)
+        prog, vao = self._program(mode, pack)
+        units = {"u_src": src, "u_tab": self._bound["tab"], "u_bucket": self._bound["bucket"]}
+        size = (w // pack, h)
         if mode == 1:
             assert u is not None
             units["u_u"] = self._texture(
-                "u", (w, h), 1, "f4", np.ascontiguousarray(u, dtype=np.float32).tobytes()
+                "u", size, pack, "f4", np.ascontiguousarray(u, dtype=np.float32)
             )
         elif mode == 2:
             assert u is not None
-            if self._spatial_id != id(u) or "ud" not in self._bound:
-                self._texture(
-                    "ud", (w, h), 1, "f4", np.ascontiguousarray(u, dtype=np.float32).tobytes()
-                )
-                self._spatial_id = id(u)
+            ud = self._bound.get("ud")
+            if self._spatial_id != (id(u), pack) or ud is None or ud.size != size:
+                self._texture("ud", size, pack, "f4", np.ascontiguousarray(u, dtype=np.float32))
+                self._spatial_id = (id(u), pack)
             units["u_ud"] = self._bound["ud"]
         for unit, (name, tex) in enumerate(units.items()):
             tex.use(unit)
@@ -323,9 +363,8 @@ class DisplayPass:
         for name, value in values.items():
             if name in prog:
                 prog[name].value = value
-        prog["u_x4"].write(self._x4)
         fbo.use()
-        self.ctx.viewport = (0, 0, w, h)
+        self.ctx.viewport = (0, 0, w // pack, h)
         vao.render(moderngl.TRIANGLES, vertices=3)
         if self.marker is not None:
             self.marker(fbo)
@@ -336,16 +375,19 @@ class DisplayPass:
         if self.last_source is None:
             raise RuntimeError("DisplayPass.read_source before any render")
         src = self.last_source
-        return np.frombuffer(src.read(), dtype=np.float32).reshape(src.height, src.width)
+        w = src.width * src.components
+        return np.frombuffer(src.read(), dtype=np.float32).reshape(src.height, w)
 
     def read(
         self, fbo: moderngl.Framebuffer, out: NDArray[np.uint16] | None = None
     ) -> NDArray[np.uint16]:
         """The drive levels read back once, (h, w) uint16, row y = image row y."""
-        w, h = fbo.size
+        tex = fbo.color_attachments[0]
+        pack = tex.components
+        w, h = tex.width * pack, tex.height
         if out is None:
             out = np.empty((h, w), np.uint16)
-        fbo.read_into(out, components=1, dtype="u2")
+        fbo.read_into(out, components=pack, dtype="u2")
         return out
 
     def release(self) -> None:
