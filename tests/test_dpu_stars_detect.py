@@ -1,9 +1,17 @@
 """Tests of star detection and windowed centroiding on rendered, noisy star fields."""
 
+import cv2
 import numpy as np
+import pytest
 from _dpu_starfield import add_noise, render_psfs
 
-from dpu_interfaces.sim.stars_detect import detect_stars, windowed_centroid, windowed_centroids
+from dpu_interfaces.sim.stars_detect import (
+    component_stats,
+    detect_stars,
+    row_median,
+    windowed_centroid,
+    windowed_centroids,
+)
 
 SIGMA_PSF = 0.8
 READ_E = 10.0
@@ -129,3 +137,41 @@ def test_no_false_stars_on_quantised_dark_sky_or_under_a_bright_coma() -> None:
     coma = np.rint(100.0 + rng.poisson(level) + rng.normal(0.0, 3.0, level.shape))
     det = detect_stars(coma.astype(np.uint16), SIGMA_PSF, k_sigma=5.0, gain_e_per_dn=1.0)
     assert len(det) <= 3, len(det)
+
+
+@pytest.mark.parametrize("n", [256, 255, 2, 1])
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_row_median_is_numpys_bit_for_bit(n: int, dtype: type) -> None:
+    """Validation Test Description: against np.median(axis=-1) (the reference), 0 ulp, on
+    (32, 32, n) cells of continuous values, of integer DN with many ties, of both signs,
+    odd and even n, float32 and float64, with and without keepdims."""
+    rng = np.random.default_rng(n)
+    for a in (
+        rng.normal(0.0, 3.0, (32, 32, n)),
+        rng.integers(90, 110, (32, 32, n)).astype(np.float64),
+        rng.standard_cauchy((32, 32, n)),
+    ):
+        a = a.astype(dtype)
+        want = np.median(a, axis=-1)
+        got = row_median(a)
+        assert got.dtype == want.dtype
+        np.testing.assert_array_equal(got, want)
+        np.testing.assert_array_equal(
+            row_median(a, keepdims=True), np.median(a, axis=-1, keepdims=True)
+        )
+
+
+@pytest.mark.parametrize("fill", [0.001, 0.05, 0.5])
+def test_component_stats_are_opencvs(fill: float) -> None:
+    """Validation Test Description: on random 8-connected masks (sparse star-like to half
+    full), the stats of labels 1..n−1 equal cv2.connectedComponentsWithStats' (the
+    reference) exactly, with the same labels from cv2.connectedComponents."""
+    rng = np.random.default_rng(int(fill * 1000))
+    mask = (rng.random((300, 410)) < fill).astype(np.uint8)
+    mask = cv2.dilate(mask, np.ones((2, 2), np.uint8)) if fill < 0.01 else mask
+    n_ref, labels_ref, stats_ref, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    n, labels = cv2.connectedComponents(mask, connectivity=8)
+    assert n == n_ref
+    np.testing.assert_array_equal(labels, labels_ref)
+    stats = component_stats(labels, n, np.flatnonzero(mask))
+    np.testing.assert_array_equal(stats[1:], stats_ref[1:])

@@ -1,11 +1,12 @@
 """Star detection and sub-pixel centroiding, as a star tracker's DPU does it.
 
 Detection: a robust background map and noise (below), a k-σ threshold and OpenCV's
-8-connected components (``cv2.connectedComponentsWithStats``). Centroid: the first moments of
-the background-subtracted component (``cv2.moments``) seed an iteratively Gaussian-weighted
-centroid — SExtractor's windowed position XWIN (Bertin & Arnouts 1996; SExtractor manual
-§"Windowed positional parameters"): ``x ← x + 2 Σ w I (xᵢ − x) / Σ w I`` with a Gaussian
-window of the PSF's width. Its fixed point is the centre of any symmetric PSF, and the
+8-connected components (``cv2.connectedComponents``; their stats from the mask's pixels,
+:func:`component_stats`). Centroid: the first moments of the background-subtracted
+component (``cv2.moments``) seed an iteratively Gaussian-weighted centroid — SExtractor's
+windowed position XWIN (Bertin & Arnouts 1996; SExtractor manual §"Windowed positional
+parameters"): ``x ← x + 2 Σ w I (xᵢ − x) / Σ w I`` with a Gaussian window of the PSF's
+width. Its fixed point is the centre of any symmetric PSF, and the
 window suppresses the noise of the far pixels that biases plain thresholded moments.
 
 Background: SExtractor's mesh (Bertin & Arnouts 1996, §3.1): the median of each cell of
@@ -41,7 +42,9 @@ __all__ = [
     "StarDetections",
     "background_and_noise",
     "background_map",
+    "component_stats",
     "detect_stars",
+    "row_median",
     "windowed_centroid",
     "windowed_centroids",
 ]
@@ -81,6 +84,49 @@ def background_and_noise(image: NDArray[np.floating] | NDArray[np.integer]) -> t
     return med, sigma
 
 
+def row_median(a: NDArray[np.floating], keepdims: bool = False) -> NDArray[np.floating]:
+    """``np.median(a, axis=-1)`` of a finite float array, bit for bit, in one partition.
+
+    numpy's median partitions each row about both middle elements (two selections) and
+    takes their mean in ``a``'s dtype, ``(lo + hi) / 2``; here one selection about the upper
+    middle, the lower middle is the largest element before it. 3× faster on the
+    background mesh's (32, 32, 256) cells. NaNs are not handled (np.median returns NaN)."""
+    n = a.shape[-1]
+    k = n // 2
+    part = np.partition(a, k, axis=-1)
+    med = part[..., k]
+    if n % 2 == 0:
+        med = (part[..., :k].max(axis=-1) + med) / a.dtype.type(2)
+    return med[..., None] if keepdims else med
+
+
+def component_stats(labels: NDArray[np.int32], n: int, idx: NDArray[np.intp]) -> NDArray[np.int64]:
+    """cv2.connectedComponentsWithStats' stats (left, top, width, height, area) of labels
+    1..n−1 from their pixels' flat indices ``idx`` (the mask's, row-major).
+
+    OpenCV's stats visit every pixel of the frame (8 ms at 1024², the labelling alone is
+    under 1 ms); a star mask holds ~0.1 % of them. Row 0 (the background) is left zero:
+    detect_stars drops label 0."""
+    w = labels.shape[1]
+    lab = labels.reshape(-1)[idx]
+    py, px = np.divmod(idx, w)
+    stats = np.zeros((n, 5), np.int64)
+    big = np.iinfo(np.int64).max
+    left, top = np.full(n, big), np.full(n, big)
+    right, bottom = np.full(n, -1), np.full(n, -1)
+    np.minimum.at(left, lab, px)
+    np.minimum.at(top, lab, py)
+    np.maximum.at(right, lab, px)
+    np.maximum.at(bottom, lab, py)
+    area = np.bincount(lab, minlength=n)
+    has = area > 0
+    has[0] = False
+    stats[has, 0], stats[has, 1] = left[has], top[has]
+    stats[has, 2], stats[has, 3] = right[has] - left[has] + 1, bottom[has] - top[has] + 1
+    stats[has, 4] = area[has]
+    return stats
+
+
 def _cells(a: NDArray[np.float32], ny: int, nx: int) -> NDArray[np.float32]:
     """``a`` cut into ny × nx cells, each cell's pixels contiguous on the last axis (one
     copy, so the medians over cells run on rows rather than strided 4-D axes)."""
@@ -103,7 +149,7 @@ def background_map(
         return None, None, bg, sigma
     floor = 1.0 / np.sqrt(12.0)
     sample = np.asarray(image[::2, ::2], dtype=np.float32)
-    mesh = np.median(_cells(sample, ny, nx), axis=-1).astype(np.float32)
+    mesh = row_median(_cells(sample, ny, nx)).astype(np.float32)
     # Bilinear between cell centres (cv2.resize aligns pixel centres), flat beyond them.
     full = cv2.resize(mesh, (w, h), interpolation=cv2.INTER_LINEAR)
     # The noise per cell (SExtractor's RMS map) from the 1-in-4 subsample: under a bright
@@ -117,9 +163,9 @@ def background_map(
     # sky through — thousands of false stars per frame. The clipped r.m.s. counts the
     # quantisation and loses < 1 % to the clip.
     rc = _cells(sample - full[::2, ::2], ny, nx)
-    rc -= np.median(rc, axis=-1, keepdims=True)
+    rc -= row_median(rc, keepdims=True)
     dev = np.abs(rc)
-    inside = dev < 3.5 * np.maximum(_MAD_TO_SIGMA * np.median(dev, axis=-1, keepdims=True), 1.0)
+    inside = dev < 3.5 * np.maximum(_MAD_TO_SIGMA * row_median(dev, keepdims=True), 1.0)
     n_in = np.maximum(inside.sum(axis=-1), 1)
     rms = np.sqrt(np.einsum("ijk,ijk->ij", np.where(inside, rc, 0.0), rc) / n_in)
     sigma_cells = np.maximum(rms, floor).astype(np.float32)
@@ -252,7 +298,10 @@ def detect_stars(
         mask = raw > bg + thr - 1e-9 * (abs(bg) + abs(thr) + 1.0)
         cand = np.flatnonzero(mask)
         mask.reshape(-1)[cand[~(flat[cand] - bg > thr)]] = False
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask.view(np.uint8), connectivity=8)
+    # labels alone, the stats from the mask's pixels (component_stats: the same numbers)
+    n, labels = cv2.connectedComponents(mask.view(np.uint8), connectivity=8)
+    idx = np.flatnonzero(mask)
+    stats = component_stats(labels, n, idx)
     h, w = raw.shape
     half = max(3, int(np.ceil(3.0 * psf_sigma_px)))
     x0, y0, ww, hh, area = (stats[:, i].astype(np.int64) for i in range(5))
@@ -260,7 +309,6 @@ def detect_stars(
     keep[0] = False  # label 0 is the background
     # First moments of every component's background-subtracted pixels (cv2.moments of the
     # component, for all components in three bincounts).
-    idx = np.flatnonzero(mask)
     lab = labels.reshape(-1)[idx]
     val = flat[idx] - offset
     py, px = np.divmod(idx, w)
