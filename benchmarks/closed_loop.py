@@ -227,24 +227,43 @@ def _display_ab(n: int) -> dict[str, object]:
 
 
 def _old_vs_new(old_tree: Path, frames: int, rounds: int) -> dict[str, object]:
-    """The 1024² in-process case with the old tree's code and this tree's, alternating."""
+    """The 1024² cases (in-process and serial link) with the old tree's code and this
+    tree's, alternating subprocesses: old, new, old, new, … per link."""
     import subprocess
 
-    runs: dict[str, list[dict[str, float]]] = {"old": [], "new": []}
-    loads = []
-    for _ in range(rounds):
-        for name, tree in (("old", old_tree), ("new", ROOT)):
-            with tempfile.NamedTemporaryFile(suffix=".json") as f:
-                subprocess.run([sys.executable, __file__, "--code-root", str(tree), "--frames",
-                                str(frames), "--row-json", f.name], check=True, cwd=tree)
-                runs[name].append(json.loads(Path(f.name).read_text()))
-            loads.append(os.getloadavg()[0])
-    med = {name: {k: statistics.median(r[k] for r in rs) for k in rs[0]}
-           for name, rs in runs.items()}
-    return {"old_tree": str(old_tree), "rounds": rounds, "frames": frames, **med,
+    out: dict[str, object] = {"old_tree": str(old_tree), "rounds": rounds, "frames": frames}
+    for link in ("inprocess", "serial"):
+        runs: dict[str, list[dict[str, float]]] = {"old": [], "new": []}
+        loads = []
+        for _ in range(rounds):
+            for name, tree in (("old", old_tree), ("new", ROOT)):
+                with tempfile.NamedTemporaryFile(suffix=".json") as f:
+                    subprocess.run(
+                        [sys.executable, __file__, "--code-root", str(tree), "--frames",
+                         str(frames), "--row-json", f.name, "--row-link", link],
+                        check=True, cwd=tree,
+                    )
+                    runs[name].append(json.loads(Path(f.name).read_text()))
+                loads.append(os.getloadavg()[0])
+        med = {name: {k: statistics.median(r[k] for r in rs) for k in rs[0]}
+               for name, rs in runs.items()}
+        out[link] = {
+            **med,
             "fps_ratio_new_over_old": med["new"]["fps"] / med["old"]["fps"],
             "display_ms_ratio_old_over_new": med["old"]["display_ms"] / med["new"]["display_ms"],
-            "load_average_1min": loads}
+            "load_average_1min": loads,
+        }
+    return out
+
+
+def _print_old_vs_new(compare: dict) -> None:  # type: ignore[type-arg]
+    for link in ("inprocess", "serial"):
+        c = compare[link]
+        loads = [round(x, 2) for x in c["load_average_1min"]]
+        print(f"1024² {link}, old ({compare['old_tree']}) vs new, {compare['frames']} frames, "
+              f"{compare['rounds']} rounds, load average {loads}:")
+        for k in c["new"]:
+            print(f"  {k:18s} old {c['old'][k]:8.2f}  new {c['new'][k]:8.2f}")
 
 
 def main() -> None:
@@ -253,8 +272,12 @@ def main() -> None:
     p.add_argument("--multicam-only", action="store_true")
     p.add_argument("--old-tree", type=Path, help="a checkout of the old code (old_vs_new)")
     p.add_argument("--rounds", type=int, default=1)
+    p.add_argument("--compare-only", action="store_true",
+                   help="with --old-tree: only the old/new comparison (no results JSON)")
+    p.add_argument("--compare-json", type=Path, help="with --compare-only: write it here")
     p.add_argument("--code-root", type=Path, help=argparse.SUPPRESS)
     p.add_argument("--row-json", type=Path, help=argparse.SUPPRESS)
+    p.add_argument("--row-link", default="inprocess", help=argparse.SUPPRESS)
     p.add_argument("--display-ab", type=int, default=0, metavar="N")
     args = p.parse_args()
     out = ROOT / "benchmarks" / "results" / "closed_loop.json"
@@ -266,10 +289,15 @@ def main() -> None:
         return
     if args.row_json is not None:
         with tempfile.TemporaryDirectory() as tmp:
-            row = _run(1024, "inprocess", args.frames, Path(tmp) / "run")
+            row = _run(1024, args.row_link, args.frames, Path(tmp) / "run")
         args.row_json.write_text(json.dumps(row))
         return
     compare = _old_vs_new(args.old_tree, args.frames, args.rounds) if args.old_tree else None
+    if compare is not None and args.compare_only:
+        _print_old_vs_new(compare)
+        if args.compare_json is not None:
+            args.compare_json.write_text(json.dumps(compare, indent=2) + "\n")
+        return
     if args.multicam_only:
         with tempfile.TemporaryDirectory() as tmp:
             multi = _multicam(args.frames, Path(tmp))
@@ -320,10 +348,7 @@ def main() -> None:
     }
     if compare is not None:
         summary["old_vs_new_1024"] = compare
-        print(f"1024² in-process, old ({compare['old_tree']}) vs new, {args.frames} frames, "
-              f"load average {compare['load_average_1min']}:")
-        for k in compare["new"]:
-            print(f"  {k:18s} old {compare['old'][k]:8.2f}  new {compare['new'][k]:8.2f}")
+        _print_old_vs_new(compare)
     out.write_text(json.dumps(summary, indent=2) + "\n")
     print(
         f"loop_fps_1024 = {summary['loop_fps_1024']:.1f} (serial link), "

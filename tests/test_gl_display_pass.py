@@ -17,7 +17,7 @@ from gl_fixtures import gl_ctx, gl_errors, gl_renderer  # noqa: F401
 from harness.display.calibration import DisplayCalibration
 from harness.display.driver import DisplayDriver, clip_thresholds
 from harness.display.model import DisplayModel
-from renderer.gl.display_pass import DisplayPass, DriveTable, float32_drive_error
+from renderer.gl.display_pass import DisplayPass, DriveTable, float32_drive_error, two_pieces
 
 pytestmark = pytest.mark.gl
 
@@ -132,26 +132,36 @@ def test_every_packing_against_cpu_driver(
 
 
 def test_float32_bound_covers_the_measured_error() -> None:
-    """Validation Test Description: the bound used to pick the float64 fragments exceeds
-    the largest |float32 − float64| level of a numpy float32 emulation of the pass's fast
-    path over 10⁶ targets on a 10-bit gamma-2.2 panel (by construction it holds a factor 4)."""
+    """Validation Test Description: the bound used to flag fragments for the CPU redo
+    exceeds the largest |float32 − float64| level of numpy float32 emulations of both of the
+    pass's paths — the search form s_j·(x − x_j) + d_j and the two-piece form
+    min/max(a·x + c) per bucket — over 10⁶ targets on a 10-bit gamma-2.2 panel (the
+    reference: np.interp in float64); by construction the bound holds a factor 4."""
     model = DisplayModel(bit_depth=10)
     cal = nominal(model)
     t = DriveTable.of(np.asarray(cal.radiance), np.asarray(cal.drive_levels))
     x = np.exp(
         np.random.default_rng(2).uniform(np.log(t.radiance[0]), np.log(t.radiance[-1]), 10**6)
     )
+    want = np.interp(x, t.radiance, t.drive)
     xf = x.astype(np.float32)
     j = np.clip(
         np.searchsorted(t.radiance.astype(np.float32), xf, side="right") - 1, 0, t.radiance.size - 2
     )
-    f = (
+    search = (
         t.slope.astype(np.float32)[j] * (xf - t.radiance.astype(np.float32)[j])
         + t.drive.astype(np.float32)[j]
     )
-    err = np.max(np.abs(f.astype(np.float64) - np.interp(x, t.radiance, t.drive)))
-    assert err < float32_drive_error(t) / 4 * 1.5
-    assert float32_drive_error(t) < 0.01
+    key0, shift, brackets, steps = t.buckets()
+    assert steps <= 1  # the two-piece path is the one this panel takes
+    p = two_pieces(t, brackets)[np.clip((xf.view(np.int32) - key0) >> shift, 0, len(brackets) - 1)]
+    f, g = p[:, 0] * xf + p[:, 1], p[:, 2] * xf + p[:, 3]
+    pieces = np.where(p[:, 2] < p[:, 0], np.minimum(f, g), np.maximum(f, g))
+    bound = float32_drive_error(t)
+    for got in (search, pieces):
+        err = np.max(np.abs(got.astype(np.float64) - want))
+        assert err < bound / 4 * 1.5
+    assert bound < 0.01
 
 
 @pytest.mark.parametrize("gain", [0.3, 1.0, 7.123456789, 1e-3])

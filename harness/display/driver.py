@@ -176,7 +176,7 @@ class DisplayDriver:
         # The few levels the pass flagged (float32 within its error bound of a rounding
         # boundary): redone here by the CPU path itself, so every level is the CPU's.
         flat = out.reshape(-1)
-        near = np.flatnonzero(flat & NEAR_BIT)
+        near = np.flatnonzero(flat >= NEAR_BIT)  # levels have <= 12 bits; 10x `& NEAR_BIT`
         if near.size:
             sub = np.empty(near.size, np.uint16)
             self._levels(arr.reshape(-1)[near], None if u is None else u.reshape(-1)[near], sub)

@@ -6,8 +6,11 @@ calibration's piecewise-linear inverse (``np.interp``: clipped to the table, exa
 nodes), then an integer: ⌊d + u⌋ with temporal dither u ∈ [0, 1), rint(d + u) clipped to
 0..d_max with the fixed spatial pattern u ∈ [−½, ½), rint(d) without dither.
 
-**Bit-exact with the CPU path.** Each fragment maps in float32 (a bracketed binary search
-of the calibration table, one multiply-add). Its level can differ from the float64 one only
+**Bit-exact with the CPU path.** Each fragment maps in float32: a bucket of x's float bits
+brackets np.interp's segment; where every bucket holds at most one node (8- and 10-bit
+gamma tables) the bucket's texel carries the two linear pieces that meet there and the
+level is their min or max (one fetch), otherwise a short bisection of the table follows
+(12-bit). Its level can differ from the float64 one only
 where d + u lies within ``eps`` of a rounding boundary (an integer for ⌊·⌋, a half-integer
 for rint), ``eps`` bounding the float32 error for this table (:func:`float32_drive_error`):
 those fragments — a few in a thousand — are flagged with ``NEAR_BIT`` (bit 15; levels have
@@ -19,6 +22,12 @@ uniforms u are used: the driver draws them from its seeded stream and hands them
 (Float64 in the shader was tried for those fragments: on llvmpipe it cost more than the
 rest of the pass.)
 
+**Cost on llvmpipe** (a CPU rasteriser: what costs is the texel fetch, ~1 ms of CPU per
+10⁶): a fragment maps 4 horizontally adjacent pixels (2 or 1 where the width is not a
+multiple of 4), its radiance and dither read as one RGBA32F texel each — the host frame's
+bytes as they are, no repacking — and its levels written as one RGBA16UI texel, read back
+as the (h, w) uint16 frame. With a hook set, one pixel a fragment (R32F in, R16UI out).
+
 Frame order (the hooks): render (a GL texture) → ``prewarp`` (helper calib's geometric
 pre-warp, :mod:`renderer.gl.prewarp_pass`, a texture → texture callable) → drive-level
 mapping (this pass) → ``marker`` (helper hilrt's frame marker, stamped into the drive-level
@@ -26,7 +35,7 @@ framebuffer) → the sink (a window shows the drive texture; the simulated camer
 levels back once, as uint16). ``prewarp`` fits ``PrewarpPass.run``; with it set the driver
 also reads the warped frame back once (its flagged levels and clipped count need it).
 
-Assumptions and limitations: a table of at most 8192 nodes with finite, strictly
+Assumptions and limitations: a table of at most 8192 nodes (a texture row) with finite, strictly
 increasing radiances (``DisplayCalibration`` checks this) and a float32 error bound under
 ¼ drive step; the clipped-pixel count is the driver's (on the host frame).
 """
@@ -61,8 +70,10 @@ DISPLAY_FS = """
 // brackets np.interp's search by the float bits of x: bucket k holds (lo, hi, bits of
 // x_mid) with x_lo <= x < x_hi for every x in it and mid = (lo + hi) / 2, so its first
 // bisection needs no fetch and STEPS - 1 more finish it.
+#if !PIECES
 uniform sampler2D u_tab;       // (x_j, slope_j, d_j, 0), N x 1
 uniform isampler2D u_bucket;   // (lo, hi, floatBits(x_mid), 0), NB x 1
+#endif
 uniform int u_key0;            // float bits of the first bucket's start
 #if DITHER == 1
 uniform sampler2D u_u;         // temporal dither, [0, 1)
@@ -76,6 +87,20 @@ uniform float u_max_drive;
 uniform float u_x_first, u_x_last, u_d_first, u_d_last;
 out UVEC frag;
 
+#if PIECES
+// A bucket holds at most one node: its texel has the two linear pieces d = a x + c that
+// meet there (the same piece twice where none), and np.interp's value is the smaller of
+// the two where the curve bends down at the node (a_hi < a_lo), the larger where it bends
+// up: one fetch, no search.
+uniform sampler2D u_piece;     // (a_lo, c_lo, a_hi, c_hi), NB x 1
+float drive_f(float x) {
+    int key = clamp((floatBitsToInt(x) - u_key0) >> SHIFT, 0, NB - 1);
+    vec4 p = texelFetch(u_piece, ivec2(key, 0), 0);
+    float f = p.x * x + p.y, g = p.z * x + p.w;
+    float v = p.z < p.x ? min(f, g) : max(f, g);
+    return x < u_x_first ? u_d_first : (x >= u_x_last ? u_d_last : v);
+}
+#else
 // np.interp's index: the largest j < N - 1 with x_j <= x (x_0 <= x < x_{N-1}).
 int search_f(float x) {
     int key = clamp((floatBitsToInt(x) - u_key0) >> SHIFT, 0, NB - 1);
@@ -98,6 +123,7 @@ float drive_f(float x) {
     float v = t.y * (x - t.x) + t.z;
     return x < u_x_first ? u_d_first : (x >= u_x_last ? u_d_last : v);
 }
+#endif
 void main() {
     ivec2 ij = ivec2(gl_FragCoord.xy);
     VEC src = VEC(texelFetch(u_src, ij, 0));
@@ -177,14 +203,32 @@ def float32_drive_error(table: DriveTable) -> float:
     """A bound on |float32 − float64| of d + u before rounding, for any x in the table.
 
     Each float32 operation rounds by ≤ 2⁻²⁴ of its result: x·gain (two roundings) moves
-    x by ≤ 2⁻²³|x|, the node x_j is stored to 2⁻²⁴|x_j|, so the level moves by
-    ≤ slope_j · 2⁻²² max(|x_j|, |x_{j+1}|); the slope, the product, the sum with d_j and
-    with u each add ≤ 2⁻²⁴ of a value ≤ d_max + 1. Counted with a safety factor of 4.
+    x by ≤ 2⁻²³|x|, so the level by ≤ 2⁻²³·reach, reach = |slope_j|·|x| over the x the
+    piece j is evaluated at (its segment, and with :func:`two_pieces` the neighbouring one
+    inside a bucket). The search form s_j·(x − x_j) + d_j adds ≤ 2⁻²⁴·reach for x_j and as
+    much for the product; the two-piece form a_j·x + c_j, with a_j and c_j rounded to
+    float32 and |c_j| ≤ |d_j| + reach, ≤ 3·2⁻²⁴·reach (a_j, the product, c_j); the sums with
+    d_j (or c_j) and u add ≤ 2⁻²⁴ of a value ≤ d_max + 1 each. So ≤ 2⁻²¹·reach + 4·2⁻²⁴·top
+    either way, counted with a safety factor of 4.
     """
     x = np.abs(table.radiance)
-    reach = np.maximum(x[:-1], x[1:]) * np.abs(table.slope[:-1])
+    # a segment's piece may be evaluated up to the next segment's end (two_pieces)
+    x_far = np.maximum(np.maximum(x[:-1], x[1:]), np.append(x[2:], x[-1]))
+    reach = x_far * np.abs(table.slope[:-1])
     top = float(np.max(np.abs(table.drive))) + 1.0
-    return _SAFETY * (float(np.max(reach)) * 2.0**-22 + 4.0 * top * 2.0**-24)
+    return _SAFETY * (float(np.max(reach)) * 2.0**-21 + 4.0 * top * 2.0**-24)
+
+
+def two_pieces(table: DriveTable, brackets: NDArray[np.int32]) -> NDArray[np.float32]:
+    """Per bucket of at most one inner node (``hi − lo ≤ 2``), float32 (a_lo, c_lo, a_hi,
+    c_hi): the linear pieces d = a·x + c of segments lo and hi − 1 (the same one twice
+    where hi = lo + 1), a the float32 slope and c = d_j − a·x_j rounded from float64."""
+    lo, hi = brackets[:, 0], brackets[:, 1] - 1
+    if np.any(hi - lo > 1):
+        raise ValueError("two_pieces needs buckets of at most one inner node")
+    a = table.slope.astype(np.float32)
+    c = (table.drive - a.astype(np.float64) * table.radiance).astype(np.float32)
+    return np.stack([a[lo], c[lo], a[hi], c[hi]], axis=1)
 
 
 class DisplayPass:
@@ -258,6 +302,8 @@ class DisplayPass:
         bucket = np.zeros((brackets.shape[0], 4), np.int32)
         bucket[:, :2], bucket[:, 2] = brackets, xf[mid].view(np.int32)
         self._texture("bucket", (brackets.shape[0], 1), 4, "i4", bucket)
+        if steps <= 1:  # at most one node inside a bucket: its two pieces, one fetch
+            self._texture("piece", (brackets.shape[0], 1), 4, "f4", two_pieces(table, brackets))
 
     def pack_for(self, width: int) -> int:
         """Pixels per fragment for a frame ``width`` wide: 4 (or 2) adjacent pixels in one
@@ -275,7 +321,8 @@ class DisplayPass:
             pick = "{0}" if pack == 1 else "{0}[c]"
             defines = (
                 f"#define N {n}\n#define SHIFT {shift}\n#define NB {nb}\n"
-                f"#define STEPS {steps}\n#define DITHER {mode}\n#define PACK {pack}\n"
+                f"#define STEPS {steps}\n#define PIECES {int(steps <= 1)}\n"
+                f"#define DITHER {mode}\n#define PACK {pack}\n"
                 f"#define VEC {vec}\n#define UVEC {uvec}\n#define NEAR_BIT {NEAR_BIT}u\n"
                 f"#define SRC(c) {pick.format('src')}\n#define U(c) {pick.format('u')}\n"
                 f"#define OUT(c) {pick.format('out_v')}\n"
@@ -336,7 +383,10 @@ class DisplayPass:
         self.last_source = src
         _, fbo = self._target(w, h, pack)
         prog, vao = self._program(mode, pack)
-        units = {"u_src": src, "u_tab": self._bound["tab"], "u_bucket": self._bound["bucket"]}
+        if self._table_key[3] <= 1:
+            units = {"u_src": src, "u_piece": self._bound["piece"]}
+        else:
+            units = {"u_src": src, "u_tab": self._bound["tab"], "u_bucket": self._bound["bucket"]}
         size = (w // pack, h)
         if mode == 1:
             assert u is not None
