@@ -1,4 +1,5 @@
-"""Validates renderer.gl.layers: the star cone the GL frame projects its stars from."""
+"""Validates renderer.gl.layers: the star cone the GL frame projects its stars from, and the
+radiance it hands over (clipped at 0, float64)."""
 
 from __future__ import annotations
 
@@ -39,3 +40,29 @@ def test_cone_stars_against_the_whole_catalogue() -> None:
         np.testing.assert_array_equal(got.irradiance_W_m2_nm, full.irradiance_W_m2_nm)
         seen += len(full)
     assert seen > 100
+
+
+def test_radiance_clipped_then_widened_as_before() -> None:
+    """Validation Test Description: render_gl_radiance clips the renderer's float32 frame
+    at 0 and widens it; on a frame holding negatives, −0.0, +0.0, NaN, a subnormal and
+    large values (a stand-in renderer returns it) the result equals, bit for bit, the
+    former float64 form np.clip(radiance.astype(float64), 0, None) (the reference)."""
+    from types import SimpleNamespace
+
+    from renderer.gl.layers import render_gl_radiance
+    from renderer.grains import GrainConfig
+    from renderer.scene import Effects
+    from renderer.tail import TailCache
+
+    scene = load_scene(ROOT / "campaigns/scenes/close.yaml")
+    scene = dataclasses.replace(scene, effects=Effects(stars=False))
+    special = [-1.0, -0.0, 0.0, np.nan, 1e-45, 3.0e38, -np.inf, np.inf]
+    rad = np.random.default_rng(1).normal(0.0, 1.0, (16, 24)).astype(np.float32)
+    rad.reshape(-1)[: len(special)] = special
+    fake = SimpleNamespace(render=lambda *a, **k: SimpleNamespace(radiance=rad.copy()))
+    got = render_gl_radiance(
+        fake, scene, tail_cache=TailCache(), grain_config=GrainConfig(exposure_s=0.01)  # type: ignore[arg-type]
+    )
+    want = np.clip(rad.astype(np.float64), 0.0, None)
+    assert got.dtype == np.float64
+    np.testing.assert_array_equal(got.view(np.uint64), want.view(np.uint64))

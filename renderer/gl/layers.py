@@ -117,4 +117,6 @@ def render_gl_radiance(
         scene, stars=stars, read_geometry=False, tail_map=tail_map, grains=grains,
         coma_tolerance=coma_tolerance,
     )
-    return np.clip(frame.radiance.astype(np.float64), 0.0, None)
+    # clipped in float32, then widened: the same values as clipping the float64 copy (the
+    # widening is exact), one 8 MB temporary fewer at 1024²
+    return np.clip(frame.radiance, 0.0, None).astype(np.float64)
