@@ -177,11 +177,25 @@ def test_clip_thresholds_decide_as_float64(gain: float) -> None:
         np.testing.assert_array_equal(a > t_hi, prod > hi)
 
 
-def test_image_chain_gpu_display_against_cpu_display(gl_renderer) -> None:  # noqa: F811
+@pytest.mark.parametrize("gpu_display", [True, None])
+def test_image_chain_gpu_display_against_cpu_display(
+    gl_renderer,  # noqa: F811
+    gpu_display: bool | None,
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     """Validation Test Description: two image chains with the same seed on the same GL
     renderer, one mapping drive levels on the GPU and one on the CPU (the reference), show
     the camera the same light (float32, 0 ulp) with the same gain and clipped fraction over
-    three frames of a 1000 km coma scene with the 10-bit temporal-dither demo panel."""
+    three frames of a 1000 km coma scene with the 10-bit temporal-dither demo panel; the
+    default (``gpu_display=None``) maps on the GPU, once a frame, on llvmpipe too."""
+    calls: list[int] = []
+    render = DisplayPass.render
+
+    def counted(self, *a, **k):  # noqa: ANN001, ANN002, ANN003, ANN202
+        calls.append(1)
+        return render(self, *a, **k)
+
+    monkeypatch.setattr(DisplayPass, "render", counted)
     from harness.orchestrator.chain import ImageChain
     from harness.scenario import DisplaySettings
     from renderer.coma_model import default_coma
@@ -198,7 +212,7 @@ def test_image_chain_gpu_display_against_cpu_display(gl_renderer) -> None:  # no
         ImageChain(
             cam, DisplaySettings(), backend="gl", seed=3, gl_renderer=gl_renderer, gpu_display=on
         )
-        for on in (False, True)
+        for on in (False, gpu_display)
     ]
     omega = np.array([1e-4, -2e-4, 0.0])
     for _ in range(3):
@@ -206,6 +220,7 @@ def test_image_chain_gpu_display_against_cpu_display(gl_renderer) -> None:  # no
         np.testing.assert_array_equal(gpu.shown, cpu.shown)
         assert (gpu.display_gain, gpu.clipped_fraction) == (cpu.display_gain, cpu.clipped_fraction)
     np.testing.assert_array_equal(chains[1].sink.last_drive, chains[0].sink.last_drive)
+    assert len(calls) == 3
     for c in chains:
         c.close()
 

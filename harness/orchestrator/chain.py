@@ -23,11 +23,12 @@ With a geometric calibration (``display.geometry_calibration``) every smeared fr
 pre-warped onto the display (harness.display.geometry_calibration) before its drive levels,
 so that the collimator's distortion and misalignment put it back at the true field angles.
 
-With the GL renderer on a hardware GPU the drive-level mapping runs there
-(:mod:`renderer.gl.display_pass`, the renderer's context): the same levels as the CPU
-driver, bit for bit, read back once as uint16. On software GL (Mesa llvmpipe) the CPU
-driver is the faster (benchmarks/closed_loop.py --display-ab: 22 vs 41 ms of CPU per 1024²
-frame), so ``gpu_display=None`` picks by the context's renderer string. With an ideal
+With the GL renderer the drive-level mapping runs as a GL pass in the renderer's context
+(:mod:`renderer.gl.display_pass`): the same levels as the CPU driver, bit for bit, read
+back once as uint16. It is the faster on software GL (Mesa llvmpipe) too since the pass
+maps four pixels a fragment (benchmarks/closed_loop.py --display-ab), so
+``gpu_display=None`` takes it; ``False`` keeps the CPU driver. (The choice used to be made
+on the context's renderer string, read outside the context, where it is empty.) With an ideal
 display geometry the light the camera receives is one table look-up per pixel (the emitted
 radiance of each level over the gain, in float32); otherwise the sink resamples it.
 
@@ -120,8 +121,8 @@ class ImageChain:
     ) -> None:
         """``gl_renderer``: a shared ``renderer.gl.frame.GLRenderer`` (its owner releases it);
         ``geometry``: the display's geometric calibration, to pre-warp every frame with;
-        ``gpu_display``: map drive levels on the GPU (GL backend only; None: unless the GL
-        context is software, where the CPU is faster; the levels are the same);
+        ``gpu_display``: map drive levels on the GPU (GL backend only; None: yes; the levels
+        are the same either way);
         ``marker``: the camera's frame-marker probe (closed with the chain)."""
         self.camera = camera
         self.catalogue = catalogue
@@ -264,10 +265,7 @@ class ImageChain:
         gl = self._gl
         if self.backend != "gl" or gl is None:
             return self.driver.drive_levels(smeared.astype(np.float64))
-        if self.gpu_display is None:
-            renderer = gl.ctx.info.get("GL_RENDERER", "")  # type: ignore[attr-defined]
-            self.gpu_display = "llvmpipe" not in renderer and "softpipe" not in renderer
-        if not self.gpu_display:
+        if self.gpu_display is False:
             return self.driver.drive_levels(smeared.astype(np.float64))
         with gl.ctx:  # type: ignore[attr-defined]
             return self.driver.drive_levels(smeared, gpu=gl.display_pass())  # type: ignore[attr-defined]
