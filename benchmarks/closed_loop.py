@@ -21,7 +21,9 @@ the levels checked equal; stored under ``display_stage_ab_1024``.
 
 ``--old-tree PATH`` (e.g. ``git archive main | tar -x -C PATH``): the 1024² in-process case
 is also run with that tree's code and this tree's, in alternating subprocesses
-(``--rounds`` each), and the medians of fps and of each stage go under ``old_vs_new_1024``.
+(``--rounds`` each), and the medians of fps and of each stage go under ``old_vs_new_1024``;
+``tick_cpu_ms`` is the process's CPU time per tick (all its threads; in-process, the whole
+loop's), steadier than wall time on a loaded machine. ``--compare-only`` runs just that.
 """
 
 from __future__ import annotations
@@ -78,6 +80,18 @@ def _run(size: int, link: str, frames: int, out: Path) -> dict[str, float]:
         },
     )
     orch = Orchestrator(sc, out)
+    # CPU time of this process per tick (every thread: llvmpipe's, the prefetch pools'):
+    # steadier than wall time on a shared machine; in-process it is the whole loop's
+    tick_cpu_ms: list[float] = []
+    tick = orch.tick
+
+    def cpu_tick(*a, **k):  # noqa: ANN002, ANN003, ANN202
+        c0 = time.process_time()
+        rec = tick(*a, **k)
+        tick_cpu_ms.append(1e3 * (time.process_time() - c0))
+        return rec
+
+    orch.tick = cpu_tick  # type: ignore[method-assign]
     timed: list[_TimedInProcess] = []
     if link == "inprocess":
         import harness.orchestrator.loop as loop_mod
@@ -112,6 +126,7 @@ def _run(size: int, link: str, frames: int, out: Path) -> dict[str, float]:
         "dpu_exchange_ms": med("dpu_ms"),
         "gnc_ms": med("gnc_ms"),
         "tick_ms": med("tick_ms"),
+        "tick_cpu_ms": float(statistics.median(tick_cpu_ms[skip:])),
     }
     if timed:
         row["camera_ms"] = float(statistics.median(timed[0].camera_ms[skip:]))
