@@ -55,6 +55,7 @@ from dpu_interfaces.protocol import DpuInterfaceError, LinkOperationError, LinkT
 from dpu_interfaces.protocol import messages as m
 from dpu_interfaces.protocol.errors import ProtocolError
 from dpu_interfaces.sim.framebuffer import FrameBufferError, SharedFrameBuffer
+from dpu_interfaces.sim.heap import keep_freed_memory
 
 __all__ = ["FrameProcessor", "ProcessorBuildError", "SimDpu", "load_processor_factory", "main"]
 
@@ -375,6 +376,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     _check_args(parser, args)
     logging.basicConfig(level=logging.INFO, format="sim-dpu %(levelname)s %(message)s")
+    keep_freed_memory()  # the camera's and DPU's frame-sized temporaries from a warm heap
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())

@@ -60,6 +60,7 @@ from typing import Any
 import numpy as np
 
 from dpu_interfaces.links.supervision import DpuLostError
+from dpu_interfaces.sim.heap import keep_freed_memory
 from gnc import (
     AttitudeDynamics,
     IntegratorSettings,
@@ -399,6 +400,7 @@ class Orchestrator:
         A scenario the loop cannot run raises :class:`ConfigurationError` before the status
         says "running" (``status.json`` then says "invalid" with the error); a failure once
         running (a lost DPU, a link error) ends the run "incomplete" with the error."""
+        keep_freed_memory()  # frame-sized temporaries from a warm heap (dpu_interfaces.sim.heap)
         self._begin()
         frames, error = 0, None
         try:
