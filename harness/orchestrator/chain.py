@@ -25,12 +25,13 @@ so that the collimator's distortion and misalignment put it back at the true fie
 
 With the GL renderer the drive-level mapping runs as a GL pass in the renderer's context
 (:mod:`renderer.gl.display_pass`): the same levels as the CPU driver, bit for bit, read
-back once as uint16. It is the faster on software GL (Mesa llvmpipe) too since the pass
-maps four pixels a fragment (benchmarks/closed_loop.py --display-ab), so
-``gpu_display=None`` takes it; ``False`` keeps the CPU driver. (The choice used to be made
-on the context's renderer string, read outside the context, where it is empty.) With an ideal
-display geometry the light the camera receives is one table look-up per pixel (the emitted
-radiance of each level over the gain, in float32); otherwise the sink resamples it.
+back once as uint16. On software GL (Mesa llvmpipe) it now costs about what the CPU driver
+does (the pass maps four pixels a fragment; benchmarks/closed_loop.py --display-ab), so
+``gpu_display=None`` takes it everywhere; ``False`` keeps the CPU driver. (The choice used
+to be made on the context's renderer string, read outside the context, where it is empty.)
+With an ideal display geometry the light the camera receives is one table look-up per pixel
+(the emitted radiance of each level over the gain, in float32); otherwise the sink
+resamples it.
 
 Assumptions and limitations: the display has the camera's pixel grid and pixel scale (one
 display pixel per camera pixel through the collimator, up to the injected geometry); the

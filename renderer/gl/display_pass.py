@@ -22,11 +22,12 @@ uniforms u are used: the driver draws them from its seeded stream and hands them
 (Float64 in the shader was tried for those fragments: on llvmpipe it cost more than the
 rest of the pass.)
 
-**Cost on llvmpipe** (a CPU rasteriser: what costs is the texel fetch, ~1 ms of CPU per
-10⁶): a fragment maps 4 horizontally adjacent pixels (2 or 1 where the width is not a
-multiple of 4), its radiance and dither read as one RGBA32F texel each — the host frame's
-bytes as they are, no repacking — and its levels written as one RGBA16UI texel, read back
-as the (h, w) uint16 frame. With a hook set, one pixel a fragment (R32F in, R16UI out).
+**Cost on llvmpipe** (a CPU rasteriser: a texel fetch costs ~1 ms of CPU per 10⁶, the
+per-pixel arithmetic the rest): a fragment maps 4 horizontally adjacent pixels (2 or 1
+where the width is not a multiple of 4), its radiance and dither read as one RGBA32F texel
+each — the host frame's bytes as they are, no repacking — and its levels written as one
+RGBA16UI texel, read back as the (h, w) uint16 frame. With a hook set, one pixel a fragment
+(R32F in, R16UI out).
 
 Frame order (the hooks): render (a GL texture) → ``prewarp`` (helper calib's geometric
 pre-warp, :mod:`renderer.gl.prewarp_pass`, a texture → texture callable) → drive-level
@@ -64,8 +65,8 @@ DISPLAY_FS = """
 #version 430
 // PACK horizontally adjacent pixels per fragment: the host frame's bytes read as a
 // (w/PACK, h) texture of PACK channels, the levels written as PACK-channel R(G)(BA)16UI
-// texels of the same byte layout (llvmpipe's cost is per texel fetch, so a vec4 of four
-// pixels costs about what one pixel did). VEC/UVEC are PACK's vector types.
+// texels of the same byte layout (on llvmpipe a vec4 fetch of four pixels costs about what
+// a float fetch of one did). VEC/UVEC are PACK's vector types.
 // The table: (x_j, slope_j, d_j) float32 in an RGBA32F texture; the bucket texture
 // brackets np.interp's search by the float bits of x: bucket k holds (lo, hi, bits of
 // x_mid) with x_lo <= x < x_hi for every x in it and mid = (lo + hi) / 2, so its first
