@@ -131,6 +131,29 @@ def test_every_packing_against_cpu_driver(
         np.testing.assert_array_equal(got, cpu.drive_levels(frame.astype(np.float64)))
 
 
+def test_a_new_spatial_pattern_is_uploaded_after_the_last_is_freed(
+    display_pass: DisplayPass, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Validation Test Description: one driver after another on the same pass (as runs in
+    one process share a renderer), each with its own seeded spatial pattern, the last one
+    freed first: the levels equal the CPU driver's (0 LSB) every time. The pass once keyed
+    its pattern upload on id(), which CPython gives again to a new object once the old one
+    is freed (it happened in this file's run order); id() made constant here stands for
+    that reuse, deterministically."""
+    import renderer.gl.display_pass as dp_module
+
+    monkeypatch.setattr(dp_module, "id", lambda obj: 0, raising=False)
+    model = DisplayModel(width_px=W, height_px=H, bit_depth=10, dither="spatial")
+    cal = nominal(model)
+    frame = hard_frame(cal, 1.0, np.random.default_rng(4))
+    f64 = frame.astype(np.float64)
+    for seed in range(3):
+        gpu = DisplayDriver(model, cal, seed=seed)
+        want = DisplayDriver(model, cal, seed=seed).drive_levels(f64)
+        np.testing.assert_array_equal(gpu.drive_levels(frame, gpu=display_pass), want)
+        del gpu
+
+
 def test_float32_bound_covers_the_measured_error() -> None:
     """Validation Test Description: the bound used to flag fragments for the CPU redo
     exceeds the largest |float32 − float64| level of numpy float32 emulations of both of the

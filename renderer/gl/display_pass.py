@@ -251,7 +251,8 @@ class DisplayPass:
         self._targets: dict[
             tuple[int, int, int], tuple[moderngl.Texture, moderngl.Framebuffer]
         ] = {}
-        self._spatial_id: tuple[int, int] | None = None
+        # the spatial pattern last uploaded, held (an id() could be reused once it is freed)
+        self._spatial: tuple[NDArray[np.floating], int] | None = None
         self._eps = 0.0
         self.last_source: moderngl.Texture | None = None  # what the last render mapped
 
@@ -397,9 +398,10 @@ class DisplayPass:
         elif mode == 2:
             assert u is not None
             ud = self._bound.get("ud")
-            if self._spatial_id != (id(u), pack) or ud is None or ud.size != size:
+            held = self._spatial
+            if held is None or held[0] is not u or held[1] != pack or ud is None:
                 self._texture("ud", size, pack, "f4", np.ascontiguousarray(u, dtype=np.float32))
-                self._spatial_id = (id(u), pack)
+                self._spatial = (u, pack)
             units["u_ud"] = self._bound["ud"]
         for unit, (name, tex) in enumerate(units.items()):
             tex.use(unit)
@@ -449,4 +451,4 @@ class DisplayPass:
             obj.release()
         for table in (self._programs, self._targets, self._textures, self._bound):
             table.clear()
-        self._table = None
+        self._table = self._spatial = None
