@@ -518,9 +518,8 @@ def coma_fragment_shader(
             + main)
 
 
-def _frame_values(g: FrameGeometry) -> dict[str, object]:
-    """The frame geometry's and the coma's scalar uniforms (set_frame_uniforms's and the
-    coma pass's radii, weights and geometry texture unit)."""
+def _geometry_values(g: FrameGeometry) -> dict[str, object]:
+    """The frame geometry's uniforms, float64 → float32 on upload."""
     return {
         "u_c": g.c_px,
         "u_f": g.f_px,
@@ -531,6 +530,14 @@ def _frame_values(g: FrameGeometry) -> dict[str, object]:
         "u_uv_n": g.uv_n,
         "u_px_int": g.px_n_int,
         "u_px_frac": g.px_n_frac,
+    }
+
+
+def _frame_values(g: FrameGeometry) -> dict[str, object]:
+    """The frame geometry's and the coma's scalar uniforms (set_frame_uniforms's and the
+    coma pass's radii, weights and geometry texture unit)."""
+    return {
+        **_geometry_values(g),
         "u_R_in": g.R_inner_km,
         "u_R_max": g.R_max_km if g.R_max_km is not None else -1.0,
         "u_w": g.weights,
@@ -540,18 +547,7 @@ def _frame_values(g: FrameGeometry) -> dict[str, object]:
 
 def set_frame_uniforms(prog: moderngl.Program, g: FrameGeometry) -> None:
     """Upload the frame geometry (float64 → float32) to any program that uses it."""
-    values = {
-        "u_c": g.c_px,
-        "u_f": g.f_px,
-        "u_inv_f": (1.0 / g.f_px[0], 1.0 / g.f_px[1]),
-        "u_n": tuple(float(v) for v in g.n_C_km),
-        "u_s": tuple(float(v) for v in g.s_C),
-        "u_projected": int(g.projected),
-        "u_uv_n": g.uv_n,
-        "u_px_int": g.px_n_int,
-        "u_px_frac": g.px_n_frac,
-    }
-    for name, value in values.items():
+    for name, value in _geometry_values(g).items():
         if name in prog:
             prog[name].value = value
 
