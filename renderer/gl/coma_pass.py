@@ -639,13 +639,15 @@ class ComaPass:
         case = (g.R_max_km is not None, use_stop, shadow, coma_on, 0 if separate else n_jets)
         w, h = g.width_px, g.height_px
         x0, y0, x1, y1 = box if box is not None else (0, 0, w, h)
+        # each cone's footprint, once a frame for the regions and the additive jet pass
+        polys = [cone_footprint_px(g, k) for k in range(n_jets)] if separate else []
         rate = "pixel"
         if (tolerance is not None and coma_on and case[4] == 0 and not on
                 and worth_it(g, r_bound_km)):
             self._reduced_samples(case, g, phase, geom_tex, tolerance, r_bound_km)
             rate = "reduced"
         elif separate and g.projected:
-            tiles = self._region_triangles(g)
+            tiles = self._region_triangles(g, polys)
             if tiles is not None:
                 self._draw_regions(case[:4], g, phase, geom_tex, (x0, y0, x1, y1), tiles)
                 return
@@ -669,11 +671,13 @@ class ComaPass:
                 self._draw((*case, True, on, rate), g, phase, geom_tex, tail)
                 self.ctx.scissor = None
         if separate:
-            self._draw_jets(case[:4], g, phase, geom_tex, (x0, y0, x1, y1))
+            self._draw_jets(case[:4], g, phase, geom_tex, (x0, y0, x1, y1), polys)
 
-    def _region_triangles(self, g: FrameGeometry) -> dict[tuple[int, ...], np.ndarray] | None:
-        """The image tiled by the sets of cone footprints (None: too many triangles)."""
-        polys = [cone_footprint_px(g, k) for k in range(g.jet_axes_C.shape[0])]
+    def _region_triangles(
+        self, g: FrameGeometry, polys: list[np.ndarray]
+    ) -> dict[tuple[int, ...], np.ndarray] | None:
+        """The image tiled by the sets of cone footprints ``polys`` (None: too many
+        triangles)."""
         tiles = regions(polys, g.width_px, g.height_px)
         n = sum(len(t) for t in tiles.values())
         return tiles if n * 8 <= _POLY_VBO_BYTES else None
@@ -761,9 +765,11 @@ class ComaPass:
         phase: PhaseFunctionSpec,
         geom_tex: moderngl.Texture,
         box: tuple[int, int, int, int],
+        polys: list[np.ndarray],
     ) -> None:
-        """Each cone's part of the column, added over its footprint (one draw per cone)."""
-        fans = [_fan_triangles(cone_footprint_px(g, k)) for k in range(g.jet_axes_C.shape[0])]
+        """Each cone's part of the column, added over its footprint ``polys[k]`` (one draw
+        per cone)."""
+        fans = [_fan_triangles(poly) for poly in polys]
         self._poly_vbo.write(np.concatenate(fans).astype("f4").tobytes())
         key = (*case, 1, False, False, "jets", g.projected)
         p = self.program(key)
